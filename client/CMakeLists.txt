@@ -1,0 +1,14 @@
+# starref_client_lib: file reading and the offline commands, shared by the CLI and the tests.
+add_library(starref_client_lib
+  csv_reader.cc
+  convert_command.cc
+  file_util.cc
+)
+target_include_directories(starref_client_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(starref_client_lib
+  PUBLIC starref_core absl::status absl::statusor absl::strings
+  PRIVATE absl::str_format)
+
+add_executable(starref main.cc)
+target_link_libraries(starref PRIVATE starref_client_lib absl::flags absl::flags_parse
+                      absl::flags_usage absl::str_format)

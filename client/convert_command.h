@@ -1,0 +1,37 @@
+// convert_command.h — `starref convert` (DESIGN §9): inertial → NED conversion of a CSV file.
+//
+// Input columns: time, lat_deg, lon_deg, alt_m; optionally qw, qx, qy, qz (q_is) and per-row
+// dut1_s, xp_arcsec, yp_arcsec (override the table and the constants for that row).
+// Output: the input columns, then ni_qw..ni_qz (q_ni, w ≥ 0) and, where q_is was given,
+// ns_qw..ns_qz (w ≥ 0) and roll_deg, pitch_deg, yaw_deg of q_ns.
+#ifndef STARREF_CLIENT_CONVERT_COMMAND_H_
+#define STARREF_CLIENT_CONVERT_COMMAND_H_
+
+#include <istream>
+#include <ostream>
+#include <string>
+
+#include "absl/status/status.h"
+#include "core/eop.h"
+#include "core/frames.h"
+#include "core/time.h"
+#include "core/warnings.h"
+
+namespace starref {
+
+struct ConvertOptions {
+  TimeScale time_scale = TimeScale::kGps;
+  FrameModel frame_model = FrameModel::kIau2006;
+  const EopTable* eop_table = nullptr;  // may be null
+  EopConstants eop_constants;
+  EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
+};
+
+// Converts every row of `in` (named `in_name` in messages) to `out`. Stops at the first bad row
+// with a status naming file, line, column and value. Warnings go to `warnings`.
+absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name,
+                        std::ostream& out, Warnings* warnings);
+
+}  // namespace starref
+
+#endif  // STARREF_CLIENT_CONVERT_COMMAND_H_

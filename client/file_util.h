@@ -1,0 +1,21 @@
+// file_util.h — whole-file reads for the command line and the server (the core does no I/O).
+#ifndef STARREF_CLIENT_FILE_UTIL_H_
+#define STARREF_CLIENT_FILE_UTIL_H_
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "core/eop.h"
+
+namespace starref {
+
+// The contents of `path`; NotFound / PermissionDenied naming the file.
+absl::StatusOr<std::string> ReadFileToString(const std::string& path);
+
+// Reads and parses an IERS C04 or finals2000A file.
+absl::StatusOr<EopTable> LoadEopTable(const std::string& path);
+
+}  // namespace starref
+
+#endif  // STARREF_CLIENT_FILE_UTIL_H_

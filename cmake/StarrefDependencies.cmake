@@ -1,0 +1,22 @@
+# Every dependency is a Debian package installed by scripts/install-deps; nothing is fetched.
+find_package(Eigen3 3.4 REQUIRED CONFIG)
+find_package(absl REQUIRED CONFIG)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ERFA REQUIRED IMPORTED_TARGET erfa)
+
+# Debian ships only a find module for GeographicLib (variables, no target).
+list(APPEND CMAKE_MODULE_PATH /usr/share/cmake/geographiclib)
+find_package(GeographicLib REQUIRED)
+if(NOT TARGET starref::geographiclib)
+  add_library(starref::geographiclib INTERFACE IMPORTED)
+  set_target_properties(starref::geographiclib PROPERTIES
+    INTERFACE_INCLUDE_DIRECTORIES "${GeographicLib_INCLUDE_DIRS}"
+    INTERFACE_LINK_LIBRARIES "${GeographicLib_LIBRARIES}")
+endif()
+
+if(STARREF_BUILD_TESTS)
+  find_package(GTest REQUIRED CONFIG)
+endif()
+if(STARREF_BUILD_BENCH)
+  find_package(benchmark REQUIRED CONFIG)
+endif()

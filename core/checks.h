@@ -1,0 +1,20 @@
+// checks.h — validation of numbers at the core's edges. Every error names the field, the value
+// and the constraint it breaks, e.g. "lat_deg = 91; must be within [-90, 90]".
+#ifndef STARREF_CORE_CHECKS_H_
+#define STARREF_CORE_CHECKS_H_
+
+#include "absl/strings/string_view.h"
+
+#include "absl/status/status.h"
+
+namespace starref {
+
+// InvalidArgument unless `value` is finite.
+absl::Status CheckFinite(double value, absl::string_view field);
+
+// InvalidArgument unless `value` is finite and lo ≤ value ≤ hi.
+absl::Status CheckInRange(double value, double lo, double hi, absl::string_view field);
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_CHECKS_H_

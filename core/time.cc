@@ -1,0 +1,332 @@
+#include "core/time.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "core/status_macros.h"
+#include "erfa.h"
+
+namespace starref {
+namespace {
+
+constexpr int64_t kMjdFirstIntegerUtc = 41317;  // 1972-01-01: TAI − UTC is whole seconds from here.
+constexpr double kMjdZeroJd = 2400000.5;
+
+int64_t FloorDiv(int64_t a, int64_t b) {
+  int64_t q = a / b;
+  if ((a % b != 0) && ((a < 0) != (b < 0))) --q;
+  return q;
+}
+
+struct CalendarDate {
+  int year = 0, month = 0, day = 0;
+};
+
+CalendarDate CalendarFromMjd(int64_t mjd) {
+  CalendarDate c;
+  double fd = 0;
+  eraJd2cal(kMjdZeroJd, static_cast<double>(mjd), &c.year, &c.month, &c.day, &fd);
+  return c;
+}
+
+// Two-part JD of `ns` nanoseconds after 1958-01-01T00:00:00 of some scale, plus `extra_s`.
+JulianDate JulianDateFromNs(int64_t ns, double extra_s) {
+  const int64_t day = FloorDiv(ns, kNanosPerDay);
+  const int64_t ns_of_day = ns - day * kNanosPerDay;
+  return {kMjdZeroJd + static_cast<double>(kMjdTaiEpoch + day),
+          (static_cast<double>(ns_of_day) * 1e-9 + extra_s) / 86400.0};
+}
+
+int64_t TaiNsAtUtcDayStart(int64_t mjd, double tai_minus_utc_s) {
+  return (mjd - kMjdTaiEpoch) * kNanosPerDay + std::llround(tai_minus_utc_s * 1e9);
+}
+
+// Length of UTC day `mjd` in nanoseconds: 86400 s, or 86401 s when it ends in a leap second.
+absl::StatusOr<int64_t> UtcDayLengthNs(int64_t mjd, Warnings* warnings) {
+  ASSIGN_OR_RETURN(const double today, TaiMinusUtcSeconds(mjd, warnings));
+  ASSIGN_OR_RETURN(const double tomorrow, TaiMinusUtcSeconds(mjd + 1, warnings));
+  return kNanosPerDay + std::llround((tomorrow - today) * 1e9);
+}
+
+bool ConsumeDigits(absl::string_view& s, int count, int* value) {
+  if (static_cast<int>(s.size()) < count) return false;
+  int v = 0;
+  for (int i = 0; i < count; ++i) {
+    if (!absl::ascii_isdigit(static_cast<unsigned char>(s[i]))) return false;
+    v = v * 10 + (s[i] - '0');
+  }
+  s.remove_prefix(count);
+  *value = v;
+  return true;
+}
+
+bool ConsumeChar(absl::string_view& s, char c) {
+  if (s.empty() || s.front() != c) return false;
+  s.remove_prefix(1);
+  return true;
+}
+
+// Nanoseconds from a run of decimal fraction digits (after the point), rounded half up at 1 ns.
+int64_t FractionToNanos(absl::string_view digits) {
+  int64_t ns = 0;
+  for (size_t i = 0; i < 9; ++i) {
+    ns = ns * 10 + (i < digits.size() ? digits[i] - '0' : 0);
+  }
+  if (digits.size() > 9 && digits[9] >= '5') ++ns;
+  return ns;
+}
+
+}  // namespace
+
+absl::StatusOr<TimeScale> ParseTimeScale(absl::string_view name) {
+  const std::string lower = absl::AsciiStrToLower(name);
+  if (lower == "gps") return TimeScale::kGps;
+  if (lower == "tai") return TimeScale::kTai;
+  if (lower == "utc") return TimeScale::kUtc;
+  if (lower == "tt") return TimeScale::kTt;
+  return absl::InvalidArgumentError(
+      absl::StrFormat("time scale = \"%s\"; must be one of gps, tai, utc, tt", name));
+}
+
+absl::string_view TimeScaleName(TimeScale scale) {
+  switch (scale) {
+    case TimeScale::kGps: return "gps";
+    case TimeScale::kTai: return "tai";
+    case TimeScale::kUtc: return "utc";
+    case TimeScale::kTt: return "tt";
+  }
+  return "unknown";
+}
+
+absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
+  if (mjd < kMjdFirstIntegerUtc) {
+    const CalendarDate c = CalendarFromMjd(mjd);
+    return absl::OutOfRangeError(absl::StrFormat(
+        "UTC date %04d-%02d-%02d is before 1972-01-01, when UTC seconds were not SI seconds; "
+        "give times in TAI or GPS",
+        c.year, c.month, c.day));
+  }
+  const CalendarDate c = CalendarFromMjd(mjd);
+  double dat = 0;
+  const int status = eraDat(c.year, c.month, c.day, 0.0, &dat);
+  if (status < 0) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "eraDat(%04d-%02d-%02d) failed with status %d", c.year, c.month, c.day, status));
+  }
+  if (status == 1 && warnings != nullptr) {
+    warnings->Add(absl::StrFormat(
+        "ERFA's leap-second table is not known to be valid for %d (eraDat: dubious year); "
+        "TAI-UTC = %.0f s assumed, so a leap second announced since ERFA was released would be "
+        "missing from UTC conversions",
+        c.year, dat));
+  }
+  return dat;
+}
+
+absl::StatusOr<TaiTime> TaiFromUtc(const UtcDayTime& utc, Warnings* warnings) {
+  ASSIGN_OR_RETURN(const double dat, TaiMinusUtcSeconds(utc.mjd, warnings));
+  ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(utc.mjd, warnings));
+  if (utc.ns_of_day < 0 || utc.ns_of_day >= day_length) {
+    const CalendarDate c = CalendarFromMjd(utc.mjd);
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "UTC time of day %.9f s on %04d-%02d-%02d; that day has %d seconds", utc.ns_of_day * 1e-9,
+        c.year, c.month, c.day, static_cast<int>(day_length / kNanosPerSecond)));
+  }
+  return TaiTime{TaiNsAtUtcDayStart(utc.mjd, dat) + utc.ns_of_day};
+}
+
+absl::StatusOr<UtcDayTime> UtcFromTai(TaiTime t, Warnings* warnings) {
+  // First guess: the TAI calendar day, then step at most one day either way.
+  int64_t mjd = kMjdTaiEpoch + FloorDiv(t.ns, kNanosPerDay);
+  for (int step = 0; step < 3; ++step) {
+    ASSIGN_OR_RETURN(const double dat, TaiMinusUtcSeconds(mjd, warnings));
+    ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(mjd, warnings));
+    const int64_t ns_of_day = t.ns - TaiNsAtUtcDayStart(mjd, dat);
+    if (ns_of_day < 0) {
+      --mjd;
+    } else if (ns_of_day >= day_length) {
+      ++mjd;
+    } else {
+      return UtcDayTime{mjd, ns_of_day};
+    }
+  }
+  return absl::InternalError("UtcFromTai did not converge");
+}
+
+absl::StatusOr<TaiTime> ToTai(TimeScale scale, int64_t ns, Warnings* warnings) {
+  switch (scale) {
+    case TimeScale::kTai:
+      return TaiTime{ns};
+    case TimeScale::kGps:
+      return TaiTime{ns + (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay - kGpsMinusTaiNs};
+    case TimeScale::kTt:
+      return TaiTime{ns - kTtMinusTaiNs};
+    case TimeScale::kUtc: {
+      const int64_t day = FloorDiv(ns, kNanosPerDay);
+      return TaiFromUtc({kMjdPosixEpoch + day, ns - day * kNanosPerDay}, warnings);
+    }
+  }
+  return absl::InvalidArgumentError("unknown time scale");
+}
+
+absl::StatusOr<int64_t> FromTai(TimeScale scale, TaiTime t, Warnings* warnings) {
+  switch (scale) {
+    case TimeScale::kTai:
+      return t.ns;
+    case TimeScale::kGps:
+      return t.ns - (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay + kGpsMinusTaiNs;
+    case TimeScale::kTt:
+      return t.ns + kTtMinusTaiNs;
+    case TimeScale::kUtc: {
+      ASSIGN_OR_RETURN(const UtcDayTime utc, UtcFromTai(t, warnings));
+      if (utc.ns_of_day >= kNanosPerDay) {
+        return absl::OutOfRangeError(absl::StrFormat(
+            "%s is inside a leap second and has no POSIX time; use GPS or TAI time",
+            FormatIsoUtc(t)));
+      }
+      return (utc.mjd - kMjdPosixEpoch) * kNanosPerDay + utc.ns_of_day;
+    }
+  }
+  return absl::InvalidArgumentError("unknown time scale");
+}
+
+JulianDate TaiJulianDate(TaiTime t) { return JulianDateFromNs(t.ns, 0.0); }
+
+JulianDate TtJulianDate(TaiTime t) { return JulianDateFromNs(t.ns + kTtMinusTaiNs, 0.0); }
+
+JulianDate Ut1JulianDate(TaiTime t, double ut1_minus_tai_s) {
+  return JulianDateFromNs(t.ns, ut1_minus_tai_s);
+}
+
+absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) {
+  const auto bad = [&](absl::string_view why) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "time = \"%s\"; %s (expected ISO 8601 UTC, YYYY-MM-DDThh:mm:ss[.fff][Z])", text, why));
+  };
+  absl::string_view s = absl::StripAsciiWhitespace(text);
+  int year, month, day, hour, minute, second;
+  if (!ConsumeDigits(s, 4, &year) || !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &month) ||
+      !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &day)) {
+    return bad("cannot read the date");
+  }
+  if (!(ConsumeChar(s, 'T') || ConsumeChar(s, 't') || ConsumeChar(s, ' '))) {
+    return bad("no 'T' between date and time");
+  }
+  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) ||
+      !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &second)) {
+    return bad("cannot read the time of day");
+  }
+  int64_t fraction_ns = 0;
+  if (ConsumeChar(s, '.')) {
+    size_t n = 0;
+    while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
+    if (n == 0) return bad("no digits after the decimal point");
+    fraction_ns = FractionToNanos(s.substr(0, n));
+    s.remove_prefix(n);
+  }
+  if (!(s.empty() || s == "Z" || s == "z" || s == "+00:00" || s == "+0000")) {
+    return bad("only UTC (a trailing 'Z' or nothing) is accepted");
+  }
+  double djm0 = 0, djm = 0;
+  if (eraCal2jd(year, month, day, &djm0, &djm) != 0) return bad("no such calendar date");
+  if (hour > 23 || minute > 59 || second > 60) return bad("time of day out of range");
+  const int64_t mjd = static_cast<int64_t>(djm);
+  ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(mjd, warnings));
+  if (second == 60 && !(hour == 23 && minute == 59 && day_length > kNanosPerDay)) {
+    return bad("second 60 exists only in the last minute of a day that ends in a leap second");
+  }
+  const int64_t ns_of_day =
+      ((hour * 60 + minute) * 60 + second) * kNanosPerSecond + fraction_ns;
+  if (ns_of_day >= day_length) return bad("time of day past the end of the day");
+  return TaiFromUtc({mjd, ns_of_day}, warnings);
+}
+
+std::string FormatIsoUtc(TaiTime t) {
+  absl::StatusOr<UtcDayTime> utc = UtcFromTai(t, nullptr);
+  if (!utc.ok()) return absl::StrFormat("TAI+%.9fs", t.ns * 1e-9);
+  const CalendarDate c = CalendarFromMjd(utc->mjd);
+  int64_t rest = utc->ns_of_day;
+  int64_t hour = std::min<int64_t>(rest / (3600 * kNanosPerSecond), 23);
+  rest -= hour * 3600 * kNanosPerSecond;
+  int64_t minute = std::min<int64_t>(rest / (60 * kNanosPerSecond), 59);
+  rest -= minute * 60 * kNanosPerSecond;
+  const int64_t second = rest / kNanosPerSecond;  // 60 inside a leap second
+  const int64_t nanos = rest % kNanosPerSecond;
+  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%09dZ", c.year, c.month, c.day, hour,
+                         minute, second, nanos);
+}
+
+absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {
+  const auto bad = [&](absl::string_view why) {
+    return absl::InvalidArgumentError(absl::StrFormat("time = \"%s\"; %s", text, why));
+  };
+  absl::string_view s = absl::StripAsciiWhitespace(text);
+  bool negative = false;
+  if (!s.empty() && (s.front() == '-' || s.front() == '+')) {
+    negative = s.front() == '-';
+    s.remove_prefix(1);
+  }
+  size_t n = 0;
+  while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
+  absl::string_view whole = s.substr(0, n);
+  s.remove_prefix(n);
+  absl::string_view fraction;
+  if (!s.empty() && s.front() == '.') {
+    s.remove_prefix(1);
+    size_t m = 0;
+    while (m < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[m]))) ++m;
+    fraction = s.substr(0, m);
+    s.remove_prefix(m);
+  }
+  if (!s.empty()) return bad("not a plain decimal number of seconds");
+  if (whole.empty() && fraction.empty()) return bad("not a number");
+  constexpr int64_t kMaxWholeSeconds = std::numeric_limits<int64_t>::max() / kNanosPerSecond - 1;
+  int64_t seconds = 0;
+  for (char c : whole) {
+    seconds = seconds * 10 + (c - '0');
+    if (seconds > kMaxWholeSeconds) return bad("out of range of int64 nanoseconds");
+  }
+  const int64_t ns = seconds * kNanosPerSecond + FractionToNanos(fraction);
+  return negative ? -ns : ns;
+}
+
+bool LooksLikeIsoDate(absl::string_view text) {
+  // An ISO date has a '-' after four digits; a plain decimal number never does.
+  const absl::string_view s = absl::StripAsciiWhitespace(text);
+  return s.size() > 4 && s[4] == '-';
+}
+
+absl::StatusOr<TaiTime> ParseTimeText(TimeScale scale, absl::string_view text, Warnings* warnings) {
+  const absl::string_view s = absl::StripAsciiWhitespace(text);
+  if (LooksLikeIsoDate(s)) {
+    if (scale != TimeScale::kUtc) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "time = \"%s\"; ISO 8601 strings are UTC, but the time scale is %s: give decimal "
+          "seconds since the %s epoch",
+          text, TimeScaleName(scale), TimeScaleName(scale)));
+    }
+    return ParseIsoUtc(s, warnings);
+  }
+  ASSIGN_OR_RETURN(const int64_t ns, ParseDecimalSeconds(s));
+  return ToTai(scale, ns, warnings);
+}
+
+absl::Status CheckNoLeapSecondBetween(TaiTime a, TaiTime b) {
+  ASSIGN_OR_RETURN(const UtcDayTime ua, UtcFromTai(a, nullptr));
+  ASSIGN_OR_RETURN(const UtcDayTime ub, UtcFromTai(b, nullptr));
+  ASSIGN_OR_RETURN(const double dat_a, TaiMinusUtcSeconds(ua.mjd, nullptr));
+  ASSIGN_OR_RETURN(const double dat_b, TaiMinusUtcSeconds(ub.mjd, nullptr));
+  const bool a_inside = ua.ns_of_day >= kNanosPerDay;
+  const bool b_inside = ub.ns_of_day >= kNanosPerDay;
+  if (dat_a == dat_b && !a_inside && !b_inside) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrFormat(
+      "UTC times %s and %s lie on two sides of a leap second, which POSIX UTC time cannot "
+      "represent; give the stream's times in GPS or TAI",
+      FormatIsoUtc(a), FormatIsoUtc(b)));
+}
+
+}  // namespace starref

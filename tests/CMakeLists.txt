@@ -1,0 +1,26 @@
+include(GoogleTest)
+
+# The test data directory, read by tests through STARREF_TEST_DATA_DIR.
+set(STARREF_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+function(starref_test name)
+  add_executable(${name} ${name}.cc ${ARGN})
+  target_link_libraries(${name} PRIVATE starref_core GTest::gmock_main absl::strings
+                        absl::str_format PkgConfig::ERFA)
+  target_compile_definitions(${name} PRIVATE
+    STARREF_TEST_DATA_DIR="${STARREF_TEST_DATA_DIR}"
+    STARREF_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+starref_test(rotation_test)
+starref_test(time_test)
+starref_test(eop_test)
+starref_test(frames_test)
+target_link_libraries(frames_test PRIVATE starref_client_lib)
+target_link_libraries(eop_test PRIVATE starref_client_lib)
+starref_test(csv_reader_test)
+target_link_libraries(csv_reader_test PRIVATE starref_client_lib)
+starref_test(convert_cli_test)
+target_link_libraries(convert_cli_test PRIVATE starref_client_lib)
+add_dependencies(convert_cli_test starref)
