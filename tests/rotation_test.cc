@@ -1,2 +1,186 @@
+// Tests of core/rotation: unit checks, sign-free comparison, slerp, Z-Y-X Euler angles and the
+// SO(3) maps, over named edge cases (identity, 1e-9 rad, π − 1e-8, π, gimbal lock, yaw ±180°).
+#include "core/rotation.h"
+
+#include <cmath>
+#include <random>
+
+#include "core/units.h"
 #include "gtest/gtest.h"
-TEST(Placeholder, Empty) {}
+#include "tests/matchers.h"
+
+namespace starref {
+namespace {
+
+using ::starref::testing::IsOk;
+using ::starref::testing::IsRotation;
+using ::starref::testing::kAlgebraToleranceRad;
+using ::starref::testing::RotationNear;
+using ::starref::testing::StatusIs;
+using ::testing::HasSubstr;
+
+Eigen::Quaterniond Flip(const Eigen::Quaterniond& q) { return {-q.w(), -q.x(), -q.y(), -q.z()}; }
+
+// Rz(ψ)·Ry(θ)·Rx(φ) written out element by element (independent of Eigen's AngleAxis).
+Eigen::Matrix3d ZyxClosedForm(double roll, double pitch, double yaw) {
+  const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch),
+               sp = std::sin(pitch), cy = std::cos(yaw), sy = std::sin(yaw);
+  Eigen::Matrix3d m;
+  m << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,  //
+      sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,   //
+      -sp, cp * sr, cp * cr;
+  return m;
+}
+
+TEST(NormalizedUnitQuaternion, AcceptsNearUnitAndRefusesTheRestByName) {
+  absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(1 + 5e-7, 0, 0, 0, "q_is");
+  ASSERT_THAT(q, IsOk());
+  EXPECT_THAT(*q, IsRotation());
+  EXPECT_THAT(NormalizedUnitQuaternion(0.9, 0, 0, 0, "IhdstSample[17].q"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("IhdstSample[17].q norm = 0.9; must be within 1e-06 of 1")));
+  EXPECT_THAT(NormalizedUnitQuaternion(0, 0, 0, 0, "q"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("norm = 0")));
+  EXPECT_THAT(NormalizedUnitQuaternion(1, NAN, 0, 0, "q"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("q.x = nan")));
+  EXPECT_THAT(NormalizedUnitQuaternion(1, 0, 0, INFINITY, "q"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("q.z = inf")));
+}
+
+TEST(AngleBetween, IsTheGeodesicAngleAndIgnoresSigns) {
+  const Eigen::Quaterniond a(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()));
+  const Eigen::Quaterniond b = a * Eigen::Quaterniond(Eigen::AngleAxisd(0.25, Eigen::Vector3d::UnitY()));
+  EXPECT_NEAR(AngleBetween(a, b), 0.25, 1e-15);
+  EXPECT_NEAR(AngleBetween(Flip(a), b), 0.25, 1e-15);
+  EXPECT_EQ(AngleBetween(a, Flip(a)), 0.0);
+  // Tiny and maximal angles keep full accuracy.
+  const Eigen::Quaterniond tiny = a * ExpSo3(Eigen::Vector3d(1e-12, 0, 0));
+  // Absolute accuracy is that of the quaternion product, ~1e-17 rad (2e-12 arcsec).
+  EXPECT_NEAR(AngleBetween(a, tiny), 1e-12, 1e-16);
+  const Eigen::Quaterniond half_turn = a * ExpSo3(Eigen::Vector3d(0, 0, kPi));
+  EXPECT_NEAR(AngleBetween(a, half_turn), kPi, 1e-15);
+}
+
+TEST(Slerp, FollowsTheShorterArcWhateverTheSigns) {
+  const Eigen::Quaterniond a = Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond b(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()));
+  const Eigen::Quaterniond half(Eigen::AngleAxisd(kPi / 4, Eigen::Vector3d::UnitZ()));
+  EXPECT_THAT(Slerp(a, b, 0.5), RotationNear(half, kAlgebraToleranceRad));
+  EXPECT_THAT(Slerp(a, Flip(b), 0.5), RotationNear(half, kAlgebraToleranceRad));
+  EXPECT_THAT(Slerp(Flip(a), b, 0.5), RotationNear(half, kAlgebraToleranceRad));
+  EXPECT_THAT(Slerp(a, b, 0.0), RotationNear(a, kAlgebraToleranceRad));
+  EXPECT_THAT(Slerp(a, b, 1.0), RotationNear(b, kAlgebraToleranceRad));
+  // Between two nearly equal attitudes (1 µas apart) the result is exact too.
+  const Eigen::Quaterniond c = b * ExpSo3(Eigen::Vector3d(0, 4.8e-12, 0));
+  EXPECT_NEAR(AngleBetween(Slerp(b, c, 0.5), b), 2.4e-12, 1e-20);
+}
+
+TEST(WrapPi, MapsIntoTheHalfOpenInterval) {
+  EXPECT_DOUBLE_EQ(WrapPi(kPi), kPi);
+  EXPECT_DOUBLE_EQ(WrapPi(-kPi), kPi);
+  EXPECT_DOUBLE_EQ(WrapPi(3 * kPi), kPi);
+  EXPECT_NEAR(WrapPi(2 * kPi + 0.1), 0.1, 1e-15);
+  EXPECT_NEAR(WrapPi(-kPi - 0.1), kPi - 0.1, 1e-15);
+}
+
+TEST(Euler, QuaternionFromEulerIsRzRyRx) {
+  for (double roll : {-3.0, -0.4, 0.0, 1.2, kPi}) {
+    for (double pitch : {-kPi / 2, -1.0, 0.0, 0.7, kPi / 2}) {
+      for (double yaw : {-kPi + 1e-9, -2.0, 0.0, 0.3, kPi}) {
+        const Eigen::Quaterniond expected(ZyxClosedForm(roll, pitch, yaw));
+        EXPECT_THAT(QuaternionFromEuler({roll, pitch, yaw}), RotationNear(expected, 1e-15));
+      }
+    }
+  }
+}
+
+TEST(Euler, RoundTripsAwayFromGimbalLockReturnTheSameAngles) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> any(-kPi, kPi);
+  std::uniform_real_distribution<double> pitch(-kPi / 2 + 1e-3, kPi / 2 - 1e-3);
+  for (int i = 0; i < 2000; ++i) {
+    const EulerZyx e{any(rng), pitch(rng), any(rng)};
+    for (const Eigen::Quaterniond& q :
+         {QuaternionFromEuler(e), Flip(QuaternionFromEuler(e))}) {
+      const EulerZyx back = EulerFromQuaternion(q);
+      EXPECT_NEAR(WrapPi(back.roll - e.roll), 0, 1e-12);
+      EXPECT_NEAR(back.pitch - e.pitch, 0, 1e-12);
+      EXPECT_NEAR(WrapPi(back.yaw - e.yaw), 0, 1e-12);
+    }
+  }
+}
+
+TEST(Euler, YawAndRollAtPlusMinus180StayInRange) {
+  const EulerZyx e = EulerFromQuaternion(QuaternionFromEuler({kPi, 0.2, kPi}));
+  EXPECT_DOUBLE_EQ(e.roll, kPi);  // (−180°, 180°]: +180°, never −180°
+  EXPECT_DOUBLE_EQ(e.yaw, kPi);
+  EXPECT_NEAR(e.pitch, 0.2, 1e-15);
+  const EulerZyx f = EulerFromQuaternion(QuaternionFromEuler({0, 0, -kPi + 1e-12}));
+  EXPECT_NEAR(f.yaw, -kPi + 1e-12, 1e-15);
+}
+
+TEST(Euler, NearAndAtPitchNinetyTheRotationIsReproduced) {
+  // Close to ±90° the individual angles are ill-defined but the rotation must round-trip.
+  for (double sign : {1.0, -1.0}) {
+    for (double offset : {0.0, 1e-15, 1e-12, 1e-9 * kDegToRad, 1e-6, 1e-3}) {
+      for (double roll : {0.0, 0.5, -2.5}) {
+        for (double yaw : {0.0, 1.0, kPi, -3.0}) {
+          const EulerZyx e{roll, sign * (kPi / 2 - offset), yaw};
+          const Eigen::Quaterniond q = QuaternionFromEuler(e);
+          const EulerZyx back = EulerFromQuaternion(q);
+          SCOPED_TRACE(absl::StrFormat("pitch %.17g roll %g yaw %g", e.pitch, roll, yaw));
+          EXPECT_THAT(QuaternionFromEuler(back), RotationNear(q, 1e-14));
+          EXPECT_LE(std::abs(back.pitch), kPi / 2);
+        }
+      }
+    }
+  }
+  // Exactly at lock: roll = 0 and yaw carries yaw − roll (+90°) or yaw + roll (−90°).
+  const EulerZyx up = EulerFromQuaternion(QuaternionFromEuler({0.5, kPi / 2, 1.0}));
+  EXPECT_EQ(up.roll, 0.0);
+  EXPECT_NEAR(up.yaw, 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(up.pitch, kPi / 2);
+  const EulerZyx down = EulerFromQuaternion(QuaternionFromEuler({0.5, -kPi / 2, 1.0}));
+  EXPECT_EQ(down.roll, 0.0);
+  EXPECT_NEAR(down.yaw, 1.5, 1e-12);
+  EXPECT_DOUBLE_EQ(down.pitch, -kPi / 2);
+}
+
+TEST(So3, ExpMatchesAngleAxisAndLogInvertsIt) {
+  const Eigen::Vector3d axis = Eigen::Vector3d(0.3, -0.5, 0.81).normalized();
+  for (double angle : {0.0, 1e-12, 1e-9, 1e-7, 1e-6, 1e-3, 1.0, 3.0, kPi - 1e-8, kPi}) {
+    SCOPED_TRACE(absl::StrFormat("angle %.17g", angle));
+    const Eigen::Quaterniond q = ExpSo3(angle * axis);
+    EXPECT_THAT(q, IsRotation());
+    EXPECT_THAT(q, RotationNear(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)), 1e-15));
+    const Eigen::Vector3d back = LogSo3(q);
+    // Relative accuracy for small angles; absolute 1e-15 rad elsewhere.
+    EXPECT_NEAR((back - angle * axis).norm(), 0, std::max(1e-15, angle * 1e-15));
+    EXPECT_NEAR(LogSo3(Flip(q)).norm(), angle, std::max(1e-15, angle * 1e-15));
+  }
+  EXPECT_EQ(LogSo3(Eigen::Quaterniond::Identity()).norm(), 0.0);
+  // At exactly π the two rotation vectors ±π·axis are the same rotation.
+  const Eigen::Vector3d at_pi = LogSo3(ExpSo3(kPi * axis));
+  EXPECT_NEAR(at_pi.norm(), kPi, 1e-15);
+  EXPECT_NEAR(std::abs(at_pi.normalized().dot(axis)), 1.0, 1e-15);
+}
+
+TEST(So3, LogOfRandomRotationsRoundTrips) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n(0, 1);
+  for (int i = 0; i < 1000; ++i) {
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized();
+    EXPECT_THAT(ExpSo3(LogSo3(q)), RotationNear(q, kAlgebraToleranceRad));
+    EXPECT_LE(LogSo3(q).norm(), kPi + 1e-15);
+  }
+}
+
+TEST(Canonical, HasNonNegativeScalar) {
+  const Eigen::Quaterniond q(-0.5, 0.5, -0.5, 0.5);
+  EXPECT_GE(Canonical(q).w(), 0);
+  EXPECT_THAT(Canonical(q), RotationNear(q, 0.0));
+}
+
+}  // namespace
+}  // namespace starref
