@@ -26,6 +26,18 @@ struct CalendarDate {
   int year = 0, month = 0, day = 0;
 };
 
+// The first year eraDat calls dubious (release year + 5; 2027 for Debian's ERFA 2.0), so that
+// the warning reads the same for every such year and is given once.
+int FirstDubiousYear() {
+  static const int year = [] {
+    double dat = 0;
+    int y = 2000;
+    while (y < 2200 && eraDat(y, 1, 1, 0.0, &dat) != 1) ++y;
+    return y;
+  }();
+  return year;
+}
+
 CalendarDate CalendarFromMjd(int64_t mjd) {
   CalendarDate c;
   double fd = 0;
@@ -119,10 +131,10 @@ absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
   }
   if (status == 1 && warnings != nullptr) {
     warnings->Add(absl::StrFormat(
-        "ERFA's leap-second table is not known to be valid for %d (eraDat: dubious year); "
-        "TAI-UTC = %.0f s assumed, so a leap second announced since ERFA was released would be "
-        "missing from UTC conversions",
-        c.year, dat));
+        "ERFA's leap-second table is not known to be valid from %d on (eraDat: dubious year); "
+        "TAI-UTC = %.0f s assumed there, so a leap second announced after this ERFA release "
+        "would be missing from UTC conversions",
+        FirstDubiousYear(), dat));
   }
   return dat;
 }

@@ -142,7 +142,10 @@ TEST(TaiMinusUtc, WarnsForDubiousYearsInsteadOfFailing) {
   t = ParseIsoUtc("2035-01-01T00:00:00", &warnings);
   ASSERT_THAT(t, IsOk());
   ASSERT_EQ(warnings.list().size(), 1u);
-  EXPECT_THAT(warnings.list()[0], HasSubstr("not known to be valid for 2035"));
+  EXPECT_THAT(warnings.list()[0], HasSubstr("not known to be valid from 2027 on"));
+  // Every later year gives the same warning, once.
+  ASSERT_THAT(ParseIsoUtc("2036-01-01T00:00:00", &warnings), IsOk());
+  EXPECT_EQ(warnings.list().size(), 1u);
   EXPECT_EQ(t->ns - (64328 - kMjdTaiEpoch) * kNanosPerDay, 37 * kNanosPerSecond);
 }
 
