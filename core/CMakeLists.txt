@@ -1,5 +1,6 @@
 # starref_core: rotations, time, Earth orientation and frames. No gRPC, no storage, no file I/O.
 add_library(starref_core
+  aberration.cc
   checks.cc
   eop.cc
   frames.cc

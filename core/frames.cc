@@ -94,8 +94,9 @@ Eigen::Quaterniond QeiDirect(FrameModel model, TaiTime t, const EarthOrientation
   return QuaternionFromErfa(r);
 }
 
-ReferenceConverter::ReferenceConverter(FrameModel model, double grid_step_s)
-    : model_(model), grid_step_days_(grid_step_s / kSecondsPerDay) {}
+ReferenceConverter::ReferenceConverter(FrameModel model, AberrationTerms aberration,
+                                       double grid_step_s)
+    : model_(model), aberration_(aberration), grid_step_days_(grid_step_s / kSecondsPerDay) {}
 
 const ReferenceConverter::Node& ReferenceConverter::NodeAt(int64_t index) {
   Node& node = cache_[static_cast<size_t>(((index % kCacheSlots) + kCacheSlots) % kCacheSlots)];
@@ -164,8 +165,22 @@ Eigen::Quaterniond ReferenceConverter::Qni(TaiTime t, const GeodeticPosition& po
 
 Eigen::Quaterniond ReferenceConverter::Qns(TaiTime t, const GeodeticPosition& position,
                                            const EarthOrientation& eo,
-                                           const Eigen::Quaterniond& q_is) {
-  return Qni(t, position, eo) * q_is;
+                                           const Eigen::Quaterniond& q_is,
+                                           const Eigen::Vector3d& velocity_ned_mps,
+                                           double* aberration_rad, Warnings* warnings) {
+  const Eigen::Quaterniond q_ei = Qei(t, eo);
+  const Eigen::Quaterniond q_ne = Qne(position);
+  Eigen::Quaterniond q_is_true = q_is;
+  if (aberration_.any()) {
+    ObserverMotion motion = EarthMotion(t, aberration_.annual, warnings);
+    Eigen::Vector3d velocity_ecef = Eigen::Vector3d::Zero();
+    if (aberration_.diurnal) velocity_ecef += DiurnalVelocityEcef(EcefPosition(position));
+    if (aberration_.vehicle) velocity_ecef += q_ne.conjugate() * velocity_ned_mps;
+    AddEarthFixedVelocity(velocity_ecef, q_ei, &motion);
+    q_is_true = CorrectStellarAberration(q_is, motion);
+  }
+  if (aberration_rad != nullptr) *aberration_rad = AngleBetween(q_is_true, q_is);
+  return q_ne * q_ei * q_is_true;
 }
 
 }  // namespace starref

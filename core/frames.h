@@ -18,6 +18,7 @@
 
 #include "Eigen/Geometry"
 #include "absl/status/statusor.h"
+#include "core/aberration.h"
 #include "core/eop.h"
 #include "core/time.h"
 
@@ -66,9 +67,12 @@ class ReferenceConverter {
  public:
   static constexpr double kDefaultGridStepS = 3600.0;
 
-  explicit ReferenceConverter(FrameModel model, double grid_step_s = kDefaultGridStepS);
+  // `aberration` selects the optional stellar-aberration correction of q_is in Qns (off).
+  explicit ReferenceConverter(FrameModel model, AberrationTerms aberration = {},
+                              double grid_step_s = kDefaultGridStepS);
 
   FrameModel model() const { return model_; }
+  const AberrationTerms& aberration() const { return aberration_; }
 
   // q_ei: attitude of the inertial frame relative to the Earth frame, R(q_ei) = C_i^e.
   // The paper's model ignores eo.xp_rad and eo.yp_rad.
@@ -77,9 +81,14 @@ class ReferenceConverter {
   // q_ni = q_ne ⊗ q_ei: attitude of the inertial frame relative to local NED, R = C_i^n.
   Eigen::Quaterniond Qni(TaiTime t, const GeodeticPosition& position, const EarthOrientation& eo);
 
-  // q_ns = q_ni ⊗ q_is: the star tracker's attitude relative to local NED.
+  // q_ns = q_ni ⊗ q_is: the star tracker's attitude relative to local NED. With aberration
+  // terms selected, q_is is first corrected (core/aberration.h); `velocity_ned_mps` is the
+  // vehicle's velocity over the ground (north, east, down), used by the vehicle term only.
+  // The size of the correction, radians, goes to `*aberration_rad` when that is not null.
   Eigen::Quaterniond Qns(TaiTime t, const GeodeticPosition& position, const EarthOrientation& eo,
-                         const Eigen::Quaterniond& q_is);
+                         const Eigen::Quaterniond& q_is,
+                         const Eigen::Vector3d& velocity_ned_mps = Eigen::Vector3d::Zero(),
+                         double* aberration_rad = nullptr, Warnings* warnings = nullptr);
 
  private:
   // One grid node at epoch τ = J2000 + index · step: the quaternion of the slowly varying celestial
@@ -100,6 +109,7 @@ class ReferenceConverter {
   int64_t Stencil(const JulianDate& jd, std::array<double, 4>* weights) const;
 
   FrameModel model_;
+  AberrationTerms aberration_;
   double grid_step_days_;
   std::array<Node, kCacheSlots> cache_;
 };
