@@ -4,6 +4,7 @@
 #include <charconv>
 #include <optional>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/csv_reader.h"
 #include "core/checks.h"
@@ -34,9 +35,10 @@ struct Columns {
   int time, lat, lon, alt;
   std::optional<std::array<int, 4>> q_is;
   std::optional<int> dut1, xp, yp;
+  std::optional<std::array<int, 3>> velocity_ned;
 };
 
-absl::StatusOr<Columns> FindColumns(const CsvReader& csv) {
+absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms& aberration) {
   Columns c;
   ASSIGN_OR_RETURN(c.time, csv.RequiredColumn("time"));
   ASSIGN_OR_RETURN(c.lat, csv.RequiredColumn("lat_deg"));
@@ -51,6 +53,23 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv) {
       RETURN_IF_ERROR(csv.RequiredColumn(name).status());
     }
     c.q_is = std::array<int, 4>{*qw, *qx, *qy, *qz};
+  }
+  if (aberration.any() && !c.q_is) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s:1: --aberration corrects q_is, but the file has no qw, qx, qy, qz columns", csv.name()));
+  }
+  if (aberration.vehicle) {
+    std::array<int, 3> v;
+    for (int k = 0; k < 3; ++k) {
+      const char* name = std::array{"vel_n_mps", "vel_e_mps", "vel_d_mps"}[k];
+      absl::StatusOr<int> column = csv.RequiredColumn(name);
+      if (!column.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(column.status().message(), " (needed by --aberration vehicle)"));
+      }
+      v[k] = *column;
+    }
+    c.velocity_ned = v;
   }
   c.dut1 = csv.Column("dut1_s");
   c.xp = csv.Column("xp_arcsec");
@@ -71,7 +90,7 @@ absl::StatusOr<std::optional<double>> OptionalNumber(const CsvReader& csv,
 absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name,
                         std::ostream& out, Warnings* warnings) {
   ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&in, in_name));
-  ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv));
+  ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv, options.aberration));
 
   std::string header;
   for (const std::string& h : csv.header()) {
@@ -80,9 +99,10 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
   }
   header += ",ni_qw,ni_qx,ni_qy,ni_qz";
   if (cols.q_is) header += ",ns_qw,ns_qx,ns_qy,ns_qz,roll_deg,pitch_deg,yaw_deg";
+  if (options.aberration.any()) header += ",aberration_arcsec";
   out << header << '\n';
 
-  ReferenceConverter converter(options.frame_model);
+  ReferenceConverter converter(options.frame_model, options.aberration);
   const EarthOrientationProvider eop(options.eop_table, options.eop_constants, options.eop_outside);
   std::optional<TaiTime> first_posix_utc;  // the first numeric UTC time, for the leap-second check
   std::string row;
@@ -134,12 +154,23 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
       absl::StatusOr<Eigen::Quaterniond> q_is =
           NormalizedUnitQuaternion(c[0], c[1], c[2], c[3], "q_is");
       if (!q_is.ok()) return at((*cols.q_is)[0], q_is.status());
-      const Eigen::Quaterniond q_ns = q_ni * *q_is;
+      Eigen::Vector3d velocity_ned = Eigen::Vector3d::Zero();
+      if (cols.velocity_ned) {
+        for (int k = 0; k < 3; ++k) {
+          ASSIGN_OR_RETURN(velocity_ned[k], csv.Number((*cols.velocity_ned)[k]));
+        }
+      }
+      double aberration_rad = 0;
+      const Eigen::Quaterniond q_ns =
+          options.aberration.any()
+              ? converter.Qns(*t, position, *eo, *q_is, velocity_ned, &aberration_rad, warnings)
+              : q_ni * *q_is;
       AppendQuaternion(&row, q_ns);
       const EulerZyx e = EulerFromQuaternion(q_ns);
       AppendNumber(&row, e.roll * kRadToDeg);
       AppendNumber(&row, e.pitch * kRadToDeg);
       AppendNumber(&row, e.yaw * kRadToDeg);
+      if (options.aberration.any()) AppendNumber(&row, aberration_rad * kRadToArcsec);
     }
     row.push_back('\n');
     out << row;

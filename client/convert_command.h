@@ -4,6 +4,9 @@
 // dut1_s, xp_arcsec, yp_arcsec (override the table and the constants for that row).
 // Output: the input columns, then ni_qw..ni_qz (q_ni, w ≥ 0) and, where q_is was given,
 // ns_qw..ns_qz (w ≥ 0) and roll_deg, pitch_deg, yaw_deg of q_ns.
+// With an aberration correction selected, q_ns uses the corrected q_is and a last column,
+// aberration_arcsec, gives the size of the correction; the vehicle term reads the velocity over
+// the ground from vel_n_mps, vel_e_mps, vel_d_mps.
 #ifndef STARREF_CLIENT_CONVERT_COMMAND_H_
 #define STARREF_CLIENT_CONVERT_COMMAND_H_
 
@@ -25,6 +28,7 @@ struct ConvertOptions {
   const EopTable* eop_table = nullptr;  // may be null
   EopConstants eop_constants;
   EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
+  AberrationTerms aberration;
 };
 
 // Converts every row of `in` (named `in_name` in messages) to `out`. Stops at the first bad row

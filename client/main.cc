@@ -2,6 +2,7 @@
 //
 //   starref convert --in F --out F [--time-scale gps|tai|utc|tt] [--frame-model iau2006|paper]
 //                   [--eop FILE] [--dut1 S] [--xp ARCSEC] [--yp ARCSEC] [--eop-outside nearest|error]
+//                   [--aberration none|all|annual,diurnal,vehicle]
 //
 // Flags are spelled with hyphens as in DESIGN §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
@@ -30,6 +31,8 @@ ABSL_FLAG(std::string, frame_model, "iau2006", "inertial to Earth model: iau2006
 ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A)");
 ABSL_FLAG(std::string, eop_outside, "nearest",
           "for times outside the --eop table: nearest (warn, use the nearest row) or error");
+ABSL_FLAG(std::string, aberration, "none",
+          "correct q_is for stellar aberration: none, all, or any of annual,diurnal,vehicle");
 ABSL_FLAG(std::string, dut1, "", "constant UT1-UTC in seconds (overrides the table)");
 ABSL_FLAG(std::string, xp, "", "constant polar motion x in arcseconds (overrides the table)");
 ABSL_FLAG(std::string, yp, "", "constant polar motion y in arcseconds (overrides the table)");
@@ -76,6 +79,7 @@ absl::Status Convert(Warnings* warnings) {
   ASSIGN_OR_RETURN(options.time_scale, ParseTimeScale(absl::GetFlag(FLAGS_time_scale)));
   ASSIGN_OR_RETURN(options.frame_model, ParseFrameModel(absl::GetFlag(FLAGS_frame_model)));
   ASSIGN_OR_RETURN(options.eop_outside, ParseEopOutsidePolicy(absl::GetFlag(FLAGS_eop_outside)));
+  ASSIGN_OR_RETURN(options.aberration, ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)));
   ASSIGN_OR_RETURN(options.eop_constants.dut1_s, OptionalNumberFlag(absl::GetFlag(FLAGS_dut1), "dut1"));
   ASSIGN_OR_RETURN(options.eop_constants.xp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_xp), "xp"));
   ASSIGN_OR_RETURN(options.eop_constants.yp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_yp), "yp"));

@@ -207,6 +207,33 @@ TEST(ConvertCli, RefusesANumericUtcStreamAcrossALeapSecondButAcceptsIsoStrings) 
   EXPECT_EQ(ParseCsv(iso.out).rows.size(), 3u);
 }
 
+TEST(ConvertCli, AberrationCorrectionAddsItsSizeAndNeedsVelocityForTheVehicleTerm) {
+  const std::string dir = ScratchDir("convert_aberration");
+  WriteWholeFile(dir + "/in.csv",
+                 "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz,vel_n_mps,vel_e_mps,vel_d_mps\n"
+                 "1250366418.5,34.2,108.9,4000,0.5,0.5,0.5,0.5,200,0,0\n"
+                 "1250366418.54,34.2,108.9,4000,-0.5,0.5,-0.5,0.5,200,0,0\n");
+  const std::vector<std::string> base = {"convert", "--in", dir + "/in.csv", "--dut1", "0", "--xp", "0", "--yp", "0"};
+  std::vector<std::string> args = base;
+  args.insert(args.end(), {"--aberration", "all"});
+  const CliResult all = RunCli(dir, StarrefBinary(), args);
+  ASSERT_EQ(all.exit_code, 0) << all.err;
+  const Table with = ParseCsv(all.out);
+  ASSERT_EQ(with.header.back(), "aberration_arcsec");
+  const Table without = ParseCsv(RunCli(dir, StarrefBinary(), base).out);
+  for (size_t i = 0; i < 2; ++i) {
+    const double size = with.Num(i, "aberration_arcsec");
+    EXPECT_GT(size, 0.0);
+    EXPECT_LT(size, 21.0);
+    EXPECT_NEAR(AngleBetween(with.Quat(i, "ns_q"), without.Quat(i, "ns_q")) * kRadToArcsec, size, 1e-6);
+  }
+  WriteWholeFile(dir + "/novel.csv", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418.5,34.2,108.9,4000,1,0,0,0\n");
+  const CliResult missing = RunCli(dir, StarrefBinary(),
+                                   {"convert", "--in", dir + "/novel.csv", "--aberration", "vehicle", "--dut1", "0"});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_THAT(missing.err, HasSubstr("missing column \"vel_n_mps\" (needed by --aberration vehicle)"));
+}
+
 TEST(ConvertCli, UnknownCommandsAndFlagsAreUsageErrors) {
   const std::string dir = ScratchDir("convert_usage");
   EXPECT_EQ(RunCli(dir, StarrefBinary(), {"frobnicate"}).exit_code, 2);
