@@ -1,0 +1,7 @@
+# Benchmarks: run by `make bench` (scripts/bench), never by `make test`.
+add_executable(conversion_bench conversion_bench.cc)
+target_link_libraries(conversion_bench PRIVATE starref_core benchmark::benchmark PkgConfig::ERFA
+                      absl::str_format)
+
+add_executable(interpolation_error interpolation_error.cc)
+target_link_libraries(interpolation_error PRIVATE starref_core PkgConfig::ERFA absl::str_format)
