@@ -163,7 +163,7 @@ TEST_P(ConvertCliBadInput, FailsWithOneLineNamingFileLineAndColumn) {
   EXPECT_THAT(r.ErrLines()[0], MatchesRegex(std::string(".*") + c.message + ".*"));
 }
 
-constexpr char kHeader[] = "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n";
+void PrintTo(const BadInput& b, std::ostream* os) { *os << b.name; }
 
 INSTANTIATE_TEST_SUITE_P(
     Cases, ConvertCliBadInput,
