@@ -1,10 +1,14 @@
 # starref_core: rotations, time, Earth orientation and frames. No gRPC, no storage, no file I/O.
 add_library(starref_core
   aberration.cc
+  align.cc
+  estimation.cc
+  noise_model.cc
   checks.cc
   eop.cc
   frames.cc
   rotation.cc
+  sim.cc
   time.cc
   warnings.cc
 )

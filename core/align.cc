@@ -1,0 +1,139 @@
+#include "core/align.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+#include "core/rotation.h"
+#include "core/units.h"
+
+namespace starref {
+namespace {
+
+// Beyond this many buffered INS samples (about 45 min at 400 Hz) the oldest are dropped, so a
+// client that sends only INS cannot grow the buffer without bound.
+constexpr size_t kMaxBufferedIns = 1 << 20;
+
+Eigen::Vector3d BodyRate(const InsSample& a, const InsSample& b) {
+  const double dt = b.t.SecondsSince(a.t);
+  return LogSo3(a.q_ng.conjugate() * b.q_ng) / dt;
+}
+
+}  // namespace
+
+GeodeticPosition InterpolatePosition(const GeodeticPosition& a, const GeodeticPosition& b, double f) {
+  const double dlon = WrapPi(b.lon_rad - a.lon_rad);
+  return {a.lat_rad + f * (b.lat_rad - a.lat_rad), WrapPi(a.lon_rad + f * dlon),
+          a.alt_m + f * (b.alt_m - a.alt_m)};
+}
+
+EpochAligner::EpochAligner(AlignmentOptions options)
+    : options_(options),
+      offset_ns_(std::llround(options.time_offset_s * 1e9)),
+      gap_ns_(std::llround(options.max_gap_s * 1e9)) {}
+
+absl::Status EpochAligner::AddIns(const InsSample& sample) {
+  if (have_ins_ && sample.t <= last_ins_) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "INS sample %d at %s is not after the previous one at %s; times must be strictly "
+        "increasing",
+        ins_count_, FormatIsoUtc(sample.t), FormatIsoUtc(last_ins_)));
+  }
+  have_ins_ = true;
+  last_ins_ = sample.t;
+  ++ins_count_;
+  ins_.push_back(sample);
+  if (ins_.size() > kMaxBufferedIns) ins_.pop_front();
+  Process();
+  return absl::OkStatus();
+}
+
+absl::Status EpochAligner::AddIhdst(const IhdstSample& sample) {
+  if (have_ihdst_ && sample.t <= last_ihdst_) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "IHDST sample %d at %s is not after the previous one at %s; times must be strictly "
+        "increasing",
+        ihdst_count_, FormatIsoUtc(sample.t), FormatIsoUtc(last_ihdst_)));
+  }
+  have_ihdst_ = true;
+  last_ihdst_ = sample.t;
+  ++ihdst_count_;
+  if (!sample.valid) {
+    ++invalid_;
+    return absl::OkStatus();
+  }
+  pending_.push_back(sample);
+  Process();
+  return absl::OkStatus();
+}
+
+void EpochAligner::Finish() {
+  finished_ = true;
+  Process();
+}
+
+std::vector<PairedEpoch> EpochAligner::TakePaired() {
+  std::vector<PairedEpoch> out;
+  out.swap(ready_);
+  return out;
+}
+
+void EpochAligner::Process() {
+  while (!pending_.empty()) {
+    const IhdstSample& e = pending_.front();
+    const int64_t u = e.t.ns - offset_ns_;  // the INS clock's reading for this epoch
+    const auto after = std::lower_bound(ins_.begin(), ins_.end(), u,
+                                        [](const InsSample& s, int64_t v) { return s.t.ns < v; });
+    if (after == ins_.end()) {
+      if (!finished_) break;  // a later INS sample may still bracket it
+      ++unpaired_;
+      pending_.pop_front();
+      continue;
+    }
+    if (after == ins_.begin() && after->t.ns != u) {  // nothing before it will ever come
+      ++unpaired_;
+      pending_.pop_front();
+      continue;
+    }
+    const InsSample& b = *after;
+    const InsSample& a = after->t.ns == u ? b : *(after - 1);
+    if (u - a.t.ns > gap_ns_ || b.t.ns - u > gap_ns_) {
+      ++unpaired_;
+      pending_.pop_front();
+      continue;
+    }
+    PairedEpoch p;
+    p.t = e.t;
+    p.q_is = e.q_is;
+    if (&a == &b) {
+      p.q_ng = b.q_ng;
+      p.position = b.position;
+      if (after + 1 != ins_.end()) {
+        p.rate_g = BodyRate(b, *(after + 1));
+      } else if (after != ins_.begin()) {
+        p.rate_g = BodyRate(*(after - 1), b);
+      } else {
+        p.rate_g.setZero();
+      }
+    } else {
+      const double f = static_cast<double>(u - a.t.ns) / static_cast<double>(b.t.ns - a.t.ns);
+      p.q_ng = Slerp(a.q_ng, b.q_ng, f);
+      p.position = InterpolatePosition(a.position, b.position, f);
+      // A constant rate about ω between a and b leaves ω the same in every frame along the arc.
+      p.rate_g = BodyRate(a, b);
+    }
+    ready_.push_back(p);
+    pending_.pop_front();
+  }
+  Prune();
+}
+
+void EpochAligner::Prune() {
+  // Later epochs read the INS at u > (oldest pending, or last IHDST epoch) − τ: keep the last
+  // sample at or before that and everything after.
+  if (!have_ihdst_) return;
+  const int64_t horizon = (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_;
+  while (ins_.size() >= 2 && ins_[1].t.ns <= horizon) ins_.pop_front();
+}
+
+}  // namespace starref

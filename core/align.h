@@ -1,0 +1,89 @@
+// align.h — pairing IHDST epochs with the INS attitude at the same instant (DESIGN §5).
+//
+// The INS usually runs faster than the tracker (100–400 Hz against 25 Hz). Each IHDST epoch t is
+// paired with the INS attitude at t by slerp between the two bracketing INS samples (any input
+// sign), and the position by linear interpolation. With a time offset τ, the INS sample stamped u
+// describes the instant u + τ of the IHDST's clock, so epoch t reads the INS at u = t − τ. An
+// epoch whose bracketing INS samples are not both within `max_gap_s` of it is not paired, and is
+// counted. Streams are pushed in any interleaving; each must be strictly increasing in time.
+#ifndef STARREF_CORE_ALIGN_H_
+#define STARREF_CORE_ALIGN_H_
+
+#include <cstdint>
+#include <deque>
+#include <vector>
+
+#include "Eigen/Geometry"
+#include "absl/status/status.h"
+#include "core/frames.h"
+#include "core/time.h"
+
+namespace starref {
+
+struct IhdstSample {
+  TaiTime t;
+  Eigen::Quaterniond q_is;  // attitude of s relative to i
+  bool valid = true;        // the tracker's own validity flag; invalid epochs are skipped
+};
+
+struct InsSample {
+  TaiTime t;
+  Eigen::Quaterniond q_ng;  // attitude of g relative to n' (the INS's navigation frame)
+  GeodeticPosition position;
+};
+
+struct PairedEpoch {
+  TaiTime t;                 // the IHDST epoch
+  Eigen::Quaterniond q_is;
+  Eigen::Quaterniond q_ng;   // INS attitude interpolated to t
+  GeodeticPosition position;
+  Eigen::Vector3d rate_g;    // INS body angular rate at t, g frame, rad/s (for the time offset)
+};
+
+struct AlignmentOptions {
+  double time_offset_s = 0;  // τ of DESIGN §5
+  double max_gap_s = 0.05;
+};
+
+class EpochAligner {
+ public:
+  explicit EpochAligner(AlignmentOptions options);
+
+  // InvalidArgument if a sample is not strictly after the previous one of its stream; the
+  // aligner is then unchanged.
+  absl::Status AddIns(const InsSample& sample);
+  absl::Status AddIhdst(const IhdstSample& sample);
+
+  // No more samples will come: every pending epoch is decided.
+  void Finish();
+
+  // The epochs paired since the last call, in time order.
+  std::vector<PairedEpoch> TakePaired();
+
+  int64_t unpaired() const { return unpaired_; }
+  int64_t invalid() const { return invalid_; }
+  int64_t ins_count() const { return ins_count_; }
+  int64_t ihdst_count() const { return ihdst_count_; }
+
+ private:
+  void Process();
+  void Prune();
+
+  AlignmentOptions options_;
+  int64_t offset_ns_;
+  int64_t gap_ns_;
+  std::deque<InsSample> ins_;
+  std::deque<IhdstSample> pending_;
+  std::vector<PairedEpoch> ready_;
+  bool finished_ = false;
+  bool have_ins_ = false, have_ihdst_ = false;
+  TaiTime last_ins_, last_ihdst_;
+  int64_t unpaired_ = 0, invalid_ = 0, ins_count_ = 0, ihdst_count_ = 0;
+};
+
+// Linear interpolation of two positions at fraction f, taking the short way across ±180°.
+GeodeticPosition InterpolatePosition(const GeodeticPosition& a, const GeodeticPosition& b, double f);
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_ALIGN_H_

@@ -1,0 +1,430 @@
+#include "core/estimation.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "Eigen/Eigenvalues"
+#include "Eigen/SVD"
+#include "absl/strings/str_format.h"
+#include "core/units.h"
+
+namespace starref {
+namespace {
+
+using Matrix9d = Eigen::Matrix<double, 9, 9>;
+using Vector9d = Eigen::Matrix<double, 9, 1>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+Eigen::Vector4d Coeffs(const Eigen::Quaterniond& q) { return {q.w(), q.x(), q.y(), q.z()}; }
+Eigen::Quaterniond FromCoeffs(const Eigen::Vector4d& v) {
+  return Eigen::Quaterniond(v[0], v[1], v[2], v[3]).normalized();
+}
+
+// The representative of q on the same side as `ref` (non-negative dot product).
+Eigen::Quaterniond NearestSign(const Eigen::Quaterniond& q, const Eigen::Quaterniond& ref) {
+  return q.dot(ref) < 0 ? Eigen::Quaterniond(-q.w(), -q.x(), -q.y(), -q.z()) : q;
+}
+
+Eigen::Matrix3d InsCovariance(const EstimationEpoch& e) {
+  const auto& c = e.ins_cov;
+  Eigen::Matrix3d m;
+  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];
+  return m;
+}
+
+// The nearest rotation to a 3×3 matrix (SVD with the determinant forced to +1).
+Eigen::Matrix3d ProjectToRotation(const Eigen::Matrix3d& m) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return svd.matrixU() * d * svd.matrixV().transpose();
+}
+
+// The sign s_i that puts q_A ⊗ q_X and q_Y ⊗ q_B on the same side.
+double EpochSign(const EstimationEpoch& e, const Eigen::Quaterniond& q_x,
+                 const Eigen::Quaterniond& q_y) {
+  return (e.q_a * q_x).coeffs().dot((q_y * e.q_b).coeffs()) < 0 ? -1.0 : 1.0;
+}
+
+// The residual rotation vector of one epoch, g frame, and the quantities its Jacobian needs.
+struct EpochTerms {
+  Eigen::Vector3d e;
+  Eigen::Matrix3d r_yb;  // C of q_y ⊗ q_b(τ)
+};
+
+EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x,
+                 const Eigen::Quaterniond& q_y, double dtau) {
+  Eigen::Quaterniond q_b = ep.q_b;
+  if (dtau != 0) q_b = q_b * ExpSo3(-ep.rate_g * dtau);
+  const Eigen::Quaterniond yb = q_y * q_b;
+  return {LogSo3((ep.q_a * q_x).conjugate() * yb), yb.toRotationMatrix()};
+}
+
+// Accumulates H = Σ Jᵀ W J and g = Σ Jᵀ W e over the selected epochs (the MLE's normal equations;
+// with unit weights, the CLS's). n = 6 or 7 (with τ).
+struct NormalEquations {
+  Eigen::MatrixXd h;
+  Eigen::VectorXd g;
+  double cost = 0;
+};
+
+NormalEquations Accumulate(std::span<const EstimationEpoch> epochs, const std::vector<bool>* skip,
+                           const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
+                           const NoiseModel& noise, bool with_tau, bool unit_weights,
+                           bool residuals) {
+  const int n = with_tau ? 7 : 6;
+  NormalEquations ne{Eigen::MatrixXd::Zero(n, n), Eigen::VectorXd::Zero(n), 0};
+  const Eigen::Matrix3d r_x = q_x.toRotationMatrix();
+  const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
+  Eigen::Matrix3d hxx = Eigen::Matrix3d::Zero(), hxy = Eigen::Matrix3d::Zero(),
+                  hyy = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d hxt = Eigen::Vector3d::Zero(), hyt = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gx = Eigen::Vector3d::Zero(), gy = Eigen::Vector3d::Zero();
+  double htt = 0, gt = 0;
+  for (size_t i = 0; i < epochs.size(); ++i) {
+    if (skip != nullptr && (*skip)[i]) continue;
+    const EstimationEpoch& ep = epochs[i];
+    const EpochTerms t = Terms(ep, q_x, q_y, dtau);
+    const Eigen::Matrix3d w =
+        unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
+    // J = [−I, R_ybᵀ, −ω]
+    const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
+    hxx += w;
+    hxy -= w_ryb;
+    hyy += t.r_yb * w_ryb;
+    if (residuals) {
+      const Eigen::Vector3d we = w * t.e;
+      gx -= we;
+      gy += t.r_yb * we;
+      ne.cost += t.e.dot(we);
+      if (with_tau) gt -= ep.rate_g.dot(we);
+    }
+    if (with_tau) {
+      const Eigen::Vector3d ww = w * ep.rate_g;
+      hxt += ww;
+      hyt -= t.r_yb * ww;
+      htt += ep.rate_g.dot(ww);
+    }
+  }
+  ne.h.block<3, 3>(0, 0) = hxx;
+  ne.h.block<3, 3>(0, 3) = hxy;
+  ne.h.block<3, 3>(3, 0) = hxy.transpose();
+  ne.h.block<3, 3>(3, 3) = hyy;
+  ne.g.segment<3>(0) = gx;
+  ne.g.segment<3>(3) = gy;
+  if (with_tau) {
+    ne.h.block<3, 1>(0, 6) = hxt;
+    ne.h.block<1, 3>(6, 0) = hxt.transpose();
+    ne.h.block<3, 1>(3, 6) = hyt;
+    ne.h.block<1, 3>(6, 3) = hyt.transpose();
+    ne.h(6, 6) = htt;
+    ne.g[6] = gt;
+  }
+  return ne;
+}
+
+// Inverse of a symmetric positive semi-definite matrix with eigenvalues floored at 1e-15 of the
+// largest: an unobservable direction gets a huge variance instead of a division by zero.
+Eigen::MatrixXd FlooredInverse(const Eigen::MatrixXd& h) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
+  const double top = std::max(eig.eigenvalues().maxCoeff(), 1e-300);
+  Eigen::VectorXd inv = eig.eigenvalues().unaryExpr([&](double l) { return 1.0 / std::max(l, 1e-15 * top); });
+  return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+}
+
+// Minimum-norm Gauss–Newton step: directions with eigenvalue below 1e-12 of the largest stay put.
+Eigen::VectorXd MinimumNormStep(const Eigen::MatrixXd& h, const Eigen::VectorXd& g) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
+  const double top = std::max(eig.eigenvalues().maxCoeff(), 1e-300);
+  Eigen::VectorXd coef = eig.eigenvectors().transpose() * (-g);
+  for (int i = 0; i < coef.size(); ++i) {
+    const double l = eig.eigenvalues()[i];
+    coef[i] = l > 1e-12 * top ? coef[i] / l : 0.0;
+  }
+  return eig.eigenvectors() * coef;
+}
+
+// σ of the Euler angles of q ⊗ Exp(δ) (right) or Exp(δ) ⊗ q (left) for a δ covariance.
+Eigen::Vector3d EulerSigma(const Eigen::Quaterniond& q, const Eigen::Matrix3d& cov, bool right) {
+  constexpr double h = 1e-6;
+  Eigen::Matrix3d j;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3d d = Eigen::Vector3d::Unit(k) * h;
+    const Eigen::Quaterniond plus = right ? q * ExpSo3(d) : ExpSo3(d) * q;
+    const Eigen::Quaterniond minus = right ? q * ExpSo3(-d) : ExpSo3(-d) * q;
+    const EulerZyx a = EulerFromQuaternion(plus), b = EulerFromQuaternion(minus);
+    j.col(k) = Eigen::Vector3d(WrapPi(a.roll - b.roll), WrapPi(a.pitch - b.pitch),
+                               WrapPi(a.yaw - b.yaw)) / (2 * h);
+  }
+  const Eigen::Matrix3d c = j * cov * j.transpose();
+  return c.diagonal().cwiseMax(0).cwiseSqrt().cwiseMin(kPi);
+}
+
+void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
+  est->covariance = covariance;
+  est->x_euler_sigma = EulerSigma(est->q_x, covariance.block<3, 3>(0, 0), /*right=*/true);
+  est->y_euler_sigma = EulerSigma(est->q_y, covariance.block<3, 3>(3, 3), /*right=*/false);
+  est->time_offset_sigma_s =
+      covariance.rows() > 6 ? std::sqrt(std::max(covariance(6, 6), 0.0)) : 0.0;
+  const Matrix6d p6 = covariance.block<6, 6>(0, 0);
+  est->observability = ClassifyObservability(p6, &est->sigma_ratio, &est->sigma_worst_rad);
+}
+
+}  // namespace
+
+absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name) {
+  if (name == "mle") return EstimationMethod::kMle;
+  if (name == "cls") return EstimationMethod::kCls;
+  return absl::InvalidArgumentError(absl::StrFormat("method = \"%s\"; must be mle or cls", name));
+}
+
+absl::string_view ObservabilityName(Observability o) {
+  switch (o) {
+    case Observability::kOk: return "OBSERVABILITY_OK";
+    case Observability::kWeak: return "OBSERVABILITY_WEAK";
+    case Observability::kNotObservable: return "OBSERVABILITY_NOT_OBSERVABLE";
+  }
+  return "OBSERVABILITY_UNSPECIFIED";
+}
+
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
+                                    const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
+                                    const NoiseModel& noise) {
+  const EulerZyx e = EulerFromQuaternion(q_b);
+  const Eigen::Matrix3d c = noise.InsCovariance(e.roll, e.pitch);
+  return {t_ns, q_a, q_b, rate_g, {c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)}};
+}
+
+Eigen::Matrix4d LeftMultiplication(const Eigen::Quaterniond& p) {
+  Eigen::Matrix4d l;
+  l << p.w(), -p.x(), -p.y(), -p.z(),  //
+      p.x(), p.w(), -p.z(), p.y(),     //
+      p.y(), p.z(), p.w(), -p.x(),     //
+      p.z(), -p.y(), p.x(), p.w();
+  return l;
+}
+
+Eigen::Matrix4d RightMultiplication(const Eigen::Quaterniond& q) {
+  Eigen::Matrix4d r;
+  r << q.w(), -q.x(), -q.y(), -q.z(),  //
+      q.x(), q.w(), q.z(), -q.y(),     //
+      q.y(), -q.z(), q.w(), q.x(),     //
+      q.z(), q.y(), -q.x(), q.w();
+  return r;
+}
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> SignFreeEstimate(const Matrix9d& kron_sum) {
+  // Σ tr(Xᵀ A_iᵀ Y B_i) = vec(X)ᵀ C vec(Y), C[(a,b)→3a+b][(c,d)→3d+c] = Σ A_cb B_da, which is
+  // kron_sum[3b+c][3a+d] with kron_sum = Σ vec(A) vec(B)ᵀ (column-major vecs).
+  Matrix9d c;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b)
+      for (int cc = 0; cc < 3; ++cc)
+        for (int d = 0; d < 3; ++d) c(3 * a + b, 3 * d + cc) = kron_sum(3 * b + cc, 3 * a + d);
+  Eigen::JacobiSVD<Matrix9d> svd(c, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d x = Eigen::Map<const Eigen::Matrix3d>(svd.matrixU().col(0).data());
+  Eigen::Matrix3d y = Eigen::Map<const Eigen::Matrix3d>(svd.matrixV().col(0).data());
+  if (x.determinant() < 0) {  // (−x, −y) is the same singular pair
+    x = -x;
+    y = -y;
+  }
+  return {Eigen::Quaterniond(ProjectToRotation(x)), Eigen::Quaterniond(ProjectToRotation(y))};
+}
+
+Eigen::Matrix4d KFromSignedSum(const Eigen::Matrix4d& sign_sum) {
+  static const std::array<Eigen::Matrix4d, 16> basis = [] {
+    std::array<Eigen::Matrix4d, 16> b;
+    for (int k = 0; k < 4; ++k)
+      for (int l = 0; l < 4; ++l) {
+        const Eigen::Vector4d ek = Eigen::Vector4d::Unit(k), el = Eigen::Vector4d::Unit(l);
+        const Eigen::Quaterniond qk(ek[0], ek[1], ek[2], ek[3]), ql(el[0], el[1], el[2], el[3]);
+        b[4 * k + l] = LeftMultiplication(qk).transpose() * RightMultiplication(ql);
+      }
+    return b;
+  }();
+  Eigen::Matrix4d k = Eigen::Matrix4d::Zero();
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) k += sign_sum(i, j) * basis[4 * i + j];
+  return k;
+}
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromK(const Eigen::Matrix4d& k) {
+  Eigen::JacobiSVD<Eigen::Matrix4d> svd(k, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  return {FromCoeffs(svd.matrixU().col(0)), FromCoeffs(svd.matrixV().col(0))};
+}
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen::Matrix4d& k) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> p(k * k.transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> q(k.transpose() * k);
+  const Eigen::Vector4d x = p.eigenvectors().col(3);  // eigenvalues ascend
+  Eigen::Vector4d y = q.eigenvectors().col(3);
+  if (x.dot(k * y) < 0) y = -y;  // the pair must give xᵀ K y > 0
+  return {FromCoeffs(x), FromCoeffs(y)};
+}
+
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs,
+                                  const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+                                  const NoiseModel& noise, bool with_time_offset) {
+  return Accumulate(epochs, nullptr, q_x, q_y, 0, noise, with_time_offset, false, false).h;
+}
+
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
+                                     const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+                                     const NoiseModel& noise) {
+  const Eigen::MatrixXd p = FlooredInverse(InformationMatrix(epochs, q_x, q_y, noise, false));
+  return {EulerSigma(q_x, p.block<3, 3>(0, 0), true), EulerSigma(q_y, p.block<3, 3>(3, 3), false)};
+}
+
+Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio,
+                                    double* sigma_worst_rad) {
+  Eigen::SelfAdjointEigenSolver<Matrix6d> eig(covariance);
+  const double worst = std::sqrt(std::max(eig.eigenvalues().maxCoeff(), 0.0));
+  const double best = std::sqrt(std::max(eig.eigenvalues().minCoeff(), 1e-300));
+  const double ratio = worst / best;
+  if (sigma_ratio != nullptr) *sigma_ratio = ratio;
+  if (sigma_worst_rad != nullptr) *sigma_worst_rad = worst;
+  if (ratio <= 20 && worst <= 0.1 * kDegToRad) return Observability::kOk;
+  if (ratio <= 1000 && worst <= 1.0 * kDegToRad) return Observability::kWeak;
+  return Observability::kNotObservable;
+}
+
+DecouplingEstimator::DecouplingEstimator(EstimatorOptions options) : options_(options) {}
+
+void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
+  if (batch.empty()) return;
+  for (const EstimationEpoch& e : batch) {
+    const Eigen::Matrix3d a = e.q_a.toRotationMatrix();
+    const Eigen::Matrix3d b = e.q_b.toRotationMatrix();
+    kron_sum_.noalias() += Eigen::Map<const Vector9d>(a.data()) *
+                           Eigen::Map<const Vector9d>(b.data()).transpose();
+  }
+  // Resolve this batch's signs against the sign-free estimate of everything so far, keeping the
+  // representatives continuous so that earlier signs stay valid.
+  auto [x, y] = SignFreeEstimate(kron_sum_);
+  if (have_ref_) {
+    x = NearestSign(x, ref_x_);
+    y = NearestSign(y, ref_y_);
+  }
+  ref_x_ = x;
+  ref_y_ = y;
+  have_ref_ = true;
+  for (const EstimationEpoch& e : batch) {
+    sign_sum_.noalias() += EpochSign(e, x, y) * Coeffs(e.q_a) * Coeffs(e.q_b).transpose();
+  }
+  epochs_.insert(epochs_.end(), batch.begin(), batch.end());
+  outlier_.resize(epochs_.size(), false);
+}
+
+absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
+  if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
+  Estimate est;
+  std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
+  est.q_x = NearestSign(est.q_x, ref_x_);
+  est.q_y = NearestSign(est.q_y, ref_y_);
+  est.time_offset_s = options_.pairing_time_offset_s;
+  est.epochs_used = static_cast<int64_t>(epochs_.size());
+  const Eigen::MatrixXd h = InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false);
+  FillUncertainty(FlooredInverse(h), &est);
+  return est;
+}
+
+absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
+  if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs to estimate from");
+  if (options_.estimate_time_offset && options_.method != EstimationMethod::kMle) {
+    return absl::InvalidArgumentError("estimating the time offset needs method mle");
+  }
+  const bool with_tau = options_.estimate_time_offset;
+  const NoiseModel& noise = options_.noise;
+  std::fill(outlier_.begin(), outlier_.end(), false);
+
+  // Closed-form start over inliers, signs against the sign-free form.
+  const auto cls = [&](Eigen::Quaterniond* qx, Eigen::Quaterniond* qy) {
+    Matrix9d kron = Matrix9d::Zero();
+    for (size_t i = 0; i < epochs_.size(); ++i) {
+      if (outlier_[i]) continue;
+      const Eigen::Matrix3d a = epochs_[i].q_a.toRotationMatrix();
+      const Eigen::Matrix3d b = epochs_[i].q_b.toRotationMatrix();
+      kron.noalias() += Eigen::Map<const Vector9d>(a.data()) * Eigen::Map<const Vector9d>(b.data()).transpose();
+    }
+    const auto [x0, y0] = SignFreeEstimate(kron);
+    Eigen::Matrix4d sum = Eigen::Matrix4d::Zero();
+    for (size_t i = 0; i < epochs_.size(); ++i) {
+      if (outlier_[i]) continue;
+      sum.noalias() += EpochSign(epochs_[i], x0, y0) * Coeffs(epochs_[i].q_a) * Coeffs(epochs_[i].q_b).transpose();
+    }
+    std::tie(*qx, *qy) = ClsFromK(KFromSignedSum(sum));
+  };
+
+  Estimate est;
+  double dtau = 0;
+  int total_iterations = 0;
+  cls(&est.q_x, &est.q_y);
+  for (int round = 0; round < 10; ++round) {
+    if (options_.method == EstimationMethod::kMle) {
+      for (int it = 0; it < options_.max_iterations; ++it, ++total_iterations) {
+        const NormalEquations ne =
+            Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true);
+        const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
+        est.q_x = (est.q_x * ExpSo3(step.segment<3>(0))).normalized();
+        est.q_y = (ExpSo3(step.segment<3>(3)) * est.q_y).normalized();
+        if (with_tau) dtau += step[6];
+        if (step.segment<6>(0).norm() < 1e-13 && (!with_tau || std::abs(step[6]) < 1e-10)) break;
+      }
+    } else if (round > 0) {
+      cls(&est.q_x, &est.q_y);
+    }
+    if (options_.outlier_sigma <= 0) break;
+    // Gate every epoch (flagged ones too, so a wrongly flagged epoch can come back).
+    const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
+    const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
+    const double gate2 = options_.outlier_sigma * options_.outlier_sigma;
+    bool changed = false;
+    int64_t flagged = 0;
+    for (size_t i = 0; i < epochs_.size(); ++i) {
+      const EpochTerms t = Terms(epochs_[i], est.q_x, est.q_y, dtau);
+      const double d2 = t.e.dot((s_in_g + InsCovariance(epochs_[i])).inverse() * t.e);
+      const bool flag = d2 > gate2;
+      changed = changed || flag != outlier_[i];
+      outlier_[i] = flag;
+      flagged += flag;
+    }
+    if (flagged == static_cast<int64_t>(epochs_.size())) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "every one of the %d epochs fails the %g-sigma outlier gate: the noise model "
+          "(--ihdst-noise-arcsec, --ins-noise-deg) is far too small for these data",
+          epochs_.size(), options_.outlier_sigma));
+    }
+    if (!changed) break;
+    if (options_.method == EstimationMethod::kCls) cls(&est.q_x, &est.q_y);
+  }
+  est.iterations = total_iterations;
+  est.outliers = std::count(outlier_.begin(), outlier_.end(), true);
+  est.epochs_used = static_cast<int64_t>(epochs_.size()) - est.outliers;
+  est.time_offset_s = options_.pairing_time_offset_s + dtau;
+  est.time_offset_estimated = with_tau;
+  const NormalEquations ne =
+      Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, false);
+  Eigen::MatrixXd covariance = FlooredInverse(ne.h);
+  if (options_.method == EstimationMethod::kCls) {
+    // Unweighted least squares is not efficient: its covariance is the sandwich
+    // (JᵀJ)⁻¹ (Jᵀ Σ J) (JᵀJ)⁻¹, not the inverse information.
+    const Eigen::MatrixXd hu =
+        Accumulate(epochs_, &outlier_, est.q_x, est.q_y, 0, noise, false, true, false).h;
+    Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(6, 6);
+    const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
+    const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
+    for (size_t i = 0; i < epochs_.size(); ++i) {
+      if (outlier_[i]) continue;
+      const EpochTerms t = Terms(epochs_[i], est.q_x, est.q_y, 0);
+      Eigen::Matrix<double, 3, 6> j;
+      j << -Eigen::Matrix3d::Identity(), t.r_yb.transpose();
+      meat += j.transpose() * (s_in_g + InsCovariance(epochs_[i])) * j;
+    }
+    const Eigen::MatrixXd bread = FlooredInverse(hu);
+    covariance = bread * meat * bread;
+  }
+  FillUncertainty(covariance, &est);
+  return est;
+}
+
+}  // namespace starref

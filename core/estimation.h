@@ -1,0 +1,165 @@
+// estimation.h — the decoupling estimator of the installation error X = C_g^s and the INS
+// misalignment Y = C_n'^n from A_i X = Y B_i, A_i = C_s^n(t_i), B_i = C_g^n'(t_i) (DESIGN §6).
+//
+// Methods:
+//  - CLS, the paper's constrained least squares: max xᵀ K y over unit quaternions, with
+//    K = Σ s_i L(q_A,i)ᵀ R(q_B,i) (its top singular pair, equivalently the top eigenvectors of the
+//    paper's P = K Kᵀ and Q = Kᵀ K). The per-epoch signs s_i are resolved first against a sign-free
+//    estimate: the rotation-matrix (Kronecker) form max Σ tr(Xᵀ A_iᵀ Y B_i), linear in vec X and
+//    vec Y and blind to quaternion signs (Shah 2013).
+//  - MLE (default): Gauss–Newton on SO(3)×SO(3) (and optionally the time offset τ) from CLS,
+//    residual e_i = Log((A_i X)ᵀ Y B_i) in the g frame with covariance Xᵀ Σ_s X + Σ_b,i (IHDST noise
+//    anisotropic in s, INS Euler-angle noise mapped to g). Perturbations: X ← X·Exp(δx) (g frame),
+//    Y ← Exp(δy)·Y (n frame).
+// Both reject gross IHDST outliers with a Mahalanobis gate (d_i = √(e_iᵀ W_i e_i) > outlier_sigma)
+// and re-solve until the set of flagged epochs stops changing.
+//
+// Running mode: AddEpochs accumulates the sufficient statistics (a 9×9 sum for the sign-free form,
+// a 4×4 sum for K) at a cost proportional to the batch; RunningEstimate() is the closed form from
+// them, O(1). Solve() runs the chosen method over all stored epochs.
+//
+// Observability (from the 6×6 covariance P = H⁻¹ of the six error angles, H the information):
+// with σ_best² and σ_worst² its smallest and largest eigenvalues, r = σ_worst / σ_best,
+//   OK             r ≤ 20 and σ_worst ≤ 0.1°
+//   WEAK           r ≤ 1000 and σ_worst ≤ 1°, otherwise
+//   NOT_OBSERVABLE (constant attitude and rotation about one axis, such as yaw-only level turns).
+#ifndef STARREF_CORE_ESTIMATION_H_
+#define STARREF_CORE_ESTIMATION_H_
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "Eigen/Core"
+#include "Eigen/Geometry"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "core/noise_model.h"
+#include "core/rotation.h"
+
+namespace starref {
+
+enum class EstimationMethod { kCls, kMle };
+enum class Observability { kNotObservable, kWeak, kOk };
+
+absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name);  // mle | cls
+
+// One paired epoch as the estimator keeps it (152 bytes).
+struct EstimationEpoch {
+  int64_t t_ns = 0;          // TaiTime
+  Eigen::Quaterniond q_a;    // q_ns (A = C_s^n)
+  Eigen::Quaterniond q_b;    // q_n'g (B = C_g^n'), paired with time offset tau0
+  Eigen::Vector3d rate_g;    // INS body rate, rad/s, for dB/dτ
+  // INS noise covariance in g (xx, yy, zz, xy, xz, yz), rad²: NoiseModel::InsCovariance.
+  std::array<double, 6> ins_cov;
+};
+
+// Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
+                                    const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
+                                    const NoiseModel& noise);
+
+struct EstimatorOptions {
+  EstimationMethod method = EstimationMethod::kMle;
+  NoiseModel noise = NoiseModel::Default();
+  bool estimate_time_offset = false;  // MLE only
+  double pairing_time_offset_s = 0;   // τ0 the epochs were paired with
+  double outlier_sigma = 5;           // Mahalanobis gate; 0 disables rejection
+  int max_iterations = 30;
+};
+
+struct Estimate {
+  Eigen::Quaterniond q_x = Eigen::Quaterniond::Identity();  // q_sg: X = C_g^s
+  Eigen::Quaterniond q_y = Eigen::Quaterniond::Identity();  // q_nn': Y = C_n'^n
+  double time_offset_s = 0;
+  bool time_offset_estimated = false;
+  // Covariance of (δx, δy[, δτ]) in rad² (s² for τ); 6×6 or 7×7.
+  Eigen::MatrixXd covariance;
+  // σ of the Z-Y-X Euler angles of X and Y, rad (capped at π: unknown).
+  Eigen::Vector3d x_euler_sigma = Eigen::Vector3d::Zero();
+  Eigen::Vector3d y_euler_sigma = Eigen::Vector3d::Zero();
+  double time_offset_sigma_s = 0;
+  Observability observability = Observability::kNotObservable;
+  double sigma_ratio = 0;       // r above
+  double sigma_worst_rad = 0;   // σ_worst above
+  int64_t epochs_used = 0;
+  int64_t outliers = 0;
+  int iterations = 0;
+};
+
+class DecouplingEstimator {
+ public:
+  explicit DecouplingEstimator(EstimatorOptions options);
+
+  const EstimatorOptions& options() const { return options_; }
+
+  // Stores the epochs and adds them to the running sums. Cost proportional to the batch.
+  void AddEpochs(std::span<const EstimationEpoch> epochs);
+
+  // The closed-form CLS estimate from the running sums (no outlier rejection), O(1).
+  // FailedPrecondition before any epoch.
+  absl::StatusOr<Estimate> RunningEstimate() const;
+
+  // The chosen method over every stored epoch, with outlier rejection; flags outliers.
+  absl::StatusOr<Estimate> Solve();
+
+  const std::vector<EstimationEpoch>& epochs() const { return epochs_; }
+  const std::vector<bool>& outlier_flags() const { return outlier_; }
+
+ private:
+  EstimatorOptions options_;
+  std::vector<EstimationEpoch> epochs_;
+  std::vector<bool> outlier_;
+  Eigen::Matrix<double, 9, 9> kron_sum_ = Eigen::Matrix<double, 9, 9>::Zero();  // Σ vec A vec Bᵀ
+  Eigen::Matrix4d sign_sum_ = Eigen::Matrix4d::Zero();  // Σ s_i q_A q_Bᵀ
+  // The representatives that signs were resolved against, kept continuous between batches.
+  Eigen::Quaterniond ref_x_ = Eigen::Quaterniond::Identity();
+  Eigen::Quaterniond ref_y_ = Eigen::Quaterniond::Identity();
+  bool have_ref_ = false;
+};
+
+// --- The building blocks, exposed for tests and benchmarks. ---
+
+// Left and right multiplication matrices: p ⊗ r = L(p)·r and r ⊗ q = R(q)·r, [w, x, y, z].
+Eigen::Matrix4d LeftMultiplication(const Eigen::Quaterniond& p);
+Eigen::Matrix4d RightMultiplication(const Eigen::Quaterniond& q);
+
+// Sign-free estimate from Σ vec(A_i) vec(B_i)ᵀ (column-major vec of the rotation matrices).
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> SignFreeEstimate(
+    const Eigen::Matrix<double, 9, 9>& kron_sum);
+
+// K = Σ s_i L(q_A)ᵀ R(q_B) from Σ s_i q_A q_Bᵀ (K is linear in that sum).
+Eigen::Matrix4d KFromSignedSum(const Eigen::Matrix4d& sign_sum);
+
+// The CLS solution from K: its top singular pair (q_x, q_y).
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromK(const Eigen::Matrix4d& k);
+// The same by the paper's form: top eigenvectors of P = K Kᵀ (q_x) and Q = Kᵀ K (q_y).
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen::Matrix4d& k);
+
+// The Fisher information of (δx, δy[, δτ]) for these epochs at (q_x, q_y) under `noise`;
+// its inverse is the Cramér–Rao bound.
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs,
+                                  const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+                                  const NoiseModel& noise, bool with_time_offset);
+
+// The Cramér–Rao bound as σ of the Euler angles of X and Y (rad), for these epochs at the true
+// (q_x, q_y): what any unbiased estimator can at best achieve.
+struct CramerRaoBound {
+  Eigen::Vector3d x_euler_sigma;
+  Eigen::Vector3d y_euler_sigma;
+};
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
+                                     const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+                                     const NoiseModel& noise);
+
+// Classifies the 6×6 covariance of the error angles (see the file comment).
+Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance,
+                                    double* sigma_ratio, double* sigma_worst_rad);
+
+absl::string_view ObservabilityName(Observability o);  // "OBSERVABILITY_OK", ...
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_ESTIMATION_H_

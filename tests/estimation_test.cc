@@ -1,0 +1,290 @@
+// Tests of the decoupling estimator: exact recovery, the paper's experiment, Monte Carlo against
+// the Cramér–Rao bound, observability, time offset and outliers. Seeded, never from the clock.
+#include "core/estimation.h"
+
+#include <cmath>
+#include <random>
+
+#include "core/sim.h"
+#include "core/units.h"
+#include "gtest/gtest.h"
+#include "tests/matchers.h"
+
+namespace starref {
+namespace {
+
+using ::starref::testing::IsOk;
+using ::starref::testing::RotationNear;
+
+Eigen::Vector3d EulerVector(const Eigen::Quaterniond& q) {
+  const EulerZyx e = EulerFromQuaternion(q);
+  return {e.roll, e.pitch, e.yaw};
+}
+Eigen::Vector3d EulerVector(const EulerZyx& e) { return {e.roll, e.pitch, e.yaw}; }
+Eigen::Vector3d EulerError(const Eigen::Quaterniond& q, const EulerZyx& truth) {
+  const Eigen::Vector3d d = EulerVector(q) - EulerVector(truth);
+  return {WrapPi(d[0]), WrapPi(d[1]), WrapPi(d[2])};
+}
+
+absl::StatusOr<Estimate> SolveEpochs(const std::vector<EstimationEpoch>& epochs, EstimatorOptions options) {
+  DecouplingEstimator estimator(options);
+  estimator.AddEpochs(epochs);
+  return estimator.Solve();
+}
+
+TEST(QuaternionMatrices, MultiplyAsTheProductsDo) {
+  const Eigen::Quaterniond p = Eigen::Quaterniond(0.3, -0.2, 0.9, 0.1).normalized();
+  const Eigen::Quaterniond r = Eigen::Quaterniond(-0.5, 0.4, 0.1, 0.7).normalized();
+  const Eigen::Quaterniond pr = p * r;
+  const Eigen::Vector4d rv(r.w(), r.x(), r.y(), r.z());
+  EXPECT_NEAR((LeftMultiplication(p) * rv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0, 1e-15);
+  const Eigen::Vector4d pv(p.w(), p.x(), p.y(), p.z());
+  EXPECT_NEAR((RightMultiplication(r) * pv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0, 1e-15);
+}
+
+Eigen::Vector3d RandomEuler(std::mt19937_64& rng, double max_rad) {
+  std::uniform_real_distribution<double> u(-max_rad, max_rad);
+  return {u(rng), u(rng) / 2, u(rng)};
+}
+
+TEST(DecouplingEstimator, RecoversXAndYExactlyFromNoiseFreeDataWhateverTheSigns) {
+  // Installation rotations up to 180°, random input signs, both methods: 1e-9 rad.
+  std::mt19937_64 rng(42);
+  for (int trial = 0; trial < 12; ++trial) {
+    SimulationConfig c = PaperExperiment(1, 100 + trial);
+    c.noise_free = true;
+    c.duration_s = 120;
+    const double big = trial < 4 ? kPi : (trial < 8 ? kPi / 2 : 0.02);
+    Eigen::Vector3d x = RandomEuler(rng, big), y = RandomEuler(rng, 0.05);
+    if (trial == 0) x = {kPi, 0, 0};            // exactly 180° about x
+    if (trial == 1) x = {0, 0, kPi};            // exactly 180° about the boresight
+    c.installation = {x[0], x[1], x[2]};
+    c.misalignment = {y[0], y[1], y[2]};
+    const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+    const Eigen::Quaterniond qx = QuaternionFromEuler(c.installation), qy = QuaternionFromEuler(c.misalignment);
+    for (EstimationMethod m : {EstimationMethod::kCls, EstimationMethod::kMle}) {
+      SCOPED_TRACE(absl::StrFormat("trial %d method %d", trial, static_cast<int>(m)));
+      absl::StatusOr<Estimate> est = SolveEpochs(epochs, {.method = m, .noise = c.noise});
+      ASSERT_THAT(est, IsOk());
+      EXPECT_THAT(est->q_x, RotationNear(qx, 1e-9));
+      EXPECT_THAT(est->q_y, RotationNear(qy, 1e-9));
+      // The estimate reproduces A_i X = Y B_i for every epoch.
+      for (size_t i = 0; i < epochs.size(); i += 500) {
+        EXPECT_THAT(epochs[i].q_a * est->q_x, RotationNear(est->q_y * epochs[i].q_b, 1e-9));
+      }
+    }
+  }
+}
+
+TEST(DecouplingEstimator, DoesNotDependOnEpochOrderOrSigns) {
+  SimulationConfig c = PaperExperiment(1, 7);
+  std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  const Estimate a = *SolveEpochs(epochs, {.noise = c.noise});
+  std::mt19937_64 rng(9);
+  std::shuffle(epochs.begin(), epochs.end(), rng);
+  for (EstimationEpoch& e : epochs) {
+    e.q_a.coeffs() = -e.q_a.coeffs();
+  }
+  const Estimate b = *SolveEpochs(epochs, {.noise = c.noise});
+  EXPECT_THAT(b.q_x, RotationNear(a.q_x, 1e-12));
+  EXPECT_THAT(b.q_y, RotationNear(a.q_y, 1e-12));
+}
+
+TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
+  SimulationConfig c = PaperExperiment(3, 11);
+  DecouplingEstimator estimator({.method = EstimationMethod::kCls, .noise = c.noise});
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  estimator.AddEpochs(epochs);
+  // Rebuild K with signs against the truth and solve it both ways.
+  const Eigen::Quaterniond qx = QuaternionFromEuler(c.installation), qy = QuaternionFromEuler(c.misalignment);
+  Eigen::Matrix4d sum = Eigen::Matrix4d::Zero();
+  for (const EstimationEpoch& e : epochs) {
+    const double s = (e.q_a * qx).coeffs().dot((qy * e.q_b).coeffs()) < 0 ? -1 : 1;
+    sum += s * Eigen::Vector4d(e.q_a.w(), e.q_a.x(), e.q_a.y(), e.q_a.z()) *
+           Eigen::Vector4d(e.q_b.w(), e.q_b.x(), e.q_b.y(), e.q_b.z()).transpose();
+  }
+  // K is linear in the signed sum: check it against the direct Σ s L(q_A)ᵀ R(q_B).
+  Eigen::Matrix4d direct = Eigen::Matrix4d::Zero();
+  for (const EstimationEpoch& e : epochs) {
+    const double s = (e.q_a * qx).coeffs().dot((qy * e.q_b).coeffs()) < 0 ? -1 : 1;
+    direct += s * LeftMultiplication(e.q_a).transpose() * RightMultiplication(e.q_b);
+  }
+  const Eigen::Matrix4d k = KFromSignedSum(sum);
+  EXPECT_NEAR((k - direct).norm(), 0, 1e-9 * direct.norm());
+  const auto [x1, y1] = ClsFromK(k);
+  const auto [x2, y2] = ClsFromKPaperEigen(k);
+  EXPECT_THAT(x1, RotationNear(x2, 1e-12));
+  EXPECT_THAT(y1, RotationNear(y2, 1e-12));
+  // And the running closed form is that same solution.
+  const Estimate running = *estimator.RunningEstimate();
+  EXPECT_THAT(running.q_x, RotationNear(x1, 1e-12));
+  EXPECT_THAT(running.q_y, RotationNear(y1, 1e-12));
+}
+
+TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
+  SimulationConfig c = PaperExperiment(1, 13);
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  DecouplingEstimator whole({.noise = c.noise}), batched({.noise = c.noise});
+  whole.AddEpochs(epochs);
+  for (size_t i = 0; i < epochs.size(); i += 100) {
+    batched.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(100, epochs.size() - i)));
+  }
+  EXPECT_THAT(batched.RunningEstimate()->q_x, RotationNear(whole.RunningEstimate()->q_x, 1e-12));
+  EXPECT_THAT(batched.RunningEstimate()->q_y, RotationNear(whole.RunningEstimate()->q_y, 1e-12));
+}
+
+TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {
+  // Sensors 17, 2285, §4.1: N = 1…5, five repeats, the mean of the five; |error| < 2e-3°.
+  for (int n = 1; n <= 5; ++n) {
+    for (EstimationMethod m : {EstimationMethod::kCls, EstimationMethod::kMle}) {
+      Eigen::Vector3d mean_x = Eigen::Vector3d::Zero(), mean_y = Eigen::Vector3d::Zero();
+      for (int repeat = 0; repeat < 5; ++repeat) {
+        const SimulationConfig c = PaperExperiment(n, 1000 * n + repeat);
+        const Estimate est = *SolveEpochs(SimulateEpochs(c), {.method = m, .noise = c.noise});
+        mean_x += EulerError(est.q_x, c.installation) / 5;
+        mean_y += EulerError(est.q_y, c.misalignment) / 5;
+      }
+      EXPECT_LT(mean_x.cwiseAbs().maxCoeff() * kRadToDeg, 2e-3) << "N = " << n;
+      EXPECT_LT(mean_y.cwiseAbs().maxCoeff() * kRadToDeg, 2e-3) << "N = " << n;
+    }
+  }
+}
+
+struct MonteCarloResult {
+  Eigen::Matrix<double, 6, 1> rms = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> mean_sigma = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> crlb = Eigen::Matrix<double, 6, 1>::Zero();
+};
+
+MonteCarloResult MonteCarlo(SimulationConfig c, EstimationMethod method, int trials) {
+  MonteCarloResult r;
+  std::vector<EstimationEpoch> truth_epochs;
+  SimulateEpochs(c, &truth_epochs);
+  const CramerRaoBound crlb = ComputeCramerRaoBound(truth_epochs, QuaternionFromEuler(c.installation),
+                                                    QuaternionFromEuler(c.misalignment), c.noise);
+  r.crlb << crlb.x_euler_sigma, crlb.y_euler_sigma;
+  for (int t = 0; t < trials; ++t) {
+    c.seed = 5000 + t;
+    const Estimate est = *SolveEpochs(SimulateEpochs(c), {.method = method, .noise = c.noise});
+    Eigen::Matrix<double, 6, 1> err;
+    err << EulerError(est.q_x, c.installation), EulerError(est.q_y, c.misalignment);
+    r.rms += err.cwiseAbs2() / trials;
+    Eigen::Matrix<double, 6, 1> sigma;
+    sigma << est.x_euler_sigma, est.y_euler_sigma;
+    r.mean_sigma += sigma / trials;
+  }
+  r.rms = r.rms.cwiseSqrt();
+  for (int i = 0; i < 6; ++i) {
+    std::printf("  angle %d: RMS %.4f\"  CRLB %.4f\"  ratio %.3f  reported sigma %.4f\"\n", i,
+                r.rms[i] * kRadToArcsec, r.crlb[i] * kRadToArcsec, r.rms[i] / r.crlb[i],
+                r.mean_sigma[i] * kRadToArcsec);
+  }
+  return r;
+}
+
+TEST(MonteCarlo, BothMethodsReachTheCramerRaoBoundWithThePapersNoise) {
+  // 100 seeded trials, N = 1: RMS ≤ 1.15 × CRLB, reported σ within 15% of the Monte Carlo RMS.
+  for (EstimationMethod m : {EstimationMethod::kMle, EstimationMethod::kCls}) {
+    std::printf("%s, paper noise N = 1:\n", m == EstimationMethod::kMle ? "MLE" : "CLS");
+    const MonteCarloResult r = MonteCarlo(PaperExperiment(1, 0), m, 100);
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_LE(r.rms[i], 1.15 * r.crlb[i]) << "angle " << i;
+      EXPECT_NEAR(r.mean_sigma[i] / r.rms[i], 1.0, 0.15) << "angle " << i;
+    }
+  }
+}
+
+TEST(MonteCarlo, MleReachesTheBoundWithAnAnisotropicTrackerAndCLSLosesSome) {
+  SimulationConfig c = PaperExperiment(1, 0);
+  c.noise.ihdst_cross_rad = 1 * kArcsecToRad;
+  c.noise.ihdst_about_rad = 10 * kArcsecToRad;
+  c.noise.ins_euler_rad = Eigen::Vector3d::Constant(0.001 * kDegToRad);
+  std::printf("MLE, tracker 1\"/10\", INS 0.001 deg:\n");
+  const MonteCarloResult mle = MonteCarlo(c, EstimationMethod::kMle, 100);
+  std::printf("CLS, tracker 1\"/10\", INS 0.001 deg:\n");
+  const MonteCarloResult cls = MonteCarlo(c, EstimationMethod::kCls, 100);
+  double worst_cls_loss = 0;
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_LE(mle.rms[i], 1.1 * mle.crlb[i]) << "angle " << i;
+    worst_cls_loss = std::max(worst_cls_loss, cls.rms[i] / cls.crlb[i]);
+  }
+  std::printf("CLS loss against the bound: up to %.2fx\n", worst_cls_loss);
+  EXPECT_GT(worst_cls_loss, 1.1);  // the unweighted method does lose here (docs/accuracy.md)
+}
+
+TEST(Observability, ConstantAttitudeAndYawOnlyAreNotObservableAndDitherIsNotOk) {
+  for (SimProfile p : {SimProfile::kConstant, SimProfile::kYawOnly, SimProfile::kDither}) {
+    for (EstimationMethod m : {EstimationMethod::kCls, EstimationMethod::kMle}) {
+      SimulationConfig c = PaperExperiment(1, 21);
+      c.profile = p;
+      const Estimate est = *SolveEpochs(SimulateEpochs(c), {.method = m, .noise = c.noise});
+      SCOPED_TRACE(std::string(SimProfileName(p)));
+      if (p == SimProfile::kDither) {
+        EXPECT_NE(est.observability, Observability::kOk);
+      } else {
+        EXPECT_EQ(est.observability, Observability::kNotObservable);
+      }
+    }
+  }
+  SimulationConfig c = PaperExperiment(1, 21);
+  EXPECT_EQ(SolveEpochs(SimulateEpochs(c), {.noise = c.noise})->observability, Observability::kOk);
+}
+
+TEST(TimeOffset, A10msOffsetIsEstimatedTo0p2msAndLeavesNoBias) {
+  SimulationConfig c = PaperExperiment(1, 31);
+  c.ins_time_offset_s = 0.010;
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  const Estimate ignored = *SolveEpochs(epochs, {.noise = c.noise});
+  const Estimate est = *SolveEpochs(epochs, {.noise = c.noise, .estimate_time_offset = true});
+  std::printf("tau = %.6f ms (sigma %.4f ms); bias without: X %.1f\" Y %.1f\"\n", est.time_offset_s * 1e3,
+              est.time_offset_sigma_s * 1e3, EulerError(ignored.q_x, c.installation).norm() * kRadToArcsec,
+              EulerError(ignored.q_y, c.misalignment).norm() * kRadToArcsec);
+  EXPECT_NEAR(est.time_offset_s, 0.010, 2e-4);
+  const Eigen::Vector3d ex = EulerError(est.q_x, c.installation), ey = EulerError(est.q_y, c.misalignment);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma[i]) << i;
+    EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma[i]) << i;
+  }
+}
+
+TEST(Outliers, TwoPercentGrossTrackerOutliersAreFlaggedAndDoNotBias) {
+  SimulationConfig c = PaperExperiment(1, 41);
+  c.outlier_fraction = 0.02;
+  c.outlier_deg = 0.3;
+  // Regenerate with the same seed to know which epochs were made outliers.
+  std::vector<EstimationEpoch> clean;
+  SimulationConfig no_outliers = c;
+  no_outliers.outlier_fraction = 0;
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  const std::vector<EstimationEpoch> reference = SimulateEpochs(no_outliers);
+  std::vector<bool> truth(epochs.size());
+  int64_t n_outliers = 0;
+  for (size_t i = 0; i < epochs.size(); ++i) {
+    truth[i] = AngleBetween(epochs[i].q_a, reference[i].q_a) > 0.1 * kDegToRad;
+    n_outliers += truth[i];
+  }
+  ASSERT_GT(n_outliers, 100);
+  for (EstimationMethod m : {EstimationMethod::kMle, EstimationMethod::kCls}) {
+    DecouplingEstimator estimator({.method = m, .noise = c.noise});
+    estimator.AddEpochs(epochs);
+    const Estimate est = *estimator.Solve();
+    int64_t caught = 0, false_flags = 0;
+    for (size_t i = 0; i < epochs.size(); ++i) {
+      caught += truth[i] && estimator.outlier_flags()[i];
+      false_flags += !truth[i] && estimator.outlier_flags()[i];
+    }
+    std::printf("method %d: %lld of %lld outliers flagged, %lld false flags of %zu\n", static_cast<int>(m),
+                (long long)caught, (long long)n_outliers, (long long)false_flags, epochs.size());
+    EXPECT_GE(caught, 0.95 * n_outliers);
+    EXPECT_LE(false_flags, 0.005 * (epochs.size() - n_outliers));
+    EXPECT_EQ(est.outliers, caught + false_flags);
+    const Eigen::Vector3d ex = EulerError(est.q_x, c.installation), ey = EulerError(est.q_y, c.misalignment);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma[i]) << i;
+      EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma[i]) << i;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace starref
