@@ -1,13 +1,18 @@
 # starref_client_lib: file reading and the offline commands, shared by the CLI and the tests.
 add_library(starref_client_lib
-  csv_reader.cc
+  cli_options.cc
   convert_command.cc
+  csv_reader.cc
+  estimate_command.cc
   file_util.cc
+  sample_readers.cc
+  simulate_command.cc
+  summary_json.cc
 )
 target_include_directories(starref_client_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_client_lib
   PUBLIC starref_core absl::status absl::statusor absl::strings
-  PRIVATE absl::str_format)
+  PRIVATE absl::str_format absl::flags)
 
 add_executable(starref main.cc)
 target_link_libraries(starref PRIVATE starref_client_lib absl::flags absl::flags_parse

@@ -1,8 +1,8 @@
 // starref — the command line (DESIGN §9). Offline commands use the core directly.
 //
-//   starref convert --in F --out F [--time-scale gps|tai|utc|tt] [--frame-model iau2006|paper]
-//                   [--eop FILE] [--dut1 S] [--xp ARCSEC] [--yp ARCSEC] [--eop-outside nearest|error]
-//                   [--aberration none|all|annual,diurnal,vehicle]
+//   starref convert  --in F --out F                 inertial → NED conversion of a CSV file
+//   starref estimate --ihdst F --ins F [--errors-out F]   the assessment, summary JSON on stdout
+//   starref simulate --out DIR [...]                ihdst.csv, ins.csv, truth.json
 //
 // Flags are spelled with hyphens as in DESIGN §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
@@ -18,24 +18,33 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/status/status.h"
-#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "client/cli_options.h"
 #include "client/convert_command.h"
-#include "client/file_util.h"
+#include "client/estimate_command.h"
+#include "client/simulate_command.h"
+#include "client/summary_json.h"
 #include "core/status_macros.h"
+#include "core/units.h"
 
 ABSL_FLAG(std::string, in, "", "input CSV file (convert)");
-ABSL_FLAG(std::string, out, "", "output CSV file (convert); '-' or empty for standard output");
-ABSL_FLAG(std::string, time_scale, "gps", "time scale of the input times: gps, tai, utc or tt");
-ABSL_FLAG(std::string, frame_model, "iau2006", "inertial to Earth model: iau2006 or paper");
-ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A)");
-ABSL_FLAG(std::string, eop_outside, "nearest",
-          "for times outside the --eop table: nearest (warn, use the nearest row) or error");
-ABSL_FLAG(std::string, aberration, "none",
-          "correct q_is for stellar aberration: none, all, or any of annual,diurnal,vehicle");
-ABSL_FLAG(std::string, dut1, "", "constant UT1-UTC in seconds (overrides the table)");
-ABSL_FLAG(std::string, xp, "", "constant polar motion x in arcseconds (overrides the table)");
-ABSL_FLAG(std::string, yp, "", "constant polar motion y in arcseconds (overrides the table)");
+ABSL_FLAG(std::string, out, "", "convert: output CSV ('-' or empty: stdout); simulate: output directory");
+ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
+ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
+ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this CSV");
+// simulate
+ABSL_FLAG(std::string, profile, "aircraft", "simulate: aircraft, yaw-only, constant or dither");
+ABSL_FLAG(double, duration_s, 300, "simulate: flight duration, s");
+ABSL_FLAG(double, ihdst_rate_hz, 25, "simulate: IHDST rate, Hz");
+ABSL_FLAG(double, ins_rate_hz, 100, "simulate: INS rate, Hz");
+ABSL_FLAG(uint64_t, seed, 1, "simulate: random seed");
+ABSL_FLAG(std::string, installation_deg, "", "simulate: true X as R,P,Y degrees (default: the paper's)");
+ABSL_FLAG(std::string, misalignment_deg, "", "simulate: true Y as R,P,Y degrees (default: the paper's)");
+ABSL_FLAG(double, ins_time_offset_s, 0, "simulate: INS clock offset tau, s");
+ABSL_FLAG(double, outlier_fraction, 0, "simulate: fraction of gross IHDST outliers");
+ABSL_FLAG(double, outlier_deg, 0.3, "simulate: size of a gross IHDST outlier, deg");
+ABSL_FLAG(bool, random_signs, true, "simulate: flip quaternion signs at random");
+ABSL_FLAG(bool, ins_quaternion, false, "simulate: write the INS attitude as qw..qz instead of Euler angles");
 
 namespace starref {
 namespace {
@@ -43,8 +52,10 @@ namespace {
 constexpr char kUsage[] =
     "starref COMMAND [flags]\n\n"
     "Commands:\n"
-    "  convert --in F --out F   inertial -> NED conversion of a CSV file (DESIGN section 9)\n\n"
-    "Flags use hyphens (--time-scale) or underscores (--time_scale).";
+    "  convert  --in F --out F            inertial -> NED conversion of a CSV file\n"
+    "  estimate --ihdst F --ins F         the attitude assessment; summary JSON on stdout\n"
+    "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n\n"
+    "Flags use hyphens (--time-scale) or underscores (--time_scale); see README.md.";
 
 // Abseil flag names cannot contain '-': rewrite "--time-scale=x" to "--time_scale=x".
 std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
@@ -63,36 +74,20 @@ std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
   return args;
 }
 
-absl::StatusOr<std::optional<double>> OptionalNumberFlag(const std::string& value,
-                                                         const char* name) {
-  if (value.empty()) return std::optional<double>();
-  double v = 0;
-  if (!absl::SimpleAtod(value, &v) || !std::isfinite(v)) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("--%s = \"%s\"; must be a finite number", name, value));
-  }
-  return std::optional<double>(v);
-}
-
 absl::Status Convert(Warnings* warnings) {
   ConvertOptions options;
-  ASSIGN_OR_RETURN(options.time_scale, ParseTimeScale(absl::GetFlag(FLAGS_time_scale)));
-  ASSIGN_OR_RETURN(options.frame_model, ParseFrameModel(absl::GetFlag(FLAGS_frame_model)));
-  ASSIGN_OR_RETURN(options.eop_outside, ParseEopOutsidePolicy(absl::GetFlag(FLAGS_eop_outside)));
-  ASSIGN_OR_RETURN(options.aberration, ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)));
-  ASSIGN_OR_RETURN(options.eop_constants.dut1_s, OptionalNumberFlag(absl::GetFlag(FLAGS_dut1), "dut1"));
-  ASSIGN_OR_RETURN(options.eop_constants.xp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_xp), "xp"));
-  ASSIGN_OR_RETURN(options.eop_constants.yp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_yp), "yp"));
-  std::optional<EopTable> table;
-  if (const std::string path = absl::GetFlag(FLAGS_eop); !path.empty()) {
-    ASSIGN_OR_RETURN(table, LoadEopTable(path));
-    options.eop_table = &*table;
-  }
+  ASSIGN_OR_RETURN(options.time_scale, TimeScaleFromFlags());
+  ASSIGN_OR_RETURN(const AssessmentOptions assess, AssessmentOptionsFromFlags());
+  options.frame_model = assess.frame_model;
+  options.aberration = assess.aberration;
+  ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
+  options.eop_table = eop.table ? &*eop.table : nullptr;
+  options.eop_constants = eop.constants;
+  options.eop_outside = eop.outside;
   const std::string in_path = absl::GetFlag(FLAGS_in);
   if (in_path.empty()) return absl::InvalidArgumentError("--in is required");
   std::ifstream in(in_path);
   if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot open", in_path));
-
   const std::string out_path = absl::GetFlag(FLAGS_out);
   std::ofstream file;
   std::ostream* out = &std::cout;
@@ -102,6 +97,52 @@ absl::Status Convert(Warnings* warnings) {
     out = &file;
   }
   return RunConvert(options, in, in_path, *out, warnings);
+}
+
+absl::Status Estimate() {
+  EstimateFiles files{absl::GetFlag(FLAGS_ihdst), absl::GetFlag(FLAGS_ins), absl::GetFlag(FLAGS_errors_out)};
+  if (files.ihdst.empty()) return absl::InvalidArgumentError("--ihdst is required");
+  if (files.ins.empty()) return absl::InvalidArgumentError("--ins is required");
+  ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromFlags());
+  ASSIGN_OR_RETURN(const AssessmentOptions options, AssessmentOptionsFromFlags());
+  ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
+  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, scale, options, eop));
+  std::printf("%s\n", AssessmentSummaryJson(result).c_str());
+  return absl::OkStatus();
+}
+
+absl::Status Simulate() {
+  SimulationConfig c = PaperExperiment(1, absl::GetFlag(FLAGS_seed));
+  ASSIGN_OR_RETURN(c.profile, ParseSimProfile(absl::GetFlag(FLAGS_profile)));
+  ASSIGN_OR_RETURN(const AssessmentOptions assess, AssessmentOptionsFromFlags());
+  c.noise = assess.noise;
+  c.frame_model = assess.frame_model;
+  c.duration_s = absl::GetFlag(FLAGS_duration_s);
+  c.ihdst_rate_hz = absl::GetFlag(FLAGS_ihdst_rate_hz);
+  c.ins_rate_hz = absl::GetFlag(FLAGS_ins_rate_hz);
+  c.ins_time_offset_s = absl::GetFlag(FLAGS_ins_time_offset_s);
+  c.outlier_fraction = absl::GetFlag(FLAGS_outlier_fraction);
+  c.outlier_deg = absl::GetFlag(FLAGS_outlier_deg);
+  c.random_signs = absl::GetFlag(FLAGS_random_signs);
+  for (const auto& [flag, name, target] : {std::tuple{absl::GetFlag(FLAGS_installation_deg), "installation-deg", &c.installation},
+                                           std::tuple{absl::GetFlag(FLAGS_misalignment_deg), "misalignment-deg", &c.misalignment}}) {
+    if (flag.empty()) continue;
+    ASSIGN_OR_RETURN(const std::vector<double> v, NumberList(flag, 3, name));
+    *target = {v[0] * kDegToRad, v[1] * kDegToRad, v[2] * kDegToRad};
+  }
+  if (!(c.duration_s > 0 && c.duration_s <= 86400 * 2) || !(c.ihdst_rate_hz > 0 && c.ihdst_rate_hz <= 1000) ||
+      !(c.ins_rate_hz > 0 && c.ins_rate_hz <= 2000) || !(c.outlier_fraction >= 0 && c.outlier_fraction < 1)) {
+    return absl::InvalidArgumentError(
+        "simulate: --duration-s must be in (0, 172800], --ihdst-rate-hz in (0, 1000], --ins-rate-hz in "
+        "(0, 2000], --outlier-fraction in [0, 1)");
+  }
+  SimulateOutput output;
+  output.dir = absl::GetFlag(FLAGS_out);
+  if (output.dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
+  ASSIGN_OR_RETURN(output.time_scale, TimeScaleFromFlags());
+  output.ins_quaternion = absl::GetFlag(FLAGS_ins_quaternion);
+  ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
+  return RunSimulate(c, output, eop.Provider());
 }
 
 int Main(int argc, char** argv) {
@@ -119,6 +160,10 @@ int Main(int argc, char** argv) {
   absl::Status status;
   if (command == "convert") {
     status = Convert(&warnings);
+  } else if (command == "estimate") {
+    status = Estimate();
+  } else if (command == "simulate") {
+    status = Simulate();
   } else {
     std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), kUsage);
     return 2;

@@ -2,7 +2,9 @@
 add_library(starref_core
   aberration.cc
   align.cc
+  assessment.cc
   estimation.cc
+  flight_assessment.cc
   noise_model.cc
   checks.cc
   eop.cc

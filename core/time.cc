@@ -306,6 +306,13 @@ absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {
   return negative ? -ns : ns;
 }
 
+std::string FormatDecimalSeconds(int64_t ns) {
+  const bool negative = ns < 0;
+  const uint64_t magnitude = negative ? -static_cast<uint64_t>(ns) : static_cast<uint64_t>(ns);
+  return absl::StrFormat("%s%d.%09d", negative ? "-" : "", magnitude / kNanosPerSecond,
+                         magnitude % kNanosPerSecond);
+}
+
 bool LooksLikeIsoDate(absl::string_view text) {
   // An ISO date has a '-' after four digits; a plain decimal number never does.
   const absl::string_view s = absl::StripAsciiWhitespace(text);

@@ -95,6 +95,9 @@ absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text);
 // True when `text` starts like an ISO 8601 date ("2016-12-31..."), not a decimal number.
 bool LooksLikeIsoDate(absl::string_view text);
 
+// Exact decimal text of a nanosecond count, e.g. 1250366418503100000 → "1250366418.503100000".
+std::string FormatDecimalSeconds(int64_t ns);
+
 // A sample time as written in a CSV file of `scale`: decimal seconds since the scale's epoch, or,
 // for UTC, also an ISO 8601 string.
 absl::StatusOr<TaiTime> ParseTimeText(TimeScale scale, absl::string_view text, Warnings* warnings);

@@ -1,0 +1,95 @@
+#include "client/cli_options.h"
+
+#include <cmath>
+
+#include "absl/flags/flag.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "client/file_util.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+
+ABSL_FLAG(std::string, time_scale, "gps", "time scale of the input times: gps, tai, utc or tt");
+ABSL_FLAG(std::string, frame_model, "iau2006", "inertial to Earth model: iau2006 or paper");
+ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A)");
+ABSL_FLAG(std::string, eop_outside, "nearest",
+          "for times outside the --eop table: nearest (warn, use the nearest row) or error");
+ABSL_FLAG(std::string, dut1, "", "constant UT1-UTC in seconds (overrides the table)");
+ABSL_FLAG(std::string, xp, "", "constant polar motion x in arcseconds (overrides the table)");
+ABSL_FLAG(std::string, yp, "", "constant polar motion y in arcseconds (overrides the table)");
+ABSL_FLAG(std::string, aberration, "none",
+          "correct q_is for stellar aberration: none, all, or any of annual,diurnal,vehicle");
+ABSL_FLAG(std::string, ihdst_noise_arcsec, "1,10",
+          "IHDST noise 1-sigma, arcsec: CROSS (about x, y),ABOUT (about the boresight)");
+ABSL_FLAG(std::string, ins_noise_deg, "0.01,0.01,0.01", "INS noise 1-sigma per Euler angle, deg: R,P,Y");
+ABSL_FLAG(std::string, method, "mle", "estimator: mle or cls");
+ABSL_FLAG(bool, estimate_time_offset, false, "estimate the INS-IHDST clock offset (mle only)");
+ABSL_FLAG(double, time_offset_s, 0, "INS clock offset tau: the INS sample stamped t is the instant t+tau");
+ABSL_FLAG(double, max_gap_s, 0.05, "largest gap to an INS sample on either side of an IHDST epoch, s");
+ABSL_FLAG(double, outlier_sigma, 5, "Mahalanobis gate for IHDST outliers (0 = no rejection)");
+
+namespace starref {
+namespace {
+
+absl::StatusOr<std::optional<double>> OptionalNumberFlag(const std::string& value, const char* name) {
+  if (value.empty()) return std::optional<double>();
+  double v = 0;
+  if (!absl::SimpleAtod(value, &v) || !std::isfinite(v)) {
+    return absl::InvalidArgumentError(absl::StrFormat("--%s = \"%s\"; must be a finite number", name, value));
+  }
+  return std::optional<double>(v);
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n, absl::string_view flag) {
+  std::vector<double> out;
+  for (absl::string_view part : absl::StrSplit(text, ',')) {
+    double v = 0;
+    if (!absl::SimpleAtod(part, &v) || !std::isfinite(v)) {
+      return absl::InvalidArgumentError(absl::StrFormat("--%s = \"%s\"; \"%s\" is not a finite number", flag, text, part));
+    }
+    out.push_back(v);
+  }
+  if (out.size() != n) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--%s = \"%s\"; expected %d comma-separated numbers", flag, text, n));
+  }
+  return out;
+}
+
+absl::StatusOr<TimeScale> TimeScaleFromFlags() { return ParseTimeScale(absl::GetFlag(FLAGS_time_scale)); }
+
+absl::StatusOr<EopChoice> EopFromFlags() {
+  EopChoice c;
+  ASSIGN_OR_RETURN(c.outside, ParseEopOutsidePolicy(absl::GetFlag(FLAGS_eop_outside)));
+  ASSIGN_OR_RETURN(c.constants.dut1_s, OptionalNumberFlag(absl::GetFlag(FLAGS_dut1), "dut1"));
+  ASSIGN_OR_RETURN(c.constants.xp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_xp), "xp"));
+  ASSIGN_OR_RETURN(c.constants.yp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_yp), "yp"));
+  if (const std::string path = absl::GetFlag(FLAGS_eop); !path.empty()) {
+    ASSIGN_OR_RETURN(c.table, LoadEopTable(path));
+  }
+  return c;
+}
+
+absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
+  AssessmentOptions o;
+  ASSIGN_OR_RETURN(o.frame_model, ParseFrameModel(absl::GetFlag(FLAGS_frame_model)));
+  ASSIGN_OR_RETURN(o.aberration, ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)));
+  ASSIGN_OR_RETURN(o.method, ParseEstimationMethod(absl::GetFlag(FLAGS_method)));
+  ASSIGN_OR_RETURN(const std::vector<double> ihdst,
+                   NumberList(absl::GetFlag(FLAGS_ihdst_noise_arcsec), 2, "ihdst-noise-arcsec"));
+  ASSIGN_OR_RETURN(const std::vector<double> ins, NumberList(absl::GetFlag(FLAGS_ins_noise_deg), 3, "ins-noise-deg"));
+  o.noise.ihdst_cross_rad = ihdst[0] * kArcsecToRad;
+  o.noise.ihdst_about_rad = ihdst[1] * kArcsecToRad;
+  o.noise.ins_euler_rad = Eigen::Vector3d(ins[0], ins[1], ins[2]) * kDegToRad;
+  o.estimate_time_offset = absl::GetFlag(FLAGS_estimate_time_offset);
+  o.time_offset_s = absl::GetFlag(FLAGS_time_offset_s);
+  o.max_gap_s = absl::GetFlag(FLAGS_max_gap_s);
+  o.outlier_sigma = absl::GetFlag(FLAGS_outlier_sigma);
+  RETURN_IF_ERROR(ValidateAssessmentOptions(o));
+  return o;
+}
+
+}  // namespace starref

@@ -1,0 +1,84 @@
+#include "client/estimate_command.h"
+
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/sample_readers.h"
+#include "client/summary_json.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+
+namespace starref {
+namespace {
+
+std::string TimeText(int64_t t_ns, TimeScale scale) {
+  const TaiTime t{t_ns};
+  if (scale == TimeScale::kUtc) return FormatIsoUtc(t);
+  absl::StatusOr<int64_t> ns = FromTai(scale, t, nullptr);
+  return ns.ok() ? FormatDecimalSeconds(*ns) : FormatIsoUtc(t);
+}
+
+// Pushes both files into a pass, merged in time order on the IHDST clock.
+absl::Status FeedFiles(const EstimateFiles& files, TimeScale scale, double pairing_offset_s,
+                       FlightAssessment& pass, Warnings* warnings) {
+  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, scale));
+  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, scale));
+  const int64_t offset_ns = std::llround(pairing_offset_s * 1e9);
+  ASSIGN_OR_RETURN(std::optional<IhdstSample> next_ihdst, ihdst.Next(warnings));
+  ASSIGN_OR_RETURN(std::optional<InsSample> next_ins, ins.Next(warnings));
+  while (next_ihdst || next_ins) {
+    if (next_ins && (!next_ihdst || next_ins->t.ns + offset_ns <= next_ihdst->t.ns)) {
+      RETURN_IF_ERROR(pass.AddIns(*next_ins));
+      ASSIGN_OR_RETURN(next_ins, ins.Next(warnings));
+    } else {
+      RETURN_IF_ERROR(pass.AddIhdst(*next_ihdst));
+      ASSIGN_OR_RETURN(next_ihdst, ihdst.Next(warnings));
+    }
+  }
+  return absl::OkStatus();
+}
+
+std::string Deg(double rad) {
+  return absl::StrFormat("%.9f", rad * kRadToDeg);
+}
+
+}  // namespace
+
+std::string AttitudeErrorCsvRow(const EpochError& e, TimeScale scale) {
+  return absl::StrCat(TimeText(e.t_ns, scale), ",", Deg(e.before.roll), ",", Deg(e.before.pitch), ",",
+                      Deg(e.before.yaw), ",", Deg(e.after.roll), ",", Deg(e.after.pitch), ",",
+                      Deg(e.after.yaw), ",", Deg(e.rotation_before.x()), ",", Deg(e.rotation_before.y()), ",",
+                      Deg(e.rotation_before.z()), ",", Deg(e.rotation_after.x()), ",",
+                      Deg(e.rotation_after.y()), ",", Deg(e.rotation_after.z()), ",", e.outlier ? 1 : 0);
+}
+
+absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, TimeScale scale,
+                                             const AssessmentOptions& options, const EopChoice& eop) {
+  std::ofstream errors;
+  if (!files.errors_out.empty()) {
+    errors.open(files.errors_out);
+    if (!errors) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", files.errors_out));
+    errors << kAttitudeErrorCsvHeader << '\n';
+  }
+  Warnings reader_warnings;
+  const EarthOrientationProvider provider = eop.Provider();
+  ASSIGN_OR_RETURN(
+      AssessmentResult result,
+      AssessFlight(
+          options, provider,
+          [&](FlightAssessment& pass) {
+            return FeedFiles(files, scale, pass.pairing_offset_s(), pass, &reader_warnings);
+          },
+          [&](const EpochError& e) {
+            if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';
+          }));
+  if (errors.is_open() && !errors) return absl::DataLossError(absl::StrFormat("%s: write failed", files.errors_out));
+  Warnings merged;
+  for (const std::string& w : reader_warnings.list()) merged.Add(w);
+  for (const std::string& w : result.warnings) merged.Add(w);
+  result.warnings = merged.list();
+  return result;
+}
+
+}  // namespace starref

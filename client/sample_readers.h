@@ -1,0 +1,67 @@
+// sample_readers.h — reads the IHDST and INS CSV files of DESIGN §9 into core samples, one row at
+// a time, checking every field (finite numbers, unit quaternions, positions, strictly increasing
+// times, no UTC stream across a leap second). Errors name file:line:column (field).
+//
+// IHDST file: time, qw, qx, qy, qz (q_is); optional valid (1/0).
+// INS file: time, lat_deg, lon_deg, alt_m and either roll_deg, pitch_deg, yaw_deg (Z-Y-X) or
+// qw, qx, qy, qz (q_n'g, any sign).
+#ifndef STARREF_CLIENT_SAMPLE_READERS_H_
+#define STARREF_CLIENT_SAMPLE_READERS_H_
+
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "client/csv_reader.h"
+#include "core/align.h"
+#include "core/time.h"
+#include "core/warnings.h"
+
+namespace starref {
+
+// Shared by both readers: the time column, its order, and the UTC leap-second rule.
+class TimedCsv {
+ public:
+  static absl::StatusOr<std::unique_ptr<TimedCsv>> Open(const std::string& path, TimeScale scale);
+  // Advances; false at the end. On a bad row returns the error through `status`.
+  bool Next(absl::Status* status, TaiTime* t, Warnings* warnings);
+  CsvReader& csv() { return *csv_; }
+
+ private:
+  std::ifstream in_;
+  std::optional<CsvReader> csv_;
+  TimeScale scale_ = TimeScale::kGps;
+  int time_column_ = 0;
+  std::optional<TaiTime> last_, first_posix_;
+  int last_line_ = 0;
+};
+
+class IhdstReader {
+ public:
+  static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale);
+  // The next sample, nullopt at the end, or an error naming the row.
+  absl::StatusOr<std::optional<IhdstSample>> Next(Warnings* warnings);
+
+ private:
+  std::unique_ptr<TimedCsv> file_;
+  std::array<int, 4> q_{};
+  std::optional<int> valid_;
+};
+
+class InsReader {
+ public:
+  static absl::StatusOr<InsReader> Open(const std::string& path, TimeScale scale);
+  absl::StatusOr<std::optional<InsSample>> Next(Warnings* warnings);
+
+ private:
+  std::unique_ptr<TimedCsv> file_;
+  int lat_ = 0, lon_ = 0, alt_ = 0;
+  std::optional<std::array<int, 3>> euler_;
+  std::optional<std::array<int, 4>> q_;
+};
+
+}  // namespace starref
+
+#endif  // STARREF_CLIENT_SAMPLE_READERS_H_

@@ -1,0 +1,73 @@
+#include "core/assessment.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace starref {
+namespace {
+
+EulerZyx Difference(const Eigen::Quaterniond& measured, const Eigen::Quaterniond& reference) {
+  const EulerZyx m = EulerFromQuaternion(measured), r = EulerFromQuaternion(reference);
+  return {WrapPi(m.roll - r.roll), WrapPi(m.pitch - r.pitch), WrapPi(m.yaw - r.yaw)};
+}
+
+// Linear interpolation between order statistics at rank p·(n − 1) of sorted values.
+double Percentile(const std::vector<double>& sorted, double p) {
+  if (sorted.empty()) return 0;
+  const double rank = p * static_cast<double>(sorted.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(rank));
+  const size_t hi = std::min(lo + 1, sorted.size() - 1);
+  return sorted[lo] + (rank - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
+}
+
+}  // namespace
+
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
+                             const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
+                             const Eigen::Quaterniond& q_y) {
+  const Eigen::Quaterniond reference = q_a * q_x;  // A X̂
+  const Eigen::Quaterniond measured = q_y * q_b;   // Ŷ B
+  EpochError e;
+  e.t_ns = t_ns;
+  e.before = Difference(q_b, q_a);
+  e.after = Difference(measured, reference);
+  e.rotation_before = LogSo3(q_a.conjugate() * q_b);
+  e.rotation_after = LogSo3(reference.conjugate() * measured);
+  return e;
+}
+
+void AttitudeErrorAccumulator::Add(const EulerZyx& error) {
+  values_[0].push_back(error.roll);
+  values_[1].push_back(error.pitch);
+  values_[2].push_back(error.yaw);
+}
+
+AttitudeErrorStatistics AttitudeErrorAccumulator::Summarize() const {
+  return {SummarizeAxis(values_[0]), SummarizeAxis(values_[1]), SummarizeAxis(values_[2])};
+}
+
+AxisStatistics SummarizeAxis(std::vector<double> values) {
+  AxisStatistics s;
+  s.count = static_cast<int64_t>(values.size());
+  if (values.empty()) return s;
+  double sum = 0, sum_sq = 0;
+  for (double v : values) {
+    sum += v;
+    sum_sq += v * v;
+  }
+  const double n = static_cast<double>(values.size());
+  s.mean = sum / n;
+  s.rms = std::sqrt(sum_sq / n);
+  double dev = 0;  // two passes: no cancellation when the mean is large against the spread
+  for (double v : values) dev += (v - s.mean) * (v - s.mean);
+  s.std = values.size() > 1 ? std::sqrt(dev / (n - 1)) : 0;
+  for (double& v : values) v = std::abs(v);
+  std::sort(values.begin(), values.end());
+  s.max_abs = values.back();
+  s.p50_abs = Percentile(values, 0.50);
+  s.p95_abs = Percentile(values, 0.95);
+  s.p99_abs = Percentile(values, 0.99);
+  return s;
+}
+
+}  // namespace starref

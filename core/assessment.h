@@ -1,0 +1,59 @@
+// assessment.h — the INS attitude errors before and after compensation (DESIGN §7).
+//
+// Reference INS attitude after compensation: C_g^n = A_i X̂; compensated INS attitude: Ŷ B_i.
+// Before compensation the INS's own report B_i is compared with the tracker's A_i directly.
+// The absolute measurement error (AME, the paper's Eq. 40) of an epoch is the Z-Y-X Euler-angle
+// difference measured − reference per axis, wrapped to (−π, π]; beside it, the rotation vector of
+// reference ᵀ · measured (g frame). Summaries per axis: count, mean, standard deviation (n − 1),
+// RMS, max |·| and the 50/95/99th percentiles of |·| (linear between order statistics).
+#ifndef STARREF_CORE_ASSESSMENT_H_
+#define STARREF_CORE_ASSESSMENT_H_
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "Eigen/Geometry"
+#include "core/rotation.h"
+
+namespace starref {
+
+struct EpochError {
+  int64_t t_ns = 0;
+  EulerZyx before;          // Euler(B) − Euler(A), rad
+  EulerZyx after;           // Euler(Ŷ B) − Euler(A X̂), rad
+  Eigen::Vector3d rotation_before;  // Log(Aᵀ B), rad
+  Eigen::Vector3d rotation_after;   // Log((A X̂)ᵀ Ŷ B), rad
+  bool outlier = false;
+};
+
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
+                             const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
+                             const Eigen::Quaterniond& q_y);
+
+struct AxisStatistics {
+  int64_t count = 0;
+  double mean = 0, std = 0, rms = 0, max_abs = 0, p50_abs = 0, p95_abs = 0, p99_abs = 0;  // rad
+};
+
+struct AttitudeErrorStatistics {
+  AxisStatistics roll, pitch, yaw;
+};
+
+// Collects per-axis values and summarises them.
+class AttitudeErrorAccumulator {
+ public:
+  void Add(const EulerZyx& error);
+  AttitudeErrorStatistics Summarize() const;
+  int64_t count() const { return static_cast<int64_t>(values_[0].size()); }
+
+ private:
+  std::array<std::vector<double>, 3> values_;
+};
+
+// Statistics of one axis' values (exposed for tests).
+AxisStatistics SummarizeAxis(std::vector<double> values);
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_ASSESSMENT_H_

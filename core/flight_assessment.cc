@@ -1,0 +1,149 @@
+#include "core/flight_assessment.h"
+
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+
+namespace starref {
+
+absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
+  RETURN_IF_ERROR(o.noise.Validate());
+  if (!std::isfinite(o.time_offset_s) || std::abs(o.time_offset_s) > 10) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("time_offset_s = %g; must be finite and within ±10 s", o.time_offset_s));
+  }
+  if (!std::isfinite(o.max_gap_s) || o.max_gap_s <= 0 || o.max_gap_s > 10) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", o.max_gap_s));
+  }
+  if (!std::isfinite(o.outlier_sigma) || o.outlier_sigma < 0 || (o.outlier_sigma > 0 && o.outlier_sigma < 2)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "outlier_sigma = %g; must be 0 (no rejection) or at least 2", o.outlier_sigma));
+  }
+  if (o.estimate_time_offset && o.method != EstimationMethod::kMle) {
+    return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
+  }
+  if (o.aberration.vehicle) {
+    return absl::InvalidArgumentError(
+        "aberration term vehicle is not available when assessing (no velocity in the INS data)");
+  }
+  return absl::OkStatus();
+}
+
+FlightAssessment::FlightAssessment(const AssessmentOptions& options,
+                                   const EarthOrientationProvider& eop, double pairing_offset_s,
+                                   Warnings* warnings)
+    : aligner_({.time_offset_s = pairing_offset_s, .max_gap_s = options.max_gap_s}),
+      converter_(options.frame_model, options.aberration),
+      eop_(eop),
+      estimator_({.method = options.method,
+                  .noise = options.noise,
+                  .estimate_time_offset = options.estimate_time_offset,
+                  .pairing_time_offset_s = pairing_offset_s,
+                  .outlier_sigma = options.outlier_sigma}),
+      pairing_offset_s_(pairing_offset_s),
+      noise_(options.noise),
+      warnings_(warnings) {}
+
+absl::Status FlightAssessment::AddIhdst(const IhdstSample& sample) {
+  RETURN_IF_ERROR(aligner_.AddIhdst(sample));
+  if (!ihdst_first_) ihdst_first_ = sample.t;
+  ihdst_last_ = sample.t;
+  return Drain();
+}
+
+absl::Status FlightAssessment::AddIns(const InsSample& sample) {
+  RETURN_IF_ERROR(aligner_.AddIns(sample));
+  if (!ins_first_) ins_first_ = sample.t;
+  ins_last_ = sample.t;
+  return Drain();
+}
+
+absl::Status FlightAssessment::Drain() {
+  std::vector<PairedEpoch> paired = aligner_.TakePaired();
+  if (paired.empty()) return absl::OkStatus();
+  batch_.clear();
+  for (const PairedEpoch& p : paired) {
+    ASSIGN_OR_RETURN(const EarthOrientation eo, eop_.At(p.t, warnings_));
+    const Eigen::Quaterniond q_ns =
+        converter_.Qns(p.t, p.position, eo, p.q_is, Eigen::Vector3d::Zero(), nullptr, warnings_);
+    batch_.push_back(MakeEstimationEpoch(p.t.ns, q_ns, p.q_ng, p.rate_g, noise_));
+  }
+  estimator_.AddEpochs(batch_);
+  return absl::OkStatus();
+}
+
+absl::Status FlightAssessment::Finish() {
+  aligner_.Finish();
+  RETURN_IF_ERROR(Drain());
+  if (estimator_.epochs().empty()) {
+    const auto span = [](const std::optional<TaiTime>& a, const std::optional<TaiTime>& b) {
+      return a ? absl::StrFormat("%s to %s", FormatIsoUtc(*a), FormatIsoUtc(*b)) : std::string("no samples");
+    };
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "no IHDST epoch could be paired with INS samples on both sides within the maximum gap: "
+        "IHDST %s, INS %s (time offset %.6f s)",
+        span(ihdst_first_, ihdst_last_),
+        span(ins_first_, ins_last_), pairing_offset_s_));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<AssessmentResult> AssessFlight(
+    const AssessmentOptions& options, const EarthOrientationProvider& eop, const FlightFeed& feed,
+    const std::function<void(const EpochError&)>& on_epoch) {
+  RETURN_IF_ERROR(ValidateAssessmentOptions(options));
+  Warnings warnings;
+  double pairing_offset = options.time_offset_s;
+  std::optional<FlightAssessment> pass;
+  Estimate estimate;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    pass.emplace(options, eop, pairing_offset, &warnings);
+    RETURN_IF_ERROR(feed(*pass));
+    RETURN_IF_ERROR(pass->Finish());
+    ASSIGN_OR_RETURN(estimate, pass->estimator().Solve());
+    if (!options.estimate_time_offset || std::abs(estimate.time_offset_s - pairing_offset) <= 20e-6) break;
+    pairing_offset = estimate.time_offset_s;
+  }
+  DecouplingEstimator& estimator = pass->estimator();
+  AssessmentResult result;
+  result.estimate = estimate;
+  result.frame_model = options.frame_model;
+  result.paired = static_cast<int64_t>(estimator.epochs().size());
+  result.unpaired = pass->unpaired();
+  result.outliers = estimate.outliers;
+  AttitudeErrorAccumulator before, after;
+  const double dtau = estimate.time_offset_s - pass->pairing_offset_s();
+  for (size_t i = 0; i < estimator.epochs().size(); ++i) {
+    const EstimationEpoch& ep = estimator.epochs()[i];
+    const Eigen::Quaterniond q_b = dtau == 0 ? ep.q_b : ep.q_b * ExpSo3(-ep.rate_g * dtau);
+    EpochError e = ComputeEpochError(ep.t_ns, ep.q_a, q_b, estimate.q_x, estimate.q_y);
+    e.outlier = estimator.outlier_flags()[i];
+    if (!e.outlier) {
+      before.Add(e.before);
+      after.Add(e.after);
+    }
+    if (on_epoch) on_epoch(e);
+  }
+  result.before = before.Summarize();
+  result.after = after.Summarize();
+  if (estimate.observability != Observability::kOk) {
+    warnings.Add(absl::StrFormat(
+        "the flight's motion does not determine X and Y well (%s: the weakest combination of the six "
+        "angles has sigma %.3g deg, %.3g times the best); rotate about more than one axis (turns "
+        "with banking, pitch changes) before trusting the estimates",
+        ObservabilityName(estimate.observability), estimate.sigma_worst_rad * kRadToDeg,
+        estimate.sigma_ratio));
+  }
+  if (pass->unpaired() > 0) {
+    warnings.Add(absl::StrFormat("%d IHDST epochs were not paired (no INS sample within %.3f s on "
+                                 "both sides, or marked invalid)",
+                                 pass->unpaired(), options.max_gap_s));
+  }
+  result.warnings = warnings.list();
+  return result;
+}
+
+}  // namespace starref

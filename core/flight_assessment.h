@@ -1,0 +1,87 @@
+// flight_assessment.h — one flight from samples to assessment: pairing (align), the i → n
+// conversion of each paired IHDST epoch (frames), the decoupling estimate (estimation) and the
+// attitude errors before and after compensation (assessment). No I/O: samples are pushed in by a
+// caller-supplied feed, which may be called more than once (see AssessFlight).
+#ifndef STARREF_CORE_FLIGHT_ASSESSMENT_H_
+#define STARREF_CORE_FLIGHT_ASSESSMENT_H_
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/align.h"
+#include "core/assessment.h"
+#include "core/eop.h"
+#include "core/estimation.h"
+#include "core/frames.h"
+#include "core/warnings.h"
+
+namespace starref {
+
+struct AssessmentOptions {
+  FrameModel frame_model = FrameModel::kIau2006;
+  AberrationTerms aberration;  // annual and diurnal only: no vehicle velocity in the INS file
+  NoiseModel noise = NoiseModel::Default();
+  EstimationMethod method = EstimationMethod::kMle;
+  bool estimate_time_offset = false;
+  double time_offset_s = 0;  // applied, or the starting value when estimated
+  double max_gap_s = 0.05;
+  double outlier_sigma = 5;
+};
+
+// Checks every option; errors name the option and its value.
+absl::Status ValidateAssessmentOptions(const AssessmentOptions& options);
+
+struct AssessmentResult {
+  Estimate estimate;
+  int64_t paired = 0, unpaired = 0, outliers = 0;
+  AttitudeErrorStatistics before, after;  // over the epochs that are not outliers
+  FrameModel frame_model = FrameModel::kIau2006;
+  std::vector<std::string> warnings;
+};
+
+// One pass over a flight with a fixed pairing time offset.
+class FlightAssessment {
+ public:
+  FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                   double pairing_offset_s, Warnings* warnings);
+
+  absl::Status AddIhdst(const IhdstSample& sample);
+  absl::Status AddIns(const InsSample& sample);
+  // Decides every pending epoch; FailedPrecondition when no epoch could be paired.
+  absl::Status Finish();
+
+  DecouplingEstimator& estimator() { return estimator_; }
+  int64_t unpaired() const { return aligner_.unpaired() + aligner_.invalid(); }
+  double pairing_offset_s() const { return pairing_offset_s_; }
+
+ private:
+  absl::Status Drain();
+
+  EpochAligner aligner_;
+  ReferenceConverter converter_;
+  const EarthOrientationProvider& eop_;
+  DecouplingEstimator estimator_;
+  double pairing_offset_s_;
+  NoiseModel noise_;
+  Warnings* warnings_;
+  std::optional<TaiTime> ihdst_first_, ihdst_last_, ins_first_, ins_last_;
+  std::vector<EstimationEpoch> batch_;
+};
+
+// Pushes a whole flight into a pass.
+using FlightFeed = std::function<absl::Status(FlightAssessment&)>;
+
+// Assesses a flight. With the time offset estimated, the flight is paired again at the estimate
+// whenever it moved by more than 20 µs from the offset used for pairing (at most 3 passes), so
+// the interpolation happens at the right instants. `on_epoch`, if set, receives every epoch's
+// errors in time order.
+absl::StatusOr<AssessmentResult> AssessFlight(
+    const AssessmentOptions& options, const EarthOrientationProvider& eop, const FlightFeed& feed,
+    const std::function<void(const EpochError&)>& on_epoch = nullptr);
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_FLIGHT_ASSESSMENT_H_
