@@ -14,9 +14,13 @@ namespace {
 // client that sends only INS cannot grow the buffer without bound.
 constexpr size_t kMaxBufferedIns = 1 << 20;
 
-Eigen::Vector3d BodyRate(const InsSample& a, const InsSample& b) {
+// The mean body rate between two samples, expressed in the frame `q_at` (the rotation axis is
+// the same in the frames of a, of b and of their midpoint).
+Eigen::Vector3d MeanBodyRate(const InsSample& a, const InsSample& b, const Eigen::Quaterniond& q_at) {
   const double dt = b.t.SecondsSince(a.t);
-  return LogSo3(a.q_ng.conjugate() * b.q_ng) / dt;
+  const Eigen::Vector3d rotation = LogSo3(a.q_ng.conjugate() * b.q_ng);
+  const Eigen::Quaterniond mid = a.q_ng * ExpSo3(rotation / 2);
+  return (q_at.conjugate() * mid) * (rotation / dt);
 }
 
 }  // namespace
@@ -30,7 +34,8 @@ GeodeticPosition InterpolatePosition(const GeodeticPosition& a, const GeodeticPo
 EpochAligner::EpochAligner(AlignmentOptions options)
     : options_(options),
       offset_ns_(std::llround(options.time_offset_s * 1e9)),
-      gap_ns_(std::llround(options.max_gap_s * 1e9)) {}
+      gap_ns_(std::llround(options.max_gap_s * 1e9)),
+      rate_window_ns_(std::llround(options.rate_window_s * 1e9)) {}
 
 absl::Status EpochAligner::AddIns(const InsSample& sample) {
   if (have_ins_ && sample.t <= last_ins_) {
@@ -95,6 +100,8 @@ void EpochAligner::Process() {
       pending_.pop_front();
       continue;
     }
+    // Wait until the rate window is covered (or no more INS will come).
+    if (!finished_ && ins_.back().t.ns < u + rate_window_ns_) break;
     const InsSample& b = *after;
     const InsSample& a = after->t.ns == u ? b : *(after - 1);
     if (u - a.t.ns > gap_ns_ || b.t.ns - u > gap_ns_) {
@@ -108,20 +115,18 @@ void EpochAligner::Process() {
     if (&a == &b) {
       p.q_ng = b.q_ng;
       p.position = b.position;
-      if (after + 1 != ins_.end()) {
-        p.rate_g = BodyRate(b, *(after + 1));
-      } else if (after != ins_.begin()) {
-        p.rate_g = BodyRate(*(after - 1), b);
-      } else {
-        p.rate_g.setZero();
-      }
     } else {
       const double f = static_cast<double>(u - a.t.ns) / static_cast<double>(b.t.ns - a.t.ns);
       p.q_ng = Slerp(a.q_ng, b.q_ng, f);
       p.position = InterpolatePosition(a.position, b.position, f);
-      // A constant rate about ω between a and b leaves ω the same in every frame along the arc.
-      p.rate_g = BodyRate(a, b);
     }
+    // The samples nearest to u ∓ rate window, within what is buffered.
+    const auto lo = std::lower_bound(ins_.begin(), ins_.end(), u - rate_window_ns_,
+                                     [](const InsSample& s, int64_t v) { return s.t.ns < v; });
+    auto hi = std::upper_bound(ins_.begin(), ins_.end(), u + rate_window_ns_,
+                               [](int64_t v, const InsSample& s) { return v < s.t.ns; });
+    if (hi != ins_.begin()) --hi;
+    p.rate_g = hi > lo ? MeanBodyRate(*lo, *hi, p.q_ng) : Eigen::Vector3d::Zero();
     ready_.push_back(p);
     pending_.pop_front();
   }
@@ -132,7 +137,8 @@ void EpochAligner::Prune() {
   // Later epochs read the INS at u > (oldest pending, or last IHDST epoch) − τ: keep the last
   // sample at or before that and everything after.
   if (!have_ihdst_) return;
-  const int64_t horizon = (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_;
+  const int64_t horizon =
+      (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
   while (ins_.size() >= 2 && ins_[1].t.ns <= horizon) ins_.pop_front();
 }
 

@@ -43,6 +43,11 @@ struct PairedEpoch {
 struct AlignmentOptions {
   double time_offset_s = 0;  // τ of DESIGN §5
   double max_gap_s = 0.05;
+  // The INS body rate at an epoch (the regressor of the time offset) is the mean rate over
+  // ±rate_window_s, not the difference of two neighbouring samples: with 0.01° of INS noise at
+  // 100 Hz a neighbour difference carries 0.024 rad/s of noise, which would bias the estimated
+  // offset towards zero (errors in variables). Over ±0.1 s the noise is 0.0012 rad/s.
+  double rate_window_s = 0.1;
 };
 
 class EpochAligner {
@@ -72,6 +77,7 @@ class EpochAligner {
   AlignmentOptions options_;
   int64_t offset_ns_;
   int64_t gap_ns_;
+  int64_t rate_window_ns_;
   std::deque<InsSample> ins_;
   std::deque<IhdstSample> pending_;
   std::vector<PairedEpoch> ready_;

@@ -26,3 +26,9 @@ target_link_libraries(csv_reader_test PRIVATE starref_client_lib)
 starref_test(convert_cli_test)
 target_link_libraries(convert_cli_test PRIVATE starref_client_lib)
 add_dependencies(convert_cli_test starref)
+
+# End-to-end tests of estimate/simulate through the real binary, with Debian's Python.
+add_test(NAME estimate_cli
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/estimate_cli_test.py
+                 $<TARGET_FILE:starref> ${STARREF_TEST_DATA_DIR} ${PROJECT_BINARY_DIR}/test-scratch/estimate_cli)
+set_tests_properties(estimate_cli PROPERTIES TIMEOUT 600)

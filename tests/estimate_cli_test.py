@@ -1,0 +1,201 @@
+#!/usr/bin/python3
+"""End-to-end tests of `starref estimate` and `starref simulate` (DESIGN §9), run by ctest with
+Debian's /usr/bin/python3 (standard library only).
+
+  estimate_cli_test.py STARREF_BINARY TEST_DATA_DIR SCRATCH_DIR
+"""
+import csv
+import gzip
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import unittest
+
+BINARY, DATA, SCRATCH = sys.argv[1:4]
+EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
+AXES = ("roll", "pitch", "yaw")
+
+
+def run(*args):
+    return subprocess.run([BINARY, *args], capture_output=True, text=True, timeout=300)
+
+
+def estimate(*args):
+    r = run("estimate", *args)
+    if r.returncode != 0:
+        raise AssertionError(f"estimate failed ({r.returncode}): {r.stderr}")
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 1, r.stdout
+    return json.loads(lines[0])
+
+
+def reference_flight(name):
+    """Decompresses tests/data/flights/NAME (copied from shared/reference/flights) once."""
+    out = os.path.join(SCRATCH, "flights", name)
+    if not os.path.exists(os.path.join(out, "ins.csv")):
+        os.makedirs(out, exist_ok=True)
+        for f in ("ihdst.csv", "ins.csv"):
+            with gzip.open(os.path.join(DATA, "flights", name, f + ".gz"), "rb") as src, \
+                    open(os.path.join(out, f), "wb") as dst:
+                shutil.copyfileobj(src, dst)
+    with open(os.path.join(DATA, "flights", name, "truth.json")) as f:
+        return out, json.load(f)
+
+
+class ReferenceFlights(unittest.TestCase):
+    def check_figure8(self, method):
+        d, truth = reference_flight("figure8")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, "--method", method)
+        self.assertEqual(s["observability"], "OBSERVABILITY_OK")
+        self.assertEqual(s["epochs"]["paired"], truth["st_epochs"])
+        self.assertEqual(s["frame_model"], "FRAME_MODEL_IAU2006")
+        for est, sig, key, crlb in (("installation_error_deg", "installation_error_sigma_deg",
+                                     "installation_error_deg", "crlb_installation_deg"),
+                                    ("misalignment_error_deg", "misalignment_error_sigma_deg",
+                                     "misalignment_error_deg", "crlb_misalignment_deg")):
+            for a in AXES:
+                err = s[est][a] - truth[key][a]
+                bound = truth[crlb][a]
+                with self.subTest(method=method, angle=f"{est}.{a}"):
+                    self.assertLess(abs(err), 4 * bound, f"error {err:.3g} deg, CRLB {bound:.3g}")
+                    self.assertGreaterEqual(s[sig][a], 0.67 * bound)
+                    self.assertLessEqual(s[sig][a], 1.5 * bound)
+        # After compensation the AME standard deviation is about 0.0076 deg per axis, mean near 0.
+        for a in AXES:
+            after = s["ame_after_deg"][a]
+            self.assertAlmostEqual(after["std"], 0.0076, delta=0.0006)
+            self.assertLess(abs(after["mean"]), 0.0005)
+            self.assertEqual(after["count"], truth["st_epochs"])
+            self.assertGreater(s["ame_before_deg"][a]["rms"], 10 * after["rms"])
+        return s
+
+    def test_figure8_mle_reproduces_the_truth_within_four_crlb(self):
+        self.check_figure8("mle")
+
+    def test_figure8_cls_reproduces_the_truth_within_four_crlb(self):
+        self.check_figure8("cls")
+
+    def test_yaw_only_is_not_ok_and_its_yaw_is_not_confident(self):
+        d, _ = reference_flight("yaw-only")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
+        self.assertNotEqual(s["observability"], "OBSERVABILITY_OK")
+        self.assertGreater(s["installation_error_sigma_deg"]["yaw"], 0.1)
+        self.assertTrue(any("does not determine X and Y" in w for w in s["warnings"]))
+
+    def test_errors_out_has_one_row_per_paired_epoch(self):
+        d, truth = reference_flight("figure8")
+        path = os.path.join(SCRATCH, "figure8-errors.csv")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, "--errors-out", path)
+        with open(path) as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual(len(rows), s["epochs"]["paired"])
+        after = [float(r["after_roll_deg"]) for r in rows if r["outlier"] == "0"]
+        mean = sum(after) / len(after)
+        std = math.sqrt(sum((v - mean) ** 2 for v in after) / (len(after) - 1))
+        self.assertAlmostEqual(std, s["ame_after_deg"]["roll"]["std"], delta=1e-8)
+        self.assertEqual(rows[0]["time"], "1250366418.503100000")
+        # The rotation vector and the Euler difference agree to first order at these small angles.
+        r0 = rows[100]
+        self.assertAlmostEqual(float(r0["after_rx_deg"]), float(r0["after_roll_deg"]), delta=2e-3)
+
+
+class SimulatedFlights(unittest.TestCase):
+    def simulate(self, name, *args):
+        out = os.path.join(SCRATCH, "sim", name)
+        r = run("simulate", "--out", out, "--eop", EOP, *args)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(out, "truth.json")) as f:
+            return out, json.load(f)
+
+    def test_time_offset_and_outliers_with_random_signs_and_quaternion_ins(self):
+        d, truth = self.simulate("offset", "--seed", "7", "--ins-time-offset-s", "0.010", "--outlier-fraction",
+                                 "0.02", "--ins-quaternion", "--ins-rate-hz", "200")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, "--estimate-time-offset")
+        self.assertLess(abs(s["time_offset_s"] - 0.010), 2e-4)
+        self.assertGreater(s["time_offset_sigma_s"], 0)
+        self.assertGreaterEqual(s["epochs"]["outliers"], 0.95 * truth["st_outliers"])
+        self.assertLessEqual(s["epochs"]["outliers"], truth["st_outliers"] + 0.005 * truth["st_epochs"])
+        for est, sig, key in (("installation_error_deg", "installation_error_sigma_deg", "installation_error_deg"),
+                              ("misalignment_error_deg", "misalignment_error_sigma_deg", "misalignment_error_deg")):
+            for a in AXES:
+                with self.subTest(angle=f"{est}.{a}"):
+                    self.assertLess(abs(s[est][a] - truth[key][a]), 4 * s[sig][a])
+
+    def test_without_estimating_the_offset_the_estimates_are_biased(self):
+        d, truth = self.simulate("bias", "--seed", "8", "--ins-time-offset-s", "0.010")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
+        worst = max(abs(s["installation_error_deg"][a] - truth["installation_error_deg"][a]) /
+                    s["installation_error_sigma_deg"][a] for a in AXES)
+        self.assertGreater(worst, 10)
+
+    def test_paper_frame_model_and_utc_time(self):
+        d, truth = self.simulate("paper", "--seed", "9", "--frame-model", "paper", "--time-scale", "utc")
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP,
+                     "--frame-model", "paper", "--time-scale", "utc")
+        self.assertEqual(s["frame_model"], "FRAME_MODEL_PAPER")
+        for a in AXES:
+            self.assertLess(abs(s["installation_error_deg"][a] - truth["installation_error_deg"][a]),
+                            4 * s["installation_error_sigma_deg"][a])
+
+
+class BadInput(unittest.TestCase):
+    def setUp(self):
+        self.dir = os.path.join(SCRATCH, "bad", self.id().split(".")[-1])
+        os.makedirs(self.dir, exist_ok=True)
+        self.ins = os.path.join(self.dir, "ins.csv")
+        with open(self.ins, "w") as f:
+            f.write("time,roll_deg,pitch_deg,yaw_deg,lat_deg,lon_deg,alt_m\n")
+            for k in range(0, 101):
+                f.write(f"{1000 + k * 0.01:.2f},1,2,{3 + k * 0.1},34,108,1000\n")
+
+    def fails(self, ihdst_text, expected, ins=None):
+        path = os.path.join(self.dir, "ihdst.csv")
+        with open(path, "w") as f:
+            f.write(ihdst_text)
+        r = run("estimate", "--ihdst", path, "--ins", ins or self.ins, "--dut1", "0", "--xp", "0", "--yp", "0")
+        self.assertEqual(r.returncode, 1, r.stdout)
+        lines = r.stderr.strip().splitlines()
+        self.assertEqual(len(lines), 1, r.stderr)
+        self.assertIn(expected, lines[0])
+
+    def test_unsorted_times(self):
+        self.fails("time,qw,qx,qy,qz\n1000.5,1,0,0,0\n1000.1,1,0,0,0\n",
+                   "ihdst.csv:3:1 (time): time 1000.1 is not after that of line 2")
+
+    def test_duplicate_times(self):
+        self.fails("time,qw,qx,qy,qz\n1000.5,1,0,0,0\n1000.5,1,0,0,0\n", "ihdst.csv:3:1 (time)")
+
+    def test_nan(self):
+        self.fails("time,qw,qx,qy,qz\n1000.5,nan,0,0,0\n", "ihdst.csv:2:2 (qw): \"nan\" is not a finite number")
+
+    def test_non_unit_quaternion(self):
+        self.fails("time,qw,qx,qy,qz\n1000.5,0.9,0,0,0\n", "ihdst.csv:2:2 (qw): q_is norm = 0.9")
+
+    def test_no_overlap(self):
+        self.fails("time,qw,qx,qy,qz\n5000.5,1,0,0,0\n", "no IHDST epoch could be paired")
+
+    def test_missing_column(self):
+        self.fails("time,qw,qx,qy\n1000.5,1,0,0\n", "ihdst.csv:1: missing column \"qz\"")
+
+    def test_missing_ins_attitude(self):
+        ins = os.path.join(self.dir, "ins-noatt.csv")
+        with open(ins, "w") as f:
+            f.write("time,lat_deg,lon_deg,alt_m\n1000,1,1,1\n")
+        self.fails("time,qw,qx,qy,qz\n1000.5,1,0,0,0\n", "missing the attitude", ins=ins)
+
+    def test_bad_option(self):
+        r = run("estimate", "--ihdst", "x", "--ins", "y", "--method", "kalman")
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("method = \"kalman\"", r.stderr)
+        r = run("estimate", "--ihdst", "x", "--ins", "y", "--ins-noise-deg", "0.01,0.01")
+        self.assertIn("--ins-noise-deg = \"0.01,0.01\"; expected 3", r.stderr)
+        r = run("estimate", "--ihdst", "x", "--ins", "y", "--method", "cls", "--estimate-time-offset")
+        self.assertIn("needs method mle", r.stderr)
+
+
+if __name__ == "__main__":
+    os.makedirs(SCRATCH, exist_ok=True)
+    unittest.main(argv=[sys.argv[0], "-v"])
