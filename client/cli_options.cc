@@ -61,6 +61,12 @@ absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n
 
 absl::StatusOr<TimeScale> TimeScaleFromFlags() { return ParseTimeScale(absl::GetFlag(FLAGS_time_scale)); }
 
+absl::StatusOr<FrameModel> FrameModelFromFlags() { return ParseFrameModel(absl::GetFlag(FLAGS_frame_model)); }
+
+absl::StatusOr<AberrationTerms> AberrationFromFlags() {
+  return ParseAberrationTerms(absl::GetFlag(FLAGS_aberration));
+}
+
 absl::StatusOr<EopChoice> EopFromFlags() {
   EopChoice c;
   ASSIGN_OR_RETURN(c.outside, ParseEopOutsidePolicy(absl::GetFlag(FLAGS_eop_outside)));
@@ -75,8 +81,8 @@ absl::StatusOr<EopChoice> EopFromFlags() {
 
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   AssessmentOptions o;
-  ASSIGN_OR_RETURN(o.frame_model, ParseFrameModel(absl::GetFlag(FLAGS_frame_model)));
-  ASSIGN_OR_RETURN(o.aberration, ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)));
+  ASSIGN_OR_RETURN(o.frame_model, FrameModelFromFlags());
+  ASSIGN_OR_RETURN(o.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(o.method, ParseEstimationMethod(absl::GetFlag(FLAGS_method)));
   ASSIGN_OR_RETURN(const std::vector<double> ihdst,
                    NumberList(absl::GetFlag(FLAGS_ihdst_noise_arcsec), 2, "ihdst-noise-arcsec"));

@@ -24,6 +24,8 @@ struct EopChoice {
 };
 
 absl::StatusOr<TimeScale> TimeScaleFromFlags();
+absl::StatusOr<FrameModel> FrameModelFromFlags();
+absl::StatusOr<AberrationTerms> AberrationFromFlags();
 absl::StatusOr<EopChoice> EopFromFlags();
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags();
 

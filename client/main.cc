@@ -77,9 +77,8 @@ std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
 absl::Status Convert(Warnings* warnings) {
   ConvertOptions options;
   ASSIGN_OR_RETURN(options.time_scale, TimeScaleFromFlags());
-  ASSIGN_OR_RETURN(const AssessmentOptions assess, AssessmentOptionsFromFlags());
-  options.frame_model = assess.frame_model;
-  options.aberration = assess.aberration;
+  ASSIGN_OR_RETURN(options.frame_model, FrameModelFromFlags());
+  ASSIGN_OR_RETURN(options.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   options.eop_table = eop.table ? &*eop.table : nullptr;
   options.eop_constants = eop.constants;
