@@ -313,18 +313,54 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
   }
   epochs_.insert(epochs_.end(), batch.begin(), batch.end());
   outlier_.resize(epochs_.size(), false);
+  if (epochs_.size() >= next_refinement_at_) Refine();
+}
+
+void DecouplingEstimator::Refine() {
+  Estimate est;
+  std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
+  if (refined_ && options_.method == EstimationMethod::kMle) {
+    est.q_x = refined_->q_x;
+    est.q_y = refined_->q_y;
+  }
+  if (options_.method == EstimationMethod::kMle) {
+    for (int it = 0; it < 3; ++it) {
+      const NormalEquations ne = Accumulate(epochs_, nullptr, est.q_x, est.q_y, 0, options_.noise, false, false, true);
+      const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
+      est.q_x = (est.q_x * ExpSo3(step.segment<3>(0))).normalized();
+      est.q_y = (ExpSo3(step.segment<3>(3)) * est.q_y).normalized();
+      est.iterations = it + 1;
+    }
+  }
+  est.q_x = NearestSign(est.q_x, ref_x_);
+  est.q_y = NearestSign(est.q_y, ref_y_);
+  est.time_offset_s = options_.pairing_time_offset_s;
+  est.epochs_used = static_cast<int64_t>(epochs_.size());
+  FillUncertainty(FlooredInverse(InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false)), &est);
+  refined_ = est;
+  next_refinement_at_ = epochs_.size() + std::max<size_t>(epochs_.size() / 4, 1);
 }
 
 absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
   Estimate est;
-  std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
-  est.q_x = NearestSign(est.q_x, ref_x_);
-  est.q_y = NearestSign(est.q_y, ref_y_);
+  if (refined_ && options_.method == EstimationMethod::kMle) {
+    est = *refined_;
+  } else {
+    std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
+    est.q_x = NearestSign(est.q_x, ref_x_);
+    est.q_y = NearestSign(est.q_y, ref_y_);
+  }
   est.time_offset_s = options_.pairing_time_offset_s;
+  const double n_now = static_cast<double>(epochs_.size());
   est.epochs_used = static_cast<int64_t>(epochs_.size());
-  const Eigen::MatrixXd h = InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false);
-  FillUncertainty(FlooredInverse(h), &est);
+  if (refined_) {
+    // Information grows with the number of epochs: scale the last refinement's covariance.
+    const double scale = static_cast<double>(refined_->epochs_used) / n_now;
+    FillUncertainty(refined_->covariance * scale, &est);
+  } else {
+    FillUncertainty(FlooredInverse(InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false)), &est);
+  }
   return est;
 }
 

@@ -15,8 +15,13 @@
 // and re-solve until the set of flagged epochs stops changing.
 //
 // Running mode: AddEpochs accumulates the sufficient statistics (a 9×9 sum for the sign-free form,
-// a 4×4 sum for K) at a cost proportional to the batch; RunningEstimate() is the closed form from
-// them, O(1). Solve() runs the chosen method over all stored epochs.
+// a 4×4 sum for K) at a cost proportional to the batch. On a geometric schedule — once 50 epochs
+// are stored, then whenever their number has grown by a quarter since the last time — it also
+// refines over all stored epochs: 3 Gauss–Newton iterations of the MLE from the previous
+// refinement (MLE), and the information matrix at the estimate (both methods). The refinements
+// cost O(N) each but O(1) per epoch in total. RunningEstimate() is O(1): the closed-form CLS (CLS)
+// or the last refinement (MLE), with the last refinement's covariance scaled by N_then / N_now.
+// Solve() runs the chosen method over all stored epochs, with outlier rejection.
 //
 // Observability (from the 6×6 covariance P = H⁻¹ of the six error angles, H the information):
 // with σ_best² and σ_worst² its smallest and largest eigenvalues, r = σ_worst / σ_best,
@@ -98,7 +103,7 @@ class DecouplingEstimator {
   // Stores the epochs and adds them to the running sums. Cost proportional to the batch.
   void AddEpochs(std::span<const EstimationEpoch> epochs);
 
-  // The closed-form CLS estimate from the running sums (no outlier rejection), O(1).
+  // The running estimate (see the file comment), O(1); no outlier rejection.
   // FailedPrecondition before any epoch.
   absl::StatusOr<Estimate> RunningEstimate() const;
 
@@ -118,6 +123,10 @@ class DecouplingEstimator {
   Eigen::Quaterniond ref_x_ = Eigen::Quaterniond::Identity();
   Eigen::Quaterniond ref_y_ = Eigen::Quaterniond::Identity();
   bool have_ref_ = false;
+  // The last refinement and when the next is due.
+  void Refine();
+  std::optional<Estimate> refined_;
+  size_t next_refinement_at_ = 50;
 };
 
 // --- The building blocks, exposed for tests and benchmarks. ---

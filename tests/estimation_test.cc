@@ -124,13 +124,29 @@ TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
 TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
   SimulationConfig c = PaperExperiment(1, 13);
   const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
-  DecouplingEstimator whole({.noise = c.noise}), batched({.noise = c.noise});
+  // The closed form depends only on the sums: batching changes nothing.
+  DecouplingEstimator whole({.method = EstimationMethod::kCls, .noise = c.noise});
+  DecouplingEstimator batched({.method = EstimationMethod::kCls, .noise = c.noise});
   whole.AddEpochs(epochs);
   for (size_t i = 0; i < epochs.size(); i += 100) {
     batched.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(100, epochs.size() - i)));
   }
   EXPECT_THAT(batched.RunningEstimate()->q_x, RotationNear(whole.RunningEstimate()->q_x, 1e-12));
   EXPECT_THAT(batched.RunningEstimate()->q_y, RotationNear(whole.RunningEstimate()->q_y, 1e-12));
+  // The running MLE, refined on its schedule, is within a tenth of σ of the final solution, and
+  // its σ (scaled from the last refinement) within 15% of the final σ.
+  DecouplingEstimator mle({.noise = c.noise});
+  for (size_t i = 0; i < epochs.size(); i += 100) {
+    mle.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(100, epochs.size() - i)));
+  }
+  const Estimate running = *mle.RunningEstimate();
+  const Estimate final_estimate = *mle.Solve();
+  const double sigma = final_estimate.x_euler_sigma.minCoeff();
+  EXPECT_THAT(running.q_x, RotationNear(final_estimate.q_x, 0.1 * sigma));
+  EXPECT_THAT(running.q_y, RotationNear(final_estimate.q_y, 0.1 * sigma));
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(running.x_euler_sigma[i] / final_estimate.x_euler_sigma[i], 1.0, 0.15);
+  }
 }
 
 TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {

@@ -1,0 +1,110 @@
+// Tests of core/align: pairing by slerp at the same instant, the gap rule, the time offset's
+// sign, any input sign, positions across the antimeridian, and the order checks.
+#include "core/align.h"
+
+#include "core/units.h"
+#include "gtest/gtest.h"
+#include "tests/matchers.h"
+
+namespace starref {
+namespace {
+
+using ::starref::testing::IsOk;
+using ::starref::testing::RotationNear;
+using ::starref::testing::StatusIs;
+using ::testing::HasSubstr;
+
+constexpr int64_t kMs = 1'000'000;
+
+// An INS turning at 10°/s about its z axis, sampled every 10 ms from t = 0.
+InsSample Ins(int64_t k, bool flip = false) {
+  const double t = k * 0.01;
+  Eigen::Quaterniond q(Eigen::AngleAxisd(10 * kDegToRad * t, Eigen::Vector3d::UnitZ()));
+  if (flip) q.coeffs() = -q.coeffs();
+  return {TaiTime{k * 10 * kMs}, q, {0.1 + 1e-6 * k, 0.2, 1000.0 + k}};
+}
+
+Eigen::Quaterniond TruthAt(double t) {
+  return Eigen::Quaterniond(Eigen::AngleAxisd(10 * kDegToRad * t, Eigen::Vector3d::UnitZ()));
+}
+
+TEST(EpochAligner, PairsEachEpochWithTheInsAttitudeAtTheSameInstant) {
+  EpochAligner aligner({});
+  for (int64_t k = 0; k <= 100; ++k) ASSERT_THAT(aligner.AddIns(Ins(k, k % 3 == 0)), IsOk());
+  for (int64_t j = 0; j < 20; ++j) {
+    ASSERT_THAT(aligner.AddIhdst({TaiTime{(3 + 40 * j) * kMs + kMs / 10}, Eigen::Quaterniond::Identity()}), IsOk());
+  }
+  aligner.Finish();
+  const std::vector<PairedEpoch> paired = aligner.TakePaired();
+  ASSERT_EQ(paired.size(), 20u);
+  EXPECT_EQ(aligner.unpaired(), 0);
+  for (const PairedEpoch& p : paired) {
+    const double t = p.t.ns * 1e-9;
+    EXPECT_THAT(p.q_ng, RotationNear(TruthAt(t), 1e-12)) << t;
+    EXPECT_NEAR(p.position.alt_m, 1000 + t * 100, 1e-9);
+    // The mean rate over ±0.1 s (less at the ends of the stream) is the true 10°/s about z.
+    EXPECT_NEAR((p.rate_g - Eigen::Vector3d(0, 0, 10 * kDegToRad)).norm(), 0, 1e-9) << t;
+  }
+}
+
+TEST(EpochAligner, TheOffsetMeansTheInsSampleStampedUIsTheInstantUPlusTau) {
+  // τ = +20 ms: the IHDST epoch at 0.5 s reads the INS stamped 0.48 s.
+  EpochAligner aligner({.time_offset_s = 0.020});
+  for (int64_t k = 0; k <= 100; ++k) ASSERT_THAT(aligner.AddIns(Ins(k)), IsOk());
+  ASSERT_THAT(aligner.AddIhdst({TaiTime{500 * kMs}, Eigen::Quaterniond::Identity()}), IsOk());
+  aligner.Finish();
+  const std::vector<PairedEpoch> paired = aligner.TakePaired();
+  ASSERT_EQ(paired.size(), 1u);
+  EXPECT_THAT(paired[0].q_ng, RotationNear(TruthAt(0.48), 1e-12));
+}
+
+TEST(EpochAligner, CountsEpochsWithoutInsOnBothSidesWithinTheGap) {
+  EpochAligner aligner({.max_gap_s = 0.015});
+  for (int64_t k : {0, 1, 2, 5, 6}) ASSERT_THAT(aligner.AddIns(Ins(k)), IsOk());  // 30 ms hole
+  // Before the INS, inside the hole, fine, after the INS; and an invalid epoch.
+  for (int64_t ms : {-5, 30, 55, 70}) {
+    ASSERT_THAT(aligner.AddIhdst({TaiTime{ms * kMs}, Eigen::Quaterniond::Identity()}), IsOk());
+  }
+  ASSERT_THAT(aligner.AddIhdst({TaiTime{71 * kMs}, Eigen::Quaterniond::Identity(), false}), IsOk());
+  aligner.Finish();
+  EXPECT_EQ(aligner.TakePaired().size(), 1u);
+  EXPECT_EQ(aligner.unpaired(), 3);
+  EXPECT_EQ(aligner.invalid(), 1);
+}
+
+TEST(EpochAligner, PairsWhateverTheInterleavingOfTheTwoStreams) {
+  // IHDST first, then INS: the epochs wait for their INS.
+  EpochAligner aligner({});
+  for (int64_t j = 0; j < 5; ++j) {
+    ASSERT_THAT(aligner.AddIhdst({TaiTime{(100 + 40 * j) * kMs}, Eigen::Quaterniond::Identity()}), IsOk());
+  }
+  EXPECT_TRUE(aligner.TakePaired().empty());
+  for (int64_t k = 0; k <= 60; ++k) ASSERT_THAT(aligner.AddIns(Ins(k)), IsOk());
+  aligner.Finish();
+  EXPECT_EQ(aligner.TakePaired().size(), 5u);
+}
+
+TEST(EpochAligner, RefusesTimesOutOfOrderAndStaysUsable) {
+  EpochAligner aligner({});
+  ASSERT_THAT(aligner.AddIns(Ins(5)), IsOk());
+  EXPECT_THAT(aligner.AddIns(Ins(5)), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("strictly increasing")));
+  EXPECT_THAT(aligner.AddIns(Ins(4)), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("INS sample 1")));
+  ASSERT_THAT(aligner.AddIhdst({TaiTime{55 * kMs}, Eigen::Quaterniond::Identity()}), IsOk());
+  EXPECT_THAT(aligner.AddIhdst({TaiTime{55 * kMs}, Eigen::Quaterniond::Identity()}),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("IHDST sample")));
+  ASSERT_THAT(aligner.AddIns(Ins(6)), IsOk());
+  aligner.Finish();
+  EXPECT_EQ(aligner.TakePaired().size(), 1u);
+}
+
+TEST(InterpolatePosition, TakesTheShortWayAcrossTheAntimeridian) {
+  const GeodeticPosition a{0.5, 179.9 * kDegToRad, 100}, b{0.5, -179.9 * kDegToRad, 200};
+  const GeodeticPosition mid = InterpolatePosition(a, b, 0.5);
+  EXPECT_NEAR(std::abs(mid.lon_rad), kPi, 1e-12);
+  EXPECT_NEAR(mid.alt_m, 150, 1e-12);
+  const GeodeticPosition q = InterpolatePosition(a, b, 0.25);
+  EXPECT_NEAR(q.lon_rad * kRadToDeg, 179.95, 1e-9);
+}
+
+}  // namespace
+}  // namespace starref
