@@ -28,7 +28,7 @@ Eigen::Quaterniond NearestSign(const Eigen::Quaterniond& q, const Eigen::Quatern
 Eigen::Matrix3d InsCovariance(const EstimationEpoch& e) {
   const auto& c = e.ins_cov;
   Eigen::Matrix3d m;
-  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];
+  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];  // float → double
   return m;
 }
 
@@ -55,7 +55,7 @@ struct EpochTerms {
 EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x,
                  const Eigen::Quaterniond& q_y, double dtau) {
   Eigen::Quaterniond q_b = ep.q_b;
-  if (dtau != 0) q_b = q_b * ExpSo3(-ep.rate_g * dtau);
+  if (dtau != 0) q_b = q_b * ExpSo3(-ep.rate_g.cast<double>() * dtau);
   const Eigen::Quaterniond yb = q_y * q_b;
   return {LogSo3((ep.q_a * q_x).conjugate() * yb), yb.toRotationMatrix()};
 }
@@ -97,13 +97,14 @@ NormalEquations Accumulate(std::span<const EstimationEpoch> epochs, const std::v
       gx -= we;
       gy += t.r_yb * we;
       ne.cost += t.e.dot(we);
-      if (with_tau) gt -= ep.rate_g.dot(we);
+      if (with_tau) gt -= ep.rate_g.cast<double>().dot(we);
     }
     if (with_tau) {
-      const Eigen::Vector3d ww = w * ep.rate_g;
+      const Eigen::Vector3d rate = ep.rate_g.cast<double>();
+      const Eigen::Vector3d ww = w * rate;
       hxt += ww;
       hyt -= t.r_yb * ww;
-      htt += ep.rate_g.dot(ww);
+      htt += rate.dot(ww);
     }
   }
   ne.h.block<3, 3>(0, 0) = hxx;
@@ -192,7 +193,9 @@ EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
                                     const NoiseModel& noise) {
   const EulerZyx e = EulerFromQuaternion(q_b);
   const Eigen::Matrix3d c = noise.InsCovariance(e.roll, e.pitch);
-  return {t_ns, q_a, q_b, rate_g, {c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)}};
+  const auto f = [](double v) { return static_cast<float>(v); };
+  return {q_a, q_b, t_ns, rate_g.cast<float>(),
+          {f(c(0, 0)), f(c(1, 1)), f(c(2, 2)), f(c(0, 1)), f(c(0, 2)), f(c(1, 2))}};
 }
 
 Eigen::Matrix4d LeftMultiplication(const Eigen::Quaterniond& p) {
@@ -275,6 +278,15 @@ CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
   return {EulerSigma(q_x, p.block<3, 3>(0, 0), true), EulerSigma(q_y, p.block<3, 3>(3, 3), false)};
 }
 
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
+                                                               const Eigen::Quaterniond& q_x,
+                                                               const Eigen::Quaterniond& q_y,
+                                                               const NoiseModel& noise) {
+  const NormalEquations ne = Accumulate(epochs, nullptr, q_x, q_y, 0, noise, false, false, true);
+  const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
+  return {(q_x * ExpSo3(step.segment<3>(0))).normalized(), (ExpSo3(step.segment<3>(3)) * q_y).normalized()};
+}
+
 Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio,
                                     double* sigma_worst_rad) {
   Eigen::SelfAdjointEigenSolver<Matrix6d> eig(covariance);
@@ -313,7 +325,7 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
   }
   epochs_.insert(epochs_.end(), batch.begin(), batch.end());
   outlier_.resize(epochs_.size(), false);
-  if (epochs_.size() >= next_refinement_at_) Refine();
+  if (options_.refine_running && epochs_.size() >= next_refinement_at_) Refine();
 }
 
 void DecouplingEstimator::Refine() {
@@ -325,10 +337,7 @@ void DecouplingEstimator::Refine() {
   }
   if (options_.method == EstimationMethod::kMle) {
     for (int it = 0; it < 3; ++it) {
-      const NormalEquations ne = Accumulate(epochs_, nullptr, est.q_x, est.q_y, 0, options_.noise, false, false, true);
-      const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
-      est.q_x = (est.q_x * ExpSo3(step.segment<3>(0))).normalized();
-      est.q_y = (ExpSo3(step.segment<3>(3)) * est.q_y).normalized();
+      std::tie(est.q_x, est.q_y) = MleIteration(epochs_, est.q_x, est.q_y, options_.noise);
       est.iterations = it + 1;
     }
   }

@@ -51,15 +51,16 @@ enum class Observability { kNotObservable, kWeak, kOk };
 
 absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name);  // mle | cls
 
-// One paired epoch as the estimator keeps it (152 bytes).
+// One paired epoch as the estimator keeps it (112 bytes).
 struct EstimationEpoch {
-  int64_t t_ns = 0;          // TaiTime
   Eigen::Quaterniond q_a;    // q_ns (A = C_s^n)
   Eigen::Quaterniond q_b;    // q_n'g (B = C_g^n'), paired with time offset tau0
-  Eigen::Vector3d rate_g;    // INS body rate, rad/s, for dB/dτ
+  int64_t t_ns = 0;          // TaiTime
+  Eigen::Vector3f rate_g;    // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
   // INS noise covariance in g (xx, yy, zz, xy, xz, yz), rad²: NoiseModel::InsCovariance.
-  std::array<double, 6> ins_cov;
+  std::array<float, 6> ins_cov;
 };
+static_assert(sizeof(EstimationEpoch) <= 112, "an epoch must stay small: 10 h at 25 Hz is 900,000 of them");
 
 // Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
 EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
@@ -70,6 +71,9 @@ struct EstimatorOptions {
   EstimationMethod method = EstimationMethod::kMle;
   NoiseModel noise = NoiseModel::Default();
   bool estimate_time_offset = false;  // MLE only
+  // Refine the running estimate on the geometric schedule below (for live sessions; an offline
+  // assessment only needs Solve()).
+  bool refine_running = true;
   double pairing_time_offset_s = 0;   // τ0 the epochs were paired with
   double outlier_sigma = 5;           // Mahalanobis gate; 0 disables rejection
   int max_iterations = 30;
@@ -162,6 +166,13 @@ struct CramerRaoBound {
 CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
                                      const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
                                      const NoiseModel& noise);
+
+// One Gauss–Newton iteration of the MLE (without the time offset) over all `epochs` from
+// (q_x, q_y); returns the updated pair. Solve() iterates this; exposed for benchmarks.
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
+                                                               const Eigen::Quaterniond& q_x,
+                                                               const Eigen::Quaterniond& q_y,
+                                                               const NoiseModel& noise);
 
 // Classifies the 6×6 covariance of the error angles (see the file comment).
 Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance,

@@ -41,6 +41,7 @@ FlightAssessment::FlightAssessment(const AssessmentOptions& options,
       estimator_({.method = options.method,
                   .noise = options.noise,
                   .estimate_time_offset = options.estimate_time_offset,
+                  .refine_running = false,  // one Solve() at the end
                   .pairing_time_offset_s = pairing_offset_s,
                   .outlier_sigma = options.outlier_sigma}),
       pairing_offset_s_(pairing_offset_s),
@@ -118,7 +119,7 @@ absl::StatusOr<AssessmentResult> AssessFlight(
   const double dtau = estimate.time_offset_s - pass->pairing_offset_s();
   for (size_t i = 0; i < estimator.epochs().size(); ++i) {
     const EstimationEpoch& ep = estimator.epochs()[i];
-    const Eigen::Quaterniond q_b = dtau == 0 ? ep.q_b : ep.q_b * ExpSo3(-ep.rate_g * dtau);
+    const Eigen::Quaterniond q_b = dtau == 0 ? ep.q_b : ep.q_b * ExpSo3(-ep.rate_g.cast<double>() * dtau);
     EpochError e = ComputeEpochError(ep.t_ns, ep.q_a, q_b, estimate.q_x, estimate.q_y);
     e.outlier = estimator.outlier_flags()[i];
     if (!e.outlier) {
