@@ -5,3 +5,6 @@ target_link_libraries(conversion_bench PRIVATE starref_core benchmark::benchmark
 
 add_executable(interpolation_error interpolation_error.cc)
 target_link_libraries(interpolation_error PRIVATE starref_core PkgConfig::ERFA absl::str_format)
+
+add_executable(estimator_bench estimator_bench.cc)
+target_link_libraries(estimator_bench PRIVATE starref_core benchmark::benchmark)

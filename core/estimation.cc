@@ -20,11 +20,6 @@ Eigen::Quaterniond FromCoeffs(const Eigen::Vector4d& v) {
   return Eigen::Quaterniond(v[0], v[1], v[2], v[3]).normalized();
 }
 
-// The representative of q on the same side as `ref` (non-negative dot product).
-Eigen::Quaterniond NearestSign(const Eigen::Quaterniond& q, const Eigen::Quaterniond& ref) {
-  return q.dot(ref) < 0 ? Eigen::Quaterniond(-q.w(), -q.x(), -q.y(), -q.z()) : q;
-}
-
 Eigen::Matrix3d InsCovariance(const EstimationEpoch& e) {
   const auto& c = e.ins_cov;
   Eigen::Matrix3d m;
@@ -302,27 +297,34 @@ Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ra
 
 DecouplingEstimator::DecouplingEstimator(EstimatorOptions options) : options_(options) {}
 
+void RunningClsSums::Add(const EstimationEpoch& e) {
+  constexpr double kStretchBreak = 0.70710678118654752;  // |q·q_prev| below cos 45°: > 90° apart
+  Eigen::Vector4d a = Coeffs(e.q_a), b = Coeffs(e.q_b);
+  const double da = a.dot(last_a_), db = b.dot(last_b_);
+  if (da < 0) a = -a;
+  if (db < 0) b = -b;
+  if (count_ > 0 && (std::abs(da) < kStretchBreak || std::abs(db) < kStretchBreak)) {
+    // A new stretch: its sign against the running estimate.
+    const auto [x, y] = Solution();
+    stretch_sign_ = EpochSign(e, x, y) * (da < 0 ? -1 : 1) * (db < 0 ? -1 : 1);
+  }
+  sign_sum_.noalias() += stretch_sign_ * a * b.transpose();
+  last_a_ = a;
+  last_b_ = b;
+  ++count_;
+}
+
+Eigen::Matrix4d RunningClsSums::K() const { return KFromSignedSum(sign_sum_); }
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> RunningClsSums::Solution() const { return ClsFromK(K()); }
+
+void DecouplingEstimator::Reserve(size_t n) {
+  epochs_.reserve(n);
+  outlier_.reserve(n);
+}
+
 void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
-  if (batch.empty()) return;
-  for (const EstimationEpoch& e : batch) {
-    const Eigen::Matrix3d a = e.q_a.toRotationMatrix();
-    const Eigen::Matrix3d b = e.q_b.toRotationMatrix();
-    kron_sum_.noalias() += Eigen::Map<const Vector9d>(a.data()) *
-                           Eigen::Map<const Vector9d>(b.data()).transpose();
-  }
-  // Resolve this batch's signs against the sign-free estimate of everything so far, keeping the
-  // representatives continuous so that earlier signs stay valid.
-  auto [x, y] = SignFreeEstimate(kron_sum_);
-  if (have_ref_) {
-    x = NearestSign(x, ref_x_);
-    y = NearestSign(y, ref_y_);
-  }
-  ref_x_ = x;
-  ref_y_ = y;
-  have_ref_ = true;
-  for (const EstimationEpoch& e : batch) {
-    sign_sum_.noalias() += EpochSign(e, x, y) * Coeffs(e.q_a) * Coeffs(e.q_b).transpose();
-  }
+  for (const EstimationEpoch& e : batch) sums_.Add(e);
   epochs_.insert(epochs_.end(), batch.begin(), batch.end());
   outlier_.resize(epochs_.size(), false);
   if (options_.refine_running && epochs_.size() >= next_refinement_at_) Refine();
@@ -330,7 +332,7 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
 
 void DecouplingEstimator::Refine() {
   Estimate est;
-  std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
+  std::tie(est.q_x, est.q_y) = sums_.Solution();
   if (refined_ && options_.method == EstimationMethod::kMle) {
     est.q_x = refined_->q_x;
     est.q_y = refined_->q_y;
@@ -341,8 +343,6 @@ void DecouplingEstimator::Refine() {
       est.iterations = it + 1;
     }
   }
-  est.q_x = NearestSign(est.q_x, ref_x_);
-  est.q_y = NearestSign(est.q_y, ref_y_);
   est.time_offset_s = options_.pairing_time_offset_s;
   est.epochs_used = static_cast<int64_t>(epochs_.size());
   FillUncertainty(FlooredInverse(InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false)), &est);
@@ -356,9 +356,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   if (refined_ && options_.method == EstimationMethod::kMle) {
     est = *refined_;
   } else {
-    std::tie(est.q_x, est.q_y) = ClsFromK(KFromSignedSum(sign_sum_));
-    est.q_x = NearestSign(est.q_x, ref_x_);
-    est.q_y = NearestSign(est.q_y, ref_y_);
+    std::tie(est.q_x, est.q_y) = sums_.Solution();
   }
   est.time_offset_s = options_.pairing_time_offset_s;
   const double n_now = static_cast<double>(epochs_.size());

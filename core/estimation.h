@@ -14,8 +14,12 @@
 // Both reject gross IHDST outliers with a Mahalanobis gate (d_i = √(e_iᵀ W_i e_i) > outlier_sigma)
 // and re-solve until the set of flagged epochs stops changing.
 //
-// Running mode: AddEpochs accumulates the sufficient statistics (a 9×9 sum for the sign-free form,
-// a 4×4 sum for K) at a cost proportional to the batch. On a geometric schedule — once 50 epochs
+// Running mode: AddEpochs accumulates K's sufficient statistic, Σ s_i q_A q_Bᵀ (a 4×4 sum), at a
+// cost proportional to the batch. Its signs come from continuity: epochs arrive in time order,
+// and consecutive attitudes 40 ms apart are far less than 90° apart, so each of q_A and q_B is
+// made continuous with its predecessor, and s_i is then the same for a whole stretch of epochs.
+// Where consecutive attitudes are more than 90° apart (a gap in the data) a new stretch begins
+// and its sign is taken against the running estimate. On a geometric schedule — once 50 epochs
 // are stored, then whenever their number has grown by a quarter since the last time — it also
 // refines over all stored epochs: 3 Gauss–Newton iterations of the MLE from the previous
 // refinement (MLE), and the information matrix at the estimate (both methods). The refinements
@@ -98,6 +102,23 @@ struct Estimate {
   int iterations = 0;
 };
 
+// The running sufficient statistic of the CLS, Σ s_i q_A,i q_B,iᵀ, with its signs from continuity
+// (see the file comment). Adding an epoch is a few dozen floating-point operations.
+class RunningClsSums {
+ public:
+  void Add(const EstimationEpoch& e);
+  // K = Σ s_i L(q_A)ᵀ R(q_B) and the CLS solution from it.
+  Eigen::Matrix4d K() const;
+  std::pair<Eigen::Quaterniond, Eigen::Quaterniond> Solution() const;
+  int64_t count() const { return count_; }
+
+ private:
+  Eigen::Matrix4d sign_sum_ = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d last_a_ = Eigen::Vector4d::Zero(), last_b_ = Eigen::Vector4d::Zero();
+  double stretch_sign_ = 1;
+  int64_t count_ = 0;
+};
+
 class DecouplingEstimator {
  public:
   explicit DecouplingEstimator(EstimatorOptions options);
@@ -106,6 +127,8 @@ class DecouplingEstimator {
 
   // Stores the epochs and adds them to the running sums. Cost proportional to the batch.
   void AddEpochs(std::span<const EstimationEpoch> epochs);
+  // Room for `n` epochs, when the length of the flight is known.
+  void Reserve(size_t n);
 
   // The running estimate (see the file comment), O(1); no outlier rejection.
   // FailedPrecondition before any epoch.
@@ -121,12 +144,7 @@ class DecouplingEstimator {
   EstimatorOptions options_;
   std::vector<EstimationEpoch> epochs_;
   std::vector<bool> outlier_;
-  Eigen::Matrix<double, 9, 9> kron_sum_ = Eigen::Matrix<double, 9, 9>::Zero();  // Σ vec A vec Bᵀ
-  Eigen::Matrix4d sign_sum_ = Eigen::Matrix4d::Zero();  // Σ s_i q_A q_Bᵀ
-  // The representatives that signs were resolved against, kept continuous between batches.
-  Eigen::Quaterniond ref_x_ = Eigen::Quaterniond::Identity();
-  Eigen::Quaterniond ref_y_ = Eigen::Quaterniond::Identity();
-  bool have_ref_ = false;
+  RunningClsSums sums_;
   // The last refinement and when the next is due.
   void Refine();
   std::optional<Estimate> refined_;

@@ -1,0 +1,127 @@
+// estimator_bench — the estimator's costs per epoch (issue 3): accumulating an epoch into the
+// running sums, and one MLE Gauss–Newton iteration, each beside a baseline measured in the same
+// run: copying the epoch into storage (the least any running estimator does) and one quaternion
+// product with its normalisation.
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "benchmark/benchmark.h"
+#include "core/estimation.h"
+#include "core/sim.h"
+
+namespace starref {
+namespace {
+
+const std::vector<EstimationEpoch>& Epochs() {
+  static const std::vector<EstimationEpoch> epochs = SimulateEpochs(PaperExperiment(1, 3));  // 7501
+  return epochs;
+}
+
+void BM_CopyEpoch(benchmark::State& state) {
+  const std::vector<EstimationEpoch>& epochs = Epochs();
+  std::vector<EstimationEpoch> store;
+  store.reserve(epochs.size());
+  size_t i = 0;
+  for (auto _ : state) {
+    if (store.size() == epochs.size()) store.clear();
+    store.push_back(epochs[i++ % epochs.size()]);
+    benchmark::DoNotOptimize(store.back());
+  }
+}
+BENCHMARK(BM_CopyEpoch);
+
+void BM_QuaternionProduct(benchmark::State& state) {
+  const std::vector<EstimationEpoch>& epochs = Epochs();
+  Eigen::Quaterniond acc = Eigen::Quaterniond::Identity();
+  size_t i = 0;
+  for (auto _ : state) {
+    acc = (acc * epochs[i++ % epochs.size()].q_a).normalized();
+    benchmark::DoNotOptimize(acc);
+  }
+}
+BENCHMARK(BM_QuaternionProduct);
+
+// Epochs into the running CLS sums, in time order as a live stream delivers them.
+void BM_AccumulateEpoch(benchmark::State& state) {
+  const std::vector<EstimationEpoch>& epochs = Epochs();
+  RunningClsSums sums;
+  size_t i = 0;
+  for (auto _ : state) {
+    sums.Add(epochs[i]);
+    if (++i == epochs.size()) i = 0;
+  }
+  benchmark::DoNotOptimize(sums.K());
+}
+BENCHMARK(BM_AccumulateEpoch);
+
+// DecouplingEstimator::AddEpochs in batches of 100: the sums and storing the epoch (with the
+// page faults of fresh memory; no refinement).
+void BM_AddEpochsStored(benchmark::State& state) {
+  const std::vector<EstimationEpoch>& epochs = Epochs();
+  std::optional<DecouplingEstimator> estimator;
+  size_t start = epochs.size();
+  for (auto _ : state) {
+    if (start + 100 > epochs.size()) {
+      state.PauseTiming();
+      estimator.emplace(EstimatorOptions{.refine_running = false});
+      start = 0;
+      state.ResumeTiming();
+    }
+    estimator->AddEpochs(std::span(epochs).subspan(start, 100));
+    start += 100;
+  }
+}
+BENCHMARK(BM_AddEpochsStored);
+
+void BM_MleIteration(benchmark::State& state) {
+  const std::vector<EstimationEpoch>& epochs = Epochs();
+  const SimulationConfig c = PaperExperiment(1, 3);
+  Eigen::Quaterniond qx = QuaternionFromEuler(c.installation), qy = QuaternionFromEuler(c.misalignment);
+  for (auto _ : state) {
+    auto [x, y] = MleIteration(epochs, qx, qy, c.noise);
+    benchmark::DoNotOptimize(x);
+    benchmark::DoNotOptimize(y);
+  }
+  state.SetItemsProcessed(state.iterations() * epochs.size());
+}
+BENCHMARK(BM_MleIteration);
+
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  RatioReporter() : ConsoleReporter(OO_Tabular) {}
+  void ReportRuns(const std::vector<Run>& runs) override {
+    ConsoleReporter::ReportRuns(runs);
+    for (const Run& r : runs) ns_[r.benchmark_name()] = r.GetAdjustedRealTime();
+  }
+  void PrintRatios() const {
+    if (ns_.size() < 5) return;  // a filtered run
+    const double copy = ns_.at("BM_CopyEpoch"), product = ns_.at("BM_QuaternionProduct");
+    const double accumulate = ns_.at("BM_AccumulateEpoch");
+    const double stored = ns_.at("BM_AddEpochsStored") / 100;
+    const double iteration = ns_.at("BM_MleIteration") / static_cast<double>(Epochs().size());
+    std::printf("\nper epoch, with baselines from this run:\n");
+    std::printf("  accumulate into the running sums: %6.1f ns (target <= 20 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
+                accumulate, accumulate / copy, accumulate / product);
+    std::printf("  ... and storing it (AddEpochs):   %6.1f ns\n", stored);
+    std::printf("  one MLE Gauss-Newton iteration:   %6.1f ns (target <= 300 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
+                iteration, iteration / copy, iteration / product);
+    std::printf("  baselines: copy %.1f ns, quaternion product %.1f ns; sizeof(EstimationEpoch) = %zu bytes\n", copy,
+                product, sizeof(EstimationEpoch));
+  }
+
+ private:
+  std::map<std::string, double> ns_;
+};
+
+}  // namespace
+}  // namespace starref
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  starref::RatioReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  reporter.PrintRatios();
+  benchmark::Shutdown();
+  return 0;
+}
