@@ -36,10 +36,18 @@ EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
   return e;
 }
 
+void AttitudeErrorAccumulator::Reserve(size_t n) {
+  for (auto& v : values_) v.reserve(n);
+}
+
 void AttitudeErrorAccumulator::Add(const EulerZyx& error) {
-  values_[0].push_back(error.roll);
-  values_[1].push_back(error.pitch);
-  values_[2].push_back(error.yaw);
+  values_[0].push_back(static_cast<float>(error.roll));
+  values_[1].push_back(static_cast<float>(error.pitch));
+  values_[2].push_back(static_cast<float>(error.yaw));
+}
+
+AxisStatistics SummarizeAxis(const std::vector<float>& values) {
+  return SummarizeAxis(std::vector<double>(values.begin(), values.end()));
 }
 
 AttitudeErrorStatistics AttitudeErrorAccumulator::Summarize() const {

@@ -40,19 +40,22 @@ struct AttitudeErrorStatistics {
   AxisStatistics roll, pitch, yaw;
 };
 
-// Collects per-axis values and summarises them.
+// Collects per-axis values (as float: 24 bytes an epoch; 6e-8 relative is far below what the
+// percentiles need) and summarises them.
 class AttitudeErrorAccumulator {
  public:
+  void Reserve(size_t n);
   void Add(const EulerZyx& error);
   AttitudeErrorStatistics Summarize() const;
   int64_t count() const { return static_cast<int64_t>(values_[0].size()); }
 
  private:
-  std::array<std::vector<double>, 3> values_;
+  std::array<std::vector<float>, 3> values_;
 };
 
 // Statistics of one axis' values (exposed for tests).
 AxisStatistics SummarizeAxis(std::vector<double> values);
+AxisStatistics SummarizeAxis(const std::vector<float>& values);
 
 }  // namespace starref
 

@@ -116,6 +116,8 @@ absl::StatusOr<AssessmentResult> AssessFlight(
   result.unpaired = pass->unpaired();
   result.outliers = estimate.outliers;
   AttitudeErrorAccumulator before, after;
+  before.Reserve(estimator.epochs().size());
+  after.Reserve(estimator.epochs().size());
   const double dtau = estimate.time_offset_s - pass->pairing_offset_s();
   for (size_t i = 0; i < estimator.epochs().size(); ++i) {
     const EstimationEpoch& ep = estimator.epochs()[i];

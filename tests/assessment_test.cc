@@ -37,8 +37,8 @@ TEST(SummarizeAxis, MatchesADirectComputation) {
   EXPECT_NEAR(s.p95_abs, a[950], 1e-15);
   EXPECT_NEAR(s.p99_abs, a[990], 1e-15);
   // Interpolation between order statistics: the median of {1, 2, 3, 4} is 2.5.
-  EXPECT_DOUBLE_EQ(SummarizeAxis({4, -1, 3, 2}).p50_abs, 2.5);
-  EXPECT_EQ(SummarizeAxis({}).count, 0);
+  EXPECT_DOUBLE_EQ(SummarizeAxis(std::vector<double>{4, -1, 3, 2}).p50_abs, 2.5);
+  EXPECT_EQ(SummarizeAxis(std::vector<double>{}).count, 0);
 }
 
 TEST(ComputeEpochError, IsZeroAfterCompensationForExactDataAndTheErrorsBefore) {
