@@ -8,3 +8,6 @@ target_link_libraries(interpolation_error PRIVATE starref_core PkgConfig::ERFA a
 
 add_executable(estimator_bench estimator_bench.cc)
 target_link_libraries(estimator_bench PRIVATE starref_core benchmark::benchmark)
+
+add_executable(accuracy_table accuracy_table.cc)
+target_link_libraries(accuracy_table PRIVATE starref_core)
