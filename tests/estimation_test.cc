@@ -76,6 +76,25 @@ TEST(DecouplingEstimator, RecoversXAndYExactlyFromNoiseFreeDataWhateverTheSigns)
   }
 }
 
+TEST(Cls, ThePapersSolutionWithSignsAsTheyComeFailsAndOursDoesNot) {
+  // A tracker and an INS that keep w ≥ 0: the naive K = Σ L(q_A)ᵀ R(q_B) mixes
+  // terms of both signs and its top singular pair is far from the truth.
+  SimulationConfig c = PaperExperiment(1, 17);
+  c.installation = {kPi * 0.9, 0.2, -0.4};  // a mounting rotated near 180°
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  Eigen::Matrix4d naive = Eigen::Matrix4d::Zero();
+  for (const EstimationEpoch& e : epochs) {
+    naive += LeftMultiplication(Canonical(e.q_a)).transpose() * RightMultiplication(Canonical(e.q_b));
+  }
+  const auto [nx, ny] = ClsFromK(naive);
+  const Eigen::Quaterniond qx = QuaternionFromEuler(c.installation);
+  const double naive_error = AngleBetween(nx, qx) * kRadToDeg;
+  std::printf("naive 4x4 solution off by %.1f deg\n", naive_error);
+  EXPECT_GT(naive_error, 10.0);  // measured: 180°
+  const Estimate ours = *SolveEpochs(epochs, {.method = EstimationMethod::kCls, .noise = c.noise});
+  EXPECT_THAT(ours.q_x, RotationNear(qx, 10 * kArcsecToRad));
+}
+
 TEST(DecouplingEstimator, DoesNotDependOnEpochOrderOrSigns) {
   SimulationConfig c = PaperExperiment(1, 7);
   std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
