@@ -43,6 +43,9 @@ ABSL_FLAG(std::string, misalignment_deg, "", "simulate: true Y as R,P,Y degrees 
 ABSL_FLAG(double, ins_time_offset_s, 0, "simulate: INS clock offset tau, s");
 ABSL_FLAG(double, outlier_fraction, 0, "simulate: fraction of gross IHDST outliers");
 ABSL_FLAG(double, outlier_deg, 0.3, "simulate: size of a gross IHDST outlier, deg");
+ABSL_FLAG(int, paper_noise, 0,
+          "simulate: the paper's noise of size factor N (IHDST 5N arcsec isotropic, INS 0.01N deg); "
+          "overrides --ihdst-noise-arcsec and --ins-noise-deg");
 ABSL_FLAG(bool, random_signs, true, "simulate: flip quaternion signs at random");
 ABSL_FLAG(bool, ins_quaternion, false, "simulate: write the INS attitude as qw..qz instead of Euler angles");
 
@@ -115,6 +118,10 @@ absl::Status Simulate() {
   ASSIGN_OR_RETURN(c.profile, ParseSimProfile(absl::GetFlag(FLAGS_profile)));
   ASSIGN_OR_RETURN(const AssessmentOptions assess, AssessmentOptionsFromFlags());
   c.noise = assess.noise;
+  if (const int n = absl::GetFlag(FLAGS_paper_noise); n != 0) {
+    if (n < 1 || n > 100) return absl::InvalidArgumentError(absl::StrFormat("--paper-noise = %d; must be 1 to 100", n));
+    c.noise = PaperExperiment(n, 0).noise;
+  }
   c.frame_model = assess.frame_model;
   c.duration_s = absl::GetFlag(FLAGS_duration_s);
   c.ihdst_rate_hz = absl::GetFlag(FLAGS_ihdst_rate_hz);

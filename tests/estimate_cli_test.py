@@ -124,6 +124,15 @@ class SimulatedFlights(unittest.TestCase):
                 with self.subTest(angle=f"{est}.{a}"):
                     self.assertLess(abs(s[est][a] - truth[key][a]), 4 * s[sig][a])
 
+    def test_the_papers_experiment_at_noise_factor_five(self):
+        d, truth = self.simulate("paper5", "--seed", "3", "--paper-noise", "5")
+        self.assertEqual(truth["st_noise_arcsec"], [25.0, 25.0])
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP,
+                     "--ihdst-noise-arcsec", "25,25", "--ins-noise-deg", "0.05,0.05,0.05")
+        for key in ("installation_error_deg", "misalignment_error_deg"):
+            for a in AXES:
+                self.assertLess(abs(s[key][a] - truth[key][a]), 2e-3)  # the paper's claim, one run
+
     def test_without_estimating_the_offset_the_estimates_are_biased(self):
         d, truth = self.simulate("bias", "--seed", "8", "--ins-time-offset-s", "0.010")
         s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
