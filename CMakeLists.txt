@@ -28,6 +28,7 @@ if(STARREF_WERROR)
 endif()
 
 add_subdirectory(core)
+add_subdirectory(proto)
 add_subdirectory(client)
 if(STARREF_BUILD_TESTS)
   enable_testing()

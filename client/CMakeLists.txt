@@ -7,11 +7,10 @@ add_library(starref_client_lib
   file_util.cc
   sample_readers.cc
   simulate_command.cc
-  summary_json.cc
 )
 target_include_directories(starref_client_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_client_lib
-  PUBLIC starref_core absl::status absl::statusor absl::strings
+  PUBLIC starref_core starref_translation absl::status absl::statusor absl::strings
   PRIVATE absl::str_format absl::flags)
 
 add_executable(starref main.cc)

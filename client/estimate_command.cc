@@ -5,7 +5,6 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/sample_readers.h"
-#include "client/summary_json.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 

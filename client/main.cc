@@ -23,7 +23,7 @@
 #include "client/convert_command.h"
 #include "client/estimate_command.h"
 #include "client/simulate_command.h"
-#include "client/summary_json.h"
+#include "proto/translation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -109,7 +109,7 @@ absl::Status Estimate() {
   ASSIGN_OR_RETURN(const AssessmentOptions options, AssessmentOptionsFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, scale, options, eop));
-  std::printf("%s\n", AssessmentSummaryJson(result).c_str());
+  std::printf("%s\n", SummaryJson(SummaryToProto(result)).c_str());
   return absl::OkStatus();
 }
 

@@ -6,12 +6,15 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/summary_json.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
 namespace starref {
 namespace {
+
+std::string JsonString(absl::string_view s) { return absl::StrCat("\"", s, "\""); }  // no escapes needed here
+
+std::string JsonNumber(double v) { return absl::StrFormat("%.17g", v); }
 
 std::string Q(const Eigen::Quaterniond& q) {
   return absl::StrFormat("%.15f,%.15f,%.15f,%.15f", q.w(), q.x(), q.y(), q.z());

@@ -14,6 +14,10 @@ if(NOT TARGET starref::geographiclib)
     INTERFACE_LINK_LIBRARIES "${GeographicLib_LIBRARIES}")
 endif()
 
+# Protobuf 3.21 on Debian: module mode only (its CONFIG package is incomplete).
+find_package(Protobuf REQUIRED)
+find_package(gRPC REQUIRED CONFIG)
+
 if(STARREF_BUILD_TESTS)
   find_package(GTest REQUIRED CONFIG)
 endif()

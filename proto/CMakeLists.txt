@@ -1,0 +1,20 @@
+# starref_proto: the generated protobuf and gRPC code, built once and linked by server and client
+# (never by the core).
+add_library(starref_proto starref/v1/starref.proto)
+target_include_directories(starref_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(starref_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+target_compile_options(starref_proto PRIVATE -w)  # generated code is not ours to warn about
+protobuf_generate(TARGET starref_proto LANGUAGE cpp
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+protobuf_generate(TARGET starref_proto LANGUAGE grpc
+                  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+                  PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+
+# starref_translation: the one place that knows both the proto and the core types.
+add_library(starref_translation translation.cc)
+target_include_directories(starref_translation PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(starref_translation PUBLIC starref_proto starref_core absl::status absl::statusor
+                      PRIVATE absl::str_format)

@@ -1,0 +1,321 @@
+#include "proto/translation.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/checks.h"
+#include "core/rotation.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+#include "google/protobuf/util/json_util.h"
+
+namespace starref {
+namespace {
+
+absl::Status SizeMismatch(absl::string_view field, absl::string_view column, int got, int want) {
+  return absl::InvalidArgumentError(absl::StrFormat(
+      "%s.%s has %d values; %s.time_ns has %d: every column must have one value per sample", field,
+      column, got, field, want));
+}
+
+}  // namespace
+
+absl::StatusOr<TimeScale> TimeScaleFromProto(int value, absl::string_view field) {
+  switch (value) {
+    case v1::TIME_SCALE_UNSPECIFIED:
+    case v1::TIME_SCALE_GPS: return TimeScale::kGps;
+    case v1::TIME_SCALE_TAI: return TimeScale::kTai;
+    case v1::TIME_SCALE_UTC: return TimeScale::kUtc;
+    case v1::TIME_SCALE_TT: return TimeScale::kTt;
+  }
+  return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a TimeScale value", field, value));
+}
+
+v1::TimeScale TimeScaleToProto(TimeScale scale) {
+  switch (scale) {
+    case TimeScale::kGps: return v1::TIME_SCALE_GPS;
+    case TimeScale::kTai: return v1::TIME_SCALE_TAI;
+    case TimeScale::kUtc: return v1::TIME_SCALE_UTC;
+    case TimeScale::kTt: return v1::TIME_SCALE_TT;
+  }
+  return v1::TIME_SCALE_UNSPECIFIED;
+}
+
+absl::StatusOr<FrameModel> FrameModelFromProto(int value, absl::string_view field) {
+  switch (value) {
+    case v1::FRAME_MODEL_UNSPECIFIED:
+    case v1::FRAME_MODEL_IAU2006: return FrameModel::kIau2006;
+    case v1::FRAME_MODEL_PAPER: return FrameModel::kPaper;
+  }
+  return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a FrameModel value", field, value));
+}
+
+v1::FrameModel FrameModelToProto(FrameModel model) {
+  return model == FrameModel::kPaper ? v1::FRAME_MODEL_PAPER : v1::FRAME_MODEL_IAU2006;
+}
+
+v1::Observability ObservabilityToProto(Observability o) {
+  switch (o) {
+    case Observability::kOk: return v1::OBSERVABILITY_OK;
+    case Observability::kWeak: return v1::OBSERVABILITY_WEAK;
+    case Observability::kNotObservable: return v1::OBSERVABILITY_NOT_OBSERVABLE;
+  }
+  return v1::OBSERVABILITY_UNSPECIFIED;
+}
+
+absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionConfig& c) {
+  AssessmentOptions o;
+  ASSIGN_OR_RETURN(o.frame_model, FrameModelFromProto(c.frame_model(), "config.frame_model"));
+  const v1::NoiseModel& n = c.noise();
+  const NoiseModel d = NoiseModel::Default();
+  const auto pick = [](double given, double scale, double fallback) { return given == 0 ? fallback : given * scale; };
+  o.noise.ihdst_cross_rad = pick(n.ihdst_cross_arcsec(), kArcsecToRad, d.ihdst_cross_rad);
+  o.noise.ihdst_about_rad = pick(n.ihdst_about_arcsec(), kArcsecToRad, d.ihdst_about_rad);
+  o.noise.ins_euler_rad = {pick(n.ins_roll_deg(), kDegToRad, d.ins_euler_rad[0]),
+                           pick(n.ins_pitch_deg(), kDegToRad, d.ins_euler_rad[1]),
+                           pick(n.ins_yaw_deg(), kDegToRad, d.ins_euler_rad[2])};
+  const v1::EstimatorOptions& e = c.estimator();
+  switch (e.method()) {
+    case v1::ESTIMATION_METHOD_UNSPECIFIED:
+    case v1::ESTIMATION_METHOD_MLE: o.method = EstimationMethod::kMle; break;
+    case v1::ESTIMATION_METHOD_CLS: o.method = EstimationMethod::kCls; break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrFormat("config.estimator.method = %d; not an EstimationMethod value", e.method()));
+  }
+  o.estimate_time_offset = e.estimate_time_offset();
+  o.time_offset_s = e.time_offset_s();
+  o.max_gap_s = e.max_gap_s() == 0 ? 0.05 : e.max_gap_s();
+  o.outlier_sigma = e.outlier_sigma() == 0 ? 5 : (e.outlier_sigma() < 0 ? 0 : e.outlier_sigma());
+  absl::Status valid = ValidateAssessmentOptions(o);
+  if (!valid.ok()) return absl::InvalidArgumentError(absl::StrCat("config: ", valid.message()));
+  return o;
+}
+
+absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::EarthOrientationConfig& c,
+                                                                  const EopTable* server_table,
+                                                                  absl::string_view field) {
+  SessionEarthOrientation eo;
+  eo.server_table = server_table;
+  eo.outside = c.error_outside_table() ? EopOutsidePolicy::kError : EopOutsidePolicy::kNearestWithWarning;
+  if (c.has_dut1_s()) eo.constants.dut1_s = c.dut1_s();
+  if (c.has_xp_arcsec()) eo.constants.xp_arcsec = c.xp_arcsec();
+  if (c.has_yp_arcsec()) eo.constants.yp_arcsec = c.yp_arcsec();
+  for (const auto& [value, name] : {std::pair{eo.constants.dut1_s, "dut1_s"}, {eo.constants.xp_arcsec, "xp_arcsec"},
+                                    {eo.constants.yp_arcsec, "yp_arcsec"}}) {
+    if (value) RETURN_IF_ERROR(CheckFinite(*value, absl::StrFormat("%s.%s", field, name)));
+  }
+  if (c.rows_size() > 0) {
+    std::vector<EopRow> rows;
+    for (const v1::EopRow& r : c.rows()) {
+      rows.push_back({r.mjd(), r.ut1_minus_utc_s(), r.xp_arcsec(), r.yp_arcsec(), r.predicted()});
+    }
+    ASSIGN_OR_RETURN(eo.own_table, EopTable::FromRows(std::move(rows), absl::StrCat(field, ".rows")));
+  }
+  return eo;
+}
+
+void EarthOrientationToProto(const std::vector<EopRow>& rows, const EopConstants& constants,
+                             v1::EarthOrientationConfig* out) {
+  for (const EopRow& r : rows) {
+    v1::EopRow* p = out->add_rows();
+    p->set_mjd(r.mjd);
+    p->set_ut1_minus_utc_s(r.ut1_minus_utc_s);
+    p->set_xp_arcsec(r.xp_arcsec);
+    p->set_yp_arcsec(r.yp_arcsec);
+    p->set_predicted(r.predicted);
+  }
+  if (constants.dut1_s) out->set_dut1_s(*constants.dut1_s);
+  if (constants.xp_arcsec) out->set_xp_arcsec(*constants.xp_arcsec);
+  if (constants.yp_arcsec) out->set_yp_arcsec(*constants.yp_arcsec);
+}
+
+absl::StatusOr<std::vector<IhdstSample>> IhdstFromProto(const v1::IhdstColumns& c, TimeScale scale,
+                                                        absl::string_view field, Warnings* warnings) {
+  const int n = c.time_ns_size();
+  for (const auto& [size, name] : {std::pair{c.q_is_w_size(), "q_is_w"}, {c.q_is_x_size(), "q_is_x"},
+                                   {c.q_is_y_size(), "q_is_y"}, {c.q_is_z_size(), "q_is_z"}}) {
+    if (size != n) return SizeMismatch(field, name, size, n);
+  }
+  if (c.valid_size() != 0 && c.valid_size() != n) return SizeMismatch(field, "valid", c.valid_size(), n);
+  std::vector<IhdstSample> out;
+  out.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    const std::string at = absl::StrFormat("%s[%d]", field, i);
+    IhdstSample s;
+    absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
+    if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s.time_ns = %d: %s", at, c.time_ns(i), t.status().message()));
+    s.t = *t;
+    ASSIGN_OR_RETURN(s.q_is, NormalizedUnitQuaternion(c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i), at + ".q_is"));
+    s.valid = c.valid_size() == 0 || c.valid(i);
+    out.push_back(s);
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, TimeScale scale,
+                                                    absl::string_view field, Warnings* warnings) {
+  const int n = c.time_ns_size();
+  for (const auto& [size, name] : {std::pair{c.lat_deg_size(), "lat_deg"}, {c.lon_deg_size(), "lon_deg"},
+                                   {c.alt_m_size(), "alt_m"}}) {
+    if (size != n) return SizeMismatch(field, name, size, n);
+  }
+  const bool euler = c.roll_deg_size() > 0 || c.pitch_deg_size() > 0 || c.yaw_deg_size() > 0;
+  const bool quaternion = c.q_ng_w_size() > 0 || c.q_ng_x_size() > 0 || c.q_ng_y_size() > 0 || c.q_ng_z_size() > 0;
+  if (n > 0 && euler == quaternion) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s: give the attitude as either roll_deg, pitch_deg, yaw_deg or q_ng_w..q_ng_z, not %s", field,
+        euler ? "both" : "neither"));
+  }
+  if (euler) {
+    for (const auto& [size, name] : {std::pair{c.roll_deg_size(), "roll_deg"}, {c.pitch_deg_size(), "pitch_deg"},
+                                     {c.yaw_deg_size(), "yaw_deg"}}) {
+      if (size != n) return SizeMismatch(field, name, size, n);
+    }
+  } else {
+    for (const auto& [size, name] : {std::pair{c.q_ng_w_size(), "q_ng_w"}, {c.q_ng_x_size(), "q_ng_x"},
+                                     {c.q_ng_y_size(), "q_ng_y"}, {c.q_ng_z_size(), "q_ng_z"}}) {
+      if (size != n) return SizeMismatch(field, name, size, n);
+    }
+  }
+  std::vector<InsSample> out;
+  out.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    const std::string at = absl::StrFormat("%s[%d]", field, i);
+    InsSample s;
+    absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
+    if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s.time_ns = %d: %s", at, c.time_ns(i), t.status().message()));
+    s.t = *t;
+    ASSIGN_OR_RETURN(s.position, GeodeticFromDegrees(c.lat_deg(i), c.lon_deg(i), c.alt_m(i), at));
+    if (euler) {
+      for (const auto& [v, name] : {std::pair{c.roll_deg(i), "roll_deg"}, {c.pitch_deg(i), "pitch_deg"}, {c.yaw_deg(i), "yaw_deg"}}) {
+        RETURN_IF_ERROR(CheckFinite(v, absl::StrFormat("%s.%s", at, name)));
+      }
+      RETURN_IF_ERROR(CheckInRange(c.pitch_deg(i), -90, 90, at + ".pitch_deg"));
+      s.q_ng = QuaternionFromEuler({c.roll_deg(i) * kDegToRad, c.pitch_deg(i) * kDegToRad, c.yaw_deg(i) * kDegToRad});
+    } else {
+      ASSIGN_OR_RETURN(s.q_ng, NormalizedUnitQuaternion(c.q_ng_w(i), c.q_ng_x(i), c.q_ng_y(i), c.q_ng_z(i), at + ".q_ng"));
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+absl::Status IhdstToProto(const IhdstSample& s, TimeScale scale, v1::IhdstColumns* out) {
+  ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale, s.t, nullptr));
+  out->add_time_ns(ns);
+  out->add_q_is_w(s.q_is.w());
+  out->add_q_is_x(s.q_is.x());
+  out->add_q_is_y(s.q_is.y());
+  out->add_q_is_z(s.q_is.z());
+  if (!s.valid || out->valid_size() > 0) {
+    while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
+    out->add_valid(s.valid);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status InsToProto(const InsSample& s, TimeScale scale, v1::InsColumns* out) {
+  ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale, s.t, nullptr));
+  out->add_time_ns(ns);
+  out->add_lat_deg(s.position.lat_rad * kRadToDeg);
+  out->add_lon_deg(s.position.lon_rad * kRadToDeg);
+  out->add_alt_m(s.position.alt_m);
+  out->add_q_ng_w(s.q_ng.w());
+  out->add_q_ng_x(s.q_ng.x());
+  out->add_q_ng_y(s.q_ng.y());
+  out->add_q_ng_z(s.q_ng.z());
+  return absl::OkStatus();
+}
+
+v1::EulerAnglesDeg AnglesToProto(double roll, double pitch, double yaw) {
+  v1::EulerAnglesDeg a;
+  a.set_roll(roll * kRadToDeg);
+  a.set_pitch(pitch * kRadToDeg);
+  a.set_yaw(yaw * kRadToDeg);
+  return a;
+}
+
+v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s) {
+  const auto axis = [](const AxisStatistics& a) {
+    v1::AxisStatistics p;
+    p.set_count(static_cast<uint32_t>(a.count));
+    p.set_mean(a.mean * kRadToDeg);
+    p.set_std(a.std * kRadToDeg);
+    p.set_rms(a.rms * kRadToDeg);
+    p.set_max_abs(a.max_abs * kRadToDeg);
+    p.set_p50_abs(a.p50_abs * kRadToDeg);
+    p.set_p95_abs(a.p95_abs * kRadToDeg);
+    p.set_p99_abs(a.p99_abs * kRadToDeg);
+    return p;
+  };
+  v1::AttitudeErrorStatistics p;
+  *p.mutable_roll() = axis(s.roll);
+  *p.mutable_pitch() = axis(s.pitch);
+  *p.mutable_yaw() = axis(s.yaw);
+  return p;
+}
+
+v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
+  v1::AssessmentSummary s;
+  s.mutable_epochs()->set_paired(static_cast<uint32_t>(r.paired));
+  s.mutable_epochs()->set_unpaired(static_cast<uint32_t>(r.unpaired));
+  s.mutable_epochs()->set_outliers(static_cast<uint32_t>(r.outliers));
+  const Estimate& e = r.estimate;
+  const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
+  *s.mutable_installation_error_deg() = AnglesToProto(x.roll, x.pitch, x.yaw);
+  *s.mutable_installation_error_sigma_deg() = AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
+  *s.mutable_misalignment_error_deg() = AnglesToProto(y.roll, y.pitch, y.yaw);
+  *s.mutable_misalignment_error_sigma_deg() = AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
+  s.set_time_offset_s(e.time_offset_s);
+  s.set_time_offset_sigma_s(e.time_offset_sigma_s);
+  s.set_observability(ObservabilityToProto(e.observability));
+  *s.mutable_ame_before_deg() = StatisticsToProto(r.before);
+  *s.mutable_ame_after_deg() = StatisticsToProto(r.after);
+  s.set_frame_model(FrameModelToProto(r.frame_model));
+  for (const std::string& w : r.warnings) s.add_warnings(w);
+  return s;
+}
+
+void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {
+  const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
+  *out->mutable_installation_error_deg() = AnglesToProto(x.roll, x.pitch, x.yaw);
+  *out->mutable_installation_error_sigma_deg() = AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
+  *out->mutable_misalignment_error_deg() = AnglesToProto(y.roll, y.pitch, y.yaw);
+  *out->mutable_misalignment_error_sigma_deg() = AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
+  out->set_time_offset_s(e.time_offset_s);
+  out->set_observability(ObservabilityToProto(e.observability));
+}
+
+void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out) {
+  absl::StatusOr<int64_t> ns = FromTai(scale, TaiTime{e.t_ns}, nullptr);
+  out->add_time_ns(ns.ok() ? *ns : e.t_ns);
+  out->add_before_roll_deg(e.before.roll * kRadToDeg);
+  out->add_before_pitch_deg(e.before.pitch * kRadToDeg);
+  out->add_before_yaw_deg(e.before.yaw * kRadToDeg);
+  out->add_after_roll_deg(e.after.roll * kRadToDeg);
+  out->add_after_pitch_deg(e.after.pitch * kRadToDeg);
+  out->add_after_yaw_deg(e.after.yaw * kRadToDeg);
+  out->add_before_rx_deg(e.rotation_before.x() * kRadToDeg);
+  out->add_before_ry_deg(e.rotation_before.y() * kRadToDeg);
+  out->add_before_rz_deg(e.rotation_before.z() * kRadToDeg);
+  out->add_after_rx_deg(e.rotation_after.x() * kRadToDeg);
+  out->add_after_ry_deg(e.rotation_after.y() * kRadToDeg);
+  out->add_after_rz_deg(e.rotation_after.z() * kRadToDeg);
+  out->add_outlier(e.outlier);
+}
+
+std::string MessageJson(const google::protobuf::Message& message) {
+  google::protobuf::util::JsonPrintOptions options;
+  options.preserve_proto_field_names = true;
+  options.always_print_primitive_fields = true;
+  options.add_whitespace = false;
+  std::string out;
+  const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
+  return status.ok() ? out : std::string("{}");
+}
+
+std::string SummaryJson(const v1::AssessmentSummary& summary) { return MessageJson(summary); }
+
+}  // namespace starref
