@@ -41,7 +41,7 @@ FlightAssessment::FlightAssessment(const AssessmentOptions& options,
       estimator_({.method = options.method,
                   .noise = options.noise,
                   .estimate_time_offset = options.estimate_time_offset,
-                  .refine_running = false,  // one Solve() at the end
+                  .refine_running = options.refine_running,
                   .pairing_time_offset_s = pairing_offset_s,
                   .outlier_sigma = options.outlier_sigma}),
       pairing_offset_s_(pairing_offset_s),
@@ -100,8 +100,10 @@ absl::StatusOr<AssessmentResult> AssessFlight(
   double pairing_offset = options.time_offset_s;
   std::optional<FlightAssessment> pass;
   Estimate estimate;
+  AssessmentOptions one_shot = options;
+  one_shot.refine_running = false;  // one Solve() at the end
   for (int attempt = 0; attempt < 3; ++attempt) {
-    pass.emplace(options, eop, pairing_offset, &warnings);
+    pass.emplace(one_shot, eop, pairing_offset, &warnings);
     RETURN_IF_ERROR(feed(*pass));
     RETURN_IF_ERROR(pass->Finish());
     ASSIGN_OR_RETURN(estimate, pass->estimator().Solve());

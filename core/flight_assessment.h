@@ -29,6 +29,8 @@ struct AssessmentOptions {
   double time_offset_s = 0;  // applied, or the starting value when estimated
   double max_gap_s = 0.05;
   double outlier_sigma = 5;
+  // Refine the running estimate as epochs arrive (live sessions); off for a one-shot assessment.
+  bool refine_running = false;
 };
 
 // Checks every option; errors name the option and its value.

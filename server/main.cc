@@ -1,0 +1,115 @@
+// starref-server — the starref service (DESIGN §8–9).
+//
+//   starref-server --listen ADDR --data-dir DIR [--eop FILE] [--max-sessions N]
+//                  [--max-batch-samples N] [--max-message-bytes N] [--shutdown-grace-s S]
+//
+// Sessions live in memory in this version (durability comes with the storage issue); --data-dir
+// is created and reserved for the store. Prints "starref-server listening on HOST:PORT" on stderr
+// once it accepts calls (with port 0, the port chosen). SIGTERM or SIGINT: stops accepting calls,
+// lets running ones end within the grace period, then cancels the rest.
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_format.h"
+#include "client/file_util.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "server/service.h"
+#include "server/session_registry.h"
+
+ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PORT (port 0: any free port)");
+ABSL_FLAG(std::string, data_dir, "", "directory for the server's store (created if missing)");
+ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A) for sessions without their own");
+ABSL_FLAG(uint32_t, max_sessions, 1000, "most sessions held at once");
+ABSL_FLAG(uint32_t, max_batch_samples, 100000, "most samples of one kind in a batch");
+ABSL_FLAG(uint32_t, max_message_bytes, 64 << 20, "largest message received, bytes");
+ABSL_FLAG(double, shutdown_grace_s, 5.0, "on SIGTERM/SIGINT, how long running calls may take to end");
+
+namespace {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "starref-server: %s\n", message.c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Flag spelling as in DESIGN §9 (--data-dir) as well as Abseil's (--data_dir).
+  std::vector<std::string> args(argv, argv + argc);
+  for (size_t i = 1; i < args.size(); ++i) {
+    std::string& a = args[i];
+    if (a.size() < 3 || a[0] != '-') continue;
+    const size_t end = std::min(a.find('='), a.size());
+    for (size_t k = 2; k < end; ++k) {
+      if (a[k] == '-') a[k] = '_';
+    }
+  }
+  std::vector<char*> cargs;
+  for (std::string& a : args) cargs.push_back(a.data());
+  absl::SetProgramUsageMessage("starref-server --listen ADDR --data-dir DIR [--eop FILE]");
+  absl::ParseCommandLine(static_cast<int>(cargs.size()), cargs.data());
+
+  // Signals are taken synchronously by sigwait below; block them before gRPC starts threads.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  const std::string data_dir = absl::GetFlag(FLAGS_data_dir);
+  if (data_dir.empty()) return Fail("--data-dir is required");
+  std::error_code ec;
+  std::filesystem::create_directories(data_dir, ec);
+  if (ec) return Fail(absl::StrFormat("--data-dir %s: cannot create: %s", data_dir, ec.message()));
+
+  std::optional<starref::EopTable> table;
+  if (const std::string eop = absl::GetFlag(FLAGS_eop); !eop.empty()) {
+    absl::StatusOr<starref::EopTable> loaded = starref::LoadEopTable(eop);
+    if (!loaded.ok()) return Fail(std::string(loaded.status().message()));
+    table = std::move(*loaded);
+  }
+  starref::SessionRegistry registry(absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr);
+  starref::StarrefServiceImpl service(&registry, {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples)},
+                                      table ? &*table : nullptr);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  const std::string listen = absl::GetFlag(FLAGS_listen);
+  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(absl::GetFlag(FLAGS_max_message_bytes)));
+  builder.SetMaxSendMessageSize(static_cast<int>(absl::GetFlag(FLAGS_max_message_bytes)));
+  // Keepalive: ping an idle connection every 60 s, drop it after 20 s without an answer; accept
+  // client pings every 10 s or more, also without calls in flight.
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || port == 0) return Fail(absl::StrFormat("--listen %s: cannot listen there", listen));
+  const std::string host = listen.substr(0, listen.rfind(':'));
+  std::fprintf(stderr, "starref-server listening on %s:%d%s\n", host.c_str(), port,
+               table ? "" : " (no --eop: sessions without their own Earth orientation assume UT1-UTC = 0)");
+  std::fflush(stderr);
+
+  int signal_number = 0;
+  sigwait(&signals, &signal_number);
+  std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
+  const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
+  server->Shutdown(std::chrono::system_clock::now() +
+                   std::chrono::milliseconds(static_cast<int64_t>(grace * 1000)));
+  server->Wait();
+  std::fprintf(stderr, "starref-server: stopped\n");
+  return 0;
+}

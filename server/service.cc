@@ -1,0 +1,405 @@
+#include "server/service.h"
+
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+
+#include "absl/strings/str_format.h"
+#include "core/frames.h"
+#include "core/rotation.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+#include "proto/translation.h"
+
+namespace starref {
+namespace {
+
+grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const absl::Status& status) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  reactor->Finish(ToGrpcStatus(status));
+  return reactor;
+}
+
+// Responses a stream may hold before it stops reading requests.
+constexpr size_t kMaxQueuedResponses = 8;
+
+class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse> {
+ public:
+  explicit StreamSamplesReactor(StarrefServiceImpl* service) : service_(service) { StartRead(&request_); }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {  // the client has finished sending
+      std::lock_guard<std::mutex> lock(mu_);
+      reads_done_ = true;
+      MaybeFinishLocked(grpc::Status::OK);
+      return;
+    }
+    const absl::Status status = Handle();
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!status.ok()) {
+      MaybeFinishLocked(ToGrpcStatus(status));
+      return;
+    }
+    if (queue_.size() < kMaxQueuedResponses) {
+      StartRead(&request_);
+    } else {
+      read_paused_ = true;
+    }
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    writing_ = false;
+    if (!ok) {
+      MaybeFinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading"));
+      return;
+    }
+    queue_.pop_front();
+    WriteNextLocked();
+    if (read_paused_ && queue_.size() < kMaxQueuedResponses && !pending_finish_) {
+      read_paused_ = false;
+      StartRead(&request_);
+    }
+    if (pending_finish_ && queue_.empty()) FinishOnceLocked(*pending_finish_);
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  absl::Status Handle() {
+    if (request_.has_open()) {
+      if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
+      ASSIGN_OR_RETURN(session_, service_->registry()->Get(request_.open().session_id()));
+      send_references_ = request_.open().send_references();
+      v1::StreamSamplesResponse ack;
+      ack.mutable_ack()->set_highest_sequence(session_->highest_sequence());
+      Enqueue(std::move(ack));
+      return absl::OkStatus();
+    }
+    if (!request_.has_batch()) return absl::InvalidArgumentError("request has neither open nor batch");
+    if (!session_) return absl::FailedPreconditionError("send StreamOpen with the session_id before any batch");
+    const v1::SampleBatch& batch = request_.batch();
+    const size_t n = std::max(batch.ihdst().time_ns_size(), batch.ins().time_ns_size());
+    if (n > service_->limits().max_batch_samples) {
+      return absl::ResourceExhaustedError(absl::StrFormat(
+          "batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)", batch.sequence(), n,
+          service_->limits().max_batch_samples));
+    }
+    ASSIGN_OR_RETURN(BatchOutcome outcome, session_->AddBatch(batch, send_references_));
+    v1::StreamSamplesResponse ack;
+    ack.mutable_ack()->set_highest_sequence(outcome.highest_sequence);
+    Enqueue(std::move(ack));
+    if (outcome.references && outcome.references->time_ns_size() > 0) {
+      v1::StreamSamplesResponse r;
+      *r.mutable_references() = std::move(*outcome.references);
+      Enqueue(std::move(r));
+    }
+    if (outcome.estimate) {
+      v1::StreamSamplesResponse r;
+      *r.mutable_estimate() = std::move(*outcome.estimate);
+      Enqueue(std::move(r));
+    }
+    return absl::OkStatus();
+  }
+
+  void Enqueue(v1::StreamSamplesResponse response) {
+    std::lock_guard<std::mutex> lock(mu_);
+    queue_.push_back(std::move(response));
+    WriteNextLocked();
+  }
+
+  void WriteNextLocked() {
+    if (writing_ || queue_.empty() || finished_) return;
+    writing_ = true;
+    StartWrite(&queue_.front());
+  }
+
+  // Finishes once every queued response is written (a write may not be outstanding at Finish).
+  void MaybeFinishLocked(const grpc::Status& status) {
+    if (!pending_finish_) pending_finish_ = status;
+    if (!writing_ && queue_.empty()) FinishOnceLocked(*pending_finish_);
+  }
+
+  void FinishOnceLocked(const grpc::Status& status) {
+    if (finished_) return;
+    finished_ = true;
+    Finish(status);
+  }
+
+  StarrefServiceImpl* service_;
+  std::shared_ptr<FlightSession> session_;
+  bool send_references_ = false;
+  v1::StreamSamplesRequest request_;
+  std::mutex mu_;
+  std::deque<v1::StreamSamplesResponse> queue_;
+  bool writing_ = false, read_paused_ = false, reads_done_ = false, finished_ = false;
+  std::optional<grpc::Status> pending_finish_;
+};
+
+// Shared between a watch reactor and the session's watcher callback, so that a callback arriving
+// after the reactor is gone finds it gone.
+class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
+ public:
+  explicit WatchReactor(std::shared_ptr<FlightSession> session) : session_(std::move(session)) {
+    state_ = std::make_shared<State>();
+    state_->reactor = this;
+    std::weak_ptr<State> weak = state_;
+    handle_ = session_->AddWatcher([weak](const v1::RunningEstimate& e) {
+      if (std::shared_ptr<State> s = weak.lock()) {
+        std::lock_guard<std::mutex> lock(s->mu);
+        if (s->reactor != nullptr) s->reactor->OfferLocked(e);
+      }
+    });
+    if (absl::StatusOr<v1::RunningEstimate> latest = session_->Latest(); latest.ok()) {
+      std::lock_guard<std::mutex> lock(state_->mu);
+      OfferLocked(*latest);
+    }
+  }
+
+  void OnWriteDone(bool ok) override {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    writing_ = false;
+    if (!ok) {
+      FinishOnceLocked(grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away"));
+      return;
+    }
+    if (pending_) {
+      current_ = std::move(*pending_);
+      pending_.reset();
+      writing_ = true;
+      StartWrite(&current_);
+    }
+  }
+
+  void OnCancel() override {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    FinishOnceLocked(grpc::Status::CANCELLED);
+  }
+
+  void OnDone() override {
+    session_->RemoveWatcher(handle_);
+    {
+      std::lock_guard<std::mutex> lock(state_->mu);
+      state_->reactor = nullptr;
+    }
+    delete this;
+  }
+
+ private:
+  struct State {
+    std::mutex mu;
+    WatchReactor* reactor = nullptr;
+  };
+
+  // The newest estimate replaces any not yet written: never a queue.
+  void OfferLocked(const v1::RunningEstimate& e) {
+    if (finished_) return;
+    if (writing_) {
+      pending_ = e;
+      return;
+    }
+    current_ = e;
+    writing_ = true;
+    StartWrite(&current_);
+  }
+
+  void FinishOnceLocked(const grpc::Status& status) {
+    if (finished_) return;
+    finished_ = true;
+    Finish(status);
+  }
+
+  std::shared_ptr<FlightSession> session_;
+  std::shared_ptr<State> state_;
+  int handle_ = 0;
+  v1::RunningEstimate current_;
+  std::optional<v1::RunningEstimate> pending_;
+  bool writing_ = false, finished_ = false;
+};
+
+class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse> {
+ public:
+  ErrorsReactor(std::vector<EpochError> errors, TimeScale scale, size_t page)
+      : errors_(std::move(errors)), scale_(scale), page_(page) {
+    NextPage();
+  }
+  void OnWriteDone(bool ok) override {
+    if (!ok) {
+      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the client went away"));
+      return;
+    }
+    NextPage();
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  void NextPage() {
+    if (next_ >= errors_.size() && sent_any_) {
+      Finish(grpc::Status::OK);
+      return;
+    }
+    response_.Clear();
+    for (size_t end = std::min(errors_.size(), next_ + page_); next_ < end; ++next_) {
+      AppendAttitudeError(errors_[next_], scale_, response_.mutable_errors());
+    }
+    sent_any_ = true;
+    StartWrite(&response_);
+  }
+
+  std::vector<EpochError> errors_;
+  TimeScale scale_;
+  size_t page_, next_ = 0;
+  bool sent_any_ = false;
+  v1::ListAttitudeErrorsResponse response_;
+};
+
+}  // namespace
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  // absl::StatusCode and grpc::StatusCode share their numbering.
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
+                                                            const v1::CreateSessionRequest* req,
+                                                            v1::CreateSessionResponse* resp) {
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(req->config());
+  if (session.ok()) *resp->mutable_session() = (*session)->Describe();
+  return Done(ctx, session.status());
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
+                                                         const v1::GetSessionRequest* req, v1::GetSessionResponse* resp) {
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  if (session.ok()) *resp->mutable_session() = (*session)->Describe();
+  return Done(ctx, session.status());
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
+                                                           const v1::ListSessionsRequest* req,
+                                                           v1::ListSessionsResponse* resp) {
+  const size_t page = req->page_size() == 0 ? 100 : std::min<size_t>(req->page_size(), 1000);
+  const std::vector<std::shared_ptr<FlightSession>> sessions = registry_->List(req->page_token(), page + 1);
+  for (size_t i = 0; i < sessions.size() && i < page; ++i) *resp->add_sessions() = sessions[i]->Describe();
+  if (sessions.size() > page) resp->set_next_page_token(sessions[page - 1]->id());
+  return Done(ctx, absl::OkStatus());
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
+                                                            const v1::DeleteSessionRequest* req,
+                                                            v1::DeleteSessionResponse*) {
+  return Done(ctx, registry_->Delete(req->session_id()));
+}
+
+grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StarrefServiceImpl::StreamSamples(
+    grpc::CallbackServerContext*) {
+  return new StreamSamplesReactor(this);
+}
+
+grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(grpc::CallbackServerContext*,
+                                                                                const v1::WatchSessionRequest* req) {
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  if (!session.ok()) {
+    class Failed final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
+     public:
+      explicit Failed(const grpc::Status& s) { Finish(s); }
+      void OnDone() override { delete this; }
+    };
+    return new Failed(ToGrpcStatus(session.status()));
+  }
+  return new WatchReactor(*session);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,
+                                                              const v1::FinalizeSessionRequest* req,
+                                                              v1::FinalizeSessionResponse* resp) {
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  if (!session.ok()) return Done(ctx, session.status());
+  absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Finalize();
+  if (summary.ok()) *resp->mutable_summary() = *summary;
+  return Done(ctx, summary.status());
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerContext* ctx,
+                                                         const v1::GetSummaryRequest* req, v1::GetSummaryResponse* resp) {
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  if (!session.ok()) return Done(ctx, session.status());
+  absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Summary();
+  if (summary.ok()) *resp->mutable_summary() = *summary;
+  return Done(ctx, summary.status());
+}
+
+grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::ListAttitudeErrors(
+    grpc::CallbackServerContext*, const v1::ListAttitudeErrorsRequest* req) {
+  class Failed final : public grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse> {
+   public:
+    explicit Failed(const grpc::Status& s) { Finish(s); }
+    void OnDone() override { delete this; }
+  };
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  if (!session.ok()) return new Failed(ToGrpcStatus(session.status()));
+  absl::StatusOr<std::vector<EpochError>> errors = (*session)->AttitudeErrors();
+  if (!errors.ok()) return new Failed(ToGrpcStatus(errors.status()));
+  const size_t page = req->page_size() == 0 ? 10000 : std::min<size_t>(req->page_size(), 100000);
+  return new ErrorsReactor(std::move(*errors), (*session)->time_scale(), page);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackServerContext* ctx,
+                                                               const v1::ConvertReferenceRequest* req,
+                                                               v1::ConvertReferenceResponse* resp) {
+  const auto run = [&]() -> absl::Status {
+    ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(req->time_scale(), "time_scale"));
+    ASSIGN_OR_RETURN(const FrameModel model, FrameModelFromProto(req->frame_model(), "frame_model"));
+    ASSIGN_OR_RETURN(const SessionEarthOrientation eo,
+                     EarthOrientationFromProto(req->earth_orientation(), server_table_, "earth_orientation"));
+    const int n = req->time_ns_size();
+    if (static_cast<size_t>(n) > limits_.max_batch_samples) {
+      return absl::ResourceExhaustedError(
+          absl::StrFormat("%d samples; the limit is %d (--max-batch-samples)", n, limits_.max_batch_samples));
+    }
+    if (req->lat_deg_size() != n || req->lon_deg_size() != n || req->alt_m_size() != n) {
+      return absl::InvalidArgumentError("lat_deg, lon_deg and alt_m need one value per time_ns");
+    }
+    const bool with_q = req->q_is_w_size() > 0;
+    if (with_q && (req->q_is_w_size() != n || req->q_is_x_size() != n || req->q_is_y_size() != n || req->q_is_z_size() != n)) {
+      return absl::InvalidArgumentError("q_is_w..q_is_z need one value per time_ns, or none");
+    }
+    ReferenceConverter converter(model);
+    const EarthOrientationProvider provider = eo.Provider();
+    Warnings warnings;
+    for (int i = 0; i < n; ++i) {
+      const std::string at = absl::StrFormat("sample[%d]", i);
+      absl::StatusOr<TaiTime> t = ToTai(scale, req->time_ns(i), &warnings);
+      if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s.time_ns: %s", at, t.status().message()));
+      ASSIGN_OR_RETURN(const GeodeticPosition p, GeodeticFromDegrees(req->lat_deg(i), req->lon_deg(i), req->alt_m(i), at));
+      ASSIGN_OR_RETURN(const EarthOrientation e, provider.At(*t, &warnings));
+      const Eigen::Quaterniond q_ni = Canonical(converter.Qni(*t, p, e));
+      resp->add_q_ni_w(q_ni.w());
+      resp->add_q_ni_x(q_ni.x());
+      resp->add_q_ni_y(q_ni.y());
+      resp->add_q_ni_z(q_ni.z());
+      if (with_q) {
+        ASSIGN_OR_RETURN(const Eigen::Quaterniond q_is,
+                         NormalizedUnitQuaternion(req->q_is_w(i), req->q_is_x(i), req->q_is_y(i), req->q_is_z(i), at + ".q_is"));
+        const Eigen::Quaterniond q_ns = Canonical(q_ni * q_is);
+        resp->add_q_ns_w(q_ns.w());
+        resp->add_q_ns_x(q_ns.x());
+        resp->add_q_ns_y(q_ns.y());
+        resp->add_q_ns_z(q_ns.z());
+        const EulerZyx eu = EulerFromQuaternion(q_ns);
+        resp->add_roll_deg(eu.roll * kRadToDeg);
+        resp->add_pitch_deg(eu.pitch * kRadToDeg);
+        resp->add_yaw_deg(eu.yaw * kRadToDeg);
+      }
+    }
+    for (const std::string& w : warnings.list()) resp->add_warnings(w);
+    return absl::OkStatus();
+  };
+  const absl::Status status = run();
+  if (!status.ok()) resp->Clear();
+  return Done(ctx, status);
+}
+
+}  // namespace starref

@@ -1,0 +1,59 @@
+// service.h — starref.v1.StarrefService on gRPC's callback API: validate → translate → call the
+// session (the core) → translate. Streams keep at most a few responses queued: a client that does
+// not read stops being read (flow control), and a watcher gets only the newest estimate.
+#ifndef STARREF_SERVER_SERVICE_H_
+#define STARREF_SERVER_SERVICE_H_
+
+#include <cstddef>
+
+#include "absl/status/status.h"
+#include "grpcpp/grpcpp.h"
+#include "server/session_registry.h"
+#include "starref/v1/starref.grpc.pb.h"
+
+namespace starref {
+
+struct ServiceLimits {
+  size_t max_batch_samples = 100000;  // per stream kind, per batch (and per ConvertReference)
+};
+
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
+ public:
+  StarrefServiceImpl(SessionRegistry* registry, ServiceLimits limits, const EopTable* server_table)
+      : registry_(registry), limits_(limits), server_table_(server_table) {}
+
+  grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
+                                          v1::CreateSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest* req,
+                                       v1::GetSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest* req,
+                                         v1::ListSessionsResponse* resp) override;
+  grpc::ServerUnaryReactor* DeleteSession(grpc::CallbackServerContext* ctx, const v1::DeleteSessionRequest* req,
+                                          v1::DeleteSessionResponse* resp) override;
+  grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StreamSamples(
+      grpc::CallbackServerContext* ctx) override;
+  grpc::ServerWriteReactor<v1::RunningEstimate>* WatchSession(grpc::CallbackServerContext* ctx,
+                                                               const v1::WatchSessionRequest* req) override;
+  grpc::ServerUnaryReactor* FinalizeSession(grpc::CallbackServerContext* ctx, const v1::FinalizeSessionRequest* req,
+                                            v1::FinalizeSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* GetSummary(grpc::CallbackServerContext* ctx, const v1::GetSummaryRequest* req,
+                                       v1::GetSummaryResponse* resp) override;
+  grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* ListAttitudeErrors(
+      grpc::CallbackServerContext* ctx, const v1::ListAttitudeErrorsRequest* req) override;
+  grpc::ServerUnaryReactor* ConvertReference(grpc::CallbackServerContext* ctx, const v1::ConvertReferenceRequest* req,
+                                             v1::ConvertReferenceResponse* resp) override;
+
+  SessionRegistry* registry() const { return registry_; }
+  const ServiceLimits& limits() const { return limits_; }
+
+ private:
+  SessionRegistry* registry_;
+  ServiceLimits limits_;
+  const EopTable* server_table_;
+};
+
+}  // namespace starref
+
+#endif  // STARREF_SERVER_SERVICE_H_
