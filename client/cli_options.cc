@@ -99,3 +99,35 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
 }
 
 }  // namespace starref
+
+namespace starref {
+
+absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flight_id) {
+  ASSIGN_OR_RETURN(const AssessmentOptions checked, AssessmentOptionsFromFlags());  // validates
+  ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromFlags());
+  v1::SessionConfig c;
+  c.set_flight_id(flight_id);
+  c.set_time_scale(TimeScaleToProto(scale));
+  c.set_frame_model(FrameModelToProto(checked.frame_model));
+  if (checked.aberration.any()) {
+    return absl::InvalidArgumentError("--aberration is not available through the service yet");
+  }
+  ASSIGN_OR_RETURN(const std::vector<double> ihdst,
+                   NumberList(absl::GetFlag(FLAGS_ihdst_noise_arcsec), 2, "ihdst-noise-arcsec"));
+  ASSIGN_OR_RETURN(const std::vector<double> ins, NumberList(absl::GetFlag(FLAGS_ins_noise_deg), 3, "ins-noise-deg"));
+  v1::NoiseModel* n = c.mutable_noise();
+  n->set_ihdst_cross_arcsec(ihdst[0]);
+  n->set_ihdst_about_arcsec(ihdst[1]);
+  n->set_ins_roll_deg(ins[0]);
+  n->set_ins_pitch_deg(ins[1]);
+  n->set_ins_yaw_deg(ins[2]);
+  v1::EstimatorOptions* e = c.mutable_estimator();
+  e->set_method(checked.method == EstimationMethod::kCls ? v1::ESTIMATION_METHOD_CLS : v1::ESTIMATION_METHOD_MLE);
+  e->set_estimate_time_offset(checked.estimate_time_offset);
+  e->set_time_offset_s(checked.time_offset_s);
+  e->set_max_gap_s(checked.max_gap_s);
+  e->set_outlier_sigma(checked.outlier_sigma == 0 ? -1 : checked.outlier_sigma);  // proto: 0 = default
+  return c;
+}
+
+}  // namespace starref

@@ -10,6 +10,7 @@
 #include "core/eop.h"
 #include "core/flight_assessment.h"
 #include "core/time.h"
+#include "proto/translation.h"
 
 namespace starref {
 
@@ -28,6 +29,11 @@ absl::StatusOr<FrameModel> FrameModelFromFlags();
 absl::StatusOr<AberrationTerms> AberrationFromFlags();
 absl::StatusOr<EopChoice> EopFromFlags();
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags();
+
+// The session configuration the remote commands send: the same flags, as given (so the server
+// computes exactly what the offline command computes), with `flight_id`. The Earth orientation
+// is left to the caller.
+absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flight_id);
 
 // "a,b,c" → exactly `n` finite numbers; errors name `flag`.
 absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n, absl::string_view flag);

@@ -22,6 +22,7 @@
 #include "client/cli_options.h"
 #include "client/convert_command.h"
 #include "client/estimate_command.h"
+#include "client/remote_commands.h"
 #include "client/simulate_command.h"
 #include "proto/translation.h"
 #include "core/status_macros.h"
@@ -32,6 +33,12 @@ ABSL_FLAG(std::string, out, "", "convert: output CSV ('-' or empty: stdout); sim
 ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
 ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
 ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this CSV");
+// remote commands
+ABSL_FLAG(std::string, server, "", "submit, stream, sessions, summary, errors: the server's HOST:PORT");
+ABSL_FLAG(std::string, flight_id, "", "submit, stream: the flight's name");
+ABSL_FLAG(std::string, session, "", "summary, errors: the session id");
+ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
+ABSL_FLAG(uint32_t, batch_samples, 0, "submit, stream: samples a batch (0: 2000 for submit, 250 for stream)");
 // simulate
 ABSL_FLAG(std::string, profile, "aircraft", "simulate: aircraft, yaw-only, constant or dither");
 ABSL_FLAG(double, duration_s, 300, "simulate: flight duration, s");
@@ -57,7 +64,12 @@ constexpr char kUsage[] =
     "Commands:\n"
     "  convert  --in F --out F            inertial -> NED conversion of a CSV file\n"
     "  estimate --ihdst F --ins F         the attitude assessment; summary JSON on stdout\n"
-    "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n\n"
+    "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n"
+    "  submit --server ADDR --ihdst F --ins F            the assessment through a server\n"
+    "  stream --server ADDR --ihdst F --ins F [--rate X] live replay, a JSON line per running estimate\n"
+    "  sessions list|get ID|delete ID --server ADDR\n"
+    "  summary --session ID --server ADDR\n"
+    "  errors --session ID --server ADDR --out F\n\n"
     "Flags use hyphens (--time-scale) or underscores (--time_scale); see README.md.";
 
 // Abseil flag names cannot contain '-': rewrite "--time-scale=x" to "--time_scale=x".
@@ -151,6 +163,29 @@ absl::Status Simulate() {
   return RunSimulate(c, output, eop.Provider());
 }
 
+absl::StatusOr<std::string> ServerFlag() {
+  const std::string server = absl::GetFlag(FLAGS_server);
+  if (server.empty()) return absl::InvalidArgumentError("--server HOST:PORT is required");
+  return server;
+}
+
+absl::Status SubmitOrStreamCommand(bool stream) {
+  RemoteFlight f;
+  ASSIGN_OR_RETURN(f.server, ServerFlag());
+  f.ihdst = absl::GetFlag(FLAGS_ihdst);
+  f.ins = absl::GetFlag(FLAGS_ins);
+  if (f.ihdst.empty() || f.ins.empty()) return absl::InvalidArgumentError("--ihdst and --ins are required");
+  f.flight_id = absl::GetFlag(FLAGS_flight_id);
+  ASSIGN_OR_RETURN(f.scale, TimeScaleFromFlags());
+  ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
+  ASSIGN_OR_RETURN(f.eop, EopFromFlags());
+  f.rate = stream ? absl::GetFlag(FLAGS_rate) : 0;
+  if (!(f.rate >= 0) || !std::isfinite(f.rate)) return absl::InvalidArgumentError("--rate must be 0 or positive");
+  f.batch_samples = absl::GetFlag(FLAGS_batch_samples);
+  f.print_estimates = stream;
+  return SubmitOrStream(f);
+}
+
 int Main(int argc, char** argv) {
   absl::SetProgramUsageMessage(kUsage);
   std::vector<std::string> normalized = NormalizeFlagSpelling(argc, argv);
@@ -170,6 +205,19 @@ int Main(int argc, char** argv) {
     status = Estimate();
   } else if (command == "simulate") {
     status = Simulate();
+  } else if (command == "submit" || command == "stream") {
+    status = SubmitOrStreamCommand(command == "stream");
+  } else if (command == "sessions") {
+    const absl::StatusOr<std::string> server = ServerFlag();
+    status = !server.ok() ? server.status()
+             : positional.size() < 3
+                 ? absl::InvalidArgumentError("sessions needs list, get ID or delete ID")
+                 : SessionsCommand(*server, positional[2], positional.size() > 3 ? positional[3] : "");
+  } else if (command == "summary" || command == "errors") {
+    const absl::StatusOr<std::string> server = ServerFlag();
+    status = !server.ok() ? server.status()
+             : command == "summary" ? SummaryCommand(*server, absl::GetFlag(FLAGS_session))
+                                    : ErrorsCommand(*server, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
   } else {
     std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), kUsage);
     return 2;

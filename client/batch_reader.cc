@@ -1,0 +1,158 @@
+#include "client/batch_reader.h"
+
+#include "absl/strings/str_format.h"
+#include "core/status_macros.h"
+
+namespace starref {
+namespace {
+
+absl::StatusOr<std::array<int, 4>> QColumns(const CsvReader& csv) {
+  std::array<int, 4> q;
+  int k = 0;
+  for (const char* name : {"qw", "qx", "qy", "qz"}) {
+    ASSIGN_OR_RETURN(q[k++], csv.RequiredColumn(name));
+  }
+  return q;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path, const std::string& ins_path,
+                                                               TimeScale scale, size_t max_samples, double max_span_s) {
+  auto r = std::unique_ptr<BatchReader>(new BatchReader());
+  r->scale_ = scale;
+  r->max_samples_ = std::max<size_t>(1, max_samples);
+  r->max_span_ns_ = std::llround(max_span_s * 1e9);
+  ASSIGN_OR_RETURN(r->ihdst_, TimedCsv::Open(ihdst_path, scale));
+  ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, scale));
+  ASSIGN_OR_RETURN(r->ihdst_q_, QColumns(r->ihdst_->csv()));
+  r->ihdst_valid_ = r->ihdst_->csv().Column("valid");
+  const CsvReader& ins = r->ins_->csv();
+  ASSIGN_OR_RETURN(r->lat_, ins.RequiredColumn("lat_deg"));
+  ASSIGN_OR_RETURN(r->lon_, ins.RequiredColumn("lon_deg"));
+  ASSIGN_OR_RETURN(r->alt_, ins.RequiredColumn("alt_m"));
+  if (ins.Column("roll_deg") || ins.Column("pitch_deg") || ins.Column("yaw_deg")) {
+    std::array<int, 3> e;
+    int k = 0;
+    for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
+      ASSIGN_OR_RETURN(e[k++], ins.RequiredColumn(name));
+    }
+    r->euler_ = e;
+  } else if (ins.Column("qw")) {
+    ASSIGN_OR_RETURN(r->ins_q_, QColumns(ins));
+  } else {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s:1: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz", ins.name()));
+  }
+  return r;
+}
+
+absl::Status BatchReader::Fill(bool ins, Warnings* warnings) {
+  std::optional<TaiTime>& slot = ins ? next_ins_ : next_ihdst_;
+  if (slot) return absl::OkStatus();
+  absl::Status status;
+  TaiTime t;
+  if ((ins ? ins_ : ihdst_)->Next(&status, &t, warnings)) {
+    RETURN_IF_ERROR(status);
+    slot = t;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
+  const CsvReader& csv = ihdst_->csv();
+  ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ihdst_, nullptr));
+  out->add_time_ns(ns);
+  std::array<double, 4> q;
+  for (int k = 0; k < 4; ++k) {
+    ASSIGN_OR_RETURN(q[k], csv.Number(ihdst_q_[k]));
+  }
+  out->add_q_is_w(q[0]);
+  out->add_q_is_x(q[1]);
+  out->add_q_is_y(q[2]);
+  out->add_q_is_z(q[3]);
+  if (ihdst_valid_) {
+    const absl::string_view v = csv.Field(*ihdst_valid_);
+    if (!v.empty() && v != "0" && v != "1") return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
+    while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
+    out->add_valid(v != "0");
+  } else if (out->valid_size() > 0) {
+    out->add_valid(true);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
+  const CsvReader& csv = ins_->csv();
+  ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ins_, nullptr));
+  out->add_time_ns(ns);
+  ASSIGN_OR_RETURN(const double lat, csv.Number(lat_));
+  ASSIGN_OR_RETURN(const double lon, csv.Number(lon_));
+  ASSIGN_OR_RETURN(const double alt, csv.Number(alt_));
+  out->add_lat_deg(lat);
+  out->add_lon_deg(lon);
+  out->add_alt_m(alt);
+  if (euler_) {
+    std::array<double, 3> e;
+    for (int k = 0; k < 3; ++k) {
+      ASSIGN_OR_RETURN(e[k], csv.Number((*euler_)[k]));
+    }
+    out->add_roll_deg(e[0]);
+    out->add_pitch_deg(e[1]);
+    out->add_yaw_deg(e[2]);
+  } else {
+    std::array<double, 4> q;
+    for (int k = 0; k < 4; ++k) {
+      ASSIGN_OR_RETURN(q[k], csv.Number((*ins_q_)[k]));
+    }
+    out->add_q_ng_w(q[0]);
+    out->add_q_ng_x(q[1]);
+    out->add_q_ng_y(q[2]);
+    out->add_q_ng_z(q[3]);
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<v1::SampleBatch>> BatchReader::Next(Warnings* warnings) {
+  v1::SampleBatch batch;
+  size_t count = 0;
+  std::optional<TaiTime> first;
+  while (count < max_samples_) {
+    RETURN_IF_ERROR(Fill(false, warnings));
+    RETURN_IF_ERROR(Fill(true, warnings));
+    if (!next_ihdst_ && !next_ins_) break;
+    const bool take_ins = next_ins_ && (!next_ihdst_ || *next_ins_ <= *next_ihdst_);
+    const TaiTime t = take_ins ? *next_ins_ : *next_ihdst_;
+    if (first && t.ns - first->ns > max_span_ns_) break;
+    if (!first) first = t;
+    if (take_ins) {
+      RETURN_IF_ERROR(AppendIns(batch.mutable_ins()));
+      next_ins_.reset();
+    } else {
+      RETURN_IF_ERROR(AppendIhdst(batch.mutable_ihdst()));
+      next_ihdst_.reset();
+    }
+    ++count;
+  }
+  if (count == 0) return std::optional<v1::SampleBatch>();
+  batch.set_sequence(++sequence_);
+  batch_start_ = *first;
+  return std::optional<v1::SampleBatch>(std::move(batch));
+}
+
+absl::StatusOr<std::pair<TaiTime, TaiTime>> TimeSpan(const std::string& path, TimeScale scale) {
+  ASSIGN_OR_RETURN(std::unique_ptr<TimedCsv> csv, TimedCsv::Open(path, scale));
+  absl::Status status;
+  TaiTime t, first, last;
+  bool any = false;
+  while (csv->Next(&status, &t, nullptr)) {
+    RETURN_IF_ERROR(status);
+    if (!any) first = t;
+    last = t;
+    any = true;
+  }
+  if (!any) return absl::InvalidArgumentError(absl::StrFormat("%s: no samples", path));
+  return std::make_pair(first, last);
+}
+
+}  // namespace starref

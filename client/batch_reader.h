@@ -1,0 +1,57 @@
+// batch_reader.h — reads an IHDST and an INS CSV file (DESIGN §9) into the service's sample
+// batches, merged in time order and numbered from 1. Values go out as written in the files
+// (degrees, raw quaternions), so the server computes exactly what `starref estimate` computes.
+#ifndef STARREF_CLIENT_BATCH_READER_H_
+#define STARREF_CLIENT_BATCH_READER_H_
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "client/sample_readers.h"
+#include "starref/v1/starref.pb.h"
+
+namespace starref {
+
+class BatchReader {
+ public:
+  // A batch closes at `max_samples` samples or when it spans more than `max_span_s` seconds.
+  static absl::StatusOr<std::unique_ptr<BatchReader>> Open(const std::string& ihdst_path,
+                                                           const std::string& ins_path, TimeScale scale,
+                                                           size_t max_samples, double max_span_s);
+  // The next batch, nullopt at the end; errors name file:line:column.
+  absl::StatusOr<std::optional<v1::SampleBatch>> Next(Warnings* warnings);
+  // The time of the first sample of the batch last returned.
+  TaiTime batch_start() const { return batch_start_; }
+
+ private:
+  struct Row {
+    TaiTime t;
+    bool is_ins;
+  };
+  absl::Status Fill(bool ins, Warnings* warnings);  // reads the next row of one file, if any
+  absl::Status AppendIhdst(v1::IhdstColumns* out);
+  absl::Status AppendIns(v1::InsColumns* out);
+
+  std::unique_ptr<TimedCsv> ihdst_, ins_;
+  TimeScale scale_ = TimeScale::kGps;
+  size_t max_samples_ = 0;
+  int64_t max_span_ns_ = 0;
+  uint64_t sequence_ = 0;
+  std::optional<TaiTime> next_ihdst_, next_ins_;
+  std::array<int, 4> ihdst_q_{};
+  std::optional<int> ihdst_valid_;
+  int lat_ = 0, lon_ = 0, alt_ = 0;
+  std::optional<std::array<int, 3>> euler_;
+  std::optional<std::array<int, 4>> ins_q_;
+  TaiTime batch_start_;
+};
+
+// The first and last time of a CSV file's time column (for the Earth orientation rows a session
+// needs), reading the whole file.
+absl::StatusOr<std::pair<TaiTime, TaiTime>> TimeSpan(const std::string& path, TimeScale scale);
+
+}  // namespace starref
+
+#endif  // STARREF_CLIENT_BATCH_READER_H_

@@ -1,0 +1,147 @@
+#include "client/remote_commands.h"
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/batch_reader.h"
+#include "client/estimate_command.h"
+#include "client/starref_client.h"
+#include "core/status_macros.h"
+#include "core/units.h"
+#include "proto/translation.h"
+
+namespace starref {
+namespace {
+
+absl::Status Remote(absl::string_view what, const absl::Status& s) {
+  if (s.ok()) return s;
+  return absl::Status(s.code(), absl::StrFormat("%s: %s (%s)", what, s.message(), absl::StatusCodeToString(s.code())));
+}
+
+std::string SessionLine(const v1::Session& s) {
+  return absl::StrCat("{\"session_id\":\"", s.session_id(), "\",\"flight_id\":\"", s.config().flight_id(),
+                      "\",\"state\":\"", v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
+                      ",\"ihdst_samples\":", s.ihdst_samples(), ",\"ins_samples\":", s.ins_samples(), "}");
+}
+
+}  // namespace
+
+absl::Status SubmitOrStream(const RemoteFlight& f) {
+  v1::SessionConfig config = f.config;
+  if (f.eop.table) {
+    // The rows covering the flight travel with the session, so it carries its own data.
+    ASSIGN_OR_RETURN(const auto span, TimeSpan(f.ihdst, f.scale));
+    const TaiTime day{kNanosPerDay};
+    EarthOrientationToProto(f.eop.table->RowsCovering({span.first.ns - day.ns}, {span.second.ns + day.ns}),
+                            f.eop.constants, config.mutable_earth_orientation());
+  } else {
+    EarthOrientationToProto({}, f.eop.constants, config.mutable_earth_orientation());
+  }
+  config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
+  const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
+  ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
+                   BatchReader::Open(f.ihdst, f.ins, f.scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
+  StarrefClient client(f.server);
+  absl::StatusOr<v1::Session> session = client.CreateSession(config);
+  RETURN_IF_ERROR(Remote(absl::StrCat("CreateSession on ", f.server), session.status()));
+  const std::string id = session->session_id();
+  Warnings warnings;
+  std::optional<TaiTime> first;
+  const auto wall_start = std::chrono::steady_clock::now();
+  std::mutex print_mu;
+  const absl::Status streamed = client.StreamBatches(
+      id,
+      [&]() -> absl::StatusOr<std::optional<v1::SampleBatch>> {
+        ASSIGN_OR_RETURN(std::optional<v1::SampleBatch> batch, reader->Next(&warnings));
+        if (batch && f.rate > 0) {
+          if (!first) first = reader->batch_start();
+          const double flight_s = reader->batch_start().SecondsSince(*first);
+          std::this_thread::sleep_until(wall_start + std::chrono::duration<double>(flight_s / f.rate));
+        }
+        return batch;
+      },
+      [&](const v1::RunningEstimate& e) {
+        if (!f.print_estimates) return;
+        std::lock_guard<std::mutex> lock(print_mu);
+        std::printf("%s\n", MessageJson(e).c_str());
+        std::fflush(stdout);
+      });
+  RETURN_IF_ERROR(Remote(absl::StrCat("StreamSamples to session ", id), streamed));
+  absl::StatusOr<v1::AssessmentSummary> summary = client.FinalizeSession(id);
+  RETURN_IF_ERROR(Remote(absl::StrCat("FinalizeSession ", id), summary.status()));
+  std::printf("%s\n", SummaryJson(*summary).c_str());
+  return absl::OkStatus();
+}
+
+absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id) {
+  StarrefClient client(server);
+  if (action == "list") {
+    std::string token;
+    do {
+      absl::StatusOr<v1::ListSessionsResponse> page = client.ListSessions(token, 100);
+      RETURN_IF_ERROR(Remote("ListSessions", page.status()));
+      for (const v1::Session& s : page->sessions()) std::printf("%s\n", SessionLine(s).c_str());
+      token = page->next_page_token();
+    } while (!token.empty());
+    return absl::OkStatus();
+  }
+  if (id.empty()) return absl::InvalidArgumentError(absl::StrFormat("sessions %s needs a session id", action));
+  if (action == "get") {
+    absl::StatusOr<v1::Session> s = client.GetSession(id);
+    RETURN_IF_ERROR(Remote("GetSession", s.status()));
+    std::printf("%s\n", SessionLine(*s).c_str());
+    return absl::OkStatus();
+  }
+  if (action == "delete") {
+    absl::StatusOr<v1::Session> s = client.GetSession(id);
+    RETURN_IF_ERROR(Remote("GetSession", s.status()));
+    RETURN_IF_ERROR(Remote("DeleteSession", client.DeleteSession(id)));
+    std::printf("%s\n", SessionLine(*s).c_str());
+    return absl::OkStatus();
+  }
+  return absl::InvalidArgumentError(absl::StrFormat("sessions \"%s\"; must be list, get ID or delete ID", action));
+}
+
+absl::Status SummaryCommand(const std::string& server, const std::string& id) {
+  if (id.empty()) return absl::InvalidArgumentError("--session is required");
+  StarrefClient client(server);
+  absl::StatusOr<v1::AssessmentSummary> summary = client.GetSummary(id);
+  RETURN_IF_ERROR(Remote("GetSummary", summary.status()));
+  std::printf("%s\n", SummaryJson(*summary).c_str());
+  return absl::OkStatus();
+}
+
+absl::Status ErrorsCommand(const std::string& server, const std::string& id, const std::string& out_path) {
+  if (id.empty()) return absl::InvalidArgumentError("--session is required");
+  if (out_path.empty()) return absl::InvalidArgumentError("--out is required");
+  StarrefClient client(server);
+  absl::StatusOr<v1::Session> session = client.GetSession(id);
+  RETURN_IF_ERROR(Remote("GetSession", session.status()));
+  ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(session->config().time_scale(), "time_scale"));
+  std::ofstream out(out_path);
+  if (!out) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
+  out << kAttitudeErrorCsvHeader << '\n';
+  absl::Status page_status;
+  RETURN_IF_ERROR(Remote("ListAttitudeErrors", client.ListAttitudeErrors(id, [&](const v1::AttitudeErrorColumns& c) {
+    for (int i = 0; i < c.time_ns_size(); ++i) {
+      EpochError e;
+      absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), nullptr);
+      e.t_ns = t.ok() ? t->ns : c.time_ns(i);
+      e.before = {c.before_roll_deg(i) * kDegToRad, c.before_pitch_deg(i) * kDegToRad, c.before_yaw_deg(i) * kDegToRad};
+      e.after = {c.after_roll_deg(i) * kDegToRad, c.after_pitch_deg(i) * kDegToRad, c.after_yaw_deg(i) * kDegToRad};
+      e.rotation_before = Eigen::Vector3d(c.before_rx_deg(i), c.before_ry_deg(i), c.before_rz_deg(i)) * kDegToRad;
+      e.rotation_after = Eigen::Vector3d(c.after_rx_deg(i), c.after_ry_deg(i), c.after_rz_deg(i)) * kDegToRad;
+      e.outlier = c.outlier(i);
+      out << AttitudeErrorCsvRow(e, scale) << '\n';
+    }
+  })));
+  if (!out) return absl::DataLossError(absl::StrFormat("%s: write failed", out_path));
+  return absl::OkStatus();
+}
+
+}  // namespace starref

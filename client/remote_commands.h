@@ -1,0 +1,37 @@
+// remote_commands.h — the commands that talk to a starref server (DESIGN §9): submit, stream,
+// sessions, summary, errors. Each prints JSON lines on stdout; failures return a status whose
+// message names the file, line, column, field or server status at fault.
+#ifndef STARREF_CLIENT_REMOTE_COMMANDS_H_
+#define STARREF_CLIENT_REMOTE_COMMANDS_H_
+
+#include <optional>
+#include <string>
+
+#include "absl/status/status.h"
+#include "client/cli_options.h"
+#include "starref/v1/starref.pb.h"
+
+namespace starref {
+
+struct RemoteFlight {
+  std::string server;
+  std::string ihdst, ins;
+  std::string flight_id;
+  TimeScale scale = TimeScale::kGps;
+  v1::SessionConfig config;   // without Earth orientation
+  EopChoice eop;              // --eop rows covering the flight are sent with the session
+  double rate = 0;            // × real time; 0: as fast as possible
+  size_t batch_samples = 0;   // 0: 2000 for submit, 250 for stream
+  bool print_estimates = false;
+};
+
+// Creates a session, streams both files into it, finalises it, prints the summary JSON.
+absl::Status SubmitOrStream(const RemoteFlight& flight);
+
+absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id);
+absl::Status SummaryCommand(const std::string& server, const std::string& id);
+absl::Status ErrorsCommand(const std::string& server, const std::string& id, const std::string& out_path);
+
+}  // namespace starref
+
+#endif  // STARREF_CLIENT_REMOTE_COMMANDS_H_
