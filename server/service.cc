@@ -51,8 +51,9 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   void OnWriteDone(bool ok) override {
     std::lock_guard<std::mutex> lock(mu_);
     writing_ = false;
-    if (!ok) {
-      MaybeFinishLocked(grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading"));
+    if (!ok || cancelled_) {
+      if (!pending_finish_) pending_finish_ = grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading");
+      FinishOnceLocked(*pending_finish_);
       return;
     }
     queue_.pop_front();
@@ -62,6 +63,14 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       StartRead(&request_);
     }
     if (pending_finish_ && queue_.empty()) FinishOnceLocked(*pending_finish_);
+  }
+
+  // A cancelled call still needs its Finish: at once, or when the outstanding write fails.
+  void OnCancel() override {
+    std::lock_guard<std::mutex> lock(mu_);
+    cancelled_ = true;
+    if (!pending_finish_) pending_finish_ = grpc::Status::CANCELLED;
+    if (!writing_) FinishOnceLocked(*pending_finish_);
   }
 
   void OnDone() override { delete this; }
@@ -133,7 +142,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   v1::StreamSamplesRequest request_;
   std::mutex mu_;
   std::deque<v1::StreamSamplesResponse> queue_;
-  bool writing_ = false, read_paused_ = false, reads_done_ = false, finished_ = false;
+  bool writing_ = false, read_paused_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
   std::optional<grpc::Status> pending_finish_;
 };
 

@@ -34,3 +34,9 @@ add_test(NAME estimate_cli
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/estimate_cli_test.py
                  $<TARGET_FILE:starref> ${STARREF_TEST_DATA_DIR} ${PROJECT_BINARY_DIR}/test-scratch/estimate_cli)
 set_tests_properties(estimate_cli PROPERTIES TIMEOUT 600)
+
+# The real server on loopback, driven by the real client and by Python stubs from the proto.
+add_test(NAME service_integration
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/service_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
+set_tests_properties(service_integration PROPERTIES TIMEOUT 600)

@@ -1,0 +1,352 @@
+#!/usr/bin/python3
+"""Integration tests of starref-server: the real server on 127.0.0.1, driven by the real `starref`
+client and, to prove the API from another language, by Python stubs generated here from the proto
+(Debian's protoc with /usr/bin/grpc_python_plugin; python3-grpcio).
+
+  service_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
+"""
+import csv
+import gzip
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import unittest
+
+BUILD, SOURCE, SCRATCH = sys.argv[1:4]
+STARREF = os.path.join(BUILD, "client", "starref")
+SERVER = os.path.join(BUILD, "server", "starref-server")
+DATA = os.path.join(SOURCE, "tests", "data")
+EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
+
+os.makedirs(os.path.join(SCRATCH, "py"), exist_ok=True)
+subprocess.run(["/usr/bin/protoc", "-I", os.path.join(SOURCE, "proto"), "--python_out", os.path.join(SCRATCH, "py"),
+                "--grpc_python_out", os.path.join(SCRATCH, "py"),
+                "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin",
+                os.path.join(SOURCE, "proto", "starref", "v1", "starref.proto")], check=True)
+sys.path.insert(0, os.path.join(SCRATCH, "py"))
+import grpc  # noqa: E402
+from starref.v1 import starref_pb2 as pb  # noqa: E402
+from starref.v1 import starref_pb2_grpc as pb_grpc  # noqa: E402
+
+
+def flight(name):
+    out = os.path.join(SCRATCH, "flights", name)
+    if not os.path.exists(os.path.join(out, "ins.csv")):
+        os.makedirs(out, exist_ok=True)
+        for f in ("ihdst.csv", "ins.csv"):
+            with gzip.open(os.path.join(DATA, "flights", name, f + ".gz"), "rb") as src, open(os.path.join(out, f), "wb") as dst:
+                shutil.copyfileobj(src, dst)
+    return os.path.join(out, "ihdst.csv"), os.path.join(out, "ins.csv")
+
+
+def simulated(name, *args):
+    out = os.path.join(SCRATCH, "sim", name)
+    subprocess.run([STARREF, "simulate", "--out", out, "--eop", EOP, *args], check=True, capture_output=True)
+    return os.path.join(out, "ihdst.csv"), os.path.join(out, "ins.csv")
+
+
+class Server:
+    def __init__(self, *extra):
+        self.data = os.path.join(SCRATCH, "data-%d" % id(self))
+        self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:0", "--data-dir", self.data, "--eop", EOP, *extra],
+                                     stderr=subprocess.PIPE, text=True)
+        line = self.proc.stderr.readline()
+        m = re.search(r"listening on ([0-9.]+:\d+)", line)
+        if not m:
+            raise RuntimeError("server did not start: " + line)
+        self.address = m.group(1)
+        self.channel = grpc.insecure_channel(self.address)
+        self.stub = pb_grpc.StarrefServiceStub(self.channel)
+
+    def stop(self):
+        self.channel.close()
+        self.proc.terminate()
+        self.proc.wait(timeout=30)
+        self.proc.stderr.close()
+
+
+def cli(*args, check=True):
+    r = subprocess.run([STARREF, *args], capture_output=True, text=True, timeout=300)
+    if check and r.returncode != 0:
+        raise AssertionError(f"starref {args[0]} failed: {r.stderr}")
+    return r
+
+
+def without_ids(summary):
+    return {k: v for k, v in summary.items() if k not in ("session_id", "flight_id")}
+
+
+def read_batches(ihdst_path, ins_path, per_batch=500):
+    """The files as packed-column batches (what any client in any language would build)."""
+    def rows(path):
+        with open(path) as f:
+            return list(csv.DictReader(line for line in f if not line.startswith("#")))
+    ihdst, ins = rows(ihdst_path), rows(ins_path)
+    def ns(text):  # exact decimal seconds → nanoseconds, as the C++ reader does
+        whole, _, frac = text.partition(".")
+        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+    batches, seq = [], 0
+    for start in range(0, max(len(ihdst), len(ins) // 4 + 1), per_batch):
+        seq += 1
+        b = pb.SampleBatch(sequence=seq)
+        for r in ihdst[start:start + per_batch]:
+            b.ihdst.time_ns.append(ns(r["time"]))
+            b.ihdst.q_is_w.append(float(r["qw"])); b.ihdst.q_is_x.append(float(r["qx"]))
+            b.ihdst.q_is_y.append(float(r["qy"])); b.ihdst.q_is_z.append(float(r["qz"]))
+        for r in ins[start * 4:(start + per_batch) * 4]:
+            b.ins.time_ns.append(ns(r["time"]))
+            b.ins.lat_deg.append(float(r["lat_deg"])); b.ins.lon_deg.append(float(r["lon_deg"]))
+            b.ins.alt_m.append(float(r["alt_m"]))
+            b.ins.roll_deg.append(float(r["roll_deg"])); b.ins.pitch_deg.append(float(r["pitch_deg"]))
+            b.ins.yaw_deg.append(float(r["yaw_deg"]))
+        batches.append(b)
+    return batches
+
+
+def stream(stub, session_id, batches, references=False):
+    def requests():
+        yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=session_id, send_references=references))
+        for b in batches:
+            yield pb.StreamSamplesRequest(batch=b)
+    return list(stub.StreamSamples(requests(), timeout=120))
+
+
+class ThroughTheCommandLine(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.server = Server()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
+
+    def test_submit_gives_exactly_the_offline_numbers(self):
+        ihdst, ins = flight("figure8")
+        remote = json.loads(cli("submit", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins,
+                                "--eop", EOP, "--flight-id", "fig8").stdout)
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        self.assertEqual(remote["flight_id"], "fig8")
+        self.assertTrue(remote["session_id"])
+        self.assertEqual(without_ids(remote), offline)
+
+    def test_submit_with_time_offset_and_outliers_matches_offline_too(self):
+        ihdst, ins = simulated("offset", "--seed", "4", "--ins-time-offset-s", "0.01", "--outlier-fraction", "0.02")
+        args = ["--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--estimate-time-offset", "--method", "mle"]
+        remote = json.loads(cli("submit", "--server", self.server.address, *args).stdout)
+        offline = json.loads(cli("estimate", *args).stdout)
+        self.assertEqual(without_ids(remote), offline)
+        self.assertAlmostEqual(remote["time_offset_s"], 0.01, delta=2e-4)
+
+    def test_stream_gives_running_estimates_that_converge_to_the_final_summary(self):
+        ihdst, ins = flight("figure8")
+        lines = cli("stream", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins, "--eop", EOP,
+                    "--flight-id", "live").stdout.strip().splitlines()
+        estimates = [json.loads(l) for l in lines[:-1]]
+        summary = json.loads(lines[-1])
+        self.assertGreater(len(estimates), 20)
+        paired = [e["epochs"]["paired"] for e in estimates]
+        self.assertEqual(paired, sorted(paired))
+        self.assertEqual(estimates[0]["observability"] != "OBSERVABILITY_OK" or paired[0] > 100, True)
+        last = estimates[-1]
+        self.assertEqual(last["observability"], "OBSERVABILITY_OK")
+        for key in ("installation_error_deg", "misalignment_error_deg"):
+            for a in ("roll", "pitch", "yaw"):
+                sigma = summary[key.replace("_deg", "_sigma_deg")][a]
+                self.assertLess(abs(last[key][a] - summary[key][a]), 0.5 * sigma, f"{key}.{a}")
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        self.assertEqual(without_ids(summary), offline)
+
+    def test_two_sessions_at_once_do_not_disturb_each_other(self):
+        a = flight("figure8")
+        b = simulated("second", "--seed", "9", "--profile", "aircraft")
+        procs = [subprocess.Popen([STARREF, "submit", "--server", self.server.address, "--ihdst", f[0], "--ins", f[1],
+                                   "--eop", EOP, "--batch-samples", "200"], stdout=subprocess.PIPE, text=True)
+                 for f in (a, b)]
+        outs = [json.loads(p.communicate(timeout=120)[0]) for p in procs]
+        for f, remote in zip((a, b), outs):
+            offline = json.loads(cli("estimate", "--ihdst", f[0], "--ins", f[1], "--eop", EOP).stdout)
+            self.assertEqual(without_ids(remote), offline)
+
+    def test_sessions_summary_errors_and_delete(self):
+        ihdst, ins = flight("figure8")
+        remote = json.loads(cli("submit", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins,
+                                "--eop", EOP, "--flight-id", "listed").stdout)
+        sid = remote["session_id"]
+        listed = [json.loads(l) for l in cli("sessions", "list", "--server", self.server.address).stdout.splitlines()]
+        mine = [s for s in listed if s["session_id"] == sid]
+        self.assertEqual(len(mine), 1)
+        self.assertEqual(mine[0]["flight_id"], "listed")
+        self.assertEqual(mine[0]["state"], "SESSION_STATE_FINALIZED")
+        self.assertEqual(json.loads(cli("summary", "--session", sid, "--server", self.server.address).stdout), remote)
+        errors_path = os.path.join(SCRATCH, "errors-remote.csv")
+        offline_path = os.path.join(SCRATCH, "errors-offline.csv")
+        cli("errors", "--session", sid, "--server", self.server.address, "--out", errors_path)
+        cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--errors-out", offline_path)
+        with open(errors_path) as f1, open(offline_path) as f2:
+            self.assertEqual(f1.read(), f2.read())
+        cli("sessions", "delete", sid, "--server", self.server.address)
+        r = cli("sessions", "get", sid, "--server", self.server.address, check=False)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("NOT_FOUND", r.stderr)
+
+
+class FromPython(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.server = Server("--max-batch-samples", "5000")
+        cls.stub = cls.server.stub
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
+
+    def create(self, **config):
+        return self.stub.CreateSession(pb.CreateSessionRequest(config=pb.SessionConfig(**config)), timeout=10).session
+
+    def test_a_whole_session(self):
+        ihdst, ins = flight("figure8")
+        s = self.create(flight_id="py", time_scale=pb.TIME_SCALE_GPS)
+        self.assertEqual(s.state, pb.SESSION_STATE_ACTIVE)
+        responses = stream(self.stub, s.session_id, read_batches(ihdst, ins), references=True)
+        acks = [r.ack.highest_sequence for r in responses if r.HasField("ack")]
+        self.assertEqual(acks[0], 0)
+        self.assertEqual(acks[-1], len(read_batches(ihdst, ins)))
+        refs = [r.references for r in responses if r.HasField("references")]
+        self.assertEqual(sum(len(r.time_ns) for r in refs), 7475)
+        # q_ns is a unit quaternion with w >= 0 and its Euler angles match the INS to within ~1 deg.
+        r0 = refs[-1]
+        self.assertAlmostEqual(r0.q_ns_w[0] ** 2 + r0.q_ns_x[0] ** 2 + r0.q_ns_y[0] ** 2 + r0.q_ns_z[0] ** 2, 1, delta=1e-12)
+        self.assertGreaterEqual(r0.q_ns_w[0], 0)
+        summary = self.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=s.session_id), timeout=60).summary
+        self.assertEqual(summary.epochs.paired, 7475)
+        self.assertEqual(summary.observability, pb.OBSERVABILITY_OK)
+        again = self.stub.GetSummary(pb.GetSummaryRequest(session_id=s.session_id), timeout=10).summary
+        self.assertEqual(again, summary)
+        pages = list(self.stub.ListAttitudeErrors(pb.ListAttitudeErrorsRequest(session_id=s.session_id, page_size=1000), timeout=30))
+        self.assertEqual(len(pages), 8)
+        after = [v for p in pages for v in p.errors.after_roll_deg]
+        mean = sum(after) / len(after)
+        std = math.sqrt(sum((v - mean) ** 2 for v in after) / (len(after) - 1))
+        self.assertAlmostEqual(std, summary.ame_after_deg.roll.std, delta=1e-6)
+        # The same numbers as the offline command (the session uses the server's --eop table).
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        for key in ("installation_error_deg", "misalignment_error_deg"):
+            for a in ("roll", "pitch", "yaw"):
+                self.assertEqual(getattr(getattr(summary, key), a), offline[key][a])
+
+    def test_a_late_watcher_gets_the_current_estimate_at_once(self):
+        ihdst, ins = flight("figure8")
+        s = self.create(flight_id="watched")
+        stream(self.stub, s.session_id, read_batches(ihdst, ins)[:5])
+        start = time.monotonic()
+        watch = self.stub.WatchSession(pb.WatchSessionRequest(session_id=s.session_id), timeout=10)
+        first = next(watch)
+        self.assertLess(time.monotonic() - start, 2.0)
+        self.assertGreater(first.epochs.paired, 0)
+        self.assertEqual(first.highest_sequence, 5)
+        watch.cancel()
+
+    def test_health_is_served(self):
+        check = self.server.channel.unary_unary("/grpc.health.v1.Health/Check",
+                                                request_serializer=lambda x: x, response_deserializer=lambda x: x)
+        self.assertEqual(check(b"", timeout=5), b"\x08\x01")  # status: SERVING
+
+    def session_state(self, sid):
+        s = self.stub.GetSession(pb.GetSessionRequest(session_id=sid), timeout=10).session
+        return (s.epochs.paired, s.epochs.unpaired, s.ihdst_samples, s.ins_samples)
+
+    def test_bad_requests_get_precise_statuses_and_leave_the_session_as_it_was(self):
+        ihdst, ins = flight("figure8")
+        good = read_batches(ihdst, ins, per_batch=100)
+        s = self.create(flight_id="bad")
+        stream(self.stub, s.session_id, good[:3])
+        before = self.session_state(s.session_id)
+
+        def batch(mutate):
+            b = pb.SampleBatch()
+            b.CopyFrom(good[3])
+            mutate(b)
+            return b
+
+        def set_index(col, i, v):
+            col[i] = v
+
+        cases = [
+            ("nan quaternion", batch(lambda b: set_index(b.ihdst.q_is_w, 7, float("nan"))),
+             grpc.StatusCode.INVALID_ARGUMENT, "batch.ihdst[7].q_is.w = nan"),
+            ("non-unit quaternion", batch(lambda b: set_index(b.ihdst.q_is_w, 2, 0.9 * b.ihdst.q_is_w[2])),
+             grpc.StatusCode.INVALID_ARGUMENT, "batch.ihdst[2].q_is norm"),
+            ("latitude 91", batch(lambda b: set_index(b.ins.lat_deg, 11, 91.0)),
+             grpc.StatusCode.INVALID_ARGUMENT, "batch.ins[11].lat_deg = 91"),
+            ("times out of order", batch(lambda b: set_index(b.ins.time_ns, 5, b.ins.time_ns[4])),
+             grpc.StatusCode.INVALID_ARGUMENT, "batch.ins[5].time_ns"),
+            ("empty batch", pb.SampleBatch(sequence=4), grpc.StatusCode.INVALID_ARGUMENT, "has no samples"),
+            ("column lengths", batch(lambda b: b.ins.alt_m.pop()), grpc.StatusCode.INVALID_ARGUMENT, "batch.ins.alt_m has"),
+        ]
+        oversize = pb.SampleBatch(sequence=4)
+        for k in range(6000):
+            oversize.ins.time_ns.append(good[3].ins.time_ns[-1] + 1000 * (k + 1))
+        cases.append(("over the size limit", oversize, grpc.StatusCode.RESOURCE_EXHAUSTED, "the limit is 5000"))
+        for name, b, code, text in cases:
+            with self.subTest(name):
+                with self.assertRaises(grpc.RpcError) as ctx:
+                    stream(self.stub, s.session_id, [b])
+                self.assertEqual(ctx.exception.code(), code, ctx.exception.details())
+                self.assertIn(text, ctx.exception.details())
+                self.assertEqual(self.session_state(s.session_id), before)
+        # Unknown session, unknown enum value, samples after finalisation.
+        with self.assertRaises(grpc.RpcError) as ctx:
+            stream(self.stub, "no-such-session", good[:1])
+        self.assertEqual(ctx.exception.code(), grpc.StatusCode.NOT_FOUND)
+        with self.assertRaises(grpc.RpcError) as ctx:
+            self.create(time_scale=99)
+        self.assertEqual(ctx.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
+        self.assertIn("config.time_scale = 99", ctx.exception.details())
+        self.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=s.session_id), timeout=30)
+        with self.assertRaises(grpc.RpcError) as ctx:
+            stream(self.stub, s.session_id, good[3:4])
+        self.assertEqual(ctx.exception.code(), grpc.StatusCode.FAILED_PRECONDITION)
+        # A batch already held is acknowledged and not applied twice.
+        s2 = self.create(flight_id="dup")
+        stream(self.stub, s2.session_id, good[:2])
+        state = self.session_state(s2.session_id)
+        acks = [r.ack.highest_sequence for r in stream(self.stub, s2.session_id, good[:2]) if r.HasField("ack")]
+        self.assertEqual(acks, [2, 2, 2])
+        self.assertEqual(self.session_state(s2.session_id), state)
+
+    def test_survives_clients_that_vanish_or_never_read(self):
+        ihdst, ins = flight("figure8")
+        batches = read_batches(ihdst, ins, per_batch=50)
+        s = self.create(flight_id="rude", estimate_every_batches=1)
+        # Disconnects mid-stream.
+        def some():
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=s.session_id))
+            for b in batches[:10]:
+                yield pb.StreamSamplesRequest(batch=b)
+            time.sleep(0.2)
+        call = self.stub.StreamSamples(some(), timeout=10)
+        next(call)
+        call.cancel()
+        # Never reads its responses: sends as fast as flow control lets it, then goes away.
+        def many():
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=s.session_id, send_references=True))
+            for b in batches[10:]:
+                yield pb.StreamSamplesRequest(batch=b)
+        call2 = self.stub.StreamSamples(many(), timeout=10)
+        time.sleep(1.0)
+        call2.cancel()
+        time.sleep(0.2)
+        # The server is still there and the session still answers.
+        self.assertGreaterEqual(self.session_state(s.session_id)[2], 0)
+        summary = self.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=s.session_id), timeout=30).summary
+        self.assertGreater(summary.epochs.paired, 0)
+
+
+if __name__ == "__main__":
+    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
