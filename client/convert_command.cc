@@ -85,13 +85,111 @@ absl::StatusOr<std::optional<double>> OptionalNumber(const CsvReader& csv,
   return std::optional<double>(v);
 }
 
+// One validated input row.
+struct ParsedRow {
+  std::string text;  // the input fields as given, joined by commas
+  TaiTime t;
+  int64_t time_ns = 0;  // in the file's scale (for the remote path)
+  double lat_deg = 0, lon_deg = 0, alt_m = 0;
+  GeodeticPosition position;
+  std::optional<Eigen::Quaterniond> q_is;
+  Eigen::Quaterniond q_is_as_given;  // before normalisation: what a server is sent
+  EopConstants per_row;
+  Eigen::Vector3d velocity_ned = Eigen::Vector3d::Zero();
+};
+
+class RowParser {
+ public:
+  RowParser(CsvReader* csv, const Columns* cols, const ConvertOptions* options)
+      : csv_(*csv), cols_(*cols), options_(*options) {}
+
+  // The next row, nullopt at the end.
+  absl::StatusOr<std::optional<ParsedRow>> Next(Warnings* warnings) {
+    if (!csv_.Next()) return std::optional<ParsedRow>();
+    if (csv_.field_count() != csv_.header().size()) {
+      return csv_.ErrorAt(static_cast<int>(csv_.field_count()) - 1,
+                          absl::StrFormat("the row has %d fields; the header has %d", csv_.field_count(),
+                                          csv_.header().size()));
+    }
+    const auto at = [&](int column, const absl::Status& s) { return s.ok() ? s : csv_.Locate(column, s); };
+    ParsedRow r;
+    absl::StatusOr<TaiTime> t = ParseTimeText(options_.time_scale, csv_.Field(cols_.time), warnings);
+    RETURN_IF_ERROR(at(cols_.time, t.status()));
+    r.t = *t;
+    if (options_.time_scale == TimeScale::kUtc && !LooksLikeIsoDate(csv_.Field(cols_.time))) {
+      if (!first_posix_utc_) first_posix_utc_ = r.t;
+      RETURN_IF_ERROR(at(cols_.time, CheckNoLeapSecondBetween(*first_posix_utc_, r.t)));
+    }
+    ASSIGN_OR_RETURN(r.lat_deg, csv_.Number(cols_.lat));
+    ASSIGN_OR_RETURN(r.lon_deg, csv_.Number(cols_.lon));
+    ASSIGN_OR_RETURN(r.alt_m, csv_.Number(cols_.alt));
+    RETURN_IF_ERROR(at(cols_.lat, CheckInRange(r.lat_deg, -90, 90, "lat_deg")));
+    RETURN_IF_ERROR(at(cols_.lon, CheckInRange(r.lon_deg, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
+    RETURN_IF_ERROR(at(cols_.alt, CheckInRange(r.alt_m, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
+    ASSIGN_OR_RETURN(r.position, GeodeticFromDegrees(r.lat_deg, r.lon_deg, r.alt_m, "row"));
+    ASSIGN_OR_RETURN(r.per_row.dut1_s, OptionalNumber(csv_, cols_.dut1));
+    ASSIGN_OR_RETURN(r.per_row.xp_arcsec, OptionalNumber(csv_, cols_.xp));
+    ASSIGN_OR_RETURN(r.per_row.yp_arcsec, OptionalNumber(csv_, cols_.yp));
+    if (cols_.q_is) {
+      std::array<double, 4> c;
+      for (int k = 0; k < 4; ++k) {
+        ASSIGN_OR_RETURN(c[k], csv_.Number((*cols_.q_is)[k]));
+      }
+      absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c[0], c[1], c[2], c[3], "q_is");
+      RETURN_IF_ERROR(at((*cols_.q_is)[0], q.status()));
+      r.q_is = *q;
+      r.q_is_as_given = Eigen::Quaterniond(c[0], c[1], c[2], c[3]);
+    }
+    if (cols_.velocity_ned) {
+      for (int k = 0; k < 3; ++k) {
+        ASSIGN_OR_RETURN(r.velocity_ned[k], csv_.Number((*cols_.velocity_ned)[k]));
+      }
+    }
+    for (size_t i = 0; i < csv_.field_count(); ++i) {
+      if (i > 0) r.text.push_back(',');
+      const absl::string_view field = csv_.Field(static_cast<int>(i));
+      r.text.append(field.data(), field.size());
+    }
+    return std::optional<ParsedRow>(std::move(r));
+  }
+
+  CsvReader& csv() { return csv_; }
+  int time_column() const { return cols_.time; }
+
+ private:
+  CsvReader& csv_;
+  const Columns& cols_;
+  const ConvertOptions& options_;
+  std::optional<TaiTime> first_posix_utc_;
+};
+
+void WriteRow(const ParsedRow& r, const Eigen::Quaterniond& q_ni, const std::optional<Eigen::Quaterniond>& q_ns,
+              std::optional<double> aberration_rad, std::string* row, std::ostream& out) {
+  *row = r.text;
+  AppendQuaternion(row, q_ni);
+  if (q_ns) {
+    AppendQuaternion(row, *q_ns);
+    const EulerZyx e = EulerFromQuaternion(Canonical(*q_ns));  // the printed representative
+    AppendNumber(row, e.roll * kRadToDeg);
+    AppendNumber(row, e.pitch * kRadToDeg);
+    AppendNumber(row, e.yaw * kRadToDeg);
+    if (aberration_rad) AppendNumber(row, *aberration_rad * kRadToArcsec);
+  }
+  row->push_back('\n');
+  out << *row;
+}
+
 }  // namespace
 
 absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name,
                         std::ostream& out, Warnings* warnings) {
   ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&in, in_name));
   ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv, options.aberration));
-
+  const bool remote = options.remote != nullptr;
+  if (remote && (options.aberration.any() || cols.dut1 || cols.xp || cols.yp)) {
+    return absl::InvalidArgumentError(
+        "convert --server takes neither --aberration nor per-row dut1_s, xp_arcsec, yp_arcsec: convert offline");
+  }
   std::string header;
   for (const std::string& h : csv.header()) {
     if (!header.empty()) header.push_back(',');
@@ -102,78 +200,61 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
   if (options.aberration.any()) header += ",aberration_arcsec";
   out << header << '\n';
 
-  ReferenceConverter converter(options.frame_model, options.aberration);
-  const EarthOrientationProvider eop(options.eop_table, options.eop_constants, options.eop_outside);
-  std::optional<TaiTime> first_posix_utc;  // the first numeric UTC time, for the leap-second check
+  RowParser parser(&csv, &cols, &options);
   std::string row;
-  while (csv.Next()) {
-    if (csv.field_count() != csv.header().size()) {
-      return csv.ErrorAt(static_cast<int>(csv.field_count()) - 1,
-                         absl::StrFormat("the row has %d fields; the header has %d",
-                                         csv.field_count(), csv.header().size()));
-    }
-    const auto at = [&](int column, const absl::Status& s) { return csv.Locate(column, s); };
-    absl::StatusOr<TaiTime> t = ParseTimeText(options.time_scale, csv.Field(cols.time), warnings);
-    if (!t.ok()) return at(cols.time, t.status());
-    if (options.time_scale == TimeScale::kUtc && !LooksLikeIsoDate(csv.Field(cols.time))) {
-      if (!first_posix_utc) first_posix_utc = *t;
-      if (absl::Status s = CheckNoLeapSecondBetween(*first_posix_utc, *t); !s.ok()) {
-        return at(cols.time, s);
+  if (remote) {
+    // Chunks of rows to the server's ConvertReference; the same computation as below.
+    constexpr size_t kChunk = 10000;
+    std::vector<ParsedRow> chunk;
+    bool more = true;
+    while (more) {
+      chunk.clear();
+      while (chunk.size() < kChunk) {
+        ASSIGN_OR_RETURN(std::optional<ParsedRow> r, parser.Next(warnings));
+        if (!r) {
+          more = false;
+          break;
+        }
+        absl::StatusOr<int64_t> ns = FromTai(options.time_scale, r->t, nullptr);
+        if (!ns.ok()) return csv.Locate(parser.time_column(), ns.status());
+        r->time_ns = *ns;
+        chunk.push_back(std::move(*r));
       }
-    }
-    ASSIGN_OR_RETURN(const double lat, csv.Number(cols.lat));
-    ASSIGN_OR_RETURN(const double lon, csv.Number(cols.lon));
-    ASSIGN_OR_RETURN(const double alt, csv.Number(cols.alt));
-    const auto checked = [&](int column, const absl::Status& st) {
-      return st.ok() ? st : csv.Locate(column, st);
-    };
-    RETURN_IF_ERROR(checked(cols.lat, CheckInRange(lat, -90, 90, "lat_deg")));
-    RETURN_IF_ERROR(checked(cols.lon, CheckInRange(lon, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
-    RETURN_IF_ERROR(checked(cols.alt, CheckInRange(alt, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
-    ASSIGN_OR_RETURN(const GeodeticPosition position, GeodeticFromDegrees(lat, lon, alt, "row"));
-    EopConstants per_row;
-    ASSIGN_OR_RETURN(per_row.dut1_s, OptionalNumber(csv, cols.dut1));
-    ASSIGN_OR_RETURN(per_row.xp_arcsec, OptionalNumber(csv, cols.xp));
-    ASSIGN_OR_RETURN(per_row.yp_arcsec, OptionalNumber(csv, cols.yp));
-    absl::StatusOr<EarthOrientation> eo = eop.At(*t, per_row, warnings);
-    if (!eo.ok()) return at(cols.time, eo.status());
-
-    const Eigen::Quaterniond q_ni = converter.Qni(*t, position, *eo);
-    row.clear();
-    for (size_t i = 0; i < csv.field_count(); ++i) {
-      if (i > 0) row.push_back(',');
-      const absl::string_view field = csv.Field(static_cast<int>(i));
-      row.append(field.data(), field.size());
-    }
-    AppendQuaternion(&row, q_ni);
-    if (cols.q_is) {
-      std::array<double, 4> c;
-      for (int k = 0; k < 4; ++k) {
-        ASSIGN_OR_RETURN(c[k], csv.Number((*cols.q_is)[k]));
+      if (chunk.empty()) break;
+      ASSIGN_OR_RETURN(const RemoteConversion converted, options.remote(chunk.size(), [&](size_t i) {
+        const ParsedRow& r = chunk[i];
+        return RemoteRow{r.time_ns, r.lat_deg, r.lon_deg, r.alt_m,
+                         r.q_is ? std::optional(r.q_is_as_given) : std::nullopt};
+      }));
+      for (size_t i = 0; i < chunk.size(); ++i) {
+        WriteRow(chunk[i], converted.q_ni[i],
+                 chunk[i].q_is ? std::optional<Eigen::Quaterniond>(converted.q_ns[i]) : std::nullopt, std::nullopt,
+                 &row, out);
       }
-      absl::StatusOr<Eigen::Quaterniond> q_is =
-          NormalizedUnitQuaternion(c[0], c[1], c[2], c[3], "q_is");
-      if (!q_is.ok()) return at((*cols.q_is)[0], q_is.status());
-      Eigen::Vector3d velocity_ned = Eigen::Vector3d::Zero();
-      if (cols.velocity_ned) {
-        for (int k = 0; k < 3; ++k) {
-          ASSIGN_OR_RETURN(velocity_ned[k], csv.Number((*cols.velocity_ned)[k]));
+      for (const std::string& w : converted.warnings) warnings->Add(w);
+    }
+  } else {
+    ReferenceConverter converter(options.frame_model, options.aberration);
+    const EarthOrientationProvider eop(options.eop_table, options.eop_constants, options.eop_outside);
+    while (true) {
+      ASSIGN_OR_RETURN(std::optional<ParsedRow> r, parser.Next(warnings));
+      if (!r) break;
+      absl::StatusOr<EarthOrientation> eo = eop.At(r->t, r->per_row, warnings);
+      if (!eo.ok()) return csv.Locate(parser.time_column(), eo.status());
+      const Eigen::Quaterniond q_ni = converter.Qni(r->t, r->position, *eo);
+      std::optional<Eigen::Quaterniond> q_ns;
+      std::optional<double> aberration_rad;
+      if (r->q_is) {
+        if (options.aberration.any()) {
+          double size = 0;
+          q_ns = converter.Qns(r->t, r->position, *eo, *r->q_is, r->velocity_ned, &size, warnings);
+          aberration_rad = size;
+        } else {
+          q_ns = q_ni * *r->q_is;
         }
       }
-      double aberration_rad = 0;
-      const Eigen::Quaterniond q_ns =
-          options.aberration.any()
-              ? converter.Qns(*t, position, *eo, *q_is, velocity_ned, &aberration_rad, warnings)
-              : q_ni * *q_is;
-      AppendQuaternion(&row, q_ns);
-      const EulerZyx e = EulerFromQuaternion(q_ns);
-      AppendNumber(&row, e.roll * kRadToDeg);
-      AppendNumber(&row, e.pitch * kRadToDeg);
-      AppendNumber(&row, e.yaw * kRadToDeg);
-      if (options.aberration.any()) AppendNumber(&row, aberration_rad * kRadToArcsec);
+      WriteRow(*r, q_ni, q_ns, aberration_rad, &row, out);
     }
-    row.push_back('\n');
-    out << row;
   }
   if (!out) return absl::DataLossError("writing the output failed");
   return absl::OkStatus();

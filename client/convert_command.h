@@ -12,7 +12,12 @@
 
 #include <istream>
 #include <ostream>
+#include <functional>
+#include <optional>
 #include <string>
+#include <vector>
+
+#include "Eigen/Geometry"
 
 #include "absl/status/status.h"
 #include "core/eop.h"
@@ -22,6 +27,20 @@
 
 namespace starref {
 
+// A row for a server to convert, and what it returns (q_ni and, where q_is was given, q_ns).
+struct RemoteRow {
+  int64_t time_ns;
+  double lat_deg, lon_deg, alt_m;
+  std::optional<Eigen::Quaterniond> q_is;  // as given in the file (the server normalises)
+};
+struct RemoteConversion {
+  std::vector<Eigen::Quaterniond> q_ni, q_ns;
+  std::vector<std::string> warnings;
+};
+// Converts `n` rows (the i-th from `row(i)`) remotely.
+using RemoteConverterFn =
+    std::function<absl::StatusOr<RemoteConversion>(size_t n, const std::function<RemoteRow(size_t)>& row)>;
+
 struct ConvertOptions {
   TimeScale time_scale = TimeScale::kGps;
   FrameModel frame_model = FrameModel::kIau2006;
@@ -29,6 +48,7 @@ struct ConvertOptions {
   EopConstants eop_constants;
   EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
   AberrationTerms aberration;
+  RemoteConverterFn remote;  // set: convert on a server (convert --server)
 };
 
 // Converts every row of `in` (named `in_name` in messages) to `out`. Stops at the first bad row

@@ -23,6 +23,7 @@
 #include "client/convert_command.h"
 #include "client/estimate_command.h"
 #include "client/remote_commands.h"
+#include "client/starref_client.h"
 #include "client/simulate_command.h"
 #include "proto/translation.h"
 #include "core/status_macros.h"
@@ -62,7 +63,7 @@ namespace {
 constexpr char kUsage[] =
     "starref COMMAND [flags]\n\n"
     "Commands:\n"
-    "  convert  --in F --out F            inertial -> NED conversion of a CSV file\n"
+    "  convert  --in F --out F [--server ADDR]  inertial -> NED conversion of a CSV file\n"
     "  estimate --ihdst F --ins F         the attitude assessment; summary JSON on stdout\n"
     "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n"
     "  submit --server ADDR --ihdst F --ins F            the assessment through a server\n"
@@ -98,6 +99,10 @@ absl::Status Convert(Warnings* warnings) {
   options.eop_table = eop.table ? &*eop.table : nullptr;
   options.eop_constants = eop.constants;
   options.eop_outside = eop.outside;
+  if (const std::string server = absl::GetFlag(FLAGS_server); !server.empty()) {
+    options.remote = MakeRemoteConverter(std::make_shared<StarrefClient>(server), options.time_scale,
+                                         options.frame_model, &eop);
+  }
   const std::string in_path = absl::GetFlag(FLAGS_in);
   if (in_path.empty()) return absl::InvalidArgumentError("--in is required");
   std::ifstream in(in_path);

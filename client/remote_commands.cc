@@ -78,6 +78,55 @@ absl::Status SubmitOrStream(const RemoteFlight& f) {
   return absl::OkStatus();
 }
 
+RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
+                                      const EopChoice* eop) {
+  return [client, scale, model, eop](size_t n, const std::function<RemoteRow(size_t)>& row)
+             -> absl::StatusOr<RemoteConversion> {
+    v1::ConvertReferenceRequest req;
+    req.set_time_scale(TimeScaleToProto(scale));
+    req.set_frame_model(FrameModelToProto(model));
+    bool with_q = false;
+    std::optional<TaiTime> first, last;
+    for (size_t i = 0; i < n; ++i) {
+      const RemoteRow r = row(i);
+      req.add_time_ns(r.time_ns);
+      req.add_lat_deg(r.lat_deg);
+      req.add_lon_deg(r.lon_deg);
+      req.add_alt_m(r.alt_m);
+      if (i == 0) with_q = r.q_is.has_value();
+      if (with_q) {
+        req.add_q_is_w(r.q_is->w());
+        req.add_q_is_x(r.q_is->x());
+        req.add_q_is_y(r.q_is->y());
+        req.add_q_is_z(r.q_is->z());
+      }
+      absl::StatusOr<TaiTime> t = ToTai(scale, r.time_ns, nullptr);
+      if (t.ok()) {
+        if (!first || *t < *first) first = *t;
+        if (!last || *t > *last) last = *t;
+      }
+    }
+    std::vector<EopRow> rows;
+    if (eop->table && first) rows = eop->table->RowsCovering({first->ns - kNanosPerDay}, {last->ns + kNanosPerDay});
+    EarthOrientationToProto(rows, eop->constants, req.mutable_earth_orientation());
+    req.mutable_earth_orientation()->set_error_outside_table(eop->outside == EopOutsidePolicy::kError);
+    absl::StatusOr<v1::ConvertReferenceResponse> resp = client->ConvertReference(req);
+    RETURN_IF_ERROR(Remote("ConvertReference", resp.status()));
+    RemoteConversion out;
+    for (int i = 0; i < resp->q_ni_w_size(); ++i) {
+      out.q_ni.emplace_back(resp->q_ni_w(i), resp->q_ni_x(i), resp->q_ni_y(i), resp->q_ni_z(i));
+    }
+    for (int i = 0; i < resp->q_ns_w_size(); ++i) {
+      out.q_ns.emplace_back(resp->q_ns_w(i), resp->q_ns_x(i), resp->q_ns_y(i), resp->q_ns_z(i));
+    }
+    out.warnings.assign(resp->warnings().begin(), resp->warnings().end());
+    if (out.q_ni.size() != n || (with_q && out.q_ns.size() != n)) {
+      return absl::DataLossError("ConvertReference answered with the wrong number of rows");
+    }
+    return out;
+  };
+}
+
 absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id) {
   StarrefClient client(server);
   if (action == "list") {

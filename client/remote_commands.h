@@ -4,11 +4,13 @@
 #ifndef STARREF_CLIENT_REMOTE_COMMANDS_H_
 #define STARREF_CLIENT_REMOTE_COMMANDS_H_
 
+#include <memory>
 #include <optional>
 #include <string>
 
 #include "absl/status/status.h"
 #include "client/cli_options.h"
+#include "client/convert_command.h"
 #include "starref/v1/starref.pb.h"
 
 namespace starref {
@@ -27,6 +29,12 @@ struct RemoteFlight {
 
 // Creates a session, streams both files into it, finalises it, prints the summary JSON.
 absl::Status SubmitOrStream(const RemoteFlight& flight);
+
+// convert --server: a converter for RunConvert that sends rows to the server's ConvertReference,
+// with the Earth orientation of `eop` (the table's rows covering each chunk travel with it).
+class StarrefClient;
+RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
+                                      const EopChoice* eop);
 
 absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id);
 absl::Status SummaryCommand(const std::string& server, const std::string& id);

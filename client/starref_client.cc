@@ -72,6 +72,13 @@ absl::StatusOr<v1::AssessmentSummary> StarrefClient::GetSummary(const std::strin
   return resp.summary();
 }
 
+absl::StatusOr<v1::ConvertReferenceResponse> StarrefClient::ConvertReference(const v1::ConvertReferenceRequest& request) {
+  grpc::ClientContext ctx;
+  v1::ConvertReferenceResponse resp;
+  RETURN_IF_ERROR(FromGrpc(stub_->ConvertReference(&ctx, request, &resp)));
+  return resp;
+}
+
 absl::Status StarrefClient::ListAttitudeErrors(const std::string& id,
                                                const std::function<void(const v1::AttitudeErrorColumns&)>& page) {
   grpc::ClientContext ctx;

@@ -26,6 +26,7 @@ class StarrefClient {
   absl::Status DeleteSession(const std::string& id);
   absl::StatusOr<v1::AssessmentSummary> FinalizeSession(const std::string& id);
   absl::StatusOr<v1::AssessmentSummary> GetSummary(const std::string& id);
+  absl::StatusOr<v1::ConvertReferenceResponse> ConvertReference(const v1::ConvertReferenceRequest& request);
   // Calls `page` for every page of the per-epoch errors.
   absl::Status ListAttitudeErrors(const std::string& id, const std::function<void(const v1::AttitudeErrorColumns&)>& page);
 

@@ -173,6 +173,14 @@ class ThroughTheCommandLine(unittest.TestCase):
             offline = json.loads(cli("estimate", "--ihdst", f[0], "--ins", f[1], "--eop", EOP).stdout)
             self.assertEqual(without_ids(remote), offline)
 
+    def test_convert_on_the_server_gives_the_offline_file(self):
+        sample = os.path.join(SOURCE, "data", "samples", "figure8-first-10s.csv")
+        remote, local = os.path.join(SCRATCH, "convert-remote.csv"), os.path.join(SCRATCH, "convert-local.csv")
+        cli("convert", "--in", sample, "--out", remote, "--eop", EOP, "--server", self.server.address)
+        cli("convert", "--in", sample, "--out", local, "--eop", EOP)
+        with open(remote) as a, open(local) as b:
+            self.assertEqual(a.read(), b.read())
+
     def test_sessions_summary_errors_and_delete(self):
         ihdst, ins = flight("figure8")
         remote = json.loads(cli("submit", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins,
