@@ -11,3 +11,6 @@ target_link_libraries(estimator_bench PRIVATE starref_core benchmark::benchmark)
 
 add_executable(accuracy_table accuracy_table.cc)
 target_link_libraries(accuracy_table PRIVATE starref_core)
+
+add_executable(ingest_load ingest_load.cc)
+target_link_libraries(ingest_load PRIVATE starref_server_lib starref_core)

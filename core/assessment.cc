@@ -46,6 +46,36 @@ void AttitudeErrorAccumulator::Add(const EulerZyx& error) {
   values_[2].push_back(static_cast<float>(error.yaw));
 }
 
+void RunningAttitudeErrorStatistics::Axis::Add(double v) {
+  ++n;
+  const double delta = v - mean;
+  mean += delta / static_cast<double>(n);
+  m2 += delta * (v - mean);
+  sum_sq += v * v;
+  max_abs = std::max(max_abs, std::abs(v));
+}
+
+AxisStatistics RunningAttitudeErrorStatistics::Axis::Summarize() const {
+  AxisStatistics s;
+  s.count = n;
+  if (n == 0) return s;
+  s.mean = mean;
+  s.std = n > 1 ? std::sqrt(m2 / static_cast<double>(n - 1)) : 0;
+  s.rms = std::sqrt(sum_sq / static_cast<double>(n));
+  s.max_abs = max_abs;
+  return s;
+}
+
+void RunningAttitudeErrorStatistics::Add(const EulerZyx& e) {
+  roll_.Add(e.roll);
+  pitch_.Add(e.pitch);
+  yaw_.Add(e.yaw);
+}
+
+AttitudeErrorStatistics RunningAttitudeErrorStatistics::Summarize() const {
+  return {roll_.Summarize(), pitch_.Summarize(), yaw_.Summarize()};
+}
+
 AxisStatistics SummarizeAxis(const std::vector<float>& values) {
   return SummarizeAxis(std::vector<double>(values.begin(), values.end()));
 }

@@ -53,6 +53,23 @@ class AttitudeErrorAccumulator {
   std::array<std::vector<float>, 3> values_;
 };
 
+// Running statistics without keeping the values (Welford): count, mean, std, RMS and max |·|;
+// the percentiles need every value and are left 0. O(1) an epoch, for live sessions.
+class RunningAttitudeErrorStatistics {
+ public:
+  void Add(const EulerZyx& error);
+  AttitudeErrorStatistics Summarize() const;
+
+ private:
+  struct Axis {
+    int64_t n = 0;
+    double mean = 0, m2 = 0, sum_sq = 0, max_abs = 0;
+    void Add(double v);
+    AxisStatistics Summarize() const;
+  };
+  Axis roll_, pitch_, yaw_;
+};
+
 // Statistics of one axis' values (exposed for tests).
 AxisStatistics SummarizeAxis(std::vector<double> values);
 AxisStatistics SummarizeAxis(const std::vector<float>& values);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
@@ -12,6 +13,13 @@
 
 namespace starref {
 namespace {
+
+// Prefixes an error from a sample's check with the sample's place, built only on failure.
+absl::Status AtSample(absl::string_view field, int i, const absl::Status& s) {
+  if (s.ok()) return s;
+  return absl::Status(s.code(), absl::StrFormat("%s[%d]%s%s", field, i, absl::StartsWith(s.message(), ".") ? "" : ".",
+                                                s.message()));
+}
 
 absl::Status SizeMismatch(absl::string_view field, absl::string_view column, int got, int want) {
   return absl::InvalidArgumentError(absl::StrFormat(
@@ -142,12 +150,15 @@ absl::StatusOr<std::vector<IhdstSample>> IhdstFromProto(const v1::IhdstColumns& 
   std::vector<IhdstSample> out;
   out.reserve(n);
   for (int i = 0; i < n; ++i) {
-    const std::string at = absl::StrFormat("%s[%d]", field, i);
     IhdstSample s;
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
-    if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s.time_ns = %d: %s", at, c.time_ns(i), t.status().message()));
+    if (!t.ok()) {
+      return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
+    }
     s.t = *t;
-    ASSIGN_OR_RETURN(s.q_is, NormalizedUnitQuaternion(c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i), at + ".q_is"));
+    absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i), "q_is");
+    RETURN_IF_ERROR(AtSample(field, i, q.status()));
+    s.q_is = *q;
     s.valid = c.valid_size() == 0 || c.valid(i);
     out.push_back(s);
   }
@@ -182,20 +193,25 @@ absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, Tim
   std::vector<InsSample> out;
   out.reserve(n);
   for (int i = 0; i < n; ++i) {
-    const std::string at = absl::StrFormat("%s[%d]", field, i);
     InsSample s;
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
-    if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s.time_ns = %d: %s", at, c.time_ns(i), t.status().message()));
+    if (!t.ok()) {
+      return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
+    }
     s.t = *t;
-    ASSIGN_OR_RETURN(s.position, GeodeticFromDegrees(c.lat_deg(i), c.lon_deg(i), c.alt_m(i), at));
+    absl::StatusOr<GeodeticPosition> p = GeodeticFromDegrees(c.lat_deg(i), c.lon_deg(i), c.alt_m(i), "");
+    RETURN_IF_ERROR(AtSample(field, i, p.status()));
+    s.position = *p;
     if (euler) {
       for (const auto& [v, name] : {std::pair{c.roll_deg(i), "roll_deg"}, {c.pitch_deg(i), "pitch_deg"}, {c.yaw_deg(i), "yaw_deg"}}) {
-        RETURN_IF_ERROR(CheckFinite(v, absl::StrFormat("%s.%s", at, name)));
+        RETURN_IF_ERROR(AtSample(field, i, CheckFinite(v, name)));
       }
-      RETURN_IF_ERROR(CheckInRange(c.pitch_deg(i), -90, 90, at + ".pitch_deg"));
+      RETURN_IF_ERROR(AtSample(field, i, CheckInRange(c.pitch_deg(i), -90, 90, "pitch_deg")));
       s.q_ng = QuaternionFromEuler({c.roll_deg(i) * kDegToRad, c.pitch_deg(i) * kDegToRad, c.yaw_deg(i) * kDegToRad});
     } else {
-      ASSIGN_OR_RETURN(s.q_ng, NormalizedUnitQuaternion(c.q_ng_w(i), c.q_ng_x(i), c.q_ng_y(i), c.q_ng_z(i), at + ".q_ng"));
+      absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c.q_ng_w(i), c.q_ng_x(i), c.q_ng_y(i), c.q_ng_z(i), "q_ng");
+      RETURN_IF_ERROR(AtSample(field, i, q.status()));
+      s.q_ng = *q;
     }
     out.push_back(s);
   }

@@ -77,7 +77,7 @@ class FlightSession {
   Warnings warnings_;
   std::unique_ptr<FlightAssessment> live_;
   std::optional<v1::RunningEstimate> latest_;
-  AttitudeErrorAccumulator running_after_;  // AME of each epoch at the estimate when it arrived
+  RunningAttitudeErrorStatistics running_after_;  // AME of each epoch at the estimate when it arrived
   size_t errors_seen_ = 0;
   std::vector<std::pair<int, Watcher>> watchers_;
   int next_watcher_ = 1;

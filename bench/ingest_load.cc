@@ -1,0 +1,217 @@
+// ingest_load — an end-to-end load driver for starref-server's StreamSamples (issue 4), on
+// loopback, in one process: the real service on one port and, as the ceiling, a bare service on
+// another that answers every batch with an Ack and does nothing else (the same message shapes).
+//
+//   ingest_load [PASSES]   (passes over a simulated 300 s flight; default 8)
+//
+// Prints samples/s at 100 samples a batch for both and their ratio (target: starref ≥ 50% of the
+// bare stream), and the latency from sending a batch (1 IHDST + 8 INS samples: 25 Hz + 200 Hz) to
+// receiving the running estimate that includes it, p50 and p99 (target p99 ≤ 5 ms).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "core/sim.h"
+#include "grpcpp/grpcpp.h"
+#include "proto/translation.h"
+#include "server/service.h"
+#include "server/session_registry.h"
+#include "starref/v1/starref.grpc.pb.h"
+
+namespace starref {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Acks every batch, nothing else: the ceiling of a bidirectional stream with these messages.
+class BareService final : public v1::StarrefService::CallbackService {
+  class Reactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse> {
+   public:
+    Reactor() { StartRead(&request_); }
+    void OnReadDone(bool ok) override {
+      if (!ok) {
+        Finish(grpc::Status::OK);
+        return;
+      }
+      response_.mutable_ack()->set_highest_sequence(request_.has_batch() ? request_.batch().sequence() : 0);
+      StartWrite(&response_);
+    }
+    void OnWriteDone(bool ok) override {
+      if (!ok) {
+        Finish(grpc::Status::CANCELLED);
+        return;
+      }
+      StartRead(&request_);
+    }
+    void OnDone() override { delete this; }
+
+   private:
+    v1::StreamSamplesRequest request_;
+    v1::StreamSamplesResponse response_;
+  };
+
+ public:
+  grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StreamSamples(
+      grpc::CallbackServerContext*) override {
+    return new Reactor();
+  }
+};
+
+// The flight as batches of `per_batch` samples in time order, `passes` times over (shifted).
+std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s) {
+  std::vector<v1::SampleBatch> out;
+  uint64_t seq = 0;
+  for (int p = 0; p < passes; ++p) {
+    const int64_t shift = static_cast<int64_t>(p * (duration_s + 1) * 1e9);
+    size_t i = 0, k = 0;
+    while (i < f.ihdst.size() || k < f.ins.size()) {
+      v1::SampleBatch b;
+      b.set_sequence(++seq);
+      for (size_t n = 0; n < per_batch && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
+        if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
+          InsSample s = f.ins[k++];
+          s.t.ns += shift;
+          (void)InsToProto(s, TimeScale::kTai, b.mutable_ins());
+        } else {
+          IhdstSample s = f.ihdst[i++];
+          s.t.ns += shift;
+          (void)IhdstToProto(s, TimeScale::kTai, b.mutable_ihdst());
+        }
+      }
+      out.push_back(std::move(b));
+    }
+  }
+  return out;
+}
+
+// Streams every batch as fast as flow control allows; returns seconds.
+double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches) {
+  grpc::ClientContext ctx;
+  auto stream = stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest open;
+  open.mutable_open()->set_session_id(session);
+  stream->Write(open);
+  const auto start = Clock::now();
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+    }
+  });
+  v1::StreamSamplesRequest req;
+  for (const v1::SampleBatch& b : batches) {
+    *req.mutable_batch() = b;
+    if (!stream->Write(req)) break;
+  }
+  stream->WritesDone();
+  reader.join();
+  const grpc::Status status = stream->Finish();
+  const double s = std::chrono::duration<double>(Clock::now() - start).count();
+  if (!status.ok()) std::fprintf(stderr, "stream failed: %s\n", status.error_message().c_str());
+  return s;
+}
+
+size_t Samples(const std::vector<v1::SampleBatch>& batches) {
+  size_t n = 0;
+  for (const auto& b : batches) n += b.ihdst().time_ns_size() + b.ins().time_ns_size();
+  return n;
+}
+
+std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every) {
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.mutable_config()->set_time_scale(v1::TIME_SCALE_TAI);
+  req.mutable_config()->mutable_earth_orientation()->set_dut1_s(0);
+  req.mutable_config()->set_estimate_every_batches(every);
+  v1::CreateSessionResponse resp;
+  const grpc::Status s = stub->CreateSession(&ctx, req, &resp);
+  if (!s.ok()) std::fprintf(stderr, "CreateSession: %s\n", s.error_message().c_str());
+  return resp.session().session_id();
+}
+
+}  // namespace
+}  // namespace starref
+
+int main(int argc, char** argv) {
+  using namespace starref;
+  const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 8;
+  SessionRegistry registry(100000, nullptr);
+  StarrefServiceImpl service(&registry, {}, nullptr);
+  BareService bare;
+  int port = 0, bare_port = 0;
+  grpc::ServerBuilder b1, b2;
+  b1.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  b1.RegisterService(&service);
+  b2.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &bare_port);
+  b2.RegisterService(&bare);
+  auto server = b1.BuildAndStart();
+  auto bare_server = b2.BuildAndStart();
+  auto stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+  auto bare_stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(bare_port), grpc::InsecureChannelCredentials()));
+
+  SimulationConfig c = PaperExperiment(1, 1);
+  c.ins_rate_hz = 200;
+  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
+  const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
+  const size_t samples = Samples(batches);
+
+  const double bare_s = Stream(bare_stub.get(), "", batches);
+  const double starref_s = Stream(stub.get(), NewSession(stub.get(), 10), batches);
+  std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches):\n", samples, batches.size());
+  std::printf("  bare gRPC stream (ceiling): %10.0f samples/s\n", samples / bare_s);
+  std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling (target >= 50%%)\n",
+              samples / starref_s, 100.0 * bare_s / starref_s);
+
+  // Latency: 25 Hz IHDST + 200 Hz INS = 1 + 8 samples a batch, one batch in flight at a time.
+  const std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
+  const std::string session = NewSession(stub.get(), 1);
+  grpc::ClientContext ctx;
+  auto stream = stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(session);
+  stream->Write(req);
+  std::mutex mu;
+  std::condition_variable acked;
+  uint64_t highest_ack = 0;
+  std::vector<Clock::time_point> sent(small.size() + 2);
+  std::vector<double> latency_us;
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+      const auto now = Clock::now();
+      std::lock_guard<std::mutex> lock(mu);
+      if (r.has_ack()) {
+        highest_ack = r.ack().highest_sequence();
+        acked.notify_all();
+      } else if (r.has_estimate()) {
+        latency_us.push_back(std::chrono::duration<double, std::micro>(now - sent[r.estimate().highest_sequence()]).count());
+      }
+    }
+  });
+  for (const v1::SampleBatch& batch : small) {  // one batch in flight at a time
+    *req.mutable_batch() = batch;
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      sent[batch.sequence()] = Clock::now();
+    }
+    stream->Write(req);
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return highest_ack >= batch.sequence(); });
+  }
+  stream->WritesDone();
+  reader.join();
+  stream->Finish();
+  std::sort(latency_us.begin(), latency_us.end());
+  if (!latency_us.empty()) {
+    std::printf("batch -> running estimate latency over %zu batches (1 IHDST + 8 INS each): p50 %.0f us, p99 %.0f us (target p99 <= 5 ms)\n",
+                latency_us.size(), latency_us[latency_us.size() / 2], latency_us[latency_us.size() * 99 / 100]);
+  }
+  server->Shutdown();
+  bare_server->Shutdown();
+  return 0;
+}
