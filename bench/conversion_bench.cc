@@ -5,9 +5,9 @@
 // path must be at least 100× faster than the direct one (issue 2). After the usual table the
 // program prints the ratios.
 #include <cstdio>
-#include <map>
 #include <string>
 
+#include "bench/timing_reporter.h"
 #include "benchmark/benchmark.h"
 #include "core/frames.h"
 #include "core/units.h"
@@ -64,47 +64,22 @@ void BM_Converter(benchmark::State& state, FrameModel model) {
 BENCHMARK_CAPTURE(BM_Converter, iau2006, FrameModel::kIau2006);
 BENCHMARK_CAPTURE(BM_Converter, paper, FrameModel::kPaper);
 
-// Keeps each run's time per iteration so that ratios can be printed after the table.
-class RatioReporter : public benchmark::ConsoleReporter {
- public:
-  RatioReporter() : ConsoleReporter(OO_Tabular) {}  // no colour codes in logs
-
-  void ReportRuns(const std::vector<Run>& runs) override {
-    ConsoleReporter::ReportRuns(runs);
-    for (const Run& r : runs) ns_[r.benchmark_name()] = r.GetAdjustedRealTime();
-  }
-  void PrintRatios() const {
-    const auto get = [&](const char* name) {
-      auto it = ns_.find(name);
-      return it == ns_.end() ? 0.0 : it->second;
-    };
-    std::printf("\nratios measured in this run (higher is better):\n");
-    const double c2t06a = get("BM_Direct/iau2006");
-    for (const char* model : {"iau2006", "paper"}) {
-      const double direct = get((std::string("BM_Direct/") + model).c_str());
-      const double interp = get((std::string("BM_Converter/") + model).c_str());
-      if (direct > 0 && interp > 0 && c2t06a > 0) {
-        std::printf("  %-8s interpolated %6.1f ns: %6.1fx faster than eraC2t06a per sample "
-                    "(target >= 100x), %6.1fx faster than its own direct chain (%.1f ns)\n",
-                    model, interp, c2t06a / interp, direct / interp, direct);
-      }
+void PrintRatios(const TimingReporter& t) {
+  std::printf("\nratios measured in this run (higher is better):\n");
+  const double c2t06a = t.ns("BM_Direct/iau2006");
+  for (const char* model : {"iau2006", "paper"}) {
+    const double direct = t.ns(std::string("BM_Direct/") + model);
+    const double interp = t.ns(std::string("BM_Converter/") + model);
+    if (direct > 0 && interp > 0 && c2t06a > 0) {
+      std::printf("  %-8s interpolated %6.1f ns: %6.1fx faster than eraC2t06a per sample "
+                  "(target >= 100x), %6.1fx faster than its own direct chain (%.1f ns)\n",
+                  model, interp, c2t06a / interp, direct / interp, direct);
     }
-    const double era = get("BM_EraOnly");
-    if (era > 0) std::printf("  eraEra00 alone: %.1f ns\n", era);
   }
-
- private:
-  std::map<std::string, double> ns_;
-};
+  if (const double era = t.ns("BM_EraOnly"); era > 0) std::printf("  eraEra00 alone: %.1f ns\n", era);
+}
 
 }  // namespace
 }  // namespace starref
 
-int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  starref::RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  reporter.PrintRatios();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return starref::RunWithRatios(argc, argv, starref::PrintRatios); }

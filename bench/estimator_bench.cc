@@ -3,9 +3,9 @@
 // run: copying the epoch into storage (the least any running estimator does) and one quaternion
 // product with its normalisation.
 #include <cstdio>
-#include <map>
 #include <string>
 
+#include "bench/timing_reporter.h"
 #include "benchmark/benchmark.h"
 #include "core/estimation.h"
 #include "core/sim.h"
@@ -87,41 +87,23 @@ void BM_MleIteration(benchmark::State& state) {
 }
 BENCHMARK(BM_MleIteration);
 
-class RatioReporter : public benchmark::ConsoleReporter {
- public:
-  RatioReporter() : ConsoleReporter(OO_Tabular) {}
-  void ReportRuns(const std::vector<Run>& runs) override {
-    ConsoleReporter::ReportRuns(runs);
-    for (const Run& r : runs) ns_[r.benchmark_name()] = r.GetAdjustedRealTime();
-  }
-  void PrintRatios() const {
-    if (ns_.size() < 5) return;  // a filtered run
-    const double copy = ns_.at("BM_CopyEpoch"), product = ns_.at("BM_QuaternionProduct");
-    const double accumulate = ns_.at("BM_AccumulateEpoch");
-    const double stored = ns_.at("BM_AddEpochsStored") / 100;
-    const double iteration = ns_.at("BM_MleIteration") / static_cast<double>(Epochs().size());
-    std::printf("\nper epoch, with baselines from this run:\n");
-    std::printf("  accumulate into the running sums: %6.1f ns (target <= 20 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
-                accumulate, accumulate / copy, accumulate / product);
-    std::printf("  ... and storing it (AddEpochs):   %6.1f ns\n", stored);
-    std::printf("  one MLE Gauss-Newton iteration:   %6.1f ns (target <= 300 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
-                iteration, iteration / copy, iteration / product);
-    std::printf("  baselines: copy %.1f ns, quaternion product %.1f ns; sizeof(EstimationEpoch) = %zu bytes\n", copy,
-                product, sizeof(EstimationEpoch));
-  }
-
- private:
-  std::map<std::string, double> ns_;
-};
+void PrintRatios(const TimingReporter& t) {
+  const double copy = t.ns("BM_CopyEpoch"), product = t.ns("BM_QuaternionProduct");
+  const double accumulate = t.ns("BM_AccumulateEpoch");
+  const double stored = t.ns("BM_AddEpochsStored") / 100;
+  const double iteration = t.ns("BM_MleIteration") / static_cast<double>(Epochs().size());
+  if (copy == 0 || product == 0 || accumulate == 0 || iteration == 0) return;  // a filtered run
+  std::printf("\nper epoch, with baselines from this run:\n");
+  std::printf("  accumulate into the running sums: %6.1f ns (target <= 20 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
+              accumulate, accumulate / copy, accumulate / product);
+  std::printf("  ... and storing it (AddEpochs):   %6.1f ns\n", stored);
+  std::printf("  one MLE Gauss-Newton iteration:   %6.1f ns (target <= 300 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
+              iteration, iteration / copy, iteration / product);
+  std::printf("  baselines: copy %.1f ns, quaternion product %.1f ns; sizeof(EstimationEpoch) = %zu bytes\n", copy,
+              product, sizeof(EstimationEpoch));
+}
 
 }  // namespace
 }  // namespace starref
 
-int main(int argc, char** argv) {
-  benchmark::Initialize(&argc, argv);
-  starref::RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  reporter.PrintRatios();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return starref::RunWithRatios(argc, argv, starref::PrintRatios); }

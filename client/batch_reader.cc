@@ -4,19 +4,6 @@
 #include "core/status_macros.h"
 
 namespace starref {
-namespace {
-
-absl::StatusOr<std::array<int, 4>> QColumns(const CsvReader& csv) {
-  std::array<int, 4> q;
-  int k = 0;
-  for (const char* name : {"qw", "qx", "qy", "qz"}) {
-    ASSIGN_OR_RETURN(q[k++], csv.RequiredColumn(name));
-  }
-  return q;
-}
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path, const std::string& ins_path,
                                                                TimeScale scale, size_t max_samples, double max_span_s) {
   auto r = std::unique_ptr<BatchReader>(new BatchReader());
@@ -25,25 +12,9 @@ absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
   ASSIGN_OR_RETURN(r->ihdst_, TimedCsv::Open(ihdst_path, scale));
   ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, scale));
-  ASSIGN_OR_RETURN(r->ihdst_q_, QColumns(r->ihdst_->csv()));
+  ASSIGN_OR_RETURN(r->ihdst_q_, QuaternionColumns(r->ihdst_->csv()));
   r->ihdst_valid_ = r->ihdst_->csv().Column("valid");
-  const CsvReader& ins = r->ins_->csv();
-  ASSIGN_OR_RETURN(r->lat_, ins.RequiredColumn("lat_deg"));
-  ASSIGN_OR_RETURN(r->lon_, ins.RequiredColumn("lon_deg"));
-  ASSIGN_OR_RETURN(r->alt_, ins.RequiredColumn("alt_m"));
-  if (ins.Column("roll_deg") || ins.Column("pitch_deg") || ins.Column("yaw_deg")) {
-    std::array<int, 3> e;
-    int k = 0;
-    for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
-      ASSIGN_OR_RETURN(e[k++], ins.RequiredColumn(name));
-    }
-    r->euler_ = e;
-  } else if (ins.Column("qw")) {
-    ASSIGN_OR_RETURN(r->ins_q_, QColumns(ins));
-  } else {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s:1: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz", ins.name()));
-  }
+  ASSIGN_OR_RETURN(r->ins_cols_, FindInsColumns(r->ins_->csv()));
   return r;
 }
 
@@ -86,16 +57,16 @@ absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
   const CsvReader& csv = ins_->csv();
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ins_, nullptr));
   out->add_time_ns(ns);
-  ASSIGN_OR_RETURN(const double lat, csv.Number(lat_));
-  ASSIGN_OR_RETURN(const double lon, csv.Number(lon_));
-  ASSIGN_OR_RETURN(const double alt, csv.Number(alt_));
+  ASSIGN_OR_RETURN(const double lat, csv.Number(ins_cols_.lat));
+  ASSIGN_OR_RETURN(const double lon, csv.Number(ins_cols_.lon));
+  ASSIGN_OR_RETURN(const double alt, csv.Number(ins_cols_.alt));
   out->add_lat_deg(lat);
   out->add_lon_deg(lon);
   out->add_alt_m(alt);
-  if (euler_) {
+  if (ins_cols_.euler) {
     std::array<double, 3> e;
     for (int k = 0; k < 3; ++k) {
-      ASSIGN_OR_RETURN(e[k], csv.Number((*euler_)[k]));
+      ASSIGN_OR_RETURN(e[k], csv.Number((*ins_cols_.euler)[k]));
     }
     out->add_roll_deg(e[0]);
     out->add_pitch_deg(e[1]);
@@ -103,7 +74,7 @@ absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
   } else {
     std::array<double, 4> q;
     for (int k = 0; k < 4; ++k) {
-      ASSIGN_OR_RETURN(q[k], csv.Number((*ins_q_)[k]));
+      ASSIGN_OR_RETURN(q[k], csv.Number((*ins_cols_.q)[k]));
     }
     out->add_q_ng_w(q[0]);
     out->add_q_ng_x(q[1]);

@@ -42,9 +42,7 @@ class BatchReader {
   std::optional<TaiTime> next_ihdst_, next_ins_;
   std::array<int, 4> ihdst_q_{};
   std::optional<int> ihdst_valid_;
-  int lat_ = 0, lon_ = 0, alt_ = 0;
-  std::optional<std::array<int, 3>> euler_;
-  std::optional<std::array<int, 4>> ins_q_;
+  InsColumnSet ins_cols_;
   TaiTime batch_start_;
 };
 

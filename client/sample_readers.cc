@@ -7,8 +7,6 @@
 #include "core/units.h"
 
 namespace starref {
-namespace {
-
 absl::StatusOr<std::array<int, 4>> QuaternionColumns(const CsvReader& csv) {
   std::array<int, 4> q;
   int k = 0;
@@ -17,6 +15,29 @@ absl::StatusOr<std::array<int, 4>> QuaternionColumns(const CsvReader& csv) {
   }
   return q;
 }
+
+absl::StatusOr<InsColumnSet> FindInsColumns(const CsvReader& csv) {
+  InsColumnSet c;
+  ASSIGN_OR_RETURN(c.lat, csv.RequiredColumn("lat_deg"));
+  ASSIGN_OR_RETURN(c.lon, csv.RequiredColumn("lon_deg"));
+  ASSIGN_OR_RETURN(c.alt, csv.RequiredColumn("alt_m"));
+  if (csv.Column("roll_deg") || csv.Column("pitch_deg") || csv.Column("yaw_deg")) {
+    std::array<int, 3> e;
+    int k = 0;
+    for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
+      ASSIGN_OR_RETURN(e[k++], csv.RequiredColumn(name));
+    }
+    c.euler = e;
+  } else if (csv.Column("qw")) {
+    ASSIGN_OR_RETURN(c.q, QuaternionColumns(csv));
+  } else {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s:1: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz", csv.name()));
+  }
+  return c;
+}
+
+namespace {
 
 absl::StatusOr<Eigen::Quaterniond> ReadQuaternion(const CsvReader& csv, const std::array<int, 4>& c,
                                                   const char* name) {
@@ -100,24 +121,7 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings)
 absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale) {
   InsReader r;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
-  const CsvReader& csv = r.file_->csv();
-  ASSIGN_OR_RETURN(r.lat_, csv.RequiredColumn("lat_deg"));
-  ASSIGN_OR_RETURN(r.lon_, csv.RequiredColumn("lon_deg"));
-  ASSIGN_OR_RETURN(r.alt_, csv.RequiredColumn("alt_m"));
-  if (csv.Column("roll_deg") || csv.Column("pitch_deg") || csv.Column("yaw_deg")) {
-    std::array<int, 3> e;
-    int k = 0;
-    for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
-      ASSIGN_OR_RETURN(e[k++], csv.RequiredColumn(name));
-    }
-    r.euler_ = e;
-  } else if (csv.Column("qw")) {
-    ASSIGN_OR_RETURN(r.q_, QuaternionColumns(csv));
-  } else {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s:1: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz",
-        csv.name()));
-  }
+  ASSIGN_OR_RETURN(r.cols_, FindInsColumns(r.file_->csv()));
   return r;
 }
 
@@ -127,23 +131,23 @@ absl::StatusOr<std::optional<InsSample>> InsReader::Next(Warnings* warnings) {
   if (!file_->Next(&status, &s.t, warnings)) return std::optional<InsSample>();
   RETURN_IF_ERROR(status);
   const CsvReader& csv = file_->csv();
-  ASSIGN_OR_RETURN(const double lat, csv.Number(lat_));
-  ASSIGN_OR_RETURN(const double lon, csv.Number(lon_));
-  ASSIGN_OR_RETURN(const double alt, csv.Number(alt_));
+  ASSIGN_OR_RETURN(const double lat, csv.Number(cols_.lat));
+  ASSIGN_OR_RETURN(const double lon, csv.Number(cols_.lon));
+  ASSIGN_OR_RETURN(const double alt, csv.Number(cols_.alt));
   const auto located = [&](int column, const absl::Status& st) { return st.ok() ? st : csv.Locate(column, st); };
-  RETURN_IF_ERROR(located(lat_, CheckInRange(lat, -90, 90, "lat_deg")));
-  RETURN_IF_ERROR(located(lon_, CheckInRange(lon, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
-  RETURN_IF_ERROR(located(alt_, CheckInRange(alt, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
+  RETURN_IF_ERROR(located(cols_.lat, CheckInRange(lat, -90, 90, "lat_deg")));
+  RETURN_IF_ERROR(located(cols_.lon, CheckInRange(lon, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
+  RETURN_IF_ERROR(located(cols_.alt, CheckInRange(alt, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
   ASSIGN_OR_RETURN(s.position, GeodeticFromDegrees(lat, lon, alt, "ins"));
-  if (euler_) {
+  if (cols_.euler) {
     std::array<double, 3> e;
     for (int k = 0; k < 3; ++k) {
-      ASSIGN_OR_RETURN(e[k], csv.Number((*euler_)[k]));
+      ASSIGN_OR_RETURN(e[k], csv.Number((*cols_.euler)[k]));
     }
-    RETURN_IF_ERROR(located((*euler_)[1], CheckInRange(e[1], -90, 90, "pitch_deg")));
+    RETURN_IF_ERROR(located((*cols_.euler)[1], CheckInRange(e[1], -90, 90, "pitch_deg")));
     s.q_ng = QuaternionFromEuler({e[0] * kDegToRad, e[1] * kDegToRad, e[2] * kDegToRad});
   } else {
-    ASSIGN_OR_RETURN(s.q_ng, ReadQuaternion(csv, *q_, "q_ng"));
+    ASSIGN_OR_RETURN(s.q_ng, ReadQuaternion(csv, *cols_.q, "q_ng"));
   }
   return std::optional<InsSample>(s);
 }

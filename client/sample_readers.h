@@ -21,6 +21,17 @@
 
 namespace starref {
 
+// The columns qw, qx, qy, qz; errors name the missing one.
+absl::StatusOr<std::array<int, 4>> QuaternionColumns(const CsvReader& csv);
+
+// The columns of an INS file: position and either Euler angles or a quaternion.
+struct InsColumnSet {
+  int lat = 0, lon = 0, alt = 0;
+  std::optional<std::array<int, 3>> euler;  // roll_deg, pitch_deg, yaw_deg
+  std::optional<std::array<int, 4>> q;      // qw, qx, qy, qz
+};
+absl::StatusOr<InsColumnSet> FindInsColumns(const CsvReader& csv);
+
 // Shared by both readers: the time column, its order, and the UTC leap-second rule.
 class TimedCsv {
  public:
@@ -57,9 +68,7 @@ class InsReader {
 
  private:
   std::unique_ptr<TimedCsv> file_;
-  int lat_ = 0, lon_ = 0, alt_ = 0;
-  std::optional<std::array<int, 3>> euler_;
-  std::optional<std::array<int, 4>> q_;
+  InsColumnSet cols_;
 };
 
 }  // namespace starref
