@@ -1,0 +1,189 @@
+// The service on an in-process channel: the translation and session plumbing give the core's own
+// numbers, batches are atomic, and statuses are precise. (tests/service_test.py covers the real
+// server process on loopback.)
+#include <memory>
+#include <thread>
+
+#include "core/sim.h"
+#include "core/status_macros.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "proto/translation.h"
+#include "server/service.h"
+#include "server/session_registry.h"
+#include "tests/matchers.h"
+
+namespace starref {
+namespace {
+
+class InProcessService : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    grpc::ServerBuilder builder;
+    builder.RegisterService(&service_);
+    server_ = builder.BuildAndStart();
+    stub_ = v1::StarrefService::NewStub(server_->InProcessChannel(grpc::ChannelArguments()));
+    config_ = PaperExperiment(1, 77);
+    config_.duration_s = 120;
+    config_.ins_time_offset_s = 0.004;
+    flight_ = *SimulateFlight(config_, nullptr);
+  }
+  void TearDown() override { server_->Shutdown(); }
+
+  std::string Create(v1::SessionConfig config) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    *req.mutable_config() = config;
+    v1::CreateSessionResponse resp;
+    EXPECT_TRUE(stub_->CreateSession(&ctx, req, &resp).ok());
+    return resp.session().session_id();
+  }
+
+  std::vector<v1::SampleBatch> Batches(size_t per_batch) const {
+    std::vector<v1::SampleBatch> out;
+    size_t i = 0, k = 0;
+    while (i < flight_.ihdst.size() || k < flight_.ins.size()) {
+      v1::SampleBatch b;
+      b.set_sequence(out.size() + 1);
+      for (size_t n = 0; n < per_batch && (i < flight_.ihdst.size() || k < flight_.ins.size()); ++n) {
+        if (k < flight_.ins.size() && (i == flight_.ihdst.size() || flight_.ins[k].t <= flight_.ihdst[i].t)) {
+          EXPECT_TRUE(InsToProto(flight_.ins[k++], TimeScale::kTai, b.mutable_ins()).ok());
+        } else {
+          EXPECT_TRUE(IhdstToProto(flight_.ihdst[i++], TimeScale::kTai, b.mutable_ihdst()).ok());
+        }
+      }
+      out.push_back(std::move(b));
+    }
+    return out;
+  }
+
+  grpc::Status Stream(const std::string& id, const std::vector<v1::SampleBatch>& batches,
+                      std::vector<v1::StreamSamplesResponse>* responses) {
+    grpc::ClientContext ctx;
+    auto stream = stub_->StreamSamples(&ctx);
+    // Read while writing: the server stops reading a client that does not read its responses.
+    std::thread reader([&] {
+      v1::StreamSamplesResponse r;
+      while (stream->Read(&r)) responses->push_back(r);
+    });
+    v1::StreamSamplesRequest req;
+    req.mutable_open()->set_session_id(id);
+    stream->Write(req);
+    for (const v1::SampleBatch& b : batches) {
+      *req.mutable_batch() = b;
+      if (!stream->Write(req)) break;
+    }
+    stream->WritesDone();
+    reader.join();
+    return stream->Finish();
+  }
+
+  v1::SessionConfig TaiConfig() const {
+    v1::SessionConfig c;
+    c.set_time_scale(v1::TIME_SCALE_TAI);
+    c.mutable_earth_orientation()->set_dut1_s(0);
+    c.mutable_earth_orientation()->set_xp_arcsec(0);
+    c.mutable_earth_orientation()->set_yp_arcsec(0);
+    c.mutable_estimator()->set_estimate_time_offset(true);
+    return c;
+  }
+
+  SessionRegistry registry_{10, nullptr};
+  StarrefServiceImpl service_{&registry_, {.max_batch_samples = 1000}, nullptr};
+  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<v1::StarrefService::Stub> stub_;
+  SimulationConfig config_;
+  SimulatedFlight flight_;
+};
+
+TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
+  const std::string id = Create(TaiConfig());
+  std::vector<v1::StreamSamplesResponse> responses;
+  ASSERT_TRUE(Stream(id, Batches(100), &responses).ok());
+  grpc::ClientContext ctx;
+  v1::FinalizeSessionRequest req;
+  req.set_session_id(id);
+  v1::FinalizeSessionResponse resp;
+  ASSERT_TRUE(stub_->FinalizeSession(&ctx, req, &resp).ok());
+
+  // The core directly, on the samples as the translation reads them from the same batches (it
+  // normalises quaternions, which moves their last bits), with the same options.
+  std::vector<IhdstSample> ihdst;
+  std::vector<InsSample> ins;
+  for (const v1::SampleBatch& b : Batches(100)) {
+    absl::StatusOr<std::vector<IhdstSample>> i = IhdstFromProto(b.ihdst(), TimeScale::kTai, "ihdst", nullptr);
+    absl::StatusOr<std::vector<InsSample>> n = InsFromProto(b.ins(), TimeScale::kTai, "ins", nullptr);
+    ASSERT_TRUE(i.ok() && n.ok());
+    ihdst.insert(ihdst.end(), i->begin(), i->end());
+    ins.insert(ins.end(), n->begin(), n->end());
+  }
+  AssessmentOptions options;
+  options.estimate_time_offset = true;
+  const EarthOrientationProvider eop(nullptr, {.dut1_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
+  const AssessmentResult direct = *AssessFlight(options, eop, [&](FlightAssessment& pass) {
+    for (const InsSample& s : ins) RETURN_IF_ERROR(pass.AddIns(s));  // all INS first: the order
+    for (const IhdstSample& s : ihdst) RETURN_IF_ERROR(pass.AddIhdst(s));  // of arrival is free
+    return absl::OkStatus();
+  });
+  const v1::AssessmentSummary expected = SummaryToProto(direct);
+  EXPECT_EQ(resp.summary().epochs().paired(), expected.epochs().paired());
+  EXPECT_EQ(resp.summary().installation_error_deg().yaw(), expected.installation_error_deg().yaw());
+  EXPECT_EQ(resp.summary().misalignment_error_deg().roll(), expected.misalignment_error_deg().roll());
+  EXPECT_EQ(resp.summary().time_offset_s(), expected.time_offset_s());
+  EXPECT_NEAR(resp.summary().time_offset_s(), 0.004, 2e-4);
+  EXPECT_EQ(resp.summary().session_id(), id);
+  // Every batch was acknowledged, in order, and running estimates came along.
+  uint64_t last_ack = 0;
+  int estimates = 0;
+  for (const auto& r : responses) {
+    if (r.has_ack()) {
+      EXPECT_GE(r.ack().highest_sequence(), last_ack);
+      last_ack = r.ack().highest_sequence();
+    }
+    estimates += r.has_estimate();
+  }
+  EXPECT_EQ(last_ack, Batches(100).size());
+  EXPECT_GT(estimates, 10);
+}
+
+TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
+  const std::string id = Create(TaiConfig());
+  std::vector<v1::SampleBatch> batches = Batches(100);
+  std::vector<v1::StreamSamplesResponse> responses;
+  ASSERT_TRUE(Stream(id, {batches[0], batches[1]}, &responses).ok());
+  const v1::Session before = (*registry_.Get(id))->Describe();
+  v1::SampleBatch bad = batches[2];
+  bad.mutable_ins()->set_lat_deg(3, 91);
+  responses.clear();
+  const grpc::Status status = Stream(id, {bad}, &responses);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("batch.ins[3].lat_deg = 91"), std::string::npos) << status.error_message();
+  const v1::Session after = (*registry_.Get(id))->Describe();
+  EXPECT_EQ(after.ins_samples(), before.ins_samples());
+  EXPECT_EQ(after.epochs().paired(), before.epochs().paired());
+  EXPECT_EQ((*registry_.Get(id))->highest_sequence(), 2u);
+  // The good batch then goes in.
+  responses.clear();
+  EXPECT_TRUE(Stream(id, {batches[2]}, &responses).ok());
+  EXPECT_EQ((*registry_.Get(id))->highest_sequence(), 3u);
+}
+
+TEST_F(InProcessService, LimitsAndUnknownSessionsGetTheirCodes) {
+  v1::SampleBatch big;
+  big.set_sequence(1);
+  for (int k = 0; k < 1001; ++k) {
+    big.mutable_ins()->add_time_ns(k);
+  }
+  const std::string id = Create(TaiConfig());
+  std::vector<v1::StreamSamplesResponse> responses;
+  EXPECT_EQ(Stream(id, {big}, &responses).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(Stream("nope", {}, &responses).error_code(), grpc::StatusCode::NOT_FOUND);
+  for (int i = 0; i < 9; ++i) Create(TaiConfig());  // the registry's limit is 10
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  v1::CreateSessionResponse resp;
+  EXPECT_EQ(stub_->CreateSession(&ctx, req, &resp).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+}
+
+}  // namespace
+}  // namespace starref
