@@ -22,6 +22,11 @@ double Percentile(const std::vector<double>& sorted, double p) {
 
 }  // namespace
 
+EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                                const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
+  return Difference(q_y * q_b, q_a * q_x);
+}
+
 EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
                              const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
                              const Eigen::Quaterniond& q_y) {
@@ -30,7 +35,7 @@ EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
   EpochError e;
   e.t_ns = t_ns;
   e.before = Difference(q_b, q_a);
-  e.after = Difference(measured, reference);
+  e.after = AfterCompensationError(q_a, q_b, q_x, q_y);
   e.rotation_before = LogSo3(q_a.conjugate() * q_b);
   e.rotation_after = LogSo3(reference.conjugate() * measured);
   return e;

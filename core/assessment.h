@@ -31,6 +31,10 @@ EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
                              const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
                              const Eigen::Quaterniond& q_y);
 
+// Only the after-compensation Euler difference of ComputeEpochError (half its cost).
+EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                                const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+
 struct AxisStatistics {
   int64_t count = 0;
   double mean = 0, std = 0, rms = 0, max_abs = 0, p50_abs = 0, p95_abs = 0, p99_abs = 0;  // rad

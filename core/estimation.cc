@@ -277,8 +277,16 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const E
                                                                const Eigen::Quaterniond& q_x,
                                                                const Eigen::Quaterniond& q_y,
                                                                const NoiseModel& noise) {
+  Eigen::MatrixXd unused;
+  return MleIterationWithInformation(epochs, q_x, q_y, noise, &unused);
+}
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
+    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+    const NoiseModel& noise, Eigen::MatrixXd* information) {
   const NormalEquations ne = Accumulate(epochs, nullptr, q_x, q_y, 0, noise, false, false, true);
   const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
+  *information = ne.h;
   return {(q_x * ExpSo3(step.segment<3>(0))).normalized(), (ExpSo3(step.segment<3>(3)) * q_y).normalized()};
 }
 
@@ -337,15 +345,21 @@ void DecouplingEstimator::Refine() {
     est.q_x = refined_->q_x;
     est.q_y = refined_->q_y;
   }
+  Eigen::MatrixXd information;
   if (options_.method == EstimationMethod::kMle) {
-    for (int it = 0; it < 3; ++it) {
-      std::tie(est.q_x, est.q_y) = MleIteration(epochs_, est.q_x, est.q_y, options_.noise);
+    // From CLS the first time; later from the previous refinement, already close: one iteration,
+    // whose pass also gives the information matrix (taken at the start of the step).
+    const int iterations = refined_ ? 1 : 3;
+    for (int it = 0; it < iterations; ++it) {
+      std::tie(est.q_x, est.q_y) = MleIterationWithInformation(epochs_, est.q_x, est.q_y, options_.noise, &information);
       est.iterations = it + 1;
     }
+  } else {
+    information = InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false);
   }
   est.time_offset_s = options_.pairing_time_offset_s;
   est.epochs_used = static_cast<int64_t>(epochs_.size());
-  FillUncertainty(FlooredInverse(InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false)), &est);
+  FillUncertainty(FlooredInverse(information), &est);
   refined_ = est;
   next_refinement_at_ = epochs_.size() + std::max<size_t>(epochs_.size() / 4, 1);
 }

@@ -21,8 +21,9 @@
 // Where consecutive attitudes are more than 90° apart (a gap in the data) a new stretch begins
 // and its sign is taken against the running estimate. On a geometric schedule — once 50 epochs
 // are stored, then whenever their number has grown by a quarter since the last time — it also
-// refines over all stored epochs: 3 Gauss–Newton iterations of the MLE from the previous
-// refinement (MLE), and the information matrix at the estimate (both methods). The refinements
+// refines over all stored epochs: Gauss–Newton iterations of the MLE (3 from CLS the first time,
+// then 1 from the previous refinement), whose pass also gives the information matrix (MLE), or
+// the information matrix at the CLS estimate (CLS). The refinements
 // cost O(N) each but O(1) per epoch in total. RunningEstimate() is O(1): the closed-form CLS (CLS)
 // or the last refinement (MLE), with the last refinement's covariance scaled by N_then / N_now.
 // Solve() runs the chosen method over all stored epochs, with outlier rejection.
@@ -191,6 +192,11 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const E
                                                                const Eigen::Quaterniond& q_x,
                                                                const Eigen::Quaterniond& q_y,
                                                                const NoiseModel& noise);
+
+// The same, also returning the information matrix of that pass (at the starting point).
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
+    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+    const NoiseModel& noise, Eigen::MatrixXd* information);
 
 // Classifies the 6×6 covariance of the error angles (see the file comment).
 Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance,

@@ -122,21 +122,31 @@ absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
         "give times in TAI or GPS",
         c.year, c.month, c.day));
   }
-  const CalendarDate c = CalendarFromMjd(mjd);
-  double dat = 0;
-  const int status = eraDat(c.year, c.month, c.day, 0.0, &dat);
-  if (status < 0) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "eraDat(%04d-%02d-%02d) failed with status %d", c.year, c.month, c.day, status));
+  // Samples come in time order and most lookups are for the same day: remember the last one.
+  struct Cached {
+    int64_t mjd = INT64_MIN;
+    double dat = 0;
+    int status = 0;
+  };
+  thread_local Cached cache;
+  if (cache.mjd != mjd) {
+    const CalendarDate c = CalendarFromMjd(mjd);
+    double dat = 0;
+    const int status = eraDat(c.year, c.month, c.day, 0.0, &dat);
+    if (status < 0) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "eraDat(%04d-%02d-%02d) failed with status %d", c.year, c.month, c.day, status));
+    }
+    cache = {mjd, dat, status};
   }
-  if (status == 1 && warnings != nullptr) {
+  if (cache.status == 1 && warnings != nullptr) {
     warnings->Add(absl::StrFormat(
         "ERFA's leap-second table is not known to be valid from %d on (eraDat: dubious year); "
         "TAI-UTC = %.0f s assumed there, so a leap second announced after this ERFA release "
         "would be missing from UTC conversions",
-        FirstDubiousYear(), dat));
+        FirstDubiousYear(), cache.dat));
   }
-  return dat;
+  return cache.dat;
 }
 
 absl::StatusOr<TaiTime> TaiFromUtc(const UtcDayTime& utc, Warnings* warnings) {

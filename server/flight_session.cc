@@ -155,7 +155,7 @@ absl::StatusOr<BatchOutcome> FlightSession::AddBatch(const v1::SampleBatch& batc
     // The new epochs' errors at this estimate, into the running statistics.
     for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
       const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
-      running_after_.Add(ComputeEpochError(ep.t_ns, ep.q_a, ep.q_b, est->q_x, est->q_y).after);
+      running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, est->q_x, est->q_y));
     }
     if (want_references) {
       v1::ReferenceColumns refs;
