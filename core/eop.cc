@@ -236,9 +236,14 @@ absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t,
   if (need_table && table_ != nullptr) {
     ASSIGN_OR_RETURN(eo, table_->At(t, policy_, warnings));
   } else if (need_table && warnings != nullptr) {
-    warnings->Add(
-        "no Earth orientation data given: UT1-UTC = 0 and no polar motion assumed "
-        "(0.9 s of UT1 error is a 13.5 arcsec yaw error); give --eop or --dut1/--xp/--yp");
+    if (!dut1.has_value()) {
+      warnings->Add(
+          "no Earth orientation data given: UT1-UTC = 0 assumed (0.9 s of UT1 error is a 13.5 arcsec "
+          "yaw error); give --eop or --dut1");
+    }
+    if (!xp.has_value() || !yp.has_value()) {
+      warnings->Add("no polar motion given: xp = yp = 0 assumed (up to about 0.5 arcsec); give --eop or --xp/--yp");
+    }
   }
   if (dut1.has_value()) {
     RETURN_IF_ERROR(CheckFinite(*dut1, "dut1_s"));

@@ -11,8 +11,7 @@
 namespace starref {
 namespace {
 
-absl::Status CheckOrder(const std::vector<TaiTime>& times, std::optional<TaiTime> last, absl::string_view field,
-                        TimeScale scale) {
+absl::Status CheckOrder(const std::vector<TaiTime>& times, std::optional<TaiTime> last, absl::string_view field) {
   for (size_t i = 0; i < times.size(); ++i) {
     if (last && times[i] <= *last) {
       return absl::InvalidArgumentError(absl::StrFormat(
@@ -22,7 +21,6 @@ absl::Status CheckOrder(const std::vector<TaiTime>& times, std::optional<TaiTime
     }
     last = times[i];
   }
-  (void)scale;
   return absl::OkStatus();
 }
 
@@ -112,8 +110,8 @@ absl::StatusOr<BatchOutcome> FlightSession::AddBatch(const v1::SampleBatch& batc
     std::vector<TaiTime> ti, tn;
     for (const IhdstSample& s : ihdst) ti.push_back(s.t);
     for (const InsSample& s : ins) tn.push_back(s.t);
-    RETURN_IF_ERROR(CheckOrder(ti, ihdst_.empty() ? std::nullopt : std::optional(ihdst_.back().t), "batch.ihdst", time_scale_));
-    RETURN_IF_ERROR(CheckOrder(tn, ins_.empty() ? std::nullopt : std::optional(ins_.back().t), "batch.ins", time_scale_));
+    RETURN_IF_ERROR(CheckOrder(ti, ihdst_.empty() ? std::nullopt : std::optional(ihdst_.back().t), "batch.ihdst"));
+    RETURN_IF_ERROR(CheckOrder(tn, ins_.empty() ? std::nullopt : std::optional(ins_.back().t), "batch.ins"));
     if (time_scale_ == TimeScale::kUtc) {
       const std::optional<TaiTime> first = !ihdst_.empty() ? std::optional(ihdst_.front().t)
                                            : !ins_.empty() ? std::optional(ins_.front().t)

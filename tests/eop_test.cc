@@ -186,8 +186,14 @@ TEST(EarthOrientationProvider, ConstantsOverrideTheTableAndNoneMeansZeroWithAWar
   const EarthOrientation zero = *nothing.At(t, &warnings);
   EXPECT_NEAR(zero.ut1_minus_tai_s, -37, 1e-15);
   EXPECT_EQ(zero.xp_rad, 0);
-  ASSERT_EQ(warnings.list().size(), 1u);
-  EXPECT_THAT(warnings.list()[0], HasSubstr("UT1-UTC = 0 and no polar motion"));
+  ASSERT_EQ(warnings.list().size(), 2u);
+  EXPECT_THAT(warnings.list()[0], HasSubstr("UT1-UTC = 0 assumed"));
+  EXPECT_THAT(warnings.list()[1], HasSubstr("xp = yp = 0 assumed"));
+  // With UT1 - UTC given, only polar motion is reported missing.
+  Warnings only_pm;
+  ASSERT_THAT(EarthOrientationProvider(nullptr, {.dut1_s = 0.1}).At(t, &only_pm), IsOk());
+  ASSERT_EQ(only_pm.list().size(), 1u);
+  EXPECT_THAT(only_pm.list()[0], HasSubstr("no polar motion given"));
   EXPECT_THAT(nothing.At(t, {.dut1_s = NAN}, &warnings),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("dut1_s = nan")));
 }
