@@ -167,6 +167,34 @@ int main(int argc, char** argv) {
   std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling (target >= 50%%)\n",
               samples / starref_s, 100.0 * bare_s / starref_s);
 
+  // Eight streams at once, each on its own channel and (for starref) its own session.
+  constexpr int kStreams = 8;
+  const auto parallel = [&](bool bare_target) {
+    std::vector<std::thread> threads;
+    const auto start = Clock::now();
+    for (int s = 0; s < kStreams; ++s) {
+      threads.emplace_back([&, bare_target] {
+        auto channel = grpc::CreateCustomChannel(
+            "127.0.0.1:" + std::to_string(bare_target ? bare_port : port), grpc::InsecureChannelCredentials(),
+            [] {
+              grpc::ChannelArguments a;
+              a.SetInt("grpc.use_local_subchannel_pool", 1);  // a connection of its own
+              return a;
+            }());
+        auto own = v1::StarrefService::NewStub(channel);
+        Stream(own.get(), bare_target ? "" : NewSession(own.get(), 10), batches);
+      });
+    }
+    for (std::thread& t : threads) t.join();
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  const double bare_parallel = parallel(true);
+  const double starref_parallel = parallel(false);
+  std::printf("ingest over %d streams at once (own connections, own sessions):\n", kStreams);
+  std::printf("  bare gRPC streams (ceiling): %10.0f samples/s\n", kStreams * samples / bare_parallel);
+  std::printf("  starref StreamSamples:       %10.0f samples/s  = %.0f%% of the ceiling\n",
+              kStreams * samples / starref_parallel, 100.0 * bare_parallel / starref_parallel);
+
   // Latency: 25 Hz IHDST + 200 Hz INS = 1 + 8 samples a batch, one batch in flight at a time.
   const std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
   const std::string session = NewSession(stub.get(), 1);
