@@ -43,8 +43,9 @@ absl::Status FeedStored(const std::vector<IhdstSample>& ihdst, const std::vector
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string id, const v1::SessionConfig& config,
-                                                                     const EopTable* server_table) {
+                                                                     const EopTable* server_table, size_t max_samples) {
   auto s = std::unique_ptr<FlightSession>(new FlightSession());
+  s->max_samples_ = max_samples;
   s->id_ = std::move(id);
   s->config_ = config;
   ASSIGN_OR_RETURN(s->options_, AssessmentOptionsFromProto(config));
@@ -106,6 +107,11 @@ absl::StatusOr<BatchOutcome> FlightSession::AddBatch(const v1::SampleBatch& batc
     ASSIGN_OR_RETURN(std::vector<InsSample> ins, InsFromProto(batch.ins(), time_scale_, "batch.ins", &warnings));
     if (ihdst.empty() && ins.empty()) {
       return absl::InvalidArgumentError(absl::StrFormat("batch %d has no samples", batch.sequence()));
+    }
+    if (ihdst_.size() + ins_.size() + ihdst.size() + ins.size() > max_samples_) {
+      return absl::ResourceExhaustedError(absl::StrFormat(
+          "session %s holds %d samples; batch %d would take it past its limit of %d (--max-session-samples)",
+          id_, ihdst_.size() + ins_.size(), batch.sequence(), max_samples_));
     }
     std::vector<TaiTime> ti, tn;
     for (const IhdstSample& s : ihdst) ti.push_back(s.t);

@@ -30,8 +30,11 @@ struct BatchOutcome {
 class FlightSession {
  public:
   // Validates the configuration; errors name the field.
+  // `max_samples` bounds what the session holds (IHDST and INS together; 48–64 bytes each).
   static absl::StatusOr<std::unique_ptr<FlightSession>> Create(std::string id, const v1::SessionConfig& config,
-                                                               const EopTable* server_table);
+                                                               const EopTable* server_table,
+                                                               size_t max_samples = kDefaultMaxSamples);
+  static constexpr size_t kDefaultMaxSamples = 20'000'000;  // a 10 h flight at 400 Hz + 25 Hz
 
   const std::string& id() const { return id_; }
   v1::Session Describe() const;
@@ -70,6 +73,7 @@ class FlightSession {
   SessionEarthOrientation eop_;
   std::optional<EarthOrientationProvider> provider_;
   uint32_t estimate_every_ = 1;
+  size_t max_samples_ = kDefaultMaxSamples;
   std::vector<IhdstSample> ihdst_;
   std::vector<InsSample> ins_;
   uint64_t highest_sequence_ = 0;

@@ -1,7 +1,8 @@
 // starref-server — the starref service (DESIGN §8–9).
 //
 //   starref-server --listen ADDR --data-dir DIR [--eop FILE] [--max-sessions N]
-//                  [--max-batch-samples N] [--max-message-bytes N] [--shutdown-grace-s S]
+//                  [--max-batch-samples N] [--max-session-samples N] [--max-message-bytes N]
+//                  [--shutdown-grace-s S]
 //
 // Sessions live in memory in this version (durability comes with the storage issue); --data-dir
 // is created and reserved for the store. Prints "starref-server listening on HOST:PORT" on stderr
@@ -22,6 +23,7 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "server/flight_session.h"
 #include "server/service.h"
 #include "server/session_registry.h"
 
@@ -29,6 +31,8 @@ ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PO
 ABSL_FLAG(std::string, data_dir, "", "directory for the server's store (created if missing)");
 ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A) for sessions without their own");
 ABSL_FLAG(uint32_t, max_sessions, 1000, "most sessions held at once");
+ABSL_FLAG(uint64_t, max_session_samples, starref::FlightSession::kDefaultMaxSamples,
+          "most samples a session holds (IHDST and INS; 48-64 bytes each in memory)");
 ABSL_FLAG(uint32_t, max_batch_samples, 100000, "most samples of one kind in a batch");
 ABSL_FLAG(uint32_t, max_message_bytes, 64 << 20, "largest message received, bytes");
 ABSL_FLAG(double, shutdown_grace_s, 5.0, "on SIGTERM/SIGINT, how long running calls may take to end");
@@ -77,7 +81,8 @@ int main(int argc, char** argv) {
     if (!loaded.ok()) return Fail(std::string(loaded.status().message()));
     table = std::move(*loaded);
   }
-  starref::SessionRegistry registry(absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr);
+  starref::SessionRegistry registry(absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr,
+                                    absl::GetFlag(FLAGS_max_session_samples));
   starref::StarrefServiceImpl service(&registry, {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples)},
                                       table ? &*table : nullptr);
 

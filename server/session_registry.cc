@@ -19,7 +19,7 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1:
     thread_local std::mt19937_64 rng(std::random_device{}());
     id = absl::StrFormat("s%010d-%016x", ++counter_, rng());
   }
-  ASSIGN_OR_RETURN(std::unique_ptr<FlightSession> session, FlightSession::Create(id, config, server_table_));
+  ASSIGN_OR_RETURN(std::unique_ptr<FlightSession> session, FlightSession::Create(id, config, server_table_, max_session_samples_));
   std::shared_ptr<FlightSession> shared(std::move(session));
   std::lock_guard<std::mutex> lock(mu_);
   sessions_[id] = shared;

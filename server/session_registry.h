@@ -15,8 +15,9 @@ namespace starref {
 
 class SessionRegistry {
  public:
-  SessionRegistry(size_t max_sessions, const EopTable* server_table)
-      : max_sessions_(max_sessions), server_table_(server_table) {}
+  SessionRegistry(size_t max_sessions, const EopTable* server_table,
+                  size_t max_session_samples = FlightSession::kDefaultMaxSamples)
+      : max_sessions_(max_sessions), server_table_(server_table), max_session_samples_(max_session_samples) {}
 
   // RESOURCE_EXHAUSTED at the limit; INVALID_ARGUMENT for a bad configuration.
   absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config);
@@ -30,6 +31,7 @@ class SessionRegistry {
   mutable std::mutex mu_;
   size_t max_sessions_;
   const EopTable* server_table_;
+  size_t max_session_samples_;
   std::map<std::string, std::shared_ptr<FlightSession>> sessions_;
   uint64_t counter_ = 0;
 };

@@ -168,6 +168,18 @@ TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
   EXPECT_EQ((*registry_.Get(id))->highest_sequence(), 3u);
 }
 
+TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
+  auto session = *FlightSession::Create("small", TaiConfig(), nullptr, /*max_samples=*/250);
+  const std::vector<v1::SampleBatch> batches = Batches(100);
+  EXPECT_TRUE(session->AddBatch(batches[0], false).ok());
+  EXPECT_TRUE(session->AddBatch(batches[1], false).ok());
+  const absl::StatusOr<BatchOutcome> third = session->AddBatch(batches[2], false);
+  EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(third.status().message().find("limit of 250"), absl::string_view::npos);
+  EXPECT_EQ(session->highest_sequence(), 2u);
+  EXPECT_EQ(session->Describe().ins_samples() + session->Describe().ihdst_samples(), 200u);
+}
+
 TEST_F(InProcessService, LimitsAndUnknownSessionsGetTheirCodes) {
   v1::SampleBatch big;
   big.set_sequence(1);
