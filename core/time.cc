@@ -1,5 +1,6 @@
 #include "core/time.h"
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -122,13 +123,15 @@ absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
         "give times in TAI or GPS",
         c.year, c.month, c.day));
   }
-  // Samples come in time order and most lookups are for the same day: remember the last one.
+  // Samples come in time order and most lookups are for the same day and the next (a day's
+  // length): remember the last few days.
   struct Cached {
     int64_t mjd = INT64_MIN;
     double dat = 0;
     int status = 0;
   };
-  thread_local Cached cache;
+  thread_local std::array<Cached, 4> caches;
+  Cached& cache = caches[static_cast<size_t>(mjd & 3)];
   if (cache.mjd != mjd) {
     const CalendarDate c = CalendarFromMjd(mjd);
     double dat = 0;
