@@ -16,3 +16,6 @@ target_link_libraries(accuracy_table PRIVATE starref_core)
 
 add_executable(ingest_load ingest_load.cc)
 target_link_libraries(ingest_load PRIVATE starref_server_lib starref_core)
+
+add_executable(session_soak session_soak.cc)
+target_link_libraries(session_soak PRIVATE starref_server_lib starref_core)
