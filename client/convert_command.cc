@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/csv_reader.h"
+#include "client/sample_readers.h"
 #include "core/checks.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
@@ -44,15 +45,8 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms&
   ASSIGN_OR_RETURN(c.lat, csv.RequiredColumn("lat_deg"));
   ASSIGN_OR_RETURN(c.lon, csv.RequiredColumn("lon_deg"));
   ASSIGN_OR_RETURN(c.alt, csv.RequiredColumn("alt_m"));
-  const std::optional<int> qw = csv.Column("qw");
-  const std::optional<int> qx = csv.Column("qx");
-  const std::optional<int> qy = csv.Column("qy");
-  const std::optional<int> qz = csv.Column("qz");
-  if (qw || qx || qy || qz) {
-    for (const char* name : {"qw", "qx", "qy", "qz"}) {
-      RETURN_IF_ERROR(csv.RequiredColumn(name).status());
-    }
-    c.q_is = std::array<int, 4>{*qw, *qx, *qy, *qz};
+  if (csv.Column("qw") || csv.Column("qx") || csv.Column("qy") || csv.Column("qz")) {
+    ASSIGN_OR_RETURN(c.q_is, QuaternionColumns(csv));  // all four, or an error naming the missing one
   }
   if (aberration.any() && !c.q_is) {
     return absl::InvalidArgumentError(absl::StrFormat(

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/wrappers.pb.h"
 #include "absl/strings/str_format.h"
 #include "client/batch_reader.h"
 #include "client/estimate_command.h"
@@ -23,9 +24,16 @@ absl::Status Remote(absl::string_view what, const absl::Status& s) {
   return absl::Status(s.code(), absl::StrFormat("%s: %s (%s)", what, s.message(), absl::StatusCodeToString(s.code())));
 }
 
+// A JSON string literal, escaped by protobuf's printer (a wrapped string prints as one).
+std::string JsonString(const std::string& text) {
+  google::protobuf::StringValue value;
+  value.set_value(text);
+  return MessageJson(value);
+}
+
 std::string SessionLine(const v1::Session& s) {
-  return absl::StrCat("{\"session_id\":\"", s.session_id(), "\",\"flight_id\":\"", s.config().flight_id(),
-                      "\",\"state\":\"", v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
+  return absl::StrCat("{\"session_id\":", JsonString(s.session_id()), ",\"flight_id\":", JsonString(s.config().flight_id()),
+                      ",\"state\":\"", v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
                       ",\"ihdst_samples\":", s.ihdst_samples(), ",\"ins_samples\":", s.ins_samples(), "}");
 }
 

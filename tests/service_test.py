@@ -184,12 +184,12 @@ class ThroughTheCommandLine(unittest.TestCase):
     def test_sessions_summary_errors_and_delete(self):
         ihdst, ins = flight("figure8")
         remote = json.loads(cli("submit", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins,
-                                "--eop", EOP, "--flight-id", "listed").stdout)
+                                "--eop", EOP, "--flight-id", 'listed "quoted" \\ name').stdout)
         sid = remote["session_id"]
         listed = [json.loads(l) for l in cli("sessions", "list", "--server", self.server.address).stdout.splitlines()]
         mine = [s for s in listed if s["session_id"] == sid]
         self.assertEqual(len(mine), 1)
-        self.assertEqual(mine[0]["flight_id"], "listed")
+        self.assertEqual(mine[0]["flight_id"], 'listed "quoted" \\ name')
         self.assertEqual(mine[0]["state"], "SESSION_STATE_FINALIZED")
         self.assertEqual(json.loads(cli("summary", "--session", sid, "--server", self.server.address).stdout), remote)
         errors_path = os.path.join(SCRATCH, "errors-remote.csv")
