@@ -8,6 +8,7 @@
 // bare stream), and the latency from sending a batch (1 IHDST + 8 INS samples: 25 Hz + 200 Hz) to
 // receiving the running estimate that includes it, p50 and p99 (target p99 ≤ 5 ms).
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +21,7 @@
 #include "core/sim.h"
 #include "grpcpp/grpcpp.h"
 #include "proto/translation.h"
+#include "server/memory_store.h"
 #include "server/service.h"
 #include "server/session_registry.h"
 #include "starref/v1/starref.grpc.pb.h"
@@ -140,7 +142,9 @@ std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every) {
 int main(int argc, char** argv) {
   using namespace starref;
   const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 8;
-  SessionRegistry registry(100000, nullptr);
+  MemorySessionStore store;
+  CommitQueue queue(&store);
+  SessionRegistry registry(&queue, 100000, nullptr);
   StarrefServiceImpl service(&registry, {}, nullptr);
   BareService bare;
   int port = 0, bare_port = 0;
@@ -160,6 +164,20 @@ int main(int argc, char** argv) {
   const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
   const size_t samples = Samples(batches);
 
+  // The session pipeline alone (check, store, apply), no gRPC: what the service adds per sample.
+  {
+    const std::string id = NewSession(stub.get(), 10);
+    std::shared_ptr<FlightSession> session = *registry.Get(id);
+    std::atomic<size_t> done{0};
+    const auto start = Clock::now();
+    for (const v1::SampleBatch& b : batches) {
+      const absl::Status s = session->Submit("", 0, b, false, [&](absl::StatusOr<BatchOutcome>) { ++done; });
+      if (!s.ok()) std::fprintf(stderr, "Submit: %s\n", s.ToString().c_str());
+    }
+    queue.Flush();
+    const double s = std::chrono::duration<double>(Clock::now() - start).count();
+    std::printf("session pipeline alone (Submit -> commit -> apply, memory store): %.0f samples/s\n", Samples(batches) / s);
+  }
   const double bare_s = Stream(bare_stub.get(), "", batches);
   const double starref_s = Stream(stub.get(), NewSession(stub.get(), 10), batches);
   std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches):\n", samples, batches.size());

@@ -18,6 +18,7 @@
 #include "core/sim.h"
 #include "grpcpp/grpcpp.h"
 #include "proto/translation.h"
+#include "server/memory_store.h"
 #include "server/service.h"
 #include "server/session_registry.h"
 
@@ -61,7 +62,9 @@ int main(int argc, char** argv) {
     batches.push_back(std::move(b));
   }
 
-  SessionRegistry registry(sessions + 10, nullptr);
+  MemorySessionStore store;
+  CommitQueue queue(&store);
+  SessionRegistry registry(&queue, sessions + 10, nullptr);
   StarrefServiceImpl service(&registry, {}, nullptr);
   int port = 0;
   grpc::ServerBuilder builder;

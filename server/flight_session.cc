@@ -24,27 +24,20 @@ absl::Status CheckOrder(const std::vector<TaiTime>& times, std::optional<TaiTime
   return absl::OkStatus();
 }
 
-// Feeds stored samples into a pass, merged in time order on the IHDST clock (as the offline
-// command reads its two files).
-absl::Status FeedStored(const std::vector<IhdstSample>& ihdst, const std::vector<InsSample>& ins,
-                        FlightAssessment& pass) {
-  const int64_t offset_ns = std::llround(pass.pairing_offset_s() * 1e9);
-  size_t i = 0, k = 0;
-  while (i < ihdst.size() || k < ins.size()) {
-    if (k < ins.size() && (i == ihdst.size() || ins[k].t.ns + offset_ns <= ihdst[i].t.ns)) {
-      RETURN_IF_ERROR(pass.AddIns(ins[k++]));
-    } else {
-      RETURN_IF_ERROR(pass.AddIhdst(ihdst[i++]));
-    }
-  }
-  return absl::OkStatus();
-}
+constexpr auto kSnapshotEvery = std::chrono::seconds(1);
 
 }  // namespace
 
+uint64_t FlightSession::Tail::Highest(const std::string& stream) const {
+  auto it = highest.find(stream);
+  return it == highest.end() ? 0 : it->second;
+}
+
 absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string id, const v1::SessionConfig& config,
-                                                                     const EopTable* server_table, size_t max_samples) {
+                                                                     const EopTable* server_table, CommitQueue* queue,
+                                                                     size_t max_samples) {
   auto s = std::unique_ptr<FlightSession>(new FlightSession());
+  s->queue_ = queue;
   s->max_samples_ = max_samples;
   s->id_ = std::move(id);
   s->config_ = config;
@@ -59,12 +52,72 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string
   return s;
 }
 
+absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Restore(const StoredSession& stored,
+                                                                      const EopTable* server_table,
+                                                                      CommitQueue* queue, size_t max_samples) {
+  v1::SessionConfig config;
+  if (!config.ParseFromString(stored.config)) {
+    return absl::DataLossError(absl::StrFormat("session %s: its stored configuration does not parse", stored.session_id));
+  }
+  absl::StatusOr<std::unique_ptr<FlightSession>> created = Create(stored.session_id, config, server_table, queue, max_samples);
+  if (!created.ok()) {
+    return absl::Status(created.status().code(),
+                        absl::StrFormat("session %s: %s", stored.session_id, created.status().message()));
+  }
+  std::unique_ptr<FlightSession> s = std::move(*created);
+  store::SessionSnapshot snapshot;
+  if (stored.snapshot && !snapshot.ParseFromString(*stored.snapshot)) {
+    return absl::DataLossError(absl::StrFormat("session %s: its stored snapshot does not parse", stored.session_id));
+  }
+  if (stored.summary) {
+    v1::AssessmentSummary summary;
+    if (!summary.ParseFromString(*stored.summary)) {
+      return absl::DataLossError(absl::StrFormat("session %s: its stored summary does not parse", stored.session_id));
+    }
+    s->summary_ = std::move(summary);
+    s->finalized_ = true;
+    s->final_description_ = snapshot.session();
+    for (const auto& [stream, seq] : snapshot.highest_sequence()) s->stored_.highest[stream] = seq;
+    s->accepted_ = s->stored_;
+    return s;
+  }
+  std::lock_guard<std::mutex> lock(s->mu_);
+  RETURN_IF_ERROR(queue->store()->ReadBatches(stored.session_id, [&](const StoredBatch& b) -> absl::Status {
+    v1::SampleBatch batch;
+    if (!batch.ParseFromString(b.payload)) {
+      return absl::DataLossError(absl::StrFormat("session %s: stored batch %d of stream \"%s\" does not parse",
+                                                 stored.session_id, b.sequence, b.stream_id));
+    }
+    absl::StatusOr<Decoded> decoded = s->CheckLocked(batch, s->accepted_);
+    if (!decoded.ok()) {
+      return absl::DataLossError(absl::StrFormat("session %s: stored batch %d of stream \"%s\": %s", stored.session_id,
+                                                 b.sequence, b.stream_id, decoded.status().message()));
+    }
+    s->accepted_.highest[b.stream_id] = b.sequence;
+    s->stored_ = s->accepted_;
+    s->ApplyLocked(b.stream_id, b.sequence, *decoded, false, nullptr);
+    return absl::OkStatus();
+  }));
+  if (stored.snapshot && snapshot.has_estimate() && s->latest_ &&
+      snapshot.estimate().highest_sequence() == s->latest_->highest_sequence() &&
+      snapshot.estimate().SerializeAsString() != s->latest_->SerializeAsString()) {
+    s->warnings_.Add("the running estimate rebuilt from the stored batches differs from the stored snapshot");
+  }
+  return s;
+}
+
 void FlightSession::StartLivePass() {
   live_ = std::make_unique<FlightAssessment>(options_, *provider_, options_.time_offset_s, &warnings_);
 }
 
 v1::Session FlightSession::Describe() const {
   std::lock_guard<std::mutex> lock(mu_);
+  if (final_description_) {
+    v1::Session s = *final_description_;
+    s.set_state(v1::SESSION_STATE_FINALIZED);
+    if (summary_) *s.mutable_epochs() = summary_->epochs();
+    return s;
+  }
   v1::Session s;
   s.set_session_id(id_);
   *s.mutable_config() = config_;
@@ -75,129 +128,225 @@ v1::Session FlightSession::Describe() const {
     s.mutable_epochs()->set_paired(static_cast<uint32_t>(live_->estimator().epochs().size()));
     s.mutable_epochs()->set_unpaired(static_cast<uint32_t>(live_->unpaired()));
   }
-  s.set_ihdst_samples(static_cast<uint32_t>(ihdst_.size()));
-  s.set_ins_samples(static_cast<uint32_t>(ins_.size()));
+  s.set_ihdst_samples(static_cast<uint32_t>(stored_.ihdst));
+  s.set_ins_samples(static_cast<uint32_t>(stored_.ins));
   return s;
 }
 
-uint64_t FlightSession::highest_sequence() const {
+StreamAttachment FlightSession::Attach(const std::string& stream_id) const {
   std::lock_guard<std::mutex> lock(mu_);
-  return highest_sequence_;
+  return {.highest_sequence = stored_.Highest(stream_id), .generation = generation_};
 }
 
-absl::StatusOr<BatchOutcome> FlightSession::AddBatch(const v1::SampleBatch& batch, bool want_references) {
-  std::vector<std::pair<int, Watcher>> watchers;
-  BatchOutcome outcome;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (finalized_) {
-      return absl::FailedPreconditionError(
-          absl::StrFormat("session %s is finalised; it takes no more samples", id_));
-    }
-    if (batch.sequence() == 0) {
-      return absl::InvalidArgumentError("batch.sequence = 0; sequences start at 1 and increase");
-    }
-    outcome.highest_sequence = highest_sequence_;
-    if (batch.sequence() <= highest_sequence_) {
-      outcome.duplicate = true;
-      return outcome;
-    }
-    Warnings warnings;
-    ASSIGN_OR_RETURN(std::vector<IhdstSample> ihdst, IhdstFromProto(batch.ihdst(), time_scale_, "batch.ihdst", &warnings));
-    ASSIGN_OR_RETURN(std::vector<InsSample> ins, InsFromProto(batch.ins(), time_scale_, "batch.ins", &warnings));
-    if (ihdst.empty() && ins.empty()) {
-      return absl::InvalidArgumentError(absl::StrFormat("batch %d has no samples", batch.sequence()));
-    }
-    if (ihdst_.size() + ins_.size() + ihdst.size() + ins.size() > max_samples_) {
-      return absl::ResourceExhaustedError(absl::StrFormat(
-          "session %s holds %d samples; batch %d would take it past its limit of %d (--max-session-samples)",
-          id_, ihdst_.size() + ins_.size(), batch.sequence(), max_samples_));
-    }
-    std::vector<TaiTime> ti, tn;
-    for (const IhdstSample& s : ihdst) ti.push_back(s.t);
-    for (const InsSample& s : ins) tn.push_back(s.t);
-    RETURN_IF_ERROR(CheckOrder(ti, ihdst_.empty() ? std::nullopt : std::optional(ihdst_.back().t), "batch.ihdst"));
-    RETURN_IF_ERROR(CheckOrder(tn, ins_.empty() ? std::nullopt : std::optional(ins_.back().t), "batch.ins"));
-    if (time_scale_ == TimeScale::kUtc) {
-      const std::optional<TaiTime> first = !ihdst_.empty() ? std::optional(ihdst_.front().t)
-                                           : !ins_.empty() ? std::optional(ins_.front().t)
-                                                           : std::nullopt;
-      for (const std::vector<TaiTime>* times : {&ti, &tn}) {
-        for (TaiTime t : *times) {
-          const TaiTime reference = first ? *first : (ti.empty() ? tn.front() : ti.front());
-          RETURN_IF_ERROR(CheckNoLeapSecondBetween(reference, t));
-        }
-      }
-    }
-    for (size_t i = 0; i < ihdst.size(); ++i) {
-      absl::StatusOr<EarthOrientation> eo = provider_->At(ihdst[i].t, &warnings);
-      if (!eo.ok()) {
-        return absl::Status(eo.status().code(), absl::StrFormat("batch.ihdst[%d]: %s", i, eo.status().message()));
-      }
-    }
-    // Everything checked: apply.
-    for (const std::string& w : warnings.list()) warnings_.Add(w);
-    const size_t epochs_before = live_->estimator().epochs().size();
-    for (const InsSample& s : ins) {
-      absl::Status st = live_->AddIns(s);
-      if (!st.ok()) return absl::InternalError(absl::StrCat("applying a checked batch: ", st.message()));
-    }
-    for (const IhdstSample& s : ihdst) {
-      absl::Status st = live_->AddIhdst(s);
-      if (!st.ok()) return absl::InternalError(absl::StrCat("applying a checked batch: ", st.message()));
-    }
-    ihdst_.insert(ihdst_.end(), ihdst.begin(), ihdst.end());
-    ins_.insert(ins_.end(), ins.begin(), ins.end());
-    highest_sequence_ = batch.sequence();
-    outcome.highest_sequence = highest_sequence_;
-    ++batches_;
-
-    const DecouplingEstimator& estimator = live_->estimator();
-    if (estimator.epochs().empty()) return outcome;
-    absl::StatusOr<Estimate> est = estimator.RunningEstimate();
-    if (!est.ok()) return outcome;
-    // The new epochs' errors at this estimate, into the running statistics.
-    for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
-      const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
-      running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, est->q_x, est->q_y));
-    }
-    if (want_references) {
-      v1::ReferenceColumns refs;
-      for (size_t i = epochs_before; i < estimator.epochs().size(); ++i) {
-        const EstimationEpoch& ep = estimator.epochs()[i];
-        absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{ep.t_ns}, nullptr);
-        refs.add_time_ns(ns.ok() ? *ns : ep.t_ns);
-        const Eigen::Quaterniond q_ns = Canonical(ep.q_a);
-        refs.add_q_ns_w(q_ns.w());
-        refs.add_q_ns_x(q_ns.x());
-        refs.add_q_ns_y(q_ns.y());
-        refs.add_q_ns_z(q_ns.z());
-        const EulerZyx e = EulerFromQuaternion(q_ns);
-        refs.add_roll_deg(e.roll * kRadToDeg);
-        refs.add_pitch_deg(e.pitch * kRadToDeg);
-        refs.add_yaw_deg(e.yaw * kRadToDeg);
-        const Eigen::Quaterniond reference = Canonical(ep.q_a * est->q_x);
-        refs.add_q_ng_reference_w(reference.w());
-        refs.add_q_ng_reference_x(reference.x());
-        refs.add_q_ng_reference_y(reference.y());
-        refs.add_q_ng_reference_z(reference.z());
-      }
-      outcome.references = std::move(refs);
-    }
-    if (batches_ % estimate_every_ != 0) return outcome;
-    v1::RunningEstimate running;
-    running.set_session_id(id_);
-    EstimateToProto(*est, &running);
-    running.mutable_epochs()->set_paired(static_cast<uint32_t>(estimator.epochs().size()));
-    running.mutable_epochs()->set_unpaired(static_cast<uint32_t>(live_->unpaired()));
-    *running.mutable_ame_after_deg() = StatisticsToProto(running_after_.Summarize());
-    running.set_highest_sequence(highest_sequence_);
-    latest_ = running;
-    outcome.estimate = running;
-    watchers = watchers_;
+absl::StatusOr<FlightSession::Decoded> FlightSession::CheckLocked(const v1::SampleBatch& batch, Tail& tail) const {
+  Decoded d;
+  ASSIGN_OR_RETURN(d.ihdst, IhdstFromProto(batch.ihdst(), time_scale_, "batch.ihdst", &d.warnings));
+  ASSIGN_OR_RETURN(d.ins, InsFromProto(batch.ins(), time_scale_, "batch.ins", &d.warnings));
+  if (d.ihdst.empty() && d.ins.empty()) {
+    return absl::InvalidArgumentError(absl::StrFormat("batch %d has no samples", batch.sequence()));
   }
-  for (const auto& [handle, watcher] : watchers) watcher(*outcome.estimate);
+  if (tail.ihdst + tail.ins + d.ihdst.size() + d.ins.size() > max_samples_) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "session %s holds %d samples; batch %d would take it past its limit of %d (--max-session-samples)", id_,
+        tail.ihdst + tail.ins, batch.sequence(), max_samples_));
+  }
+  std::vector<TaiTime> ti, tn;
+  for (const IhdstSample& s : d.ihdst) ti.push_back(s.t);
+  for (const InsSample& s : d.ins) tn.push_back(s.t);
+  RETURN_IF_ERROR(CheckOrder(ti, tail.last_ihdst, "batch.ihdst"));
+  RETURN_IF_ERROR(CheckOrder(tn, tail.last_ins, "batch.ins"));
+  const TaiTime first = tail.first ? *tail.first : (ti.empty() ? tn.front() : ti.front());
+  if (time_scale_ == TimeScale::kUtc) {
+    for (const std::vector<TaiTime>* times : {&ti, &tn}) {
+      for (TaiTime t : *times) RETURN_IF_ERROR(CheckNoLeapSecondBetween(first, t));
+    }
+  }
+  for (size_t i = 0; i < d.ihdst.size(); ++i) {
+    absl::StatusOr<EarthOrientation> eo = provider_->At(d.ihdst[i].t, &d.warnings);
+    if (!eo.ok()) {
+      return absl::Status(eo.status().code(), absl::StrFormat("batch.ihdst[%d]: %s", i, eo.status().message()));
+    }
+  }
+  tail.first = first;
+  if (!ti.empty()) tail.last_ihdst = ti.back();
+  if (!tn.empty()) tail.last_ins = tn.back();
+  tail.ihdst += d.ihdst.size();
+  tail.ins += d.ins.size();
+  return d;
+}
+
+absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t generation, const v1::SampleBatch& batch,
+                                   bool want_references, BatchDone done) {
+  if (batch.sequence() == 0) {
+    return absl::InvalidArgumentError("batch.sequence = 0; sequences start at 1 and increase");
+  }
+  auto decoded = std::make_shared<Decoded>();
+  CommitRequest request;
+  {
+    std::lock_guard<std::mutex> session_lock(mu_);
+    if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+    if (finalized_ || finalizing_) {
+      return absl::FailedPreconditionError(absl::StrFormat("session %s is finalised; it takes no more samples", id_));
+    }
+    if (generation != generation_) {
+      return absl::UnavailableError(absl::StrFormat(
+          "session %s: a commit failed after this stream opened; reconnect and resume from the stored sequence", id_));
+    }
+    const uint64_t seq = batch.sequence();
+    if (seq <= accepted_.Highest(stream_id)) {
+      // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
+      request.done = [this, stream_id, done = std::move(done)](const absl::Status& s) {
+        BatchOutcome outcome{.duplicate = true};
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          --in_flight_;
+          idle_.notify_all();
+          outcome.highest_sequence = stored_.Highest(stream_id);
+        }
+        if (s.ok()) {
+          done(std::move(outcome));
+        } else {
+          done(s);
+        }
+      };
+      ++in_flight_;
+    } else {
+      Tail after = accepted_;
+      ASSIGN_OR_RETURN(*decoded, CheckLocked(batch, after));
+      after.highest[stream_id] = seq;
+      accepted_ = after;
+      ++in_flight_;
+      request.write = {.kind = StoreWrite::Kind::kAppendBatch, .session_id = id_, .stream_id = stream_id,
+                       .sequence = seq, .bytes = batch.SerializeAsString()};
+      request.precheck = [this, generation]() -> absl::Status {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+        if (generation != generation_) {
+          return absl::UnavailableError(
+              absl::StrFormat("session %s: an earlier batch failed to commit; reconnect and resume", id_));
+        }
+        return absl::OkStatus();
+      };
+      request.committed = [this, after = std::move(after)](const absl::Status& s) {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (s.ok()) {
+          stored_ = after;
+        } else if (s.code() != absl::StatusCode::kNotFound) {
+          // Forget what was accepted beyond what is stored; open streams must resume.
+          accepted_ = stored_;
+          ++generation_;
+        }
+      };
+      request.done = [this, stream_id, seq, want_references, decoded, done = std::move(done)](const absl::Status& s) {
+        if (!s.ok()) {
+          {
+            std::lock_guard<std::mutex> lock(mu_);
+            --in_flight_;
+            idle_.notify_all();
+          }
+          done(s);
+          return;
+        }
+        std::vector<Watcher> notify;
+        BatchOutcome outcome;
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          outcome = ApplyLocked(stream_id, seq, *decoded, want_references, &notify);
+          --in_flight_;
+          idle_.notify_all();
+        }
+        if (outcome.estimate) {
+          for (const Watcher& w : notify) w(*outcome.estimate);
+        }
+        done(std::move(outcome));
+      };
+    }
+  }
+  queue_->Submit(std::move(request));
+  return absl::OkStatus();
+}
+
+BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded,
+                                        bool want_references, std::vector<Watcher>* notify) {
+  BatchOutcome outcome;
+  for (const std::string& w : decoded.warnings.list()) warnings_.Add(w);
+  const size_t epochs_before = live_->estimator().epochs().size();
+  // Checked before it was stored; the live pass cannot refuse it.
+  for (const InsSample& s : decoded.ins) (void)live_->AddIns(s);
+  for (const IhdstSample& s : decoded.ihdst) (void)live_->AddIhdst(s);
+  applied_[stream_id] = sequence;
+  outcome.highest_sequence = sequence;
+  ++batches_;
+
+  const DecouplingEstimator& estimator = live_->estimator();
+  if (estimator.epochs().empty()) return outcome;
+  absl::StatusOr<Estimate> est = estimator.RunningEstimate();
+  if (!est.ok()) return outcome;
+  // The new epochs' errors at this estimate, into the running statistics.
+  for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
+    const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
+    running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, est->q_x, est->q_y));
+  }
+  if (want_references) {
+    v1::ReferenceColumns refs;
+    for (size_t i = epochs_before; i < estimator.epochs().size(); ++i) {
+      const EstimationEpoch& ep = estimator.epochs()[i];
+      absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{ep.t_ns}, nullptr);
+      refs.add_time_ns(ns.ok() ? *ns : ep.t_ns);
+      const Eigen::Quaterniond q_ns = Canonical(ep.q_a);
+      refs.add_q_ns_w(q_ns.w());
+      refs.add_q_ns_x(q_ns.x());
+      refs.add_q_ns_y(q_ns.y());
+      refs.add_q_ns_z(q_ns.z());
+      const EulerZyx e = EulerFromQuaternion(q_ns);
+      refs.add_roll_deg(e.roll * kRadToDeg);
+      refs.add_pitch_deg(e.pitch * kRadToDeg);
+      refs.add_yaw_deg(e.yaw * kRadToDeg);
+      const Eigen::Quaterniond reference = Canonical(ep.q_a * est->q_x);
+      refs.add_q_ng_reference_w(reference.w());
+      refs.add_q_ng_reference_x(reference.x());
+      refs.add_q_ng_reference_y(reference.y());
+      refs.add_q_ng_reference_z(reference.z());
+    }
+    outcome.references = std::move(refs);
+  }
+  if (batches_ % estimate_every_ != 0) return outcome;
+  v1::RunningEstimate running;
+  running.set_session_id(id_);
+  EstimateToProto(*est, &running);
+  running.mutable_epochs()->set_paired(static_cast<uint32_t>(estimator.epochs().size()));
+  running.mutable_epochs()->set_unpaired(static_cast<uint32_t>(live_->unpaired()));
+  *running.mutable_ame_after_deg() = StatisticsToProto(running_after_.Summarize());
+  running.set_highest_sequence(sequence);
+  running.set_stream_id(stream_id);
+  latest_ = running;
+  outcome.estimate = std::move(running);
+  if (notify != nullptr) {
+    for (const auto& [handle, watcher] : watchers_) notify->push_back(watcher);
+    MaybeSnapshotLocked();
+  }
   return outcome;
+}
+
+store::SessionSnapshot FlightSession::SnapshotLocked() const {
+  store::SessionSnapshot snapshot;
+  v1::Session& s = *snapshot.mutable_session();
+  s.set_session_id(id_);
+  *s.mutable_config() = config_;
+  s.set_ihdst_samples(static_cast<uint32_t>(stored_.ihdst));
+  s.set_ins_samples(static_cast<uint32_t>(stored_.ins));
+  if (latest_) *snapshot.mutable_estimate() = *latest_;
+  for (const auto& [stream, seq] : applied_) (*snapshot.mutable_highest_sequence())[stream] = seq;
+  return snapshot;
+}
+
+// At most once a second a session: the snapshot is what a restart checks its replay against.
+void FlightSession::MaybeSnapshotLocked() {
+  const auto now = std::chrono::steady_clock::now();
+  if (now - last_snapshot_ < kSnapshotEvery) return;
+  last_snapshot_ = now;
+  queue_->Submit({.write = {.kind = StoreWrite::Kind::kSaveSnapshot, .session_id = id_,
+                            .bytes = SnapshotLocked().SerializeAsString()}});
 }
 
 absl::StatusOr<v1::RunningEstimate> FlightSession::Latest() const {
@@ -217,28 +366,93 @@ void FlightSession::RemoveWatcher(int handle) {
   std::erase_if(watchers_, [&](const auto& w) { return w.first == handle; });
 }
 
-absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
+void FlightSession::MarkDeleted(bool deleted) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (summary_) return *summary_;
+  deleted_ = deleted;
+}
+
+absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const {
+  return queue_->store()->ReadBatches(id_, [&](const StoredBatch& b) -> absl::Status {
+    v1::SampleBatch batch;
+    if (!batch.ParseFromString(b.payload)) {
+      return absl::DataLossError(absl::StrFormat("session %s: stored batch %d does not parse", id_, b.sequence));
+    }
+    ASSIGN_OR_RETURN(std::vector<IhdstSample> i, IhdstFromProto(batch.ihdst(), time_scale_, "batch.ihdst", nullptr));
+    ASSIGN_OR_RETURN(std::vector<InsSample> n, InsFromProto(batch.ins(), time_scale_, "batch.ins", nullptr));
+    ihdst->insert(ihdst->end(), i.begin(), i.end());
+    ins->insert(ins->end(), n.begin(), n.end());
+    return absl::OkStatus();
+  });
+}
+
+// Stored samples into a pass, merged in time order on the IHDST clock (as the offline command
+// reads its two files).
+absl::Status FlightSession::FeedStored(FlightAssessment& pass, const std::vector<IhdstSample>& ihdst,
+                                       const std::vector<InsSample>& ins) const {
+  const int64_t offset_ns = std::llround(pass.pairing_offset_s() * 1e9);
+  size_t i = 0, k = 0;
+  while (i < ihdst.size() || k < ins.size()) {
+    if (k < ins.size() && (i == ihdst.size() || ins[k].t.ns + offset_ns <= ihdst[i].t.ns)) {
+      RETURN_IF_ERROR(pass.AddIns(ins[k++]));
+    } else {
+      RETURN_IF_ERROR(pass.AddIhdst(ihdst[i++]));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+    if (summary_) return *summary_;
+    finalizing_ = true;  // no more batches; those in flight are finished first
+    idle_.wait(lock, [&] { return in_flight_ == 0; });
+  }
+  const auto fail = [&](const absl::Status& s) {
+    std::lock_guard<std::mutex> lock(mu_);
+    finalizing_ = false;
+    return s;
+  };
+  std::vector<IhdstSample> ihdst;
+  std::vector<InsSample> ins;
+  if (absl::Status s = ReadStored(&ihdst, &ins); !s.ok()) return fail(s);
   AssessmentOptions one_shot = options_;
   one_shot.refine_running = false;
   std::vector<EpochError> errors;
-  ASSIGN_OR_RETURN(
-      AssessmentResult result,
-      AssessFlight(
-          one_shot, *provider_, [&](FlightAssessment& pass) { return FeedStored(ihdst_, ins_, pass); },
-          [&](const EpochError& e) { errors.push_back(e); }));
-  Warnings merged = warnings_;
-  for (const std::string& w : result.warnings) merged.Add(w);
-  result.warnings = merged.list();
-  v1::AssessmentSummary summary = SummaryToProto(result);
-  summary.set_session_id(id_);
-  summary.set_flight_id(config_.flight_id());
+  absl::StatusOr<AssessmentResult> result = AssessFlight(
+      one_shot, *provider_, [&](FlightAssessment& pass) { return FeedStored(pass, ihdst, ins); },
+      [&](const EpochError& e) { errors.push_back(e); });
+  if (!result.ok()) return fail(result.status());
+  v1::AssessmentSummary summary;
+  store::SessionSnapshot snapshot;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    Warnings merged = warnings_;
+    for (const std::string& w : result->warnings) merged.Add(w);
+    result->warnings = merged.list();
+    summary = SummaryToProto(*result);
+    summary.set_session_id(id_);
+    summary.set_flight_id(config_.flight_id());
+    snapshot = SnapshotLocked();
+  }
+  // The snapshot first (counts for the restarted server), then the summary, which finalises.
+  if (absl::Status s = queue_->CommitAndWait({.kind = StoreWrite::Kind::kSaveSnapshot, .session_id = id_,
+                                              .bytes = snapshot.SerializeAsString()});
+      !s.ok()) {
+    return fail(s);
+  }
+  if (absl::Status s = queue_->CommitAndWait({.kind = StoreWrite::Kind::kSaveSummary, .session_id = id_,
+                                              .bytes = summary.SerializeAsString()});
+      !s.ok()) {
+    return fail(s);
+  }
+  std::lock_guard<std::mutex> lock(mu_);
   summary_ = summary;
   errors_ = std::move(errors);
   finalized_ = true;
-  live_.reset();  // the live pass is no longer needed
-  StartLivePass();
+  finalizing_ = false;
+  StartLivePass();  // the live pass is no longer needed: release its epochs
   return summary;
 }
 
@@ -248,10 +462,26 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Summary() const {
   return *summary_;
 }
 
-absl::StatusOr<std::vector<EpochError>> FlightSession::AttitudeErrors() const {
+absl::StatusOr<std::vector<EpochError>> FlightSession::AttitudeErrors() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!summary_) return absl::FailedPreconditionError(absl::StrFormat("session %s is not finalised", id_));
+    if (errors_) return *errors_;
+  }
+  // A session finalised before a restart: assessed again from its stored samples, the same way.
+  std::vector<IhdstSample> ihdst;
+  std::vector<InsSample> ins;
+  RETURN_IF_ERROR(ReadStored(&ihdst, &ins));
+  AssessmentOptions one_shot = options_;
+  one_shot.refine_running = false;
+  std::vector<EpochError> errors;
+  RETURN_IF_ERROR(AssessFlight(
+                      one_shot, *provider_, [&](FlightAssessment& pass) { return FeedStored(pass, ihdst, ins); },
+                      [&](const EpochError& e) { errors.push_back(e); })
+                      .status());
   std::lock_guard<std::mutex> lock(mu_);
-  if (!summary_) return absl::FailedPreconditionError(absl::StrFormat("session %s is not finalised", id_));
-  return errors_;
+  errors_ = errors;
+  return errors;
 }
 
 }  // namespace starref

@@ -1,12 +1,20 @@
-// flight_session.h — one flight's live state in the server: its configuration, every sample it
-// was given (so that the final assessment is exactly the offline one, time-offset re-pairing
-// included), a live pass of the core pipeline for running estimates, and the summary once
-// finalised. Thread-safe: every method takes the session's lock.
+// flight_session.h — one flight's live state in the server: its configuration, what it has
+// accepted and what its store holds, a live pass of the core pipeline for running estimates, and
+// the summary once finalised. The samples themselves live in the store (so that the final
+// assessment, time-offset re-pairing included, reads back exactly what was acknowledged).
+//
+// A batch goes Submit (checked against what the session accepted so far, decoded) → the commit
+// queue (durable) → Apply (the live pass; the acknowledgement). If a commit fails, the session
+// forgets what it had accepted beyond what is stored, and the streams that were open must
+// reconnect and resume from the stored sequence. Thread-safe.
 #ifndef STARREF_SERVER_FLIGHT_SESSION_H_
 #define STARREF_SERVER_FLIGHT_SESSION_H_
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -16,56 +24,105 @@
 #include "absl/status/statusor.h"
 #include "core/flight_assessment.h"
 #include "proto/translation.h"
+#include "server/commit_queue.h"
+#include "starref/store/snapshot.pb.h"
 #include "starref/v1/starref.pb.h"
 
 namespace starref {
 
 struct BatchOutcome {
-  uint64_t highest_sequence = 0;
+  uint64_t highest_sequence = 0;                 // the stream's highest stored batch
   bool duplicate = false;                        // already held: acknowledged, not applied again
   std::optional<v1::RunningEstimate> estimate;   // when the cadence says so
   std::optional<v1::ReferenceColumns> references;
 };
 
+// What a stream learns when it opens: where to resume, and the session's generation (which a
+// failed commit advances, so that streams opened before it stop).
+struct StreamAttachment {
+  uint64_t highest_sequence = 0;
+  uint64_t generation = 0;
+};
+
 class FlightSession {
  public:
-  // Validates the configuration; errors name the field.
-  // `max_samples` bounds what the session holds (IHDST and INS together; 48–64 bytes each).
+  // Validates the configuration; errors name the field. The session is not stored yet: the
+  // registry commits it. `max_samples` bounds what the session holds (IHDST and INS together).
   static absl::StatusOr<std::unique_ptr<FlightSession>> Create(std::string id, const v1::SessionConfig& config,
-                                                               const EopTable* server_table,
+                                                               const EopTable* server_table, CommitQueue* queue,
                                                                size_t max_samples = kDefaultMaxSamples);
+  // A stored session, as it was: a finalised one from its summary, an active one by replaying
+  // its stored batches through the live pass (exactly the estimate it had).
+  static absl::StatusOr<std::unique_ptr<FlightSession>> Restore(const StoredSession& stored,
+                                                                const EopTable* server_table, CommitQueue* queue,
+                                                                size_t max_samples = kDefaultMaxSamples);
   static constexpr size_t kDefaultMaxSamples = 20'000'000;  // a 10 h flight at 400 Hz + 25 Hz
 
   const std::string& id() const { return id_; }
+  const v1::SessionConfig& config() const { return config_; }
   v1::Session Describe() const;
 
-  // Applies a batch as a whole or not at all: every sample is checked (fields, order against
-  // what the session holds, Earth orientation) before anything changes. A batch whose sequence
-  // is not above the highest held is acknowledged and ignored. FailedPrecondition once finalised.
-  absl::StatusOr<BatchOutcome> AddBatch(const v1::SampleBatch& batch, bool want_references);
+  StreamAttachment Attach(const std::string& stream_id) const;
 
-  uint64_t highest_sequence() const;
+  // Checks a batch as a whole — every sample's fields, order against what the session accepted,
+  // Earth orientation — and, if good, queues it for commit; `done` is then called once, from the
+  // commit queue's completion thread, after the batch is durable and applied (or with the
+  // commit's error). A batch whose sequence is not above the stream's highest is acknowledged
+  // and not applied again. Errors returned here leave the session unchanged.
+  using BatchDone = std::function<void(absl::StatusOr<BatchOutcome>)>;
+  absl::Status Submit(const std::string& stream_id, uint64_t generation, const v1::SampleBatch& batch,
+                      bool want_references, BatchDone done);
+
   // The latest running estimate; FailedPrecondition before any epoch was paired.
   absl::StatusOr<v1::RunningEstimate> Latest() const;
 
-  // Called with every new running estimate (from the thread that added the batch). Returns a
-  // handle for RemoveWatcher.
+  // Called with every new running estimate (from the completion thread). Returns a handle for
+  // RemoveWatcher.
   using Watcher = std::function<void(const v1::RunningEstimate&)>;
   int AddWatcher(Watcher watcher);
   void RemoveWatcher(int handle);
 
-  // Ends ingest and assesses the flight over every sample held (idempotent).
+  // Ends ingest: waits for the batches in flight, assesses the flight over every stored sample
+  // and stores the summary (idempotent).
   absl::StatusOr<v1::AssessmentSummary> Finalize();
   // FailedPrecondition until finalised.
   absl::StatusOr<v1::AssessmentSummary> Summary() const;
-  absl::StatusOr<std::vector<EpochError>> AttitudeErrors() const;
+  absl::StatusOr<std::vector<EpochError>> AttitudeErrors();
   TimeScale time_scale() const { return time_scale_; }
 
+  // The registry deletes it: nothing more is accepted (NOT_FOUND) and queued batches are dropped.
+  // False again if the deletion could not be committed.
+  void MarkDeleted(bool deleted);
+
  private:
+  // What the session has taken in, per kind and per stream: the base of the next batch's checks.
+  struct Tail {
+    std::optional<TaiTime> first, last_ihdst, last_ins;
+    size_t ihdst = 0, ins = 0;
+    std::map<std::string, uint64_t> highest;  // per stream
+    uint64_t Highest(const std::string& stream) const;
+  };
+  struct Decoded {
+    std::vector<IhdstSample> ihdst;
+    std::vector<InsSample> ins;
+    Warnings warnings;
+  };
+
   FlightSession() = default;
   void StartLivePass();
+  // The checks of Submit against `tail`; advances it on success.
+  absl::StatusOr<Decoded> CheckLocked(const v1::SampleBatch& batch, Tail& tail) const;
+  BatchOutcome ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded, bool want_references,
+                           std::vector<Watcher>* notify);
+  void MaybeSnapshotLocked();
+  store::SessionSnapshot SnapshotLocked() const;
+  absl::Status FeedStored(FlightAssessment& pass, const std::vector<IhdstSample>& ihdst,
+                          const std::vector<InsSample>& ins) const;
+  absl::Status ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const;
 
   mutable std::mutex mu_;
+  std::condition_variable idle_;  // no batch in flight
+  CommitQueue* queue_ = nullptr;
   std::string id_;
   v1::SessionConfig config_;
   AssessmentOptions options_;
@@ -74,20 +131,24 @@ class FlightSession {
   std::optional<EarthOrientationProvider> provider_;
   uint32_t estimate_every_ = 1;
   size_t max_samples_ = kDefaultMaxSamples;
-  std::vector<IhdstSample> ihdst_;
-  std::vector<InsSample> ins_;
-  uint64_t highest_sequence_ = 0;
+
+  Tail accepted_, stored_;
+  uint64_t generation_ = 0;
+  size_t in_flight_ = 0;
+  std::map<std::string, uint64_t> applied_;  // per stream
   uint64_t batches_ = 0;
   Warnings warnings_;
   std::unique_ptr<FlightAssessment> live_;
   std::optional<v1::RunningEstimate> latest_;
   RunningAttitudeErrorStatistics running_after_;  // AME of each epoch at the estimate when it arrived
   size_t errors_seen_ = 0;
+  std::chrono::steady_clock::time_point last_snapshot_{};
   std::vector<std::pair<int, Watcher>> watchers_;
   int next_watcher_ = 1;
-  bool finalized_ = false;
+  bool finalizing_ = false, finalized_ = false, deleted_ = false;
   std::optional<v1::AssessmentSummary> summary_;
-  std::vector<EpochError> errors_;
+  std::optional<v1::Session> final_description_;
+  std::optional<std::vector<EpochError>> errors_;
 };
 
 }  // namespace starref

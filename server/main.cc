@@ -1,13 +1,15 @@
 // starref-server — the starref service (DESIGN §8–9).
 //
-//   starref-server --listen ADDR --data-dir DIR [--eop FILE] [--max-sessions N]
-//                  [--max-batch-samples N] [--max-session-samples N] [--max-message-bytes N]
-//                  [--shutdown-grace-s S]
+//   starref-server --listen ADDR --data-dir DIR [--eop FILE] [--store sqlite|memory]
+//                  [--sync full|normal] [--max-store-mb N] [--recovery-threads N]
+//                  [--max-sessions N] [--max-batch-samples N] [--max-session-samples N]
+//                  [--max-message-bytes N] [--shutdown-grace-s S]
 //
-// Sessions live in memory in this version (durability comes with the storage issue); --data-dir
-// is created and reserved for the store. Prints "starref-server listening on HOST:PORT" on stderr
-// once it accepts calls (with port 0, the port chosen). SIGTERM or SIGINT: stops accepting calls,
-// lets running ones end within the grace period, then cancels the rest.
+// Sessions are kept in DIR/starref.db (SQLite, WAL); a batch is acknowledged once its
+// transaction is committed. At start-up every stored session is recovered before the server
+// listens. Prints "starref-server listening on HOST:PORT" on stderr once it accepts calls (with
+// port 0, the port chosen). SIGTERM or SIGINT: stops accepting calls, lets running ones end
+// within the grace period, cancels the rest, commits what is queued, and exits.
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -23,12 +25,21 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "server/commit_queue.h"
 #include "server/flight_session.h"
+#include "server/memory_store.h"
 #include "server/service.h"
 #include "server/session_registry.h"
+#include "server/sqlite_store.h"
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PORT (port 0: any free port)");
 ABSL_FLAG(std::string, data_dir, "", "directory for the server's store (created if missing)");
+ABSL_FLAG(std::string, store, "sqlite", "sqlite (DIR/starref.db, durable) or memory (sessions end with the process)");
+ABSL_FLAG(std::string, sync, "full",
+          "full: fsync at every commit (an acknowledged batch survives a power cut); normal: survives a crash of "
+          "the server but not of the machine, faster");
+ABSL_FLAG(uint64_t, max_store_mb, 0, "largest the database may grow, MiB (0: as large as the disk allows)");
+ABSL_FLAG(int32_t, recovery_threads, 2, "threads that replay stored sessions at start-up");
 ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A) for sessions without their own");
 ABSL_FLAG(uint32_t, max_sessions, 1000, "most sessions held at once");
 ABSL_FLAG(uint64_t, max_session_samples, starref::FlightSession::kDefaultMaxSamples,
@@ -81,8 +92,32 @@ int main(int argc, char** argv) {
     if (!loaded.ok()) return Fail(std::string(loaded.status().message()));
     table = std::move(*loaded);
   }
-  starref::SessionRegistry registry(absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr,
+
+  std::unique_ptr<starref::SessionStore> store;
+  const std::string store_kind = absl::GetFlag(FLAGS_store);
+  const std::string sync = absl::GetFlag(FLAGS_sync);
+  if (sync != "full" && sync != "normal") return Fail(absl::StrFormat("--sync %s: must be full or normal", sync));
+  if (store_kind == "sqlite") {
+    absl::StatusOr<std::unique_ptr<starref::SqliteSessionStore>> opened = starref::SqliteSessionStore::Open(
+        data_dir, {.sync = sync == "full" ? starref::StoreSync::kFull : starref::StoreSync::kNormal,
+                   .max_bytes = absl::GetFlag(FLAGS_max_store_mb) << 20});
+    if (!opened.ok()) return Fail(std::string(opened.status().message()));
+    store = std::move(*opened);
+  } else if (store_kind == "memory") {
+    store = std::make_unique<starref::MemorySessionStore>();
+  } else {
+    return Fail(absl::StrFormat("--store %s: must be sqlite or memory", store_kind));
+  }
+  starref::CommitQueue queue(store.get());
+  starref::SessionRegistry registry(&queue, absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr,
                                     absl::GetFlag(FLAGS_max_session_samples));
+  absl::StatusOr<starref::RecoveryReport> recovered = registry.Recover(std::max(1, absl::GetFlag(FLAGS_recovery_threads)));
+  if (!recovered.ok()) return Fail(absl::StrFormat("recovery failed: %s", recovered.status().message()));
+  std::fprintf(stderr, "%s", absl::StrFormat("starref-server: store %s; recovered %d sessions (%d active, %d finalised, "
+                                             "%d samples replayed) in %.3f s\n",
+                                             store->Describe(), recovered->sessions, recovered->active,
+                                             recovered->finalized, recovered->samples, recovered->seconds)
+                                 .c_str());
   starref::StarrefServiceImpl service(&registry, {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples)},
                                       table ? &*table : nullptr);
 
@@ -115,6 +150,7 @@ int main(int argc, char** argv) {
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(grace * 1000)));
   server->Wait();
+  queue.Flush();
   std::fprintf(stderr, "starref-server: stopped\n");
   return 0;
 }

@@ -21,9 +21,15 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const absl::Sta
   return reactor;
 }
 
-// Responses a stream may hold before it stops reading requests.
+// Batches a stream may have in the commit queue, and responses it may hold, before it stops
+// reading requests (flow control then holds the client).
+constexpr size_t kMaxInFlightBatches = 64;
 constexpr size_t kMaxQueuedResponses = 8;
 
+// Reads batches, hands each to the session (checked there, then committed and applied by the
+// commit queue), and writes what comes back. The read of the next batch does not wait for the
+// commit of the last. Finish waits until every batch handed over has come back, so the reactor
+// outlives its callbacks.
 class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse> {
  public:
   explicit StreamSamplesReactor(StarrefServiceImpl* service) : service_(service) { StartRead(&request_); }
@@ -31,21 +37,27 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   void OnReadDone(bool ok) override {
     if (!ok) {  // the client has finished sending
       std::lock_guard<std::mutex> lock(mu_);
+      reading_ = false;
       reads_done_ = true;
       MaybeFinishLocked(grpc::Status::OK);
       return;
     }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (pending_finish_) {  // ending (a failed commit, a cancel): what still arrives is not taken
+        reading_ = false;
+        MaybeFinishLocked(*pending_finish_);
+        return;
+      }
+    }
     const absl::Status status = Handle();
     std::lock_guard<std::mutex> lock(mu_);
+    reading_ = false;
     if (!status.ok()) {
       MaybeFinishLocked(ToGrpcStatus(status));
       return;
     }
-    if (queue_.size() < kMaxQueuedResponses) {
-      StartRead(&request_);
-    } else {
-      read_paused_ = true;
-    }
+    MaybeReadLocked();
   }
 
   void OnWriteDone(bool ok) override {
@@ -53,24 +65,23 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     writing_ = false;
     if (!ok || cancelled_) {
       if (!pending_finish_) pending_finish_ = grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading");
-      FinishOnceLocked(*pending_finish_);
+      queue_.clear();
+      MaybeFinishLocked(*pending_finish_);
       return;
     }
     queue_.pop_front();
     WriteNextLocked();
-    if (read_paused_ && queue_.size() < kMaxQueuedResponses && !pending_finish_) {
-      read_paused_ = false;
-      StartRead(&request_);
-    }
-    if (pending_finish_ && queue_.empty()) FinishOnceLocked(*pending_finish_);
+    MaybeReadLocked();
+    if (pending_finish_) MaybeFinishLocked(*pending_finish_);
   }
 
-  // A cancelled call still needs its Finish: at once, or when the outstanding write fails.
+  // A cancelled call still needs its Finish: once no write and no batch is outstanding.
   void OnCancel() override {
     std::lock_guard<std::mutex> lock(mu_);
     cancelled_ = true;
     if (!pending_finish_) pending_finish_ = grpc::Status::CANCELLED;
-    if (!writing_) FinishOnceLocked(*pending_finish_);
+    if (!writing_) queue_.clear();
+    MaybeFinishLocked(*pending_finish_);
   }
 
   void OnDone() override { delete this; }
@@ -81,9 +92,13 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
       ASSIGN_OR_RETURN(session_, service_->registry()->Get(request_.open().session_id()));
       send_references_ = request_.open().send_references();
+      stream_id_ = request_.open().stream_id();
+      const StreamAttachment attachment = session_->Attach(stream_id_);
+      generation_ = attachment.generation;
       v1::StreamSamplesResponse ack;
-      ack.mutable_ack()->set_highest_sequence(session_->highest_sequence());
-      Enqueue(std::move(ack));
+      ack.mutable_ack()->set_highest_sequence(attachment.highest_sequence);
+      std::lock_guard<std::mutex> lock(mu_);
+      EnqueueLocked(std::move(ack));
       return absl::OkStatus();
     }
     if (!request_.has_batch()) return absl::InvalidArgumentError("request has neither open nor batch");
@@ -95,25 +110,59 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
           "batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)", batch.sequence(), n,
           service_->limits().max_batch_samples));
     }
-    ASSIGN_OR_RETURN(BatchOutcome outcome, session_->AddBatch(batch, send_references_));
-    v1::StreamSamplesResponse ack;
-    ack.mutable_ack()->set_highest_sequence(outcome.highest_sequence);
-    Enqueue(std::move(ack));
-    if (outcome.references && outcome.references->time_ns_size() > 0) {
-      v1::StreamSamplesResponse r;
-      *r.mutable_references() = std::move(*outcome.references);
-      Enqueue(std::move(r));
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      ++in_flight_;
     }
-    if (outcome.estimate) {
-      v1::StreamSamplesResponse r;
-      *r.mutable_estimate() = std::move(*outcome.estimate);
-      Enqueue(std::move(r));
+    const absl::Status submitted = session_->Submit(
+        stream_id_, generation_, batch, send_references_,
+        [this](absl::StatusOr<BatchOutcome> outcome) { OnBatchDone(std::move(outcome)); });
+    if (!submitted.ok()) {
+      std::lock_guard<std::mutex> lock(mu_);
+      --in_flight_;
     }
-    return absl::OkStatus();
+    return submitted;
   }
 
-  void Enqueue(v1::StreamSamplesResponse response) {
+  // From the commit queue's completion thread.
+  void OnBatchDone(absl::StatusOr<BatchOutcome> outcome) {
     std::lock_guard<std::mutex> lock(mu_);
+    --in_flight_;
+    if (!outcome.ok()) {
+      MaybeFinishLocked(ToGrpcStatus(outcome.status()));
+      return;
+    }
+    {
+      AckLocked(outcome->highest_sequence);
+      if (outcome->references && outcome->references->time_ns_size() > 0) {
+        v1::StreamSamplesResponse r;
+        *r.mutable_references() = std::move(*outcome->references);
+        EnqueueLocked(std::move(r));
+      }
+      if (outcome->estimate) {
+        v1::StreamSamplesResponse r;
+        *r.mutable_estimate() = std::move(*outcome->estimate);
+        EnqueueLocked(std::move(r));
+      }
+    }
+    MaybeReadLocked();
+    if (pending_finish_) MaybeFinishLocked(*pending_finish_);
+  }
+
+  // Acks are cumulative: one still waiting behind the write in progress is raised, not repeated
+  // (under load a single write then acknowledges many batches).
+  void AckLocked(uint64_t highest) {
+    if (queue_.size() > 1 && queue_.back().has_ack()) {
+      queue_.back().mutable_ack()->set_highest_sequence(std::max(queue_.back().ack().highest_sequence(), highest));
+      return;
+    }
+    v1::StreamSamplesResponse ack;
+    ack.mutable_ack()->set_highest_sequence(highest);
+    EnqueueLocked(std::move(ack));
+  }
+
+  void EnqueueLocked(v1::StreamSamplesResponse response) {
+    if (finished_ || cancelled_) return;
     queue_.push_back(std::move(response));
     WriteNextLocked();
   }
@@ -124,10 +173,20 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     StartWrite(&queue_.front());
   }
 
-  // Finishes once every queued response is written (a write may not be outstanding at Finish).
+  // One read outstanding at most, none once the stream is ending or while it is full.
+  void MaybeReadLocked() {
+    if (reading_ || reads_done_ || pending_finish_ || finished_) return;
+    if (in_flight_ >= kMaxInFlightBatches || queue_.size() >= kMaxQueuedResponses) return;
+    reading_ = true;
+    StartRead(&request_);
+  }
+
+  // Finishes once no batch is in the commit queue (its callback would outlive the reactor) and
+  // every queued response is written (a write may not be outstanding at Finish). An outstanding
+  // read is allowed: it ends with ok = false, and OnDone waits for it.
   void MaybeFinishLocked(const grpc::Status& status) {
     if (!pending_finish_) pending_finish_ = status;
-    if (!writing_ && queue_.empty()) FinishOnceLocked(*pending_finish_);
+    if (!writing_ && queue_.empty() && in_flight_ == 0) FinishOnceLocked(*pending_finish_);
   }
 
   void FinishOnceLocked(const grpc::Status& status) {
@@ -138,11 +197,15 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   StarrefServiceImpl* service_;
   std::shared_ptr<FlightSession> session_;
+  std::string stream_id_;
+  uint64_t generation_ = 0;
   bool send_references_ = false;
   v1::StreamSamplesRequest request_;
   std::mutex mu_;
   std::deque<v1::StreamSamplesResponse> queue_;
-  bool writing_ = false, read_paused_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
+  size_t in_flight_ = 0;
+  bool reading_ = true;  // the constructor's read
+  bool writing_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
   std::optional<grpc::Status> pending_finish_;
 };
 

@@ -1,4 +1,6 @@
-// session_registry.h — the server's sessions by id, with a limit on how many may exist.
+// session_registry.h — the server's sessions by id, with a limit on how many may exist. Creating
+// and deleting a session is committed to the store before it is answered; Recover brings back
+// every stored session at start-up.
 #ifndef STARREF_SERVER_SESSION_REGISTRY_H_
 #define STARREF_SERVER_SESSION_REGISTRY_H_
 
@@ -9,17 +11,29 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "server/commit_queue.h"
 #include "server/flight_session.h"
 
 namespace starref {
 
+struct RecoveryReport {
+  size_t sessions = 0, active = 0, finalized = 0;
+  uint64_t samples = 0;  // replayed into active sessions
+  double seconds = 0;
+};
+
 class SessionRegistry {
  public:
-  SessionRegistry(size_t max_sessions, const EopTable* server_table,
+  SessionRegistry(CommitQueue* queue, size_t max_sessions, const EopTable* server_table,
                   size_t max_session_samples = FlightSession::kDefaultMaxSamples)
-      : max_sessions_(max_sessions), server_table_(server_table), max_session_samples_(max_session_samples) {}
+      : queue_(queue), max_sessions_(max_sessions), server_table_(server_table), max_session_samples_(max_session_samples) {}
 
-  // RESOURCE_EXHAUSTED at the limit; INVALID_ARGUMENT for a bad configuration.
+  // Every stored session, replayed on `threads` threads. An error names the session and the
+  // store: the server then refuses to start rather than serve a partial state.
+  absl::StatusOr<RecoveryReport> Recover(int threads);
+
+  // RESOURCE_EXHAUSTED at the limit; INVALID_ARGUMENT for a bad configuration; the store's
+  // error if the commit fails.
   absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config);
   // NOT_FOUND naming the id.
   absl::StatusOr<std::shared_ptr<FlightSession>> Get(const std::string& id) const;
@@ -27,12 +41,16 @@ class SessionRegistry {
   // Sessions in id order after `after` (exclusive), at most `limit`.
   std::vector<std::shared_ptr<FlightSession>> List(const std::string& after, size_t limit) const;
 
+  CommitQueue* queue() const { return queue_; }
+
  private:
+  CommitQueue* queue_;
   mutable std::mutex mu_;
   size_t max_sessions_;
   const EopTable* server_table_;
   size_t max_session_samples_;
   std::map<std::string, std::shared_ptr<FlightSession>> sessions_;
+  size_t creating_ = 0;  // created, not yet committed
   uint64_t counter_ = 0;
 };
 

@@ -1,6 +1,7 @@
 // The service on an in-process channel: the translation and session plumbing give the core's own
 // numbers, batches are atomic, and statuses are precise. (tests/service_test.py covers the real
 // server process on loopback.)
+#include <future>
 #include <memory>
 #include <thread>
 
@@ -9,6 +10,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "proto/translation.h"
+#include "server/memory_store.h"
 #include "server/service.h"
 #include "server/session_registry.h"
 #include "tests/matchers.h"
@@ -88,7 +90,9 @@ class InProcessService : public ::testing::Test {
     return c;
   }
 
-  SessionRegistry registry_{10, nullptr};
+  MemorySessionStore store_;
+  CommitQueue queue_{&store_};
+  SessionRegistry registry_{&queue_, 10, nullptr};
   StarrefServiceImpl service_{&registry_, {.max_batch_samples = 1000}, nullptr};
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<v1::StarrefService::Stub> stub_;
@@ -161,22 +165,34 @@ TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
   const v1::Session after = (*registry_.Get(id))->Describe();
   EXPECT_EQ(after.ins_samples(), before.ins_samples());
   EXPECT_EQ(after.epochs().paired(), before.epochs().paired());
-  EXPECT_EQ((*registry_.Get(id))->highest_sequence(), 2u);
+  EXPECT_EQ((*registry_.Get(id))->Attach("").highest_sequence, 2u);
   // The good batch then goes in.
   responses.clear();
   EXPECT_TRUE(Stream(id, {batches[2]}, &responses).ok());
-  EXPECT_EQ((*registry_.Get(id))->highest_sequence(), 3u);
+  EXPECT_EQ((*registry_.Get(id))->Attach("").highest_sequence, 3u);
+}
+
+// Submit, then wait for the commit queue to apply it.
+absl::StatusOr<BatchOutcome> SubmitAndWait(FlightSession& session, const v1::SampleBatch& batch) {
+  std::promise<absl::StatusOr<BatchOutcome>> promise;
+  const absl::Status submitted = session.Submit("", session.Attach("").generation, batch, false,
+                                                [&](absl::StatusOr<BatchOutcome> o) { promise.set_value(std::move(o)); });
+  if (!submitted.ok()) return submitted;
+  return promise.get_future().get();
 }
 
 TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
-  auto session = *FlightSession::Create("small", TaiConfig(), nullptr, /*max_samples=*/250);
+  MemorySessionStore store;
+  CommitQueue queue(&store);
+  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "small"}).ok());
+  auto session = *FlightSession::Create("small", TaiConfig(), nullptr, &queue, /*max_samples=*/250);
   const std::vector<v1::SampleBatch> batches = Batches(100);
-  EXPECT_TRUE(session->AddBatch(batches[0], false).ok());
-  EXPECT_TRUE(session->AddBatch(batches[1], false).ok());
-  const absl::StatusOr<BatchOutcome> third = session->AddBatch(batches[2], false);
+  EXPECT_TRUE(SubmitAndWait(*session, batches[0]).ok());
+  EXPECT_TRUE(SubmitAndWait(*session, batches[1]).ok());
+  const absl::StatusOr<BatchOutcome> third = SubmitAndWait(*session, batches[2]);
   EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(third.status().message().find("limit of 250"), absl::string_view::npos);
-  EXPECT_EQ(session->highest_sequence(), 2u);
+  EXPECT_EQ(session->Attach("").highest_sequence, 2u);
   EXPECT_EQ(session->Describe().ins_samples() + session->Describe().ihdst_samples(), 200u);
 }
 

@@ -1,0 +1,144 @@
+"""Shared by the integration tests: stubs generated from the proto, the real server as a process,
+the real client, and the bundled flights.
+
+Imported by scripts called as  SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR [unittest args].
+"""
+import csv
+import gzip
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+
+BUILD, SOURCE, SCRATCH = sys.argv[1:4]
+STARREF = os.path.join(BUILD, "client", "starref")
+SERVER = os.path.join(BUILD, "server", "starref-server")
+DATA = os.path.join(SOURCE, "tests", "data")
+EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
+
+os.makedirs(os.path.join(SCRATCH, "py"), exist_ok=True)
+subprocess.run(["/usr/bin/protoc", "-I", os.path.join(SOURCE, "proto"), "--python_out", os.path.join(SCRATCH, "py"),
+                "--grpc_python_out", os.path.join(SCRATCH, "py"),
+                "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin",
+                os.path.join(SOURCE, "proto", "starref", "v1", "starref.proto")], check=True)
+sys.path.insert(0, os.path.join(SCRATCH, "py"))
+import grpc  # noqa: E402
+from starref.v1 import starref_pb2 as pb  # noqa: E402
+from starref.v1 import starref_pb2_grpc as pb_grpc  # noqa: E402
+
+
+def flight(name):
+    out = os.path.join(SCRATCH, "flights", name)
+    if not os.path.exists(os.path.join(out, "ins.csv")):
+        os.makedirs(out, exist_ok=True)
+        for f in ("ihdst.csv", "ins.csv"):
+            with gzip.open(os.path.join(DATA, "flights", name, f + ".gz"), "rb") as src, open(os.path.join(out, f), "wb") as dst:
+                shutil.copyfileobj(src, dst)
+    return os.path.join(out, "ihdst.csv"), os.path.join(out, "ins.csv")
+
+
+def simulated(name, *args):
+    out = os.path.join(SCRATCH, "sim", name)
+    subprocess.run([STARREF, "simulate", "--out", out, "--eop", EOP, *args], check=True, capture_output=True)
+    return os.path.join(out, "ihdst.csv"), os.path.join(out, "ins.csv")
+
+
+class Server:
+    """starref-server on 127.0.0.1. `data` reuses a data directory (a restart); `port` 0 picks one."""
+
+    def __init__(self, *extra, data=None, port=0, wait=True):
+        self.data = data or os.path.join(SCRATCH, "data-%d-%d" % (os.getpid(), id(self)))
+        self.log = []
+        self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:%d" % port, "--data-dir", self.data, "--eop", EOP,
+                                      *extra], stderr=subprocess.PIPE, text=True)
+        self.address = None
+        if not wait:
+            return
+        for line in self.proc.stderr:
+            self.log.append(line)
+            m = re.search(r"listening on ([0-9.]+:\d+)", line)
+            if m:
+                self.address = m.group(1)
+                break
+        if self.address is None:
+            self.proc.kill()
+            self.proc.wait()
+            raise RuntimeError("server did not start: " + "".join(self.log))
+        # Keep reading stderr so that the server never blocks on a full pipe.
+        self.reader = threading.Thread(target=lambda: self.log.extend(self.proc.stderr), daemon=True)
+        self.reader.start()
+        self.channel = grpc.insecure_channel(self.address)
+        self.stub = pb_grpc.StarrefServiceStub(self.channel)
+
+    @property
+    def port(self):
+        return int(self.address.rsplit(":", 1)[1])
+
+    def failure(self, timeout=30):
+        """For a server expected to refuse to start: its exit code and what it printed."""
+        out = self.proc.stderr.read()
+        return self.proc.wait(timeout=timeout), out
+
+    def stop(self):
+        self.channel.close()
+        self.proc.terminate()
+        code = self.proc.wait(timeout=30)
+        self.reader.join(timeout=5)
+        return code
+
+    def kill(self):
+        self.channel.close()
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(timeout=30)
+        self.reader.join(timeout=5)
+
+
+def cli(*args, check=True):
+    r = subprocess.run([STARREF, *args], capture_output=True, text=True, timeout=300)
+    if check and r.returncode != 0:
+        raise AssertionError(f"starref {args[0]} failed: {r.stderr}")
+    return r
+
+
+def without_ids(summary):
+    return {k: v for k, v in summary.items() if k not in ("session_id", "flight_id")}
+
+
+def read_batches(ihdst_path, ins_path, per_batch=500):
+    """The files as packed-column batches (what any client in any language would build)."""
+    def rows(path):
+        with open(path) as f:
+            return list(csv.DictReader(line for line in f if not line.startswith("#")))
+    ihdst, ins = rows(ihdst_path), rows(ins_path)
+    def ns(text):  # exact decimal seconds → nanoseconds, as the C++ reader does
+        whole, _, frac = text.partition(".")
+        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+    batches, seq = [], 0
+    for start in range(0, max(len(ihdst), len(ins) // 4 + 1), per_batch):
+        seq += 1
+        b = pb.SampleBatch(sequence=seq)
+        for r in ihdst[start:start + per_batch]:
+            b.ihdst.time_ns.append(ns(r["time"]))
+            b.ihdst.q_is_w.append(float(r["qw"])); b.ihdst.q_is_x.append(float(r["qx"]))
+            b.ihdst.q_is_y.append(float(r["qy"])); b.ihdst.q_is_z.append(float(r["qz"]))
+        for r in ins[start * 4:(start + per_batch) * 4]:
+            b.ins.time_ns.append(ns(r["time"]))
+            b.ins.lat_deg.append(float(r["lat_deg"])); b.ins.lon_deg.append(float(r["lon_deg"]))
+            b.ins.alt_m.append(float(r["alt_m"]))
+            b.ins.roll_deg.append(float(r["roll_deg"])); b.ins.pitch_deg.append(float(r["pitch_deg"]))
+            b.ins.yaw_deg.append(float(r["yaw_deg"]))
+        batches.append(b)
+    return batches
+
+
+def stream(stub, session_id, batches, references=False):
+    def requests():
+        yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=session_id, send_references=references))
+        for b in batches:
+            yield pb.StreamSamplesRequest(batch=b)
+    return list(stub.StreamSamples(requests(), timeout=120))
+
+
