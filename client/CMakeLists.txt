@@ -13,7 +13,7 @@ add_library(starref_client_lib
 )
 target_include_directories(starref_client_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_client_lib
-  PUBLIC starref_core starref_translation starref_proto gRPC::grpc++ absl::status absl::statusor absl::strings
+  PUBLIC starref_core starref_translation starref_proto gRPC::grpc++ absl::status absl::statusor absl::strings absl::time
   PRIVATE absl::str_format absl::flags)
 
 add_executable(starref main.cc)

@@ -37,7 +37,9 @@ ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude e
 // remote commands
 ABSL_FLAG(std::string, server, "", "submit, stream, sessions, summary, errors: the server's HOST:PORT");
 ABSL_FLAG(std::string, flight_id, "", "submit, stream: the flight's name");
-ABSL_FLAG(std::string, session, "", "summary, errors: the session id");
+ABSL_FLAG(std::string, session, "", "summary, errors: the session id; submit, stream: resume this session");
+ABSL_FLAG(double, retry_for, 0,
+          "submit, stream: ride through server restarts and broken links, each outage up to this many seconds");
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
 ABSL_FLAG(uint32_t, batch_samples, 0, "submit, stream: samples a batch (0: 2000 for submit, 250 for stream)");
 // simulate
@@ -67,7 +69,8 @@ constexpr char kUsage[] =
     "  estimate --ihdst F --ins F         the attitude assessment; summary JSON on stdout\n"
     "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n"
     "  submit --server ADDR --ihdst F --ins F            the assessment through a server\n"
-    "  stream --server ADDR --ihdst F --ins F [--rate X] live replay, a JSON line per running estimate\n"
+    "  stream --server ADDR --ihdst F --ins F [--rate X] [--retry-for S] [--session ID]\n"
+    "                                     live replay, a JSON line per running estimate\n"
     "  sessions list|get ID|delete ID --server ADDR\n"
     "  summary --session ID --server ADDR\n"
     "  errors --session ID --server ADDR --out F\n\n"
@@ -188,6 +191,10 @@ absl::Status SubmitOrStreamCommand(bool stream) {
   if (!(f.rate >= 0) || !std::isfinite(f.rate)) return absl::InvalidArgumentError("--rate must be 0 or positive");
   f.batch_samples = absl::GetFlag(FLAGS_batch_samples);
   f.print_estimates = stream;
+  f.session_id = absl::GetFlag(FLAGS_session);
+  const double retry_for = absl::GetFlag(FLAGS_retry_for);
+  if (!(retry_for >= 0) || !std::isfinite(retry_for)) return absl::InvalidArgumentError("--retry-for must be 0 or positive");
+  f.retry_for = absl::Seconds(retry_for);
   return SubmitOrStream(f);
 }
 

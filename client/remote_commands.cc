@@ -54,9 +54,18 @@ absl::Status SubmitOrStream(const RemoteFlight& f) {
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
   ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
                    BatchReader::Open(f.ihdst, f.ins, f.scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
-  StarrefClient client(f.server);
-  absl::StatusOr<v1::Session> session = client.CreateSession(config);
-  RETURN_IF_ERROR(Remote(absl::StrCat("CreateSession on ", f.server), session.status()));
+  ClientOptions options;
+  options.retry_for = f.retry_for;
+  options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
+    std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),
+                 std::string(failure.message()).c_str(), absl::StatusCodeToString(failure.code()).c_str(),
+                 absl::ToDoubleSeconds(wait));
+  };
+  StarrefClient client(f.server, options);
+  absl::StatusOr<v1::Session> session =
+      f.session_id.empty() ? client.CreateSession(config) : client.GetSession(f.session_id);
+  RETURN_IF_ERROR(Remote(absl::StrCat(f.session_id.empty() ? "CreateSession on " : "GetSession on ", f.server),
+                         session.status()));
   const std::string id = session->session_id();
   Warnings warnings;
   std::optional<TaiTime> first;

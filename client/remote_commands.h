@@ -9,6 +9,7 @@
 #include <string>
 
 #include "absl/status/status.h"
+#include "absl/time/time.h"
 #include "client/cli_options.h"
 #include "client/convert_command.h"
 #include "starref/v1/starref.pb.h"
@@ -25,9 +26,13 @@ struct RemoteFlight {
   double rate = 0;            // × real time; 0: as fast as possible
   size_t batch_samples = 0;   // 0: 2000 for submit, 250 for stream
   bool print_estimates = false;
+  std::string session_id;     // resume this session instead of creating one
+  absl::Duration retry_for = absl::ZeroDuration();  // ride through outages this long (--retry-for)
 };
 
-// Creates a session, streams both files into it, finalises it, prints the summary JSON.
+// Creates a session (or resumes `session_id`), streams both files into it, finalises it, prints
+// the summary JSON. With a retry window, outages of the server or the link are ridden through:
+// each retry is told on stderr.
 absl::Status SubmitOrStream(const RemoteFlight& flight);
 
 // convert --server: a converter for RunConvert that sends rows to the server's ConvertReference,

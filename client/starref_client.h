@@ -1,4 +1,9 @@
 // starref_client.h — the C++ client library of starref.v1.StarrefService.
+//
+// With a retry window (ClientOptions::retry_for) the client rides through server restarts and
+// broken connections: a call that fails with UNAVAILABLE is tried again with backoff, and a sample
+// stream reconnects, learns from the server's open acknowledgement which batches are stored, and
+// resends the rest. Only acknowledged batches are forgotten, so nothing handed over is lost.
 #ifndef STARREF_CLIENT_STARREF_CLIENT_H_
 #define STARREF_CLIENT_STARREF_CLIENT_H_
 
@@ -8,6 +13,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "absl/time/time.h"
 #include "grpcpp/grpcpp.h"
 #include "starref/v1/starref.grpc.pb.h"
 
@@ -15,30 +21,55 @@ namespace starref {
 
 namespace v1 = ::starref::v1;
 
+struct ClientOptions {
+  // How long one outage may last: calls and streams are retried on UNAVAILABLE until this long
+  // has passed without progress (an answer, an acknowledgement). Zero: no retry.
+  absl::Duration retry_for = absl::ZeroDuration();
+  absl::Duration initial_backoff = absl::Milliseconds(100);
+  absl::Duration max_backoff = absl::Seconds(2);
+  // Told of every retry: the failure and the wait before the next try.
+  std::function<void(absl::string_view call, const absl::Status& failure, absl::Duration wait)> on_retry;
+  // Batches sent and not yet acknowledged that a stream keeps for resending; the source is not
+  // read further while this many wait.
+  size_t max_unacked_batches = 512;
+};
+
 class StarrefClient {
  public:
   // A client on an insecure channel to `address` (HOST:PORT).
-  explicit StarrefClient(const std::string& address);
+  explicit StarrefClient(const std::string& address, ClientOptions options = {});
 
   absl::StatusOr<v1::Session> CreateSession(const v1::SessionConfig& config);
   absl::StatusOr<v1::Session> GetSession(const std::string& id);
   absl::StatusOr<v1::ListSessionsResponse> ListSessions(const std::string& page_token, uint32_t page_size);
   absl::Status DeleteSession(const std::string& id);
+  // Idempotent: a finalised session answers with its summary again.
   absl::StatusOr<v1::AssessmentSummary> FinalizeSession(const std::string& id);
   absl::StatusOr<v1::AssessmentSummary> GetSummary(const std::string& id);
   absl::StatusOr<v1::ConvertReferenceResponse> ConvertReference(const v1::ConvertReferenceRequest& request);
   // Calls `page` for every page of the per-epoch errors.
   absl::Status ListAttitudeErrors(const std::string& id, const std::function<void(const v1::AttitudeErrorColumns&)>& page);
 
-  // Streams the batches that `next_batch` returns (nullopt at the end) into session `id`. The
-  // server's acknowledgement on open tells where to resume: batches it already holds are skipped.
-  // `on_estimate` is called, from a reader thread, for every running estimate.
+  // Streams the batches that `next_batch` returns (nullopt at the end) into stream `stream_id` of
+  // session `id`. Sequences must increase; batches the server already holds are skipped. Returns
+  // once every batch is acknowledged (durable). `on_estimate` is called, from a reader thread, for
+  // every running estimate.
   using BatchSource = std::function<absl::StatusOr<std::optional<v1::SampleBatch>>()>;
   absl::Status StreamBatches(const std::string& id, const BatchSource& next_batch,
                              const std::function<void(const v1::RunningEstimate&)>& on_estimate,
-                             bool send_references = false);
+                             bool send_references = false, const std::string& stream_id = "");
 
  private:
+  class SampleStream;
+  // Runs `call` (one attempt, given a fresh context) until it succeeds, fails with another code
+  // than UNAVAILABLE, or the retry window closes.
+  absl::Status WithRetry(absl::string_view name, const std::function<grpc::Status(grpc::ClientContext&)>& call);
+  // Sleeps the backoff and waits for the channel; false once the window that began at
+  // `last_progress` is over.
+  bool BackOff(absl::string_view name, const absl::Status& failure, absl::Time last_progress, int attempt);
+
+  ClientOptions options_;
+  std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::StarrefService::Stub> stub_;
 };
 

@@ -133,6 +133,12 @@ v1::Session FlightSession::Describe() const {
   return s;
 }
 
+absl::Status FlightSession::StaleStreamLocked(const std::string& stream_id) const {
+  return absl::UnavailableError(absl::StrFormat(
+      "session %s: a commit failed after this stream opened (%s); reconnect and resume after sequence %d", id_,
+      last_commit_failure_.message(), stored_.Highest(stream_id)));
+}
+
 StreamAttachment FlightSession::Attach(const std::string& stream_id) const {
   std::lock_guard<std::mutex> lock(mu_);
   return {.highest_sequence = stored_.Highest(stream_id), .generation = generation_};
@@ -188,10 +194,7 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
     if (finalized_ || finalizing_) {
       return absl::FailedPreconditionError(absl::StrFormat("session %s is finalised; it takes no more samples", id_));
     }
-    if (generation != generation_) {
-      return absl::UnavailableError(absl::StrFormat(
-          "session %s: a commit failed after this stream opened; reconnect and resume from the stored sequence", id_));
-    }
+    if (generation != generation_) return StaleStreamLocked(stream_id);
     const uint64_t seq = batch.sequence();
     if (seq <= accepted_.Highest(stream_id)) {
       // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
@@ -218,13 +221,10 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
       ++in_flight_;
       request.write = {.kind = StoreWrite::Kind::kAppendBatch, .session_id = id_, .stream_id = stream_id,
                        .sequence = seq, .bytes = batch.SerializeAsString()};
-      request.precheck = [this, generation]() -> absl::Status {
+      request.precheck = [this, generation, stream_id]() -> absl::Status {
         std::lock_guard<std::mutex> lock(mu_);
         if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
-        if (generation != generation_) {
-          return absl::UnavailableError(
-              absl::StrFormat("session %s: an earlier batch failed to commit; reconnect and resume", id_));
-        }
+        if (generation != generation_) return StaleStreamLocked(stream_id);
         return absl::OkStatus();
       };
       request.committed = [this, after = std::move(after)](const absl::Status& s) {
@@ -235,6 +235,7 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
           // Forget what was accepted beyond what is stored; open streams must resume.
           accepted_ = stored_;
           ++generation_;
+          last_commit_failure_ = s;
         }
       };
       request.done = [this, stream_id, seq, want_references, decoded, done = std::move(done)](const absl::Status& s) {

@@ -119,6 +119,8 @@ class FlightSession {
   absl::Status FeedStored(FlightAssessment& pass, const std::vector<IhdstSample>& ihdst,
                           const std::vector<InsSample>& ins) const;
   absl::Status ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const;
+  // UNAVAILABLE for a stream opened before the last failed commit, with that failure's cause.
+  absl::Status StaleStreamLocked(const std::string& stream_id) const;
 
   mutable std::mutex mu_;
   std::condition_variable idle_;  // no batch in flight
@@ -134,6 +136,7 @@ class FlightSession {
 
   Tail accepted_, stored_;
   uint64_t generation_ = 0;
+  absl::Status last_commit_failure_;  // why generation_ last moved on
   size_t in_flight_ = 0;
   std::map<std::string, uint64_t> applied_;  // per stream
   uint64_t batches_ = 0;

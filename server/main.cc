@@ -146,6 +146,7 @@ int main(int argc, char** argv) {
   int signal_number = 0;
   sigwait(&signals, &signal_number);
   std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
+  service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(grace * 1000)));

@@ -26,13 +26,33 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const absl::Sta
 constexpr size_t kMaxInFlightBatches = 64;
 constexpr size_t kMaxQueuedResponses = 8;
 
+grpc::Status ShuttingDown() {
+  return grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                      "starref-server is shutting down; reconnect and resume from the acknowledged sequence");
+}
+
 // Reads batches, hands each to the session (checked there, then committed and applied by the
 // commit queue), and writes what comes back. The read of the next batch does not wait for the
 // commit of the last. Finish waits until every batch handed over has come back, so the reactor
 // outlives its callbacks.
-class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse> {
+class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>,
+                                   public DrainableCall {
  public:
-  explicit StreamSamplesReactor(StarrefServiceImpl* service) : service_(service) { StartRead(&request_); }
+  explicit StreamSamplesReactor(StarrefServiceImpl* service) : service_(service) {
+    if (!service_->Register(this)) {
+      std::lock_guard<std::mutex> lock(mu_);
+      reading_ = false;
+      MaybeFinishLocked(ShuttingDown());
+      return;
+    }
+    StartRead(&request_);
+  }
+
+  // Takes no more batches; those handed over are acknowledged first.
+  void EndForShutdown() override {
+    std::lock_guard<std::mutex> lock(mu_);
+    MaybeFinishLocked(ShuttingDown());
+  }
 
   void OnReadDone(bool ok) override {
     if (!ok) {  // the client has finished sending
@@ -84,7 +104,10 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     MaybeFinishLocked(*pending_finish_);
   }
 
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    service_->Unregister(this);
+    delete this;
+  }
 
  private:
   absl::Status Handle() {
@@ -185,7 +208,8 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   // every queued response is written (a write may not be outstanding at Finish). An outstanding
   // read is allowed: it ends with ok = false, and OnDone waits for it.
   void MaybeFinishLocked(const grpc::Status& status) {
-    if (!pending_finish_) pending_finish_ = status;
+    // A failure outranks the OK of a client that has finished sending: its last batches failed.
+    if (!pending_finish_ || (pending_finish_->ok() && !status.ok())) pending_finish_ = status;
     if (!writing_ && queue_.empty() && in_flight_ == 0) FinishOnceLocked(*pending_finish_);
   }
 
@@ -211,9 +235,10 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
 // Shared between a watch reactor and the session's watcher callback, so that a callback arriving
 // after the reactor is gone finds it gone.
-class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
+class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>, public DrainableCall {
  public:
-  explicit WatchReactor(std::shared_ptr<FlightSession> session) : session_(std::move(session)) {
+  WatchReactor(StarrefServiceImpl* service, std::shared_ptr<FlightSession> session)
+      : service_(service), session_(std::move(session)) {
     state_ = std::make_shared<State>();
     state_->reactor = this;
     std::weak_ptr<State> weak = state_;
@@ -227,6 +252,14 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> 
       std::lock_guard<std::mutex> lock(state_->mu);
       OfferLocked(*latest);
     }
+    if (!service_->Register(this)) EndForShutdown();
+  }
+
+  // After the newest estimate is written: a watcher that reconnects then misses nothing.
+  void EndForShutdown() override {
+    std::lock_guard<std::mutex> lock(state_->mu);
+    ending_ = true;
+    if (!writing_) FinishOnceLocked(ShuttingDown());
   }
 
   void OnWriteDone(bool ok) override {
@@ -241,6 +274,8 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> 
       pending_.reset();
       writing_ = true;
       StartWrite(&current_);
+    } else if (ending_) {
+      FinishOnceLocked(ShuttingDown());
     }
   }
 
@@ -250,6 +285,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> 
   }
 
   void OnDone() override {
+    service_->Unregister(this);
     session_->RemoveWatcher(handle_);
     {
       std::lock_guard<std::mutex> lock(state_->mu);
@@ -282,12 +318,13 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate> 
     Finish(status);
   }
 
+  StarrefServiceImpl* service_;
   std::shared_ptr<FlightSession> session_;
   std::shared_ptr<State> state_;
   int handle_ = 0;
   v1::RunningEstimate current_;
   std::optional<v1::RunningEstimate> pending_;
-  bool writing_ = false, finished_ = false;
+  bool writing_ = false, finished_ = false, ending_ = false;
 };
 
 class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse> {
@@ -327,6 +364,25 @@ class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErro
 };
 
 }  // namespace
+
+void StarrefServiceImpl::Drain() {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  draining_ = true;
+  // Under the lock: a call's OnDone unregisters first, so none is deleted while it is ended here.
+  for (DrainableCall* call : open_calls_) call->EndForShutdown();
+}
+
+bool StarrefServiceImpl::Register(DrainableCall* call) {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  if (draining_) return false;
+  open_calls_.insert(call);
+  return true;
+}
+
+void StarrefServiceImpl::Unregister(DrainableCall* call) {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  open_calls_.erase(call);
+}
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
@@ -381,7 +437,7 @@ grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(
     };
     return new Failed(ToGrpcStatus(session.status()));
   }
-  return new WatchReactor(*session);
+  return new WatchReactor(this, *session);
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,

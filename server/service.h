@@ -5,6 +5,8 @@
 #define STARREF_SERVER_SERVICE_H_
 
 #include <cstddef>
+#include <mutex>
+#include <set>
 
 #include "absl/status/status.h"
 #include "grpcpp/grpcpp.h"
@@ -18,6 +20,14 @@ struct ServiceLimits {
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
+
+// A long call (a sample stream, a watch) that shutdown ends early: with UNAVAILABLE, once what it
+// holds is durable and acknowledged, so its client reconnects and resumes instead of being cut off.
+class DrainableCall {
+ public:
+  virtual ~DrainableCall() = default;
+  virtual void EndForShutdown() = 0;
+};
 
 class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
  public:
@@ -48,7 +58,17 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   SessionRegistry* registry() const { return registry_; }
   const ServiceLimits& limits() const { return limits_; }
 
+  // Ends every open stream and watch (before grpc::Server::Shutdown, whose deadline would cancel
+  // them); calls that start afterwards are refused with UNAVAILABLE.
+  void Drain();
+  // False once draining: the call should end at once.
+  bool Register(DrainableCall* call);
+  void Unregister(DrainableCall* call);
+
  private:
+  std::mutex calls_mu_;
+  std::set<DrainableCall*> open_calls_;
+  bool draining_ = false;
   SessionRegistry* registry_;
   ServiceLimits limits_;
   const EopTable* server_table_;

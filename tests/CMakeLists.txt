@@ -42,3 +42,9 @@ add_test(NAME service_integration
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/service_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
 set_tests_properties(service_integration PROPERTIES TIMEOUT 600)
+
+# Durability: kill -9 during a live stream, restarts, a full disk, refused data directories.
+add_test(NAME durability
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/durability_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/durability)
+set_tests_properties(durability PROPERTIES TIMEOUT 900)

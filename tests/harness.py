@@ -3,6 +3,7 @@ the real client, and the bundled flights.
 
 Imported by scripts called as  SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR [unittest args].
 """
+import atexit
 import csv
 import gzip
 import os
@@ -46,6 +47,17 @@ def simulated(name, *args):
     return os.path.join(out, "ihdst.csv"), os.path.join(out, "ins.csv")
 
 
+_started = []
+
+
+@atexit.register
+def _kill_leftovers():
+    """A failed test leaves no server behind (it would hold the test's output pipe open)."""
+    for proc in _started:
+        if proc.poll() is None:
+            proc.kill()
+
+
 class Server:
     """starref-server on 127.0.0.1. `data` reuses a data directory (a restart); `port` 0 picks one."""
 
@@ -54,6 +66,7 @@ class Server:
         self.log = []
         self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:%d" % port, "--data-dir", self.data, "--eop", EOP,
                                       *extra], stderr=subprocess.PIPE, text=True)
+        _started.append(self.proc)
         self.address = None
         if not wait:
             return
@@ -79,7 +92,8 @@ class Server:
 
     def failure(self, timeout=30):
         """For a server expected to refuse to start: its exit code and what it printed."""
-        out = self.proc.stderr.read()
+        with self.proc.stderr:
+            out = self.proc.stderr.read()
         return self.proc.wait(timeout=timeout), out
 
     def stop(self):
@@ -87,6 +101,7 @@ class Server:
         self.proc.terminate()
         code = self.proc.wait(timeout=30)
         self.reader.join(timeout=5)
+        self.proc.stderr.close()
         return code
 
     def kill(self):
@@ -94,6 +109,7 @@ class Server:
         self.proc.send_signal(signal.SIGKILL)
         self.proc.wait(timeout=30)
         self.reader.join(timeout=5)
+        self.proc.stderr.close()
 
 
 def cli(*args, check=True):
