@@ -13,7 +13,11 @@
 namespace starref {
 namespace {
 
-bool Retryable(const absl::Status& s) { return s.code() == absl::StatusCode::kUnavailable; }
+// UNAVAILABLE: the server is away or draining. CANCELLED: this client never cancels a call it
+// retries, so the server did (a call that reached it while it was shutting down).
+bool Retryable(const absl::Status& s) {
+  return s.code() == absl::StatusCode::kUnavailable || s.code() == absl::StatusCode::kCancelled;
+}
 
 }  // namespace
 

@@ -1,7 +1,8 @@
 // starref_client.h — the C++ client library of starref.v1.StarrefService.
 //
 // With a retry window (ClientOptions::retry_for) the client rides through server restarts and
-// broken connections: a call that fails with UNAVAILABLE is tried again with backoff, and a sample
+// broken connections: a call that fails with UNAVAILABLE (or CANCELLED by a server shutting down)
+// is tried again with backoff, and a sample
 // stream reconnects, learns from the server's open acknowledgement which batches are stored, and
 // resends the rest. Only acknowledged batches are forgotten, so nothing handed over is lost.
 #ifndef STARREF_CLIENT_STARREF_CLIENT_H_
@@ -22,7 +23,7 @@ namespace starref {
 namespace v1 = ::starref::v1;
 
 struct ClientOptions {
-  // How long one outage may last: calls and streams are retried on UNAVAILABLE until this long
+  // How long one outage may last: calls and streams are retried on UNAVAILABLE and CANCELLED until this long
   // has passed without progress (an answer, an acknowledgement). Zero: no retry.
   absl::Duration retry_for = absl::ZeroDuration();
   absl::Duration initial_backoff = absl::Milliseconds(100);
@@ -62,7 +63,7 @@ class StarrefClient {
  private:
   class SampleStream;
   // Runs `call` (one attempt, given a fresh context) until it succeeds, fails with another code
-  // than UNAVAILABLE, or the retry window closes.
+  // than UNAVAILABLE or CANCELLED, or the retry window closes.
   absl::Status WithRetry(absl::string_view name, const std::function<grpc::Status(grpc::ClientContext&)>& call);
   // Sleeps the backoff and waits for the channel; false once the window that began at
   // `last_progress` is over.

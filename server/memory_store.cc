@@ -84,7 +84,7 @@ absl::Status MemorySessionStore::ReadBatches(const std::string& session_id,
   {
     std::lock_guard<std::mutex> lock(mu_);
     auto it = sessions_.find(session_id);
-    if (it == sessions_.end()) return absl::NotFoundError(absl::StrFormat("session %s is not stored", session_id));
+    if (it == sessions_.end()) return absl::OkStatus();
     batches = it->second.batches;  // visit runs without the lock
   }
   for (const auto& b : batches) {

@@ -59,8 +59,8 @@ class SessionStore {
   // Every session, in id order.
   virtual absl::StatusOr<std::vector<StoredSession>> LoadSessions() = 0;
 
-  // The batches of a session in the order they were committed. Stops at the first error `visit`
-  // returns and returns it.
+  // The batches of a session in the order they were committed (none for an unknown session).
+  // Stops at the first error `visit` returns and returns it.
   virtual absl::Status ReadBatches(const std::string& session_id,
                                    const std::function<absl::Status(const StoredBatch&)>& visit) = 0;
 

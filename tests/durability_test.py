@@ -161,6 +161,35 @@ class CrashTest(unittest.TestCase):
         self.assertEqual(sum(s[3] for s in stored), FIGURE8_INS_ROWS)
 
 
+    def test_graceful_restarts_during_a_live_stream_drain_it_at_once(self):
+        ihdst, ins = flight("yaw-only")
+        port = free_port()
+        server = Server(port=port)
+        data = server.data
+        out_path, err_path = (os.path.join(SCRATCH, "drain." + x) for x in ("out", "err"))
+        with open(out_path, "w") as out_file, open(err_path, "w") as err_file:
+            client = subprocess.Popen([STARREF, "stream", "--server", f"127.0.0.1:{port}", "--ihdst", ihdst, "--ins", ins,
+                                       "--eop", EOP, "--rate", "10", "--batch-samples", "25", "--retry-for", "30"],
+                                      stdout=out_file, stderr=err_file)
+            stop_seconds = []
+            for _ in range(3):
+                time.sleep(1.5)
+                start = time.monotonic()
+                self.assertEqual(server.stop(), 0)  # SIGTERM; the grace period is 5 s
+                stop_seconds.append(time.monotonic() - start)
+                server = Server(data=data, port=port)
+            self.assertEqual(client.wait(timeout=120), 0)
+        server.stop()
+        with open(err_path) as f:
+            err = f.read()
+        with open(out_path) as f:
+            summary = json.loads(f.read().strip().splitlines()[-1])
+        # Drained, not cut off at the deadline: the stream ends once its batches are acknowledged.
+        self.assertLess(max(stop_seconds), 2.0, stop_seconds)
+        self.assertEqual(err.count("shutting down"), 3, err)
+        assert_same_summary(self, without_ids(summary), offline(ihdst, ins))
+
+
 class RestartTest(unittest.TestCase):
     def restart_keeps_the_running_estimate(self, how):
         ihdst, ins = flight("figure8")

@@ -1,0 +1,255 @@
+// The SessionStore contract, run against every engine, and what only SQLite promises: a database
+// that outlives the process, a size limit that fails loudly and keeps what was committed, and
+// refusals (a second server, a corrupt or foreign file) that name the file.
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "server/memory_store.h"
+#include "server/sqlite_store.h"
+#include "sqlite3.h"
+
+namespace starref {
+namespace {
+
+using ::testing::HasSubstr;
+using Kind = StoreWrite::Kind;
+
+std::string ScratchDir(const std::string& name) {
+  const std::string dir = absl::StrCat(STARREF_BINARY_DIR, "/test-scratch/session_store/", name, "-", ::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+StoreWrite Create(const std::string& id, const std::string& config) {
+  return {.kind = Kind::kCreateSession, .session_id = id, .bytes = config};
+}
+StoreWrite Append(const std::string& id, const std::string& stream, uint64_t seq, const std::string& payload) {
+  return {.kind = Kind::kAppendBatch, .session_id = id, .stream_id = stream, .sequence = seq, .bytes = payload};
+}
+
+std::vector<StoredBatch> Batches(SessionStore& store, const std::string& id) {
+  std::vector<StoredBatch> out;
+  EXPECT_TRUE(store.ReadBatches(id, [&](const StoredBatch& b) {
+                     out.push_back(b);
+                     return absl::OkStatus();
+                   }).ok());
+  return out;
+}
+
+std::vector<std::string> Keys(const std::vector<StoredBatch>& batches) {
+  std::vector<std::string> out;
+  for (const StoredBatch& b : batches) out.push_back(absl::StrCat(b.stream_id, "#", b.sequence, "=", b.payload));
+  return out;
+}
+
+struct Engine {
+  std::string name;
+  std::function<std::unique_ptr<SessionStore>(const std::string& dir)> open;
+};
+
+class StoreContract : public ::testing::TestWithParam<Engine> {
+ protected:
+  void SetUp() override {
+    dir_ = ScratchDir(GetParam().name);
+    store_ = GetParam().open(dir_);
+    ASSERT_NE(store_, nullptr);
+  }
+  std::string dir_;
+  std::unique_ptr<SessionStore> store_;
+};
+
+TEST_P(StoreContract, KeepsSessionsAndBatchesInCommitOrder) {
+  absl::StatusOr<std::vector<StoredSession>> empty = store_->LoadSessions();
+  ASSERT_TRUE(empty.ok()) << empty.status();
+  EXPECT_TRUE(empty->empty());
+
+  ASSERT_TRUE(store_->Commit({Create("s2", "config two"), Create("s1", std::string("bin\0ary", 7))}).ok());
+  // Two streams interleaved, sequences not sorted across them: the order of commits is kept.
+  ASSERT_TRUE(store_->Commit({Append("s1", "b", 1, "b1"), Append("s1", "", 1, "a1")}).ok());
+  ASSERT_TRUE(store_->Commit({Append("s1", "", 2, "a2")}).ok());
+  ASSERT_TRUE(store_->Commit({Append("s2", "", 7, "x7"), Append("s1", "b", 2, "b2")}).ok());
+  ASSERT_TRUE(store_->Commit({StoreWrite{}}).ok());  // kNone
+
+  EXPECT_THAT(Keys(Batches(*store_, "s1")), ::testing::ElementsAre("b#1=b1", "#1=a1", "#2=a2", "b#2=b2"));
+  EXPECT_THAT(Keys(Batches(*store_, "s2")), ::testing::ElementsAre("#7=x7"));
+  EXPECT_TRUE(Batches(*store_, "unknown").empty());
+
+  absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
+  ASSERT_TRUE(sessions.ok()) << sessions.status();
+  ASSERT_EQ(sessions->size(), 2u);
+  EXPECT_EQ((*sessions)[0].session_id, "s1");  // id order
+  EXPECT_EQ((*sessions)[0].config, std::string("bin\0ary", 7));
+  EXPECT_FALSE((*sessions)[0].snapshot.has_value());
+  EXPECT_FALSE((*sessions)[0].summary.has_value());
+  EXPECT_EQ((*sessions)[1].config, "config two");
+}
+
+TEST_P(StoreContract, SnapshotIsReplacedAndSummaryFinalises) {
+  ASSERT_TRUE(store_->Commit({Create("s", "c")}).ok());
+  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "first"}}).ok());
+  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "second"}}).ok());
+  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "s", .bytes = "done"}}).ok());
+  absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
+  ASSERT_TRUE(sessions.ok());
+  ASSERT_EQ(sessions->size(), 1u);
+  EXPECT_EQ((*sessions)[0].snapshot, "second");
+  EXPECT_EQ((*sessions)[0].summary, "done");
+}
+
+TEST_P(StoreContract, ACommitIsAllOrNone) {
+  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}).ok());
+  // A group whose last write is a duplicate key: the valid writes before it do not land either.
+  const absl::Status dup = store_->Commit({Append("s", "", 2, "two"), Create("t", "c"), Append("s", "", 1, "again")});
+  EXPECT_EQ(dup.code(), absl::StatusCode::kAlreadyExists) << dup;
+  EXPECT_THAT(Keys(Batches(*store_, "s")), ::testing::ElementsAre("#1=one"));
+  absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
+  ASSERT_TRUE(sessions.ok());
+  EXPECT_EQ(sessions->size(), 1u);
+
+  const absl::Status orphan = store_->Commit({Append("s", "", 2, "two"), Append("nobody", "", 1, "x")});
+  EXPECT_EQ(orphan.code(), absl::StatusCode::kNotFound) << orphan;
+  EXPECT_THAT(std::string(orphan.message()), HasSubstr("nobody"));
+  EXPECT_EQ(Batches(*store_, "s").size(), 1u);
+
+  EXPECT_EQ(store_->Commit({Create("s", "again")}).code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_EQ(store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "nobody", .bytes = "x"}}).code(),
+            absl::StatusCode::kNotFound);
+  // The same sequence on another stream is another batch.
+  EXPECT_TRUE(store_->Commit({Append("s", "other", 1, "o1")}).ok());
+}
+
+TEST_P(StoreContract, DeleteRemovesTheSessionAndItsBatches) {
+  ASSERT_TRUE(store_->Commit({Create("gone", "c"), Append("gone", "", 1, "x"), Create("kept", "k")}).ok());
+  ASSERT_TRUE(store_->Commit({Append("kept", "", 1, "y")}).ok());
+  ASSERT_TRUE(store_->Commit({{.kind = Kind::kDeleteSession, .session_id = "gone"}}).ok());
+  absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
+  ASSERT_TRUE(sessions.ok());
+  ASSERT_EQ(sessions->size(), 1u);
+  EXPECT_EQ((*sessions)[0].session_id, "kept");
+  EXPECT_TRUE(Batches(*store_, "gone").empty());
+  EXPECT_EQ(Batches(*store_, "kept").size(), 1u);
+  EXPECT_EQ(store_->Commit({Append("gone", "", 2, "late")}).code(), absl::StatusCode::kNotFound);
+}
+
+TEST_P(StoreContract, ReadingStopsAtTheVisitorsError) {
+  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "a"), Append("s", "", 2, "b")}).ok());
+  int seen = 0;
+  const absl::Status s = store_->ReadBatches("s", [&](const StoredBatch&) {
+    ++seen;
+    return absl::DataLossError("stop here");
+  });
+  EXPECT_EQ(s.code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(seen, 1);
+}
+
+std::unique_ptr<SessionStore> OpenSqlite(const std::string& dir, SqliteStoreOptions options) {
+  absl::StatusOr<std::unique_ptr<SqliteSessionStore>> store = SqliteSessionStore::Open(dir, options);
+  EXPECT_TRUE(store.ok()) << store.status();
+  return store.ok() ? std::move(*store) : nullptr;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Engines, StoreContract,
+    ::testing::Values(Engine{"memory", [](const std::string&) { return std::make_unique<MemorySessionStore>(); }},
+                      Engine{"sqlite_full", [](const std::string& dir) { return OpenSqlite(dir, {}); }},
+                      Engine{"sqlite_normal",
+                             [](const std::string& dir) { return OpenSqlite(dir, {.sync = StoreSync::kNormal}); }}),
+    [](const ::testing::TestParamInfo<Engine>& param) { return param.param.name; });
+
+TEST(SqliteStore, TheDatabaseOutlivesTheStore) {
+  const std::string dir = ScratchDir("reopen");
+  {
+    std::unique_ptr<SessionStore> store = OpenSqlite(dir, {});
+    ASSERT_TRUE(store->Commit({Create("s", "c"), Append("s", "", 1, "a")}).ok());
+  }
+  std::unique_ptr<SessionStore> store = OpenSqlite(dir, {});
+  ASSERT_NE(store, nullptr);
+  EXPECT_THAT(Keys(Batches(*store, "s")), ::testing::ElementsAre("#1=a"));
+  EXPECT_THAT(store->Describe(), HasSubstr(dir + "/starref.db"));
+  EXPECT_THAT(store->Describe(), HasSubstr("synchronous=FULL"));
+}
+
+TEST(SqliteStore, AFullDatabaseFailsLoudlyAndKeepsWhatWasCommitted) {
+  const std::string dir = ScratchDir("full");
+  constexpr uint64_t kLimit = 256 << 10;
+  std::unique_ptr<SessionStore> store = OpenSqlite(dir, {.max_bytes = kLimit});
+  ASSERT_NE(store, nullptr);
+  ASSERT_TRUE(store->Commit({Create("s", "c")}).ok());
+  const std::string payload(16 << 10, 'p');
+  uint64_t committed = 0;
+  absl::Status full;
+  for (uint64_t seq = 1; seq <= 100 && full.ok(); ++seq) {
+    full = store->Commit({Append("s", "", seq, payload + std::to_string(seq))});
+    if (full.ok()) committed = seq;
+  }
+  EXPECT_EQ(full.code(), absl::StatusCode::kUnavailable) << full;
+  EXPECT_THAT(std::string(full.message()), HasSubstr(dir + "/starref.db"));
+  EXPECT_THAT(std::string(full.message()), HasSubstr("full"));
+  // 256 KiB hold at most 16 batches of 16 KiB; pages for the table and index take some room.
+  EXPECT_GE(committed, 8u);
+  EXPECT_LT(committed, 16u);
+  // Still readable and still writable in small pieces; everything committed is there.
+  EXPECT_EQ(Batches(*store, "s").size(), committed);
+  EXPECT_TRUE(store->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "small"}}).ok());
+  store.reset();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open_v2((dir + "/starref.db").c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* check = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &check, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(check), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(check, 0)), "ok");
+  sqlite3_finalize(check);
+  sqlite3_close(db);
+  // Without the limit the flight goes on.
+  store = OpenSqlite(dir, {});
+  EXPECT_TRUE(store->Commit({Append("s", "", committed + 1, payload)}).ok());
+  EXPECT_EQ(Batches(*store, "s").size(), committed + 1);
+}
+
+TEST(SqliteStore, ASecondStoreOnTheSameDirectoryIsRefused) {
+  const std::string dir = ScratchDir("locked");
+  std::unique_ptr<SessionStore> first = OpenSqlite(dir, {});
+  ASSERT_NE(first, nullptr);
+  absl::StatusOr<std::unique_ptr<SqliteSessionStore>> second = SqliteSessionStore::Open(dir, {});
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(std::string(second.status().message()), HasSubstr(dir + "/starref.lock"));
+  first.reset();  // the lock goes with the store
+  EXPECT_TRUE(SqliteSessionStore::Open(dir, {}).ok());
+}
+
+TEST(SqliteStore, ACorruptOrForeignFileIsRefusedNamingIt) {
+  const std::string dir = ScratchDir("corrupt");
+  {
+    std::ofstream junk(dir + "/starref.db", std::ios::binary);
+    for (int i = 0; i < 200; ++i) junk << "not a database at all ";
+  }
+  absl::StatusOr<std::unique_ptr<SqliteSessionStore>> corrupt = SqliteSessionStore::Open(dir, {});
+  ASSERT_FALSE(corrupt.ok());
+  EXPECT_THAT(std::string(corrupt.status().message()), HasSubstr(dir + "/starref.db"));
+
+  const std::string foreign_dir = ScratchDir("foreign");
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((foreign_dir + "/starref.db").c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "CREATE TABLE other (x); PRAGMA user_version = 7;", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  absl::StatusOr<std::unique_ptr<SqliteSessionStore>> foreign = SqliteSessionStore::Open(foreign_dir, {});
+  ASSERT_FALSE(foreign.ok());
+  EXPECT_THAT(std::string(foreign.status().message()), HasSubstr(foreign_dir + "/starref.db"));
+  EXPECT_THAT(std::string(foreign.status().message()), HasSubstr("7"));
+}
+
+}  // namespace
+}  // namespace starref
