@@ -14,8 +14,12 @@ target_link_libraries(estimator_bench PRIVATE starref_core benchmark::benchmark)
 add_executable(accuracy_table accuracy_table.cc)
 target_link_libraries(accuracy_table PRIVATE starref_core)
 
-add_executable(ingest_load ingest_load.cc)
-target_link_libraries(ingest_load PRIVATE starref_server_lib starref_core)
+# The end-to-end load drivers share their flight, stream and statistics helpers.
+add_library(starref_load_common STATIC load_common.cc)
+target_include_directories(starref_load_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(starref_load_common PUBLIC starref_core starref_translation starref_proto gRPC::grpc++)
 
-add_executable(session_soak session_soak.cc)
-target_link_libraries(session_soak PRIVATE starref_server_lib starref_core)
+foreach(driver ingest_load session_soak durable_ingest recovery_time)
+  add_executable(${driver} ${driver}.cc)
+  target_link_libraries(${driver} PRIVATE starref_load_common starref_server_lib starref_core)
+endforeach()

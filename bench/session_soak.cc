@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/load_common.h"
 #include "core/sim.h"
 #include "grpcpp/grpcpp.h"
 #include "proto/translation.h"
@@ -25,20 +26,6 @@
 namespace starref {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-long RssKb() {
-  std::ifstream status("/proc/self/status");
-  std::string key;
-  long value = 0;
-  while (status >> key) {
-    if (key == "VmRSS:") {
-      status >> value;
-      return value;
-    }
-  }
-  return 0;
-}
 
 }  // namespace
 }  // namespace starref

@@ -8,8 +8,10 @@
 // Sessions are kept in DIR/starref.db (SQLite, WAL); a batch is acknowledged once its
 // transaction is committed. At start-up every stored session is recovered before the server
 // listens. Prints "starref-server listening on HOST:PORT" on stderr once it accepts calls (with
-// port 0, the port chosen). SIGTERM or SIGINT: stops accepting calls, lets running ones end
-// within the grace period, cancels the rest, commits what is queued, and exits.
+// port 0, the port chosen). SIGTERM or SIGINT: ends open sample streams and watches with
+// UNAVAILABLE once what they handed over is acknowledged (clients resume elsewhere or later),
+// stops accepting calls, lets running ones end within the grace period, cancels the rest,
+// commits what is queued, and exits.
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -43,7 +45,7 @@ ABSL_FLAG(int32_t, recovery_threads, 2, "threads that replay stored sessions at 
 ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A) for sessions without their own");
 ABSL_FLAG(uint32_t, max_sessions, 1000, "most sessions held at once");
 ABSL_FLAG(uint64_t, max_session_samples, starref::FlightSession::kDefaultMaxSamples,
-          "most samples a session holds (IHDST and INS; 48-64 bytes each in memory)");
+          "most samples a session holds (IHDST and INS; about 60 bytes each in the store)");
 ABSL_FLAG(uint32_t, max_batch_samples, 100000, "most samples of one kind in a batch");
 ABSL_FLAG(uint32_t, max_message_bytes, 64 << 20, "largest message received, bytes");
 ABSL_FLAG(double, shutdown_grace_s, 5.0, "on SIGTERM/SIGINT, how long running calls may take to end");

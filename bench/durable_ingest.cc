@@ -1,0 +1,230 @@
+// durable_ingest — what durability costs (issue 5): the real service on loopback over each store
+// engine in the same run — memory (the baseline: nothing survives a restart), SQLite with
+// synchronous=FULL (the default: an fsync before every acknowledgement) and synchronous=NORMAL.
+//
+//   durable_ingest [PASSES] [ROUNDS] [DIR]   (defaults 4, 3, a fresh folder under /tmp)
+//
+// For each engine: samples/s at 100 samples a batch on one stream and on 8 streams at once (the
+// median of ROUNDS interleaved rounds), the ratio to memory (target: SQLite ≥ 50%), the duration
+// of the store's transactions (p50/p99) with the batches each group commit carried, and the
+// latency from sending a batch to its acknowledgement with one batch in flight (p50/p99).
+#include <algorithm>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bench/load_common.h"
+#include "grpcpp/grpcpp.h"
+#include "server/commit_queue.h"
+#include "server/memory_store.h"
+#include "server/service.h"
+#include "server/session_registry.h"
+#include "server/sqlite_store.h"
+
+namespace starref {
+namespace {
+
+// Times every transaction of the engine it wraps.
+class TimedStore final : public SessionStore {
+ public:
+  explicit TimedStore(std::unique_ptr<SessionStore> inner) : inner_(std::move(inner)) {}
+  absl::Status Commit(absl::Span<const StoreWrite> writes) override {
+    const auto start = Clock::now();
+    absl::Status s = inner_->Commit(writes);
+    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    std::lock_guard<std::mutex> lock(mu_);
+    commit_ms_.push_back(ms);
+    writes_ += writes.size();
+    return s;
+  }
+  absl::StatusOr<std::vector<StoredSession>> LoadSessions() override { return inner_->LoadSessions(); }
+  absl::Status ReadBatches(const std::string& id, const std::function<absl::Status(const StoredBatch&)>& visit) override {
+    return inner_->ReadBatches(id, visit);
+  }
+  std::string Describe() const override { return inner_->Describe(); }
+
+  struct Figures {
+    double p50_ms = 0, p99_ms = 0, writes_per_commit = 0;
+  };
+  Figures Take() {
+    std::lock_guard<std::mutex> lock(mu_);
+    std::sort(commit_ms_.begin(), commit_ms_.end());
+    Figures f{Percentile(commit_ms_, 0.5), Percentile(commit_ms_, 0.99),
+              commit_ms_.empty() ? 0 : static_cast<double>(writes_) / static_cast<double>(commit_ms_.size())};
+    commit_ms_.clear();
+    writes_ = 0;
+    return f;
+  }
+
+ private:
+  std::unique_ptr<SessionStore> inner_;
+  std::mutex mu_;
+  std::vector<double> commit_ms_;
+  size_t writes_ = 0;
+};
+
+// One engine behind the real service on its own port.
+struct Target {
+  std::string name;
+  std::unique_ptr<TimedStore> timed;  // outlives the queue
+  std::unique_ptr<CommitQueue> queue;
+  std::unique_ptr<SessionRegistry> registry;
+  std::unique_ptr<StarrefServiceImpl> service;
+  std::unique_ptr<grpc::Server> server;
+  int port = 0;
+  std::unique_ptr<v1::StarrefService::Stub> stub;
+  std::vector<double> one_stream, eight_streams;  // samples/s per round
+  TimedStore::Figures one_commit, eight_commit;
+  double ack_p50_us = 0, ack_p99_us = 0;
+};
+
+std::unique_ptr<Target> Start(const std::string& name, std::unique_ptr<SessionStore> engine) {
+  auto t = std::make_unique<Target>();
+  t->name = name;
+  t->timed = std::make_unique<TimedStore>(std::move(engine));
+  t->queue = std::make_unique<CommitQueue>(t->timed.get());
+  t->registry = std::make_unique<SessionRegistry>(t->queue.get(), 100000, nullptr);
+  t->service = std::make_unique<StarrefServiceImpl>(t->registry.get(), ServiceLimits{}, nullptr);
+  grpc::ServerBuilder b;
+  b.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &t->port);
+  b.RegisterService(t->service.get());
+  t->server = b.BuildAndStart();
+  t->stub = v1::StarrefService::NewStub(
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(t->port), grpc::InsecureChannelCredentials()));
+  return t;
+}
+
+double Parallel(Target& t, const std::vector<v1::SampleBatch>& batches, int streams) {
+  std::vector<std::thread> threads;
+  const auto start = Clock::now();
+  for (int s = 0; s < streams; ++s) {
+    threads.emplace_back([&] {
+      grpc::ChannelArguments a;
+      a.SetInt("grpc.use_local_subchannel_pool", 1);  // a connection of its own
+      auto own = v1::StarrefService::NewStub(grpc::CreateCustomChannel(
+          "127.0.0.1:" + std::to_string(t.port), grpc::InsecureChannelCredentials(), a));
+      Stream(own.get(), NewSession(own.get(), 10), batches);
+    });
+  }
+  for (std::thread& th : threads) th.join();
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// One batch in flight at a time: the time from Write to the acknowledgement, which the server
+// sends once the batch's transaction has committed.
+void AckLatency(Target& t, const std::vector<v1::SampleBatch>& small) {
+  grpc::ClientContext ctx;
+  auto stream = t.stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(NewSession(t.stub.get(), 1000000));
+  stream->Write(req);
+  std::mutex mu;
+  std::condition_variable acked;
+  uint64_t highest = 0;
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+      if (!r.has_ack()) continue;
+      std::lock_guard<std::mutex> lock(mu);
+      highest = r.ack().highest_sequence();
+      acked.notify_all();
+    }
+  });
+  {  // the open's own acknowledgement
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait_for(lock, std::chrono::seconds(5), [&] { return highest == 0; });
+  }
+  std::vector<double> us;
+  for (const v1::SampleBatch& batch : small) {
+    *req.mutable_batch() = batch;
+    const auto sent = Clock::now();
+    stream->Write(req);
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return highest >= batch.sequence(); });
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
+  }
+  stream->WritesDone();
+  reader.join();
+  stream->Finish();
+  std::sort(us.begin(), us.end());
+  t.ack_p50_us = Percentile(us, 0.5);
+  t.ack_p99_us = Percentile(us, 0.99);
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+}  // namespace
+}  // namespace starref
+
+int main(int argc, char** argv) {
+  using namespace starref;
+  const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 4;
+  const int rounds = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
+  const std::filesystem::path dir =
+      argc > 3 ? std::filesystem::path(argv[3])
+               : std::filesystem::temp_directory_path() / ("starref-durable-ingest-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "full");
+  std::filesystem::create_directories(dir / "normal");
+
+  std::vector<std::unique_ptr<Target>> targets;
+  targets.push_back(Start("memory (baseline)", std::make_unique<MemorySessionStore>()));
+  for (const auto& [name, sync] : {std::pair{"full", StoreSync::kFull}, std::pair{"normal", StoreSync::kNormal}}) {
+    absl::StatusOr<std::unique_ptr<SqliteSessionStore>> s = SqliteSessionStore::Open((dir / name).string(), {.sync = sync});
+    if (!s.ok()) {
+      std::fprintf(stderr, "%s\n", s.status().ToString().c_str());
+      return 1;
+    }
+    targets.push_back(Start(std::string("sqlite synchronous=") + (sync == StoreSync::kFull ? "FULL" : "NORMAL"),
+                            std::move(*s)));
+  }
+
+  SimulationConfig c = PaperExperiment(1, 1);
+  c.ins_rate_hz = 200;
+  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
+  const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
+  std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
+  small.resize(1000);
+  const double samples = static_cast<double>(Samples(batches));
+  constexpr int kStreams = 8;
+
+  for (int r = 0; r < rounds; ++r) {  // interleaved, so that a slow moment of the machine hits all
+    for (auto& t : targets) {
+      t->one_stream.push_back(samples / Stream(t->stub.get(), NewSession(t->stub.get(), 10), batches));
+      t->one_commit = t->timed->Take();
+      t->eight_streams.push_back(kStreams * samples / Parallel(*t, batches, kStreams));
+      t->eight_commit = t->timed->Take();
+    }
+  }
+  for (auto& t : targets) {
+    AckLatency(*t, small);
+    t->timed->Take();
+  }
+
+  const double base_one = Median(targets[0]->one_stream), base_eight = Median(targets[0]->eight_streams);
+  std::printf("ingest at 100 samples a batch, %.0f samples a stream, median of %d rounds:\n", samples, rounds);
+  std::printf("%-28s %14s %7s %20s %14s %7s %20s %22s\n", "engine", "1 stream /s", "ratio", "commit p50/p99 ms",
+              "8 streams /s", "ratio", "commit p50/p99 ms", "batch->ack p50/p99 us");
+  for (auto& t : targets) {
+    std::printf("%-28s %14.0f %6.0f%% %9.3f/%-7.3f(%3.0f) %14.0f %6.0f%% %9.3f/%-7.3f(%3.0f) %13.0f/%-8.0f\n",
+                t->name.c_str(), Median(t->one_stream), 100 * Median(t->one_stream) / base_one, t->one_commit.p50_ms,
+                t->one_commit.p99_ms, t->one_commit.writes_per_commit, Median(t->eight_streams),
+                100 * Median(t->eight_streams) / base_eight, t->eight_commit.p50_ms, t->eight_commit.p99_ms,
+                t->eight_commit.writes_per_commit, t->ack_p50_us, t->ack_p99_us);
+  }
+  std::printf("(n): writes a group commit carried on average. Target: SQLite >= 50%% of memory.\n");
+  for (auto& t : targets) t->server->Shutdown();
+  std::filesystem::remove_all(dir);
+  return 0;
+}

@@ -1,0 +1,34 @@
+// load_common.h — what the end-to-end load drivers share: a simulated flight cut into batches,
+// a session, a stream pushed as fast as flow control allows, percentiles, resident memory.
+#ifndef STARREF_BENCH_LOAD_COMMON_H_
+#define STARREF_BENCH_LOAD_COMMON_H_
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "core/sim.h"
+#include "starref/v1/starref.grpc.pb.h"
+
+namespace starref {
+
+using Clock = std::chrono::steady_clock;
+
+// The flight as batches of `per_batch` samples in time order, `passes` times over (shifted).
+std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s);
+size_t Samples(const std::vector<v1::SampleBatch>& batches);
+
+// A session in TAI with UT1-UTC = 0, a running estimate every `every` batches.
+std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every);
+
+// Streams every batch as fast as flow control allows; returns seconds.
+double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches);
+
+// The value below which `q` (0..1) of the sorted `values` lie.
+double Percentile(const std::vector<double>& sorted, double q);
+
+long RssKb();
+
+}  // namespace starref
+
+#endif  // STARREF_BENCH_LOAD_COMMON_H_
