@@ -261,8 +261,11 @@ class StarrefClient::SampleStream {
   }
 
  private:
+  // Progress is an acknowledgement that moves on: a server that accepts connections but stores
+  // nothing (a full disk) does not keep the retry window open.
   void AcknowledgeLocked(uint64_t highest) {
-    acked_ = std::max(acked_, highest);
+    if (highest <= acked_) return;
+    acked_ = highest;
     while (!unacked_.empty() && unacked_.front().batch().sequence() <= acked_) unacked_.pop_front();
     last_progress_ = absl::Now();
     room_.notify_all();

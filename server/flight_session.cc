@@ -198,18 +198,21 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
     const uint64_t seq = batch.sequence();
     if (seq <= accepted_.Highest(stream_id)) {
       // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
-      request.done = [this, stream_id, done = std::move(done)](const absl::Status& s) {
+      request.done = [this, stream_id, seq, done = std::move(done)](const absl::Status& s) {
         BatchOutcome outcome{.duplicate = true};
+        absl::Status status = s;
         {
           std::lock_guard<std::mutex> lock(mu_);
           --in_flight_;
           idle_.notify_all();
           outcome.highest_sequence = stored_.Highest(stream_id);
+          // Its first copy (another connection's) failed to commit: this one was never checked.
+          if (status.ok() && outcome.highest_sequence < seq) status = StaleStreamLocked(stream_id);
         }
-        if (s.ok()) {
+        if (status.ok()) {
           done(std::move(outcome));
         } else {
-          done(s);
+          done(status);
         }
       };
       ++in_flight_;
@@ -227,12 +230,15 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
         if (generation != generation_) return StaleStreamLocked(stream_id);
         return absl::OkStatus();
       };
-      request.committed = [this, after = std::move(after)](const absl::Status& s) {
+      // Commits of one session happen in the order of these checks (the request is queued under
+      // mu_), so each `after` includes every earlier one.
+      request.committed = [this, generation, after = std::move(after)](const absl::Status& s) {
         std::lock_guard<std::mutex> lock(mu_);
         if (s.ok()) {
           stored_ = after;
-        } else if (s.code() != absl::StatusCode::kNotFound) {
-          // Forget what was accepted beyond what is stored; open streams must resume.
+        } else if (generation == generation_) {
+          // Forget what was accepted beyond what is stored; open streams must resume. (Batches
+          // dropped because an earlier one failed belong to the old generation: no new bump.)
           accepted_ = stored_;
           ++generation_;
           last_commit_failure_ = s;
@@ -262,8 +268,8 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
         done(std::move(outcome));
       };
     }
+    queue_->Submit(std::move(request));
   }
-  queue_->Submit(std::move(request));
   return absl::OkStatus();
 }
 
@@ -347,7 +353,13 @@ void FlightSession::MaybeSnapshotLocked() {
   if (now - last_snapshot_ < kSnapshotEvery) return;
   last_snapshot_ = now;
   queue_->Submit({.write = {.kind = StoreWrite::Kind::kSaveSnapshot, .session_id = id_,
-                            .bytes = SnapshotLocked().SerializeAsString()}});
+                            .bytes = SnapshotLocked().SerializeAsString()},
+                  // A session deleted meanwhile: dropped here rather than failing its whole group.
+                  .precheck = [this]() -> absl::Status {
+                    std::lock_guard<std::mutex> lock(mu_);
+                    if (deleted_) return absl::NotFoundError(absl::StrFormat("session %s is deleted", id_));
+                    return absl::OkStatus();
+                  }});
 }
 
 absl::StatusOr<v1::RunningEstimate> FlightSession::Latest() const {

@@ -8,12 +8,14 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
   std::lock_guard<std::mutex> lock(mu_);
   // Check every write against the state the earlier ones leave, then apply: all or none.
   std::map<std::string, bool> exists;  // overlay of creations and deletions in this transaction
-  std::set<std::tuple<std::string, std::string, uint64_t>> added;
+  std::map<std::tuple<std::string, std::string, uint64_t>, const std::string*> added;  // → payload
+  std::vector<bool> skip(writes.size(), false);  // the same batch again: already stored
   const auto present = [&](const std::string& id) {
     auto it = exists.find(id);
     return it != exists.end() ? it->second : sessions_.count(id) > 0;
   };
-  for (const StoreWrite& w : writes) {
+  for (size_t i = 0; i < writes.size(); ++i) {
+    const StoreWrite& w = writes[i];
     switch (w.kind) {
       case StoreWrite::Kind::kNone:
         break;
@@ -23,13 +25,22 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
         break;
       case StoreWrite::Kind::kAppendBatch: {
         if (!present(w.session_id)) return absl::NotFoundError(absl::StrFormat("session %s is not stored", w.session_id));
-        auto it = sessions_.find(w.session_id);
-        const bool held = it != sessions_.end() && exists.count(w.session_id) == 0 &&
-                          it->second.keys.count({w.stream_id, w.sequence}) > 0;
-        if (held || !added.insert({w.session_id, w.stream_id, w.sequence}).second) {
-          return absl::AlreadyExistsError(
-              absl::StrFormat("session %s holds batch %d of stream \"%s\"", w.session_id, w.sequence, w.stream_id));
+        const std::string* held = nullptr;
+        if (auto it = sessions_.find(w.session_id); it != sessions_.end() && exists.count(w.session_id) == 0) {
+          if (auto k = it->second.keys.find({w.stream_id, w.sequence}); k != it->second.keys.end()) {
+            held = &it->second.batches[k->second]->payload;
+          }
         }
+        if (auto a = added.find({w.session_id, w.stream_id, w.sequence}); a != added.end()) held = a->second;
+        if (held != nullptr && *held == w.bytes) {
+          skip[i] = true;
+          break;
+        }
+        if (held != nullptr) {
+          return absl::AlreadyExistsError(
+              absl::StrFormat("session %s holds another batch %d of stream \"%s\"", w.session_id, w.sequence, w.stream_id));
+        }
+        added[{w.session_id, w.stream_id, w.sequence}] = &w.bytes;
         break;
       }
       case StoreWrite::Kind::kSaveSnapshot:
@@ -40,7 +51,9 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
         break;
     }
   }
-  for (const StoreWrite& w : writes) {
+  for (size_t i = 0; i < writes.size(); ++i) {
+    const StoreWrite& w = writes[i];
+    if (skip[i]) continue;
     switch (w.kind) {
       case StoreWrite::Kind::kNone:
         break;
@@ -53,8 +66,8 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
       }
       case StoreWrite::Kind::kAppendBatch: {
         Entry& e = sessions_[w.session_id];
+        e.keys[{w.stream_id, w.sequence}] = e.batches.size();
         e.batches.push_back(std::make_shared<const StoredBatch>(StoredBatch{w.stream_id, w.sequence, w.bytes}));
-        e.keys.insert({w.stream_id, w.sequence});
         break;
       }
       case StoreWrite::Kind::kSaveSnapshot:

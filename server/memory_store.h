@@ -25,7 +25,7 @@ class MemorySessionStore final : public SessionStore {
   struct Entry {
     StoredSession session;
     std::vector<std::shared_ptr<const StoredBatch>> batches;  // shared: reads copy pointers, not payloads
-    std::set<std::pair<std::string, uint64_t>> keys;
+    std::map<std::pair<std::string, uint64_t>, size_t> keys;  // (stream, sequence) → index in batches
   };
   std::mutex mu_;
   std::map<std::string, Entry> sessions_;

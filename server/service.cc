@@ -69,12 +69,18 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
         MaybeFinishLocked(*pending_finish_);
         return;
       }
+      handling_ = true;  // no Finish until the batch is handed over (its callback needs this reactor)
     }
     const absl::Status status = Handle();
     std::lock_guard<std::mutex> lock(mu_);
     reading_ = false;
+    handling_ = false;
     if (!status.ok()) {
       MaybeFinishLocked(ToGrpcStatus(status));
+      return;
+    }
+    if (pending_finish_) {  // ended (drain, cancel, a failed commit) while the batch was handed over
+      MaybeFinishLocked(*pending_finish_);
       return;
     }
     MaybeReadLocked();
@@ -106,6 +112,8 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   void OnDone() override {
     service_->Unregister(this);
+    // The thread that called Finish may still be leaving its critical section.
+    { std::lock_guard<std::mutex> lock(mu_); }
     delete this;
   }
 
@@ -210,7 +218,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   void MaybeFinishLocked(const grpc::Status& status) {
     // A failure outranks the OK of a client that has finished sending: its last batches failed.
     if (!pending_finish_ || (pending_finish_->ok() && !status.ok())) pending_finish_ = status;
-    if (!writing_ && queue_.empty() && in_flight_ == 0) FinishOnceLocked(*pending_finish_);
+    if (!writing_ && !handling_ && queue_.empty() && in_flight_ == 0) FinishOnceLocked(*pending_finish_);
   }
 
   void FinishOnceLocked(const grpc::Status& status) {
@@ -229,7 +237,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   std::deque<v1::StreamSamplesResponse> queue_;
   size_t in_flight_ = 0;
   bool reading_ = true;  // the constructor's read
-  bool writing_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
+  bool writing_ = false, handling_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
   std::optional<grpc::Status> pending_finish_;
 };
 
@@ -279,9 +287,10 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
     }
   }
 
+  // A write in progress ends with ok = false, and OnWriteDone finishes.
   void OnCancel() override {
     std::lock_guard<std::mutex> lock(state_->mu);
-    FinishOnceLocked(grpc::Status::CANCELLED);
+    if (!writing_) FinishOnceLocked(grpc::Status::CANCELLED);
   }
 
   void OnDone() override {

@@ -22,7 +22,8 @@ struct StoreWrite {
   enum class Kind {
     kNone,           // nothing to write (keeps a reply in commit order)
     kCreateSession,  // bytes: the configuration; fails if the id exists
-    kAppendBatch,    // bytes: the batch; fails if (session, stream, sequence) exists or the session does not
+    kAppendBatch,    // bytes: the batch; the same batch again is a no-op; fails if another batch holds
+                     // (session, stream, sequence) or the session does not exist
     kSaveSnapshot,   // bytes: the latest running estimate
     kSaveSummary,    // bytes: the summary; marks the session finalised
     kDeleteSession,  // the session and everything it holds

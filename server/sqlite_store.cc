@@ -7,7 +7,10 @@
 
 #include <cerrno>
 #include <cstring>
+#include <optional>
+#include <string>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
 
@@ -109,7 +112,21 @@ class Bound {
 
 std::string Column(sqlite3_stmt* s, int i) {
   const void* p = sqlite3_column_blob(s, i);
+  if (p == nullptr) return {};
   return std::string(static_cast<const char*>(p), static_cast<size_t>(sqlite3_column_bytes(s, i)));
+}
+
+// The first column of a one-row PRAGMA; nullopt when it cannot be read.
+std::optional<std::string> PragmaValue(sqlite3* db, const char* sql) {
+  sqlite3_stmt* s = nullptr;
+  if (sqlite3_prepare_v2(db, sql, -1, &s, nullptr) != SQLITE_OK) return std::nullopt;
+  std::optional<std::string> value;
+  if (sqlite3_step(s) == SQLITE_ROW) {
+    const unsigned char* text = sqlite3_column_text(s, 0);
+    value = text == nullptr ? "" : reinterpret_cast<const char*>(text);
+  }
+  sqlite3_finalize(s);
+  return value;
 }
 
 }  // namespace
@@ -132,22 +149,15 @@ absl::StatusOr<std::unique_ptr<SqliteSessionStore>> SqliteSessionStore::Open(con
   sqlite3* w = store->writer_;
   // A file that is not a database fails here, at the first read.
   RETURN_IF_ERROR(Exec(w, store->path_, "PRAGMA journal_mode=WAL"));
-  {
-    sqlite3_stmt* s = nullptr;
-    sqlite3_prepare_v2(w, "PRAGMA journal_mode", -1, &s, nullptr);
-    const bool wal = sqlite3_step(s) == SQLITE_ROW &&
-                     std::string(reinterpret_cast<const char*>(sqlite3_column_text(s, 0))) == "wal";
-    sqlite3_finalize(s);
-    if (!wal) return absl::UnavailableError(absl::StrFormat("store %s: cannot switch to WAL mode (read-only?)", store->path_));
+  if (PragmaValue(w, "PRAGMA journal_mode") != "wal") {
+    return absl::UnavailableError(absl::StrFormat("store %s: cannot switch to WAL mode (read-only?)", store->path_));
   }
   RETURN_IF_ERROR(Exec(w, store->path_,
                        options.sync == StoreSync::kFull ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL"));
+  const std::optional<std::string> version_text = PragmaValue(w, "PRAGMA user_version");
   int version = 0;
-  {
-    sqlite3_stmt* s = nullptr;
-    sqlite3_prepare_v2(w, "PRAGMA user_version", -1, &s, nullptr);
-    if (sqlite3_step(s) == SQLITE_ROW) version = sqlite3_column_int(s, 0);
-    sqlite3_finalize(s);
+  if (!version_text || !absl::SimpleAtoi(*version_text, &version)) {
+    return absl::InternalError(absl::StrFormat("store %s: cannot read its schema version", store->path_));
   }
   if (version > kSchemaVersion) {
     return absl::FailedPreconditionError(absl::StrFormat(
@@ -157,10 +167,8 @@ absl::StatusOr<std::unique_ptr<SqliteSessionStore>> SqliteSessionStore::Open(con
   RETURN_IF_ERROR(Exec(w, store->path_, kSchema));
   RETURN_IF_ERROR(Exec(w, store->path_, absl::StrFormat("PRAGMA user_version=%d", kSchemaVersion)));
   if (options.max_bytes > 0) {
-    sqlite3_stmt* s = nullptr;
-    sqlite3_prepare_v2(w, "PRAGMA page_size", -1, &s, nullptr);
-    const int64_t page = sqlite3_step(s) == SQLITE_ROW ? sqlite3_column_int64(s, 0) : 4096;
-    sqlite3_finalize(s);
+    int64_t page = 4096;
+    if (const std::optional<std::string> text = PragmaValue(w, "PRAGMA page_size"); text) (void)absl::SimpleAtoi(*text, &page);
     RETURN_IF_ERROR(Exec(w, store->path_,
                          absl::StrFormat("PRAGMA max_page_count=%d", std::max<int64_t>(1, options.max_bytes / page))));
   }
@@ -180,8 +188,10 @@ absl::Status SqliteSessionStore::Prepare() {
   RETURN_IF_ERROR(prepare("INSERT INTO sessions (id, config) VALUES (?1, ?2)", &insert_session_));
   RETURN_IF_ERROR(prepare(
       "INSERT INTO batches (session_id, stream_id, sequence, payload) SELECT ?1, ?2, ?3, ?4 "
-      "WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ?1)",
+      "WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ?1) ON CONFLICT DO NOTHING",
       &insert_batch_));
+  RETURN_IF_ERROR(prepare("SELECT payload FROM batches WHERE session_id = ?1 AND stream_id = ?2 AND sequence = ?3",
+                          &select_batch_));
   RETURN_IF_ERROR(prepare("UPDATE sessions SET snapshot = ?2 WHERE id = ?1", &update_snapshot_));
   RETURN_IF_ERROR(prepare("UPDATE sessions SET summary = ?2 WHERE id = ?1", &update_summary_));
   RETURN_IF_ERROR(prepare("DELETE FROM sessions WHERE id = ?1", &delete_session_));
@@ -190,7 +200,7 @@ absl::Status SqliteSessionStore::Prepare() {
 }
 
 SqliteSessionStore::~SqliteSessionStore() {
-  for (sqlite3_stmt** s : {&begin_, &commit_, &rollback_, &insert_session_, &insert_batch_, &update_snapshot_,
+  for (sqlite3_stmt** s : {&begin_, &commit_, &rollback_, &insert_session_, &insert_batch_, &select_batch_, &update_snapshot_,
                            &update_summary_, &delete_session_, &delete_batches_}) {
     Finalize(*s);
   }
@@ -219,9 +229,25 @@ absl::Status SqliteSessionStore::Apply(const StoreWrite& w) {
       return done(b.Text(1, w.session_id).Blob(2, w.bytes).Step(), nullptr, "creating a session");
     }
     case StoreWrite::Kind::kAppendBatch: {
-      Bound b(insert_batch_);
-      return done(b.Text(1, w.session_id).Text(2, w.stream_id).Int(3, static_cast<int64_t>(w.sequence)).Blob(4, w.bytes).Step(),
-                  insert_batch_, "appending a batch");
+      {
+        Bound b(insert_batch_);
+        const int rc =
+            b.Text(1, w.session_id).Text(2, w.stream_id).Int(3, static_cast<int64_t>(w.sequence)).Blob(4, w.bytes).Step();
+        if (rc != SQLITE_DONE) return StoreError(rc, writer_, path_, "appending a batch");
+        if (sqlite3_changes(writer_) == 1) return absl::OkStatus();
+      }
+      // Nothing inserted: the session is missing, or the key is taken. The same batch again is
+      // already stored (a commit whose success was not reported); another one is a conflict.
+      Bound b(select_batch_);
+      const int rc = b.Text(1, w.session_id).Text(2, w.stream_id).Int(3, static_cast<int64_t>(w.sequence)).Step();
+      if (rc == SQLITE_ROW) {
+        if (Column(select_batch_, 0) == w.bytes) return absl::OkStatus();
+        return absl::AlreadyExistsError(absl::StrFormat("store %s: session %s holds another batch %d of stream \"%s\"",
+                                                        path_, w.session_id, w.sequence, w.stream_id));
+      }
+      if (rc != SQLITE_DONE) return StoreError(rc, writer_, path_, "appending a batch");
+      return absl::NotFoundError(
+          absl::StrFormat("store %s: appending a batch: session %s is not stored", path_, w.session_id));
     }
     case StoreWrite::Kind::kSaveSnapshot: {
       Bound b(update_snapshot_);

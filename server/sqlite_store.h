@@ -54,6 +54,7 @@ class SqliteSessionStore final : public SessionStore {
   sqlite3_stmt* rollback_ = nullptr;
   sqlite3_stmt* insert_session_ = nullptr;
   sqlite3_stmt* insert_batch_ = nullptr;
+  sqlite3_stmt* select_batch_ = nullptr;
   sqlite3_stmt* update_snapshot_ = nullptr;
   sqlite3_stmt* update_summary_ = nullptr;
   sqlite3_stmt* delete_session_ = nullptr;

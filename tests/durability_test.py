@@ -235,6 +235,67 @@ class RestartTest(unittest.TestCase):
     def test_crash_keeps_the_running_estimate(self):
         self.restart_keeps_the_running_estimate("kill")
 
+    def test_two_streams_of_one_session_survive_a_crash_in_commit_order(self):
+        """IHDST and INS from two ground-station processes into one session, concurrently."""
+        ihdst, ins = flight("figure8")
+        batches = read_batches(ihdst, ins, per_batch=100)
+        only = {"ihdst": [], "ins": []}
+        for b in batches:
+            for kind in only:
+                if len(getattr(b, kind).time_ns) == 0:
+                    continue  # sequences of a stream may skip numbers; they only increase
+                one = pb.SampleBatch(sequence=b.sequence)
+                getattr(one, kind).CopyFrom(getattr(b, kind))
+                only[kind].append(one)
+        server = Server()
+        sid = create(server.stub, "two-streams")
+
+        def feed(kind, part, out):
+            def requests():
+                yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid, stream_id=kind))
+                for b in part:
+                    yield pb.StreamSamplesRequest(batch=b)
+            try:
+                out[kind] = max((r.ack.highest_sequence for r in server.stub.StreamSamples(requests(), timeout=120)
+                                 if r.HasField("ack")), default=0)
+            except grpc.RpcError as e:
+                out[kind] = e
+
+        import threading
+        half = {k: len(v) // 2 for k, v in only.items()}
+        acked = {}
+        threads = [threading.Thread(target=feed, args=(k, only[k][:half[k]], acked)) for k in only]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        self.assertEqual(acked, {k: only[k][half[k] - 1].sequence for k in only})
+        before = counts(server.stub, sid)
+        server.kill()
+        server = Server(data=server.data)
+        try:
+            self.assertEqual(counts(server.stub, sid), before)
+            for kind in only:
+                def requests(kind=kind):
+                    yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid, stream_id=kind))
+                self.assertEqual(next(iter(server.stub.StreamSamples(requests(), timeout=10))).ack.highest_sequence,
+                                 only[kind][half[kind] - 1].sequence)
+            threads = [threading.Thread(target=feed, args=(k, only[k][half[k]:], acked)) for k in only]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            self.assertEqual(acked, {k: only[k][-1].sequence for k in only})
+            self.assertEqual(counts(server.stub, sid)[3:], (FIGURE8_IHDST_ROWS, FIGURE8_INS_ROWS))
+            summary = server.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
+            want = offline(ihdst, ins)
+            self.assertEqual(summary.epochs.paired, want["epochs"]["paired"])
+            for a in ("roll", "pitch", "yaw"):
+                self.assertLessEqual(abs(getattr(summary.installation_error_deg, a) -
+                                         want["installation_error_deg"][a]), 1e-9)
+        finally:
+            server.stop()
+
     def test_several_flights_across_restarts_and_deleted_stays_deleted(self):
         flights = {"figure8": flight("figure8"), "yaw-only": flight("yaw-only")}
         batches = {name: read_batches(*files, per_batch=200) for name, files in flights.items()}

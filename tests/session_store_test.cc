@@ -130,6 +130,15 @@ TEST_P(StoreContract, ACommitIsAllOrNone) {
   EXPECT_TRUE(store_->Commit({Append("s", "other", 1, "o1")}).ok());
 }
 
+TEST_P(StoreContract, TheSameBatchAgainIsAlreadyStored) {
+  // A commit whose success was not reported is retried: the identical batch is not a conflict,
+  // and it is not stored twice.
+  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}).ok());
+  const absl::Status again = store_->Commit({Append("s", "", 1, "one"), Append("s", "", 2, "two")});
+  EXPECT_TRUE(again.ok()) << again;
+  EXPECT_THAT(Keys(Batches(*store_, "s")), ::testing::ElementsAre("#1=one", "#2=two"));
+}
+
 TEST_P(StoreContract, DeleteRemovesTheSessionAndItsBatches) {
   ASSERT_TRUE(store_->Commit({Create("gone", "c"), Append("gone", "", 1, "x"), Create("kept", "k")}).ok());
   ASSERT_TRUE(store_->Commit({Append("kept", "", 1, "y")}).ok());
