@@ -18,10 +18,12 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/status/status.h"
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "client/cli_options.h"
 #include "client/convert_command.h"
 #include "client/estimate_command.h"
+#include "client/file_util.h"
 #include "client/remote_commands.h"
 #include "client/starref_client.h"
 #include "client/simulate_command.h"
@@ -38,6 +40,10 @@ ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude e
 ABSL_FLAG(std::string, server, "", "submit, stream, sessions, summary, errors: the server's HOST:PORT");
 ABSL_FLAG(std::string, flight_id, "", "submit, stream: the flight's name");
 ABSL_FLAG(std::string, session, "", "summary, errors: the session id; submit, stream: resume this session");
+ABSL_FLAG(std::string, token_file, "", "remote commands: a file holding the bearer token");
+ABSL_FLAG(std::string, ca, "", "remote commands: PEM CA of the server's certificate (with it: TLS)");
+ABSL_FLAG(std::string, cert, "", "remote commands: PEM client certificate (mTLS; with --key)");
+ABSL_FLAG(std::string, key, "", "remote commands: PEM private key of --cert");
 ABSL_FLAG(double, retry_for, 0,
           "submit, stream: ride through server restarts and broken links, each outage up to this many seconds");
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
@@ -93,6 +99,8 @@ std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
   return args;
 }
 
+absl::StatusOr<ClientOptions> ConnectionFromFlags();
+
 absl::Status Convert(Warnings* warnings) {
   ConvertOptions options;
   ASSIGN_OR_RETURN(options.time_scale, TimeScaleFromFlags());
@@ -103,7 +111,8 @@ absl::Status Convert(Warnings* warnings) {
   options.eop_constants = eop.constants;
   options.eop_outside = eop.outside;
   if (const std::string server = absl::GetFlag(FLAGS_server); !server.empty()) {
-    options.remote = MakeRemoteConverter(std::make_shared<StarrefClient>(server), options.time_scale,
+    ASSIGN_OR_RETURN(const ClientOptions connection, ConnectionFromFlags());
+    options.remote = MakeRemoteConverter(std::make_shared<StarrefClient>(server, connection), options.time_scale,
                                          options.frame_model, &eop);
   }
   const std::string in_path = absl::GetFlag(FLAGS_in);
@@ -177,6 +186,29 @@ absl::StatusOr<std::string> ServerFlag() {
   return server;
 }
 
+// TLS and token from --ca, --cert, --key and --token-file.
+absl::StatusOr<ClientOptions> ConnectionFromFlags() {
+  ClientOptions options;
+  const std::string ca = absl::GetFlag(FLAGS_ca), cert = absl::GetFlag(FLAGS_cert), key = absl::GetFlag(FLAGS_key);
+  if (cert.empty() != key.empty()) return absl::InvalidArgumentError("--cert and --key go together");
+  if (!cert.empty() && ca.empty()) return absl::InvalidArgumentError("--cert needs --ca (a client certificate is for TLS)");
+  if (!ca.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadFileToString(ca));
+    if (!cert.empty()) {
+      ASSIGN_OR_RETURN(ssl.pem_cert_chain, ReadFileToString(cert));
+      ASSIGN_OR_RETURN(ssl.pem_private_key, ReadFileToString(key));
+    }
+    options.credentials = grpc::SslCredentials(ssl);
+  }
+  if (const std::string token_file = absl::GetFlag(FLAGS_token_file); !token_file.empty()) {
+    ASSIGN_OR_RETURN(const std::string token, ReadFileToString(token_file));
+    options.bearer_token = std::string(absl::StripAsciiWhitespace(token));
+    if (options.bearer_token.empty()) return absl::InvalidArgumentError(absl::StrFormat("--token-file %s is empty", token_file));
+  }
+  return options;
+}
+
 absl::Status SubmitOrStreamCommand(bool stream) {
   RemoteFlight f;
   ASSIGN_OR_RETURN(f.server, ServerFlag());
@@ -194,7 +226,8 @@ absl::Status SubmitOrStreamCommand(bool stream) {
   f.session_id = absl::GetFlag(FLAGS_session);
   const double retry_for = absl::GetFlag(FLAGS_retry_for);
   if (!(retry_for >= 0) || !std::isfinite(retry_for)) return absl::InvalidArgumentError("--retry-for must be 0 or positive");
-  f.retry_for = absl::Seconds(retry_for);
+  ASSIGN_OR_RETURN(f.connection, ConnectionFromFlags());
+  f.connection.retry_for = absl::Seconds(retry_for);
   return SubmitOrStream(f);
 }
 
@@ -221,15 +254,20 @@ int Main(int argc, char** argv) {
     status = SubmitOrStreamCommand(command == "stream");
   } else if (command == "sessions") {
     const absl::StatusOr<std::string> server = ServerFlag();
-    status = !server.ok() ? server.status()
+    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
+    status = !server.ok()       ? server.status()
+             : !connection.ok() ? connection.status()
              : positional.size() < 3
                  ? absl::InvalidArgumentError("sessions needs list, get ID or delete ID")
-                 : SessionsCommand(*server, positional[2], positional.size() > 3 ? positional[3] : "");
+                 : SessionsCommand(*server, *connection, positional[2], positional.size() > 3 ? positional[3] : "");
   } else if (command == "summary" || command == "errors") {
     const absl::StatusOr<std::string> server = ServerFlag();
-    status = !server.ok() ? server.status()
-             : command == "summary" ? SummaryCommand(*server, absl::GetFlag(FLAGS_session))
-                                    : ErrorsCommand(*server, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
+    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
+    status = !server.ok()       ? server.status()
+             : !connection.ok() ? connection.status()
+             : command == "summary"
+                 ? SummaryCommand(*server, *connection, absl::GetFlag(FLAGS_session))
+                 : ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
   } else {
     std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), kUsage);
     return 2;

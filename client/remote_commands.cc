@@ -54,8 +54,7 @@ absl::Status SubmitOrStream(const RemoteFlight& f) {
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
   ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
                    BatchReader::Open(f.ihdst, f.ins, f.scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
-  ClientOptions options;
-  options.retry_for = f.retry_for;
+  ClientOptions options = f.connection;
   options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
     std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),
                  std::string(failure.message()).c_str(), absl::StatusCodeToString(failure.code()).c_str(),
@@ -144,8 +143,9 @@ RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, Tim
   };
 }
 
-absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id) {
-  StarrefClient client(server);
+absl::Status SessionsCommand(const std::string& server, const ClientOptions& connection, const std::string& action,
+                             const std::string& id) {
+  StarrefClient client(server, connection);
   if (action == "list") {
     std::string token;
     do {
@@ -173,19 +173,20 @@ absl::Status SessionsCommand(const std::string& server, const std::string& actio
   return absl::InvalidArgumentError(absl::StrFormat("sessions \"%s\"; must be list, get ID or delete ID", action));
 }
 
-absl::Status SummaryCommand(const std::string& server, const std::string& id) {
+absl::Status SummaryCommand(const std::string& server, const ClientOptions& connection, const std::string& id) {
   if (id.empty()) return absl::InvalidArgumentError("--session is required");
-  StarrefClient client(server);
+  StarrefClient client(server, connection);
   absl::StatusOr<v1::AssessmentSummary> summary = client.GetSummary(id);
   RETURN_IF_ERROR(Remote("GetSummary", summary.status()));
   std::printf("%s\n", SummaryJson(*summary).c_str());
   return absl::OkStatus();
 }
 
-absl::Status ErrorsCommand(const std::string& server, const std::string& id, const std::string& out_path) {
+absl::Status ErrorsCommand(const std::string& server, const ClientOptions& connection, const std::string& id,
+                           const std::string& out_path) {
   if (id.empty()) return absl::InvalidArgumentError("--session is required");
   if (out_path.empty()) return absl::InvalidArgumentError("--out is required");
-  StarrefClient client(server);
+  StarrefClient client(server, connection);
   absl::StatusOr<v1::Session> session = client.GetSession(id);
   RETURN_IF_ERROR(Remote("GetSession", session.status()));
   ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(session->config().time_scale(), "time_scale"));

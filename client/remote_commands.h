@@ -12,6 +12,7 @@
 #include "absl/time/time.h"
 #include "client/cli_options.h"
 #include "client/convert_command.h"
+#include "client/starref_client.h"
 #include "starref/v1/starref.pb.h"
 
 namespace starref {
@@ -27,7 +28,7 @@ struct RemoteFlight {
   size_t batch_samples = 0;   // 0: 2000 for submit, 250 for stream
   bool print_estimates = false;
   std::string session_id;     // resume this session instead of creating one
-  absl::Duration retry_for = absl::ZeroDuration();  // ride through outages this long (--retry-for)
+  ClientOptions connection;   // TLS, token and retry window (--retry-for)
 };
 
 // Creates a session (or resumes `session_id`), streams both files into it, finalises it, prints
@@ -37,13 +38,14 @@ absl::Status SubmitOrStream(const RemoteFlight& flight);
 
 // convert --server: a converter for RunConvert that sends rows to the server's ConvertReference,
 // with the Earth orientation of `eop` (the table's rows covering each chunk travel with it).
-class StarrefClient;
 RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
                                       const EopChoice* eop);
 
-absl::Status SessionsCommand(const std::string& server, const std::string& action, const std::string& id);
-absl::Status SummaryCommand(const std::string& server, const std::string& id);
-absl::Status ErrorsCommand(const std::string& server, const std::string& id, const std::string& out_path);
+absl::Status SessionsCommand(const std::string& server, const ClientOptions& connection, const std::string& action,
+                             const std::string& id);
+absl::Status SummaryCommand(const std::string& server, const ClientOptions& connection, const std::string& id);
+absl::Status ErrorsCommand(const std::string& server, const ClientOptions& connection, const std::string& id,
+                           const std::string& out_path);
 
 }  // namespace starref
 

@@ -37,8 +37,13 @@ StarrefClient::StarrefClient(const std::string& address, ClientOptions options) 
   // A link that dies silently (no reset) is noticed within 30 s; the server accepts pings every 10 s.
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
-  channel_ = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  channel_ = grpc::CreateCustomChannel(
+      address, options_.credentials ? options_.credentials : grpc::InsecureChannelCredentials(), args);
   stub_ = v1::StarrefService::NewStub(channel_);
+}
+
+void StarrefClient::Authorize(grpc::ClientContext& ctx) const {
+  if (!options_.bearer_token.empty()) ctx.AddMetadata("authorization", "Bearer " + options_.bearer_token);
 }
 
 bool StarrefClient::BackOff(absl::string_view name, const absl::Status& failure, absl::Time last_progress,
@@ -61,6 +66,7 @@ absl::Status StarrefClient::WithRetry(absl::string_view name,
   const absl::Time start = absl::Now();
   for (int attempt = 0;; ++attempt) {
     grpc::ClientContext ctx;
+    Authorize(ctx);
     const absl::Status s = FromGrpc(call(ctx));
     if (s.ok() || !Retryable(s) || !BackOff(name, s, start, attempt)) return s;
   }
@@ -179,6 +185,7 @@ class StarrefClient::SampleStream {
   // fails, or the connection breaks; returns when the stream has ended.
   Outcome Connect(const BatchSource& next_batch) {
     grpc::ClientContext ctx;
+    client_->Authorize(ctx);
     std::unique_ptr<grpc::ClientReaderWriter<v1::StreamSamplesRequest, v1::StreamSamplesResponse>> stream =
         client_->stub_->StreamSamples(&ctx);
     v1::StreamSamplesResponse first;

@@ -33,11 +33,15 @@ struct ClientOptions {
   // Batches sent and not yet acknowledged that a stream keeps for resending; the source is not
   // read further while this many wait.
   size_t max_unacked_batches = 512;
+  // TLS (grpc::SslCredentials) or, when null, plaintext.
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  // Sent as "authorization: Bearer TOKEN" with every call when not empty.
+  std::string bearer_token;
 };
 
 class StarrefClient {
  public:
-  // A client on an insecure channel to `address` (HOST:PORT).
+  // A client of the server at `address` (HOST:PORT), over TLS when options.credentials is set.
   explicit StarrefClient(const std::string& address, ClientOptions options = {});
 
   absl::StatusOr<v1::Session> CreateSession(const v1::SessionConfig& config);
@@ -62,6 +66,7 @@ class StarrefClient {
 
  private:
   class SampleStream;
+  void Authorize(grpc::ClientContext& ctx) const;
   // Runs `call` (one attempt, given a fresh context) until it succeeds, fails with another code
   // than UNAVAILABLE or CANCELLED, or the retry window closes.
   absl::Status WithRetry(absl::string_view name, const std::function<grpc::Status(grpc::ClientContext&)>& call);

@@ -25,3 +25,4 @@ if(STARREF_BUILD_BENCH)
   find_package(benchmark REQUIRED CONFIG)
 endif()
 find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)  # libcrypto: SHA-256 of bearer tokens

@@ -23,10 +23,12 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_format.h"
+#include "core/status_macros.h"
 #include "client/file_util.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "server/access.h"
 #include "server/commit_queue.h"
 #include "server/flight_session.h"
 #include "server/memory_store.h"
@@ -49,12 +51,47 @@ ABSL_FLAG(uint64_t, max_session_samples, starref::FlightSession::kDefaultMaxSamp
 ABSL_FLAG(uint32_t, max_batch_samples, 100000, "most samples of one kind in a batch");
 ABSL_FLAG(uint32_t, max_message_bytes, 64 << 20, "largest message received, bytes");
 ABSL_FLAG(double, shutdown_grace_s, 5.0, "on SIGTERM/SIGINT, how long running calls may take to end");
+ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain of the server (with --tls-key: TLS)");
+ABSL_FLAG(std::string, tls_key, "", "PEM private key of the server");
+ABSL_FLAG(std::string, client_ca, "", "PEM CA: clients must present a certificate it signed (mTLS)");
+ABSL_FLAG(std::string, tokens, "",
+          "bearer tokens: PRINCIPAL ROLE SHA256HEX a line (re-read on SIGHUP); without it the server is open "
+          "(loopback only)");
+ABSL_FLAG(bool, insecure, false, "allow plaintext on a listen address that is not loopback");
 
 namespace {
 
 int Fail(const std::string& message) {
   std::fprintf(stderr, "starref-server: %s\n", message.c_str());
   return 1;
+}
+
+bool IsLoopback(const std::string& listen) {
+  const std::string host = listen.substr(0, listen.rfind(':'));
+  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
+         host.rfind("127.", 0) == 0;
+}
+
+// TLS from --tls-cert/--tls-key (and --client-ca), or plaintext.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentials() {
+  const std::string cert = absl::GetFlag(FLAGS_tls_cert), key = absl::GetFlag(FLAGS_tls_key);
+  const std::string client_ca = absl::GetFlag(FLAGS_client_ca);
+  if (cert.empty() != key.empty()) return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+  if (cert.empty()) {
+    if (!client_ca.empty()) return absl::InvalidArgumentError("--client-ca needs --tls-cert and --tls-key");
+    return grpc::InsecureServerCredentials();
+  }
+  grpc::SslServerCredentialsOptions options(client_ca.empty()
+                                                ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                                : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+  ASSIGN_OR_RETURN(pair.cert_chain, starref::ReadFileToString(cert));
+  ASSIGN_OR_RETURN(pair.private_key, starref::ReadFileToString(key));
+  options.pem_key_cert_pairs.push_back(std::move(pair));
+  if (!client_ca.empty()) {
+    ASSIGN_OR_RETURN(options.pem_root_certs, starref::ReadFileToString(client_ca));
+  }
+  return grpc::SslServerCredentials(options);
 }
 
 }  // namespace
@@ -80,6 +117,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   const std::string data_dir = absl::GetFlag(FLAGS_data_dir);
@@ -120,15 +158,34 @@ int main(int argc, char** argv) {
                                              store->Describe(), recovered->sessions, recovered->active,
                                              recovered->finalized, recovered->samples, recovered->seconds)
                                  .c_str());
+  const std::string listen = absl::GetFlag(FLAGS_listen);
+  const bool loopback = IsLoopback(listen);
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = ServerCredentials();
+  if (!credentials.ok()) return Fail(std::string(credentials.status().message()));
+  const bool tls = !absl::GetFlag(FLAGS_tls_cert).empty();
+  if (!tls && !loopback && !absl::GetFlag(FLAGS_insecure)) {
+    return Fail(absl::StrFormat("--listen %s is not loopback: give --tls-cert and --tls-key, or --insecure", listen));
+  }
+  const std::string tokens = absl::GetFlag(FLAGS_tokens);
+  if (tokens.empty() && !loopback) {
+    return Fail(absl::StrFormat("--listen %s is not loopback: give --tokens (open access is for loopback only)", listen));
+  }
+  absl::StatusOr<std::unique_ptr<starref::Authenticator>> auth =
+      starref::Authenticator::Create(tokens.empty() ? std::nullopt : std::optional<std::string>(tokens));
+  if (!auth.ok()) return Fail(std::string(auth.status().message()));
+  if ((*auth)->open()) {
+    std::fprintf(stderr, "starref-server: no --tokens: OPEN ACCESS, every caller is an anonymous admin (loopback only)\n");
+  } else {
+    std::fprintf(stderr, "starref-server: %zu tokens from %s\n", (*auth)->tokens(), tokens.c_str());
+  }
   starref::StarrefServiceImpl service(&registry, {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples)},
-                                      table ? &*table : nullptr);
+                                      table ? &*table : nullptr, auth->get());
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int port = 0;
-  const std::string listen = absl::GetFlag(FLAGS_listen);
-  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(listen, *credentials, &port);
   builder.RegisterService(&service);
   builder.SetMaxReceiveMessageSize(static_cast<int>(absl::GetFlag(FLAGS_max_message_bytes)));
   builder.SetMaxSendMessageSize(static_cast<int>(absl::GetFlag(FLAGS_max_message_bytes)));
@@ -141,12 +198,21 @@ int main(int argc, char** argv) {
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) return Fail(absl::StrFormat("--listen %s: cannot listen there", listen));
   const std::string host = listen.substr(0, listen.rfind(':'));
-  std::fprintf(stderr, "starref-server listening on %s:%d%s\n", host.c_str(), port,
+  std::fprintf(stderr, "starref-server listening on %s:%d%s%s\n", host.c_str(), port, tls ? " (TLS)" : " (plaintext)",
                table ? "" : " (no --eop: sessions without their own Earth orientation assume UT1-UTC = 0)");
   std::fflush(stderr);
 
   int signal_number = 0;
-  sigwait(&signals, &signal_number);
+  while (sigwait(&signals, &signal_number) == 0 && signal_number == SIGHUP) {
+    const absl::Status reloaded = (*auth)->Reload();
+    if (reloaded.ok()) {
+      std::fprintf(stderr, "starref-server: SIGHUP: %zu tokens from %s\n", (*auth)->tokens(), tokens.c_str());
+    } else {
+      std::fprintf(stderr, "starref-server: SIGHUP: kept the previous tokens: %s\n",
+                   std::string(reloaded.message()).c_str());
+    }
+    std::fflush(stderr);
+  }
   std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
   service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);

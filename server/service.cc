@@ -38,11 +38,12 @@ grpc::Status ShuttingDown() {
 class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>,
                                    public DrainableCall {
  public:
-  explicit StreamSamplesReactor(StarrefServiceImpl* service) : service_(service) {
-    if (!service_->Register(this)) {
+  StreamSamplesReactor(StarrefServiceImpl* service, absl::StatusOr<Principal> caller)
+      : service_(service), caller_(std::move(caller)) {
+    if (!caller_.ok() || !service_->Register(this)) {
       std::lock_guard<std::mutex> lock(mu_);
       reading_ = false;
-      MaybeFinishLocked(ShuttingDown());
+      MaybeFinishLocked(caller_.ok() ? ShuttingDown() : ToGrpcStatus(caller_.status()));
       return;
     }
     StartRead(&request_);
@@ -121,7 +122,9 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   absl::Status Handle() {
     if (request_.has_open()) {
       if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
-      ASSIGN_OR_RETURN(session_, service_->registry()->Get(request_.open().session_id()));
+      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, service_->Visible(*caller_, request_.open().session_id()));
+      RETURN_IF_ERROR(CheckCanWrite(*caller_, session->config()));
+      session_ = std::move(session);
       send_references_ = request_.open().send_references();
       stream_id_ = request_.open().stream_id();
       const StreamAttachment attachment = session_->Attach(stream_id_);
@@ -228,6 +231,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   }
 
   StarrefServiceImpl* service_;
+  const absl::StatusOr<Principal> caller_;
   std::shared_ptr<FlightSession> session_;
   std::string stream_id_;
   uint64_t generation_ = 0;
@@ -399,17 +403,43 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
+absl::StatusOr<Principal> StarrefServiceImpl::Caller(const grpc::CallbackServerContext* ctx) const {
+  if (auth_ == nullptr) return Principal{.name = "anonymous", .role = Role::kAdmin};
+  std::optional<absl::string_view> authorization;
+  const auto& metadata = ctx->client_metadata();
+  if (auto it = metadata.find("authorization"); it != metadata.end()) {
+    authorization = absl::string_view(it->second.data(), it->second.size());
+  }
+  return auth_->Authenticate(authorization);
+}
+
+absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const Principal& who,
+                                                                           const std::string& id) const {
+  ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, registry_->Get(id));
+  if (!CanSee(who, session->config())) {
+    return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id));
+  }
+  return session;
+}
+
 grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
                                                             const v1::CreateSessionRequest* req,
                                                             v1::CreateSessionResponse* resp) {
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(req->config());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
+  if (absl::Status s = CheckCanCreate(*who); !s.ok()) return Done(ctx, s);
+  v1::SessionConfig config = req->config();
+  config.set_owner(who->name);
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(config);
   if (session.ok()) *resp->mutable_session() = (*session)->Describe();
   return Done(ctx, session.status());
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
                                                          const v1::GetSessionRequest* req, v1::GetSessionResponse* resp) {
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
   if (session.ok()) *resp->mutable_session() = (*session)->Describe();
   return Done(ctx, session.status());
 }
@@ -417,27 +447,48 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerCon
 grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
                                                            const v1::ListSessionsRequest* req,
                                                            v1::ListSessionsResponse* resp) {
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
   const size_t page = req->page_size() == 0 ? 100 : std::min<size_t>(req->page_size(), 1000);
-  const std::vector<std::shared_ptr<FlightSession>> sessions = registry_->List(req->page_token(), page + 1);
-  for (size_t i = 0; i < sessions.size() && i < page; ++i) *resp->add_sessions() = sessions[i]->Describe();
-  if (sessions.size() > page) resp->set_next_page_token(sessions[page - 1]->id());
+  // Only the sessions the caller may see; pages are filled from the registry's order.
+  std::string token = req->page_token();
+  while (true) {
+    const std::vector<std::shared_ptr<FlightSession>> sessions = registry_->List(token, page + 1);
+    for (const std::shared_ptr<FlightSession>& s : sessions) {
+      token = s->id();
+      if (!CanSee(*who, s->config())) continue;
+      if (static_cast<size_t>(resp->sessions_size()) == page) {
+        resp->set_next_page_token(resp->sessions(resp->sessions_size() - 1).session_id());
+        return Done(ctx, absl::OkStatus());
+      }
+      *resp->add_sessions() = s->Describe();
+    }
+    if (sessions.size() <= page) break;
+  }
   return Done(ctx, absl::OkStatus());
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
                                                             const v1::DeleteSessionRequest* req,
                                                             v1::DeleteSessionResponse*) {
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
+  if (!session.ok()) return Done(ctx, session.status());
+  if (absl::Status s = CheckCanDelete(*who, (*session)->config()); !s.ok()) return Done(ctx, s);
   return Done(ctx, registry_->Delete(req->session_id()));
 }
 
 grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StarrefServiceImpl::StreamSamples(
-    grpc::CallbackServerContext*) {
-  return new StreamSamplesReactor(this);
+    grpc::CallbackServerContext* ctx) {
+  return new StreamSamplesReactor(this, Caller(ctx));
 }
 
-grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(grpc::CallbackServerContext*,
+grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(grpc::CallbackServerContext* ctx,
                                                                                 const v1::WatchSessionRequest* req) {
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  absl::StatusOr<std::shared_ptr<FlightSession>> session =
+      who.ok() ? Visible(*who, req->session_id()) : absl::StatusOr<std::shared_ptr<FlightSession>>(who.status());
   if (!session.ok()) {
     class Failed final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
      public:
@@ -452,8 +503,11 @@ grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(
 grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,
                                                               const v1::FinalizeSessionRequest* req,
                                                               v1::FinalizeSessionResponse* resp) {
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
   if (!session.ok()) return Done(ctx, session.status());
+  if (absl::Status s = CheckCanWrite(*who, (*session)->config()); !s.ok()) return Done(ctx, s);
   absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Finalize();
   if (summary.ok()) *resp->mutable_summary() = *summary;
   return Done(ctx, summary.status());
@@ -461,7 +515,9 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServ
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerContext* ctx,
                                                          const v1::GetSummaryRequest* req, v1::GetSummaryResponse* resp) {
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return Done(ctx, who.status());
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
   if (!session.ok()) return Done(ctx, session.status());
   absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Summary();
   if (summary.ok()) *resp->mutable_summary() = *summary;
@@ -469,13 +525,15 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerCon
 }
 
 grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::ListAttitudeErrors(
-    grpc::CallbackServerContext*, const v1::ListAttitudeErrorsRequest* req) {
+    grpc::CallbackServerContext* ctx, const v1::ListAttitudeErrorsRequest* req) {
   class Failed final : public grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse> {
    public:
     explicit Failed(const grpc::Status& s) { Finish(s); }
     void OnDone() override { delete this; }
   };
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Get(req->session_id());
+  const absl::StatusOr<Principal> who = Caller(ctx);
+  if (!who.ok()) return new Failed(ToGrpcStatus(who.status()));
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
   if (!session.ok()) return new Failed(ToGrpcStatus(session.status()));
   absl::StatusOr<std::vector<EpochError>> errors = (*session)->AttitudeErrors();
   if (!errors.ok()) return new Failed(ToGrpcStatus(errors.status()));
@@ -487,6 +545,7 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
                                                                const v1::ConvertReferenceRequest* req,
                                                                v1::ConvertReferenceResponse* resp) {
   const auto run = [&]() -> absl::Status {
+    RETURN_IF_ERROR(Caller(ctx).status());
     ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(req->time_scale(), "time_scale"));
     ASSIGN_OR_RETURN(const FrameModel model, FrameModelFromProto(req->frame_model(), "frame_model"));
     ASSIGN_OR_RETURN(const SessionEarthOrientation eo,

@@ -10,6 +10,7 @@
 
 #include "absl/status/status.h"
 #include "grpcpp/grpcpp.h"
+#include "server/access.h"
 #include "server/session_registry.h"
 #include "starref/v1/starref.grpc.pb.h"
 
@@ -31,8 +32,10 @@ class DrainableCall {
 
 class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
  public:
-  StarrefServiceImpl(SessionRegistry* registry, ServiceLimits limits, const EopTable* server_table)
-      : registry_(registry), limits_(limits), server_table_(server_table) {}
+  // `auth` null: open (every caller is an anonymous admin), as for in-process tests.
+  StarrefServiceImpl(SessionRegistry* registry, ServiceLimits limits, const EopTable* server_table,
+                     const Authenticator* auth = nullptr)
+      : registry_(registry), limits_(limits), server_table_(server_table), auth_(auth) {}
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
                                           v1::CreateSessionResponse* resp) override;
@@ -56,6 +59,11 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
                                              v1::ConvertReferenceResponse* resp) override;
 
   SessionRegistry* registry() const { return registry_; }
+
+  // The caller, from its bearer token: UNAUTHENTICATED without a known one.
+  absl::StatusOr<Principal> Caller(const grpc::CallbackServerContext* ctx) const;
+  // The session `id` as `who` may see it: NOT_FOUND, exactly as for a missing one, otherwise.
+  absl::StatusOr<std::shared_ptr<FlightSession>> Visible(const Principal& who, const std::string& id) const;
   const ServiceLimits& limits() const { return limits_; }
 
   // Ends every open stream and watch (before grpc::Server::Shutdown, whose deadline would cancel
@@ -72,6 +80,7 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   SessionRegistry* registry_;
   ServiceLimits limits_;
   const EopTable* server_table_;
+  const Authenticator* auth_;
 };
 
 }  // namespace starref
