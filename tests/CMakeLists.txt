@@ -50,3 +50,9 @@ add_test(NAME durability
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/durability_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/durability)
 set_tests_properties(durability PROPERTIES TIMEOUT 900)
+
+# Security: TLS, mTLS, bearer tokens, per-session authorisation, listen-address rules.
+add_test(NAME security
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/security_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/security)
+set_tests_properties(security PROPERTIES TIMEOUT 600)

@@ -1,0 +1,271 @@
+#!/usr/bin/python3
+"""Security of starref-server (issue 6): TLS and mTLS, bearer tokens against SHA-256 hashes,
+per-session authorisation, and the rules for addresses that are not loopback.
+
+  security_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
+
+Certificates are made here with the openssl command line (a throw-away CA, a server certificate
+for 127.0.0.1, a client certificate, and a second CA that signed nothing of ours).
+"""
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import time
+import unittest
+
+from harness import EOP, SCRATCH, Server, cli, flight, pb, pb_grpc, read_batches, without_ids
+import grpc  # noqa: E402
+
+PKI = os.path.join(SCRATCH, "pki")
+TOKENS = {"alice": ("writer", "alice-secret-1"), "bob": ("writer", "bob-secret-2"),
+          "rita": ("reader", "rita-secret-3"), "rex": ("reader", "rex-secret-4"), "ada": ("admin", "ada-secret-5")}
+
+
+def openssl(*args):
+    subprocess.run(["openssl", *args], check=True, capture_output=True, cwd=PKI)
+
+
+def make_pki():
+    os.makedirs(PKI, exist_ok=True)
+    ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
+    for ca in ("ca", "other-ca"):
+        openssl("req", "-x509", *ec, "-keyout", f"{ca}.key", "-out", f"{ca}.pem", "-days", "2",
+                "-subj", f"/CN=starref test {ca}")
+    with open(os.path.join(PKI, "server.ext"), "w") as f:
+        f.write("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
+    for name, ext in (("server", ["-extfile", "server.ext"]), ("client", [])):
+        openssl("req", *ec, "-keyout", f"{name}.key", "-out", f"{name}.csr", "-subj", f"/CN=starref {name}")
+        openssl("x509", "-req", "-in", f"{name}.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+                "-out", f"{name}.pem", "-days", "2", *ext)
+
+
+def pki(name):
+    return os.path.join(PKI, name)
+
+
+def read(name):
+    with open(pki(name), "rb") as f:
+        return f.read()
+
+
+def write_tokens(path, names):
+    with open(path, "w") as f:
+        f.write("# PRINCIPAL ROLE SHA256HEX\n")
+        for n in names:
+            role, token = TOKENS[n]
+            f.write(f"{n} {role} {hashlib.sha256(token.encode()).hexdigest()}\n")
+
+
+def auth(name):
+    return [("authorization", "Bearer " + TOKENS[name][1])]
+
+
+def code_of(call, *args, **kwargs):
+    try:
+        call(*args, **kwargs)
+    except grpc.RpcError as e:
+        return e.code()
+    return grpc.StatusCode.OK
+
+
+class TokensAndRoles(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        make_pki()
+        cls.tokens = os.path.join(SCRATCH, "tokens")
+        write_tokens(cls.tokens, ["alice", "bob", "rita", "rex", "ada"])
+        cls.server = Server("--tls-cert", pki("server.pem"), "--tls-key", pki("server.key"), "--tokens", cls.tokens)
+        creds = grpc.ssl_channel_credentials(root_certificates=read("ca.pem"))
+        cls.channel = grpc.secure_channel(cls.server.address, creds)
+        cls.stub = pb_grpc.StarrefServiceStub(cls.channel)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.channel.close()
+        cls.server.stop()
+
+    def create(self, who, **config):
+        return self.stub.CreateSession(pb.CreateSessionRequest(config=pb.SessionConfig(**config)), timeout=10,
+                                       metadata=auth(who)).session
+
+    def stream(self, who, sid, batches):
+        def requests():
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid))
+            for b in batches:
+                yield pb.StreamSamplesRequest(batch=b)
+        return list(self.stub.StreamSamples(requests(), timeout=60, metadata=auth(who)))
+
+    def test_no_token_or_a_wrong_one_is_unauthenticated_and_health_needs_none(self):
+        req = pb.CreateSessionRequest(config=pb.SessionConfig(flight_id="x"))
+        self.assertEqual(code_of(self.stub.CreateSession, req, timeout=10), grpc.StatusCode.UNAUTHENTICATED)
+        for bad in ("Bearer not-a-token", "Basic YWxpY2U=", "Bearer " + TOKENS["alice"][1] + "x"):
+            self.assertEqual(code_of(self.stub.CreateSession, req, timeout=10, metadata=[("authorization", bad)]),
+                             grpc.StatusCode.UNAUTHENTICATED, bad)
+        self.assertEqual(code_of(self.stub.ListSessions, pb.ListSessionsRequest(), timeout=10),
+                         grpc.StatusCode.UNAUTHENTICATED)
+        check = self.channel.unary_unary("/grpc.health.v1.Health/Check", request_serializer=lambda x: x,
+                                         response_deserializer=lambda x: x)
+        self.assertEqual(check(b"", timeout=5), b"\x08\x01")  # SERVING, without a token
+
+    def test_sessions_belong_to_their_owner_and_the_readers_it_lists(self):
+        ihdst, ins = flight("yaw-only")
+        batches = read_batches(ihdst, ins, per_batch=500)
+        mine = self.create("alice", flight_id="alice-flight", readers=["rita"])
+        self.assertEqual(mine.config.owner, "alice")
+        sid = mine.session_id
+        # A reader may not create or write, even to a session it may read.
+        self.assertEqual(code_of(self.create, "rita", flight_id="r"), grpc.StatusCode.PERMISSION_DENIED)
+        self.assertEqual(code_of(self.stream, "rita", sid, batches[:1]), grpc.StatusCode.PERMISSION_DENIED)
+        # Another writer, and a reader not listed, see nothing: NOT_FOUND like a session that does not exist.
+        missing = "s0000099999-0000000000000000"
+        for who in ("bob", "rex"):
+            for call, req in ((self.stub.GetSession, pb.GetSessionRequest(session_id=sid)),
+                              (self.stub.GetSummary, pb.GetSummaryRequest(session_id=sid)),
+                              (self.stub.DeleteSession, pb.DeleteSessionRequest(session_id=sid)),
+                              (self.stub.FinalizeSession, pb.FinalizeSessionRequest(session_id=sid))):
+                with self.assertRaises(grpc.RpcError) as e:
+                    call(req, timeout=10, metadata=auth(who))
+                self.assertEqual(e.exception.code(), grpc.StatusCode.NOT_FOUND, (who, call))
+                self.assertEqual(e.exception.details(), f'session_id = "{sid}"; no such session')
+            with self.assertRaises(grpc.RpcError) as e:
+                next(self.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=10, metadata=auth(who)))
+            self.assertEqual(e.exception.code(), grpc.StatusCode.NOT_FOUND)
+            self.assertEqual(code_of(self.stream, who, sid, batches[:1]), grpc.StatusCode.NOT_FOUND)
+        with self.assertRaises(grpc.RpcError) as e:
+            self.stub.GetSession(pb.GetSessionRequest(session_id=missing), timeout=10, metadata=auth("bob"))
+        self.assertEqual(e.exception.details(), f'session_id = "{missing}"; no such session')
+
+        self.stream("alice", sid, batches)
+        watch = self.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=10, metadata=auth("rita"))
+        self.assertGreater(next(watch).epochs.paired, 0)
+        watch.cancel()
+        summary = self.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60,
+                                            metadata=auth("alice")).summary
+        self.assertEqual(self.stub.GetSummary(pb.GetSummaryRequest(session_id=sid), timeout=10,
+                                              metadata=auth("rita")).summary, summary)
+        self.assertEqual(code_of(self.stub.DeleteSession, pb.DeleteSessionRequest(session_id=sid), timeout=10,
+                                 metadata=auth("rita")), grpc.StatusCode.PERMISSION_DENIED)
+
+        bobs = self.create("bob", flight_id="bob-flight").session_id
+        listed = lambda who: {s.session_id for s in self.stub.ListSessions(
+            pb.ListSessionsRequest(page_size=1), timeout=10, metadata=auth(who)).sessions} | set(
+            s.session_id for s in self.all_pages(who))
+        self.assertIn(sid, listed("ada"))
+        self.assertIn(bobs, listed("ada"))
+        self.assertNotIn(sid, listed("bob"))
+        self.assertIn(bobs, listed("bob"))
+        self.assertIn(sid, listed("rita"))
+        self.assertNotIn(bobs, listed("rita"))
+        self.assertEqual(listed("rex"), set())
+        # An admin reads and deletes everything, but does not write.
+        self.assertEqual(code_of(self.stream, "ada", bobs, batches[:1]), grpc.StatusCode.PERMISSION_DENIED)
+        for s in (sid, bobs):
+            self.stub.DeleteSession(pb.DeleteSessionRequest(session_id=s), timeout=10, metadata=auth("ada"))
+        self.assertNotIn(sid, listed("ada"))
+
+    def all_pages(self, who):
+        token, out = "", []
+        while True:
+            page = self.stub.ListSessions(pb.ListSessionsRequest(page_size=1, page_token=token), timeout=10,
+                                          metadata=auth(who))
+            out.extend(page.sessions)
+            token = page.next_page_token
+            if not token:
+                return out
+
+    def test_the_command_line_client_over_tls_with_a_token(self):
+        ihdst, ins = flight("yaw-only")
+        token_file = os.path.join(SCRATCH, "alice.token")
+        with open(token_file, "w") as f:
+            f.write(TOKENS["alice"][1] + "\n")
+        remote = json.loads(cli("submit", "--server", self.server.address, "--ca", pki("ca.pem"), "--token-file",
+                                token_file, "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        self.assertEqual(without_ids(remote), offline)
+        r = cli("sessions", "list", "--server", self.server.address, "--ca", pki("ca.pem"), check=False)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("UNAUTHENTICATED", r.stderr)
+
+    def test_sighup_rereads_the_tokens(self):
+        carol = ("writer", "carol-secret-6")
+        TOKENS["carol"] = carol
+        self.assertEqual(code_of(self.create, "carol", flight_id="c"), grpc.StatusCode.UNAUTHENTICATED)
+        write_tokens(self.tokens, ["alice", "bob", "rita", "rex", "ada", "carol"])
+        self.server.proc.send_signal(signal.SIGHUP)
+        deadline = time.monotonic() + 10
+        while not any("SIGHUP: 6 tokens" in l for l in self.server.log) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.assertEqual(self.create("carol", flight_id="c").config.owner, "carol")
+        # A broken file is refused and the tokens in force stay.
+        with open(self.tokens, "a") as f:
+            f.write("mallory superuser 00\n")
+        self.server.proc.send_signal(signal.SIGHUP)
+        deadline = time.monotonic() + 10
+        while not any("kept the previous tokens" in l for l in self.server.log) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.assertTrue(any("kept the previous tokens" in l and "superuser" in l for l in self.server.log))
+        self.assertEqual(self.create("carol", flight_id="c2").config.owner, "carol")
+
+
+class Transport(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        make_pki()
+
+    def probe(self, address, creds):
+        channel = grpc.secure_channel(address, creds) if creds else grpc.insecure_channel(address)
+        try:
+            code = code_of(pb_grpc.StarrefServiceStub(channel).ListSessions, pb.ListSessionsRequest(), timeout=5)
+        finally:
+            channel.close()
+        return code
+
+    def test_plaintext_and_foreign_ca_clients_fail_and_mtls_needs_a_certificate(self):
+        tls = Server("--tls-cert", pki("server.pem"), "--tls-key", pki("server.key"))
+        try:
+            self.assertEqual(self.probe(tls.address, None), grpc.StatusCode.UNAVAILABLE)
+            self.assertEqual(self.probe(tls.address, grpc.ssl_channel_credentials(read("other-ca.pem"))),
+                             grpc.StatusCode.UNAVAILABLE)
+            self.assertEqual(self.probe(tls.address, grpc.ssl_channel_credentials(read("ca.pem"))), grpc.StatusCode.OK)
+        finally:
+            tls.stop()
+        mtls = Server("--tls-cert", pki("server.pem"), "--tls-key", pki("server.key"), "--client-ca", pki("ca.pem"))
+        try:
+            self.assertEqual(self.probe(mtls.address, grpc.ssl_channel_credentials(read("ca.pem"))),
+                             grpc.StatusCode.UNAVAILABLE)
+            with_cert = grpc.ssl_channel_credentials(read("ca.pem"), read("client.key"), read("client.pem"))
+            self.assertEqual(self.probe(mtls.address, with_cert), grpc.StatusCode.OK)
+            r = cli("sessions", "list", "--server", mtls.address, "--ca", pki("ca.pem"), "--cert", pki("client.pem"),
+                    "--key", pki("client.key"), check=False)
+            self.assertEqual(r.returncode, 0, r.stderr)
+        finally:
+            mtls.stop()
+
+    def test_addresses_that_are_not_loopback_need_tls_and_tokens(self):
+        # Refused before listening, so nothing is opened beyond loopback.
+        code, out = Server("--listen", "0.0.0.0:0", wait=False).failure()
+        self.assertEqual(code, 1)
+        self.assertIn("--insecure", out)
+        code, out = Server("--listen", "0.0.0.0:0", "--insecure", wait=False).failure()
+        self.assertEqual(code, 1)
+        self.assertIn("--tokens", out)
+        bad = os.path.join(SCRATCH, "bad-tokens")
+        with open(bad, "w") as f:
+            f.write("# comment\nalice writer " + "a" * 64 + "\nbob pilot " + "b" * 64 + "\n")
+        code, out = Server("--tokens", bad, wait=False).failure()
+        self.assertEqual(code, 1)
+        self.assertIn(bad + ":3", out)
+        self.assertIn("pilot", out)
+
+    def test_an_open_server_says_so(self):
+        server = Server()
+        try:
+            self.assertTrue(any("OPEN ACCESS" in l for l in server.log), server.log)
+        finally:
+            server.stop()
+
+
+if __name__ == "__main__":
+    unittest.main(argv=[os.sys.argv[0]] + os.sys.argv[4:], verbosity=2)
