@@ -4,9 +4,11 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
 
@@ -15,8 +17,22 @@ namespace {
 
 // UNAVAILABLE: the server is away or draining. CANCELLED: this client never cancels a call it
 // retries, so the server did (a call that reached it while it was shutting down).
+// RESOURCE_EXHAUSTED "…; retry in 0.250 s": a rate limit, to be waited out.
+std::optional<absl::Duration> RetryHint(const absl::Status& s) {
+  if (s.code() != absl::StatusCode::kResourceExhausted) return std::nullopt;
+  constexpr absl::string_view kMarker = "; retry in ";
+  const size_t at = s.message().rfind(kMarker);
+  if (at == absl::string_view::npos) return std::nullopt;
+  double seconds = 0;
+  absl::string_view rest = s.message().substr(at + kMarker.size());
+  rest = rest.substr(0, rest.find(' '));
+  if (!absl::SimpleAtod(rest, &seconds) || !(seconds >= 0)) return std::nullopt;
+  return absl::Seconds(seconds);
+}
+
 bool Retryable(const absl::Status& s) {
-  return s.code() == absl::StatusCode::kUnavailable || s.code() == absl::StatusCode::kCancelled;
+  return s.code() == absl::StatusCode::kUnavailable || s.code() == absl::StatusCode::kCancelled ||
+         RetryHint(s).has_value();
 }
 
 }  // namespace
@@ -52,7 +68,9 @@ bool StarrefClient::BackOff(absl::string_view name, const absl::Status& failure,
   const absl::Time now = absl::Now();
   if (now >= give_up) return false;
   absl::Duration wait = options_.initial_backoff * (int64_t{1} << std::min(attempt, 16));
-  wait = std::min({wait, options_.max_backoff, give_up - now});
+  wait = std::min(wait, options_.max_backoff);
+  if (const std::optional<absl::Duration> hint = RetryHint(failure)) wait = std::max(wait, *hint);
+  wait = std::min(wait, give_up - now);
   if (options_.on_retry) options_.on_retry(name, failure, wait);
   absl::SleepFor(wait);
   // Connecting is left to gRPC (its reconnect backoff is short, see the constructor); the next

@@ -1,8 +1,8 @@
 // starref_client.h — the C++ client library of starref.v1.StarrefService.
 //
 // With a retry window (ClientOptions::retry_for) the client rides through server restarts and
-// broken connections: a call that fails with UNAVAILABLE (or CANCELLED by a server shutting down)
-// is tried again with backoff, and a sample
+// broken connections: a call that fails with UNAVAILABLE (or CANCELLED by a server shutting down,
+// or RESOURCE_EXHAUSTED by a rate limit that says when to retry) is tried again with backoff, and a sample
 // stream reconnects, learns from the server's open acknowledgement which batches are stored, and
 // resends the rest. Only acknowledged batches are forgotten, so nothing handed over is lost.
 #ifndef STARREF_CLIENT_STARREF_CLIENT_H_

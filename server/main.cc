@@ -12,6 +12,7 @@
 // UNAVAILABLE once what they handed over is acknowledged (clients resume elsewhere or later),
 // stops accepting calls, lets running ones end within the grace period, cancels the rest,
 // commits what is queued, and exits.
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -57,6 +58,11 @@ ABSL_FLAG(std::string, client_ca, "", "PEM CA: clients must present a certificat
 ABSL_FLAG(std::string, tokens, "",
           "bearer tokens: PRINCIPAL ROLE SHA256HEX a line (re-read on SIGHUP); without it the server is open "
           "(loopback only)");
+ABSL_FLAG(uint32_t, max_sessions_per_principal, 0, "most sessions one principal may hold (0: only --max-sessions)");
+ABSL_FLAG(uint32_t, max_streams_per_principal, 64, "most sample streams one principal may have open at once (0: any)");
+ABSL_FLAG(double, max_samples_per_second, 0,
+          "most samples a second one principal may send, over all its streams (0: no limit); past it a batch is "
+          "RESOURCE_EXHAUSTED with the time to wait");
 ABSL_FLAG(bool, insecure, false, "allow plaintext on a listen address that is not loopback");
 
 namespace {
@@ -178,7 +184,13 @@ int main(int argc, char** argv) {
   } else {
     std::fprintf(stderr, "starref-server: %zu tokens from %s\n", (*auth)->tokens(), tokens.c_str());
   }
-  starref::StarrefServiceImpl service(&registry, {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples)},
+  const double rate = absl::GetFlag(FLAGS_max_samples_per_second);
+  if (!(rate >= 0) || !std::isfinite(rate)) return Fail("--max-samples-per-second must be 0 or positive");
+  starref::StarrefServiceImpl service(&registry,
+                                      {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples),
+                                       .max_sessions_per_principal = absl::GetFlag(FLAGS_max_sessions_per_principal),
+                                       .max_streams_per_principal = absl::GetFlag(FLAGS_max_streams_per_principal),
+                                       .max_samples_per_second = rate},
                                       table ? &*table : nullptr, auth->get());
 
   grpc::EnableDefaultHealthCheckService(true);

@@ -1,5 +1,6 @@
 #include "server/service.h"
 
+#include <cmath>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -40,10 +41,15 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
  public:
   StreamSamplesReactor(StarrefServiceImpl* service, absl::StatusOr<Principal> caller)
       : service_(service), caller_(std::move(caller)) {
-    if (!caller_.ok() || !service_->Register(this)) {
+    absl::Status refused = caller_.status();
+    if (refused.ok()) {
+      refused = service_->OpenStream(caller_->name);
+      counted_ = refused.ok();
+    }
+    if (!refused.ok() || !service_->Register(this)) {
       std::lock_guard<std::mutex> lock(mu_);
       reading_ = false;
-      MaybeFinishLocked(caller_.ok() ? ShuttingDown() : ToGrpcStatus(caller_.status()));
+      MaybeFinishLocked(refused.ok() ? ShuttingDown() : ToGrpcStatus(refused));
       return;
     }
     StartRead(&request_);
@@ -113,6 +119,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   void OnDone() override {
     service_->Unregister(this);
+    if (counted_) service_->CloseStream(caller_->name);
     // The thread that called Finish may still be leaving its critical section.
     { std::lock_guard<std::mutex> lock(mu_); }
     delete this;
@@ -144,6 +151,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
           "batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)", batch.sequence(), n,
           service_->limits().max_batch_samples));
     }
+    RETURN_IF_ERROR(service_->TakeSamples(caller_->name, batch.ihdst().time_ns_size() + batch.ins().time_ns_size()));
     {
       std::lock_guard<std::mutex> lock(mu_);
       ++in_flight_;
@@ -232,6 +240,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   StarrefServiceImpl* service_;
   const absl::StatusOr<Principal> caller_;
+  bool counted_ = false;  // against the principal's open streams
   std::shared_ptr<FlightSession> session_;
   std::string stream_id_;
   uint64_t generation_ = 0;
@@ -397,6 +406,35 @@ void StarrefServiceImpl::Unregister(DrainableCall* call) {
   open_calls_.erase(call);
 }
 
+absl::Status StarrefServiceImpl::OpenStream(const std::string& who) {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  size_t& open = streams_of_[who];
+  if (limits_.max_streams_per_principal > 0 && open >= limits_.max_streams_per_principal) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "principal %s has %d sample streams open, its limit (--max-streams-per-principal)", who, open));
+  }
+  ++open;
+  return absl::OkStatus();
+}
+
+void StarrefServiceImpl::CloseStream(const std::string& who) {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  if (auto it = streams_of_.find(who); it != streams_of_.end() && --it->second == 0) streams_of_.erase(it);
+}
+
+absl::Status StarrefServiceImpl::TakeSamples(const std::string& who, size_t samples) {
+  const std::optional<double> wait = rate_.Take(who, static_cast<double>(samples));
+  if (!wait) return absl::OkStatus();
+  if (std::isinf(*wait)) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "a batch of %d samples is more than principal %s may send in a second (--max-samples-per-second %.0f)",
+        samples, who, rate_.rate()));
+  }
+  return absl::ResourceExhaustedError(absl::StrFormat(
+      "principal %s is over its rate of %.0f samples/s (--max-samples-per-second); retry in %.3f s", who,
+      rate_.rate(), *wait));
+}
+
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
   // absl::StatusCode and grpc::StatusCode share their numbering.
@@ -430,7 +468,7 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServer
   if (absl::Status s = CheckCanCreate(*who); !s.ok()) return Done(ctx, s);
   v1::SessionConfig config = req->config();
   config.set_owner(who->name);
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(config);
+  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(config, limits_.max_sessions_per_principal);
   if (session.ok()) *resp->mutable_session() = (*session)->Describe();
   return Done(ctx, session.status());
 }

@@ -6,11 +6,14 @@
 
 #include <cstddef>
 #include <mutex>
+#include <map>
 #include <set>
+#include <string>
 
 #include "absl/status/status.h"
 #include "grpcpp/grpcpp.h"
 #include "server/access.h"
+#include "server/rate_limiter.h"
 #include "server/session_registry.h"
 #include "starref/v1/starref.grpc.pb.h"
 
@@ -18,6 +21,10 @@ namespace starref {
 
 struct ServiceLimits {
   size_t max_batch_samples = 100000;  // per stream kind, per batch (and per ConvertReference)
+  // Per principal; 0: no limit.
+  size_t max_sessions_per_principal = 0;
+  size_t max_streams_per_principal = 0;
+  double max_samples_per_second = 0;
 };
 
 grpc::Status ToGrpcStatus(const absl::Status& status);
@@ -35,7 +42,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   // `auth` null: open (every caller is an anonymous admin), as for in-process tests.
   StarrefServiceImpl(SessionRegistry* registry, ServiceLimits limits, const EopTable* server_table,
                      const Authenticator* auth = nullptr)
-      : registry_(registry), limits_(limits), server_table_(server_table), auth_(auth) {}
+      : registry_(registry), limits_(limits), server_table_(server_table), auth_(auth),
+        rate_(limits.max_samples_per_second) {}
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
                                           v1::CreateSessionResponse* resp) override;
@@ -73,14 +81,22 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   bool Register(DrainableCall* call);
   void Unregister(DrainableCall* call);
 
+  // A sample stream of `who` opens (RESOURCE_EXHAUSTED past --max-streams-per-principal) and closes.
+  absl::Status OpenStream(const std::string& who);
+  void CloseStream(const std::string& who);
+  // Counts `samples` against `who`'s rate: RESOURCE_EXHAUSTED with a retry hint when over it.
+  absl::Status TakeSamples(const std::string& who, size_t samples);
+
  private:
   std::mutex calls_mu_;
   std::set<DrainableCall*> open_calls_;
+  std::map<std::string, size_t> streams_of_;
   bool draining_ = false;
   SessionRegistry* registry_;
   ServiceLimits limits_;
   const EopTable* server_table_;
   const Authenticator* auth_;
+  RateLimiter rate_;
 };
 
 }  // namespace starref

@@ -50,13 +50,23 @@ absl::StatusOr<RecoveryReport> SessionRegistry::Recover(int threads) {
   return report;
 }
 
-absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1::SessionConfig& config) {
+absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1::SessionConfig& config,
+                                                                       size_t max_owned) {
   std::string id;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (sessions_.size() + creating_ >= max_sessions_) {
       return absl::ResourceExhaustedError(absl::StrFormat(
           "the server holds %d sessions, its limit (--max-sessions); finalise and delete some", sessions_.size()));
+    }
+    if (max_owned > 0) {
+      size_t owned = 0;
+      for (const auto& [sid, s] : sessions_) owned += s->config().owner() == config.owner() ? 1 : 0;
+      if (owned >= max_owned) {
+        return absl::ResourceExhaustedError(absl::StrFormat(
+            "principal %s holds %d sessions, its limit (--max-sessions-per-principal); delete some", config.owner(),
+            owned));
+      }
     }
     // Ids sort by creation (for paging) and are not guessable.
     thread_local std::mt19937_64 rng(std::random_device{}());

@@ -34,7 +34,8 @@ class SessionRegistry {
 
   // RESOURCE_EXHAUSTED at the limit; INVALID_ARGUMENT for a bad configuration; the store's
   // error if the commit fails.
-  absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config);
+  // `max_owned` > 0: RESOURCE_EXHAUSTED when config.owner() already holds that many sessions.
+  absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config, size_t max_owned = 0);
   // NOT_FOUND naming the id.
   absl::StatusOr<std::shared_ptr<FlightSession>> Get(const std::string& id) const;
   absl::Status Delete(const std::string& id);

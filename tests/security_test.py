@@ -20,7 +20,8 @@ import grpc  # noqa: E402
 
 PKI = os.path.join(SCRATCH, "pki")
 TOKENS = {"alice": ("writer", "alice-secret-1"), "bob": ("writer", "bob-secret-2"),
-          "rita": ("reader", "rita-secret-3"), "rex": ("reader", "rex-secret-4"), "ada": ("admin", "ada-secret-5")}
+          "rita": ("reader", "rita-secret-3"), "rex": ("reader", "rex-secret-4"), "ada": ("admin", "ada-secret-5"),
+          "flo": ("writer", "flo-secret-7")}
 
 
 def openssl(*args):
@@ -265,6 +266,139 @@ class Transport(unittest.TestCase):
             self.assertTrue(any("OPEN ACCESS" in l for l in server.log), server.log)
         finally:
             server.stop()
+
+
+class Limits(unittest.TestCase):
+    """Per principal: sessions, open streams, samples per second."""
+    RATE = 20000
+
+    @classmethod
+    def setUpClass(cls):
+        tokens = os.path.join(SCRATCH, "limit-tokens")
+        write_tokens(tokens, ["alice", "bob", "flo"])
+        cls.server = Server("--tokens", tokens, "--max-sessions-per-principal", "3", "--max-streams-per-principal", "1",
+                            "--max-samples-per-second", str(cls.RATE))
+        cls.stub = cls.server.stub
+        cls.batches = read_batches(*flight("figure8"), per_batch=100)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
+
+    def create(self, who):
+        return self.stub.CreateSession(pb.CreateSessionRequest(config=pb.SessionConfig(flight_id=who)), timeout=10,
+                                       metadata=auth(who)).session.session_id
+
+    def test_sessions_and_open_streams_per_principal(self):
+        a = [self.create("alice") for _ in range(2)]
+        with self.assertRaises(grpc.RpcError) as e:
+            [self.create("alice") for _ in range(2)]
+        self.assertEqual(e.exception.code(), grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("--max-sessions-per-principal", e.exception.details())
+        b = self.create("bob")  # another principal is not held back
+
+        import queue
+        import threading
+        held = queue.Queue()
+
+        def requests(sid, wait):
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid))
+            wait.get()  # keep the stream open until told
+
+        first = self.stub.StreamSamples(requests(a[0], held), timeout=30, metadata=auth("alice"))
+        self.assertTrue(next(first).HasField("ack"))
+        with self.assertRaises(grpc.RpcError) as e:
+            next(self.stub.StreamSamples(requests(a[1], queue.Queue()), timeout=10, metadata=auth("alice")))
+        self.assertEqual(e.exception.code(), grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("--max-streams-per-principal", e.exception.details())
+        bobs_hold = queue.Queue()
+        bobs = self.stub.StreamSamples(requests(b, bobs_hold), timeout=30, metadata=auth("bob"))
+        self.assertTrue(next(bobs).HasField("ack"))
+        held.put(None)
+        bobs_hold.put(None)
+        list(first)
+        list(bobs)
+        # Closed streams no longer count.
+        deadline = time.monotonic() + 5
+        while True:
+            again = self.stub.StreamSamples(requests(a[1], queue.Queue()), timeout=10, metadata=auth("alice"))
+            try:
+                self.assertTrue(next(again).HasField("ack"))
+                again.cancel()
+                break
+            except grpc.RpcError:
+                self.assertLess(time.monotonic(), deadline)
+                time.sleep(0.05)
+
+    def test_a_flooding_principal_is_held_to_its_rate_and_others_keep_their_latency(self):
+        sid = self.create("flo")
+        stop = time.monotonic() + 3.0
+        accepted, refusals = [0], []
+
+        def flood():
+            seq_from = 0
+            while time.monotonic() < stop:
+                def requests():
+                    yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid))
+                    for b in self.batches[seq_from:]:
+                        yield pb.StreamSamplesRequest(batch=b)
+                try:
+                    for r in self.stub.StreamSamples(requests(), timeout=30, metadata=auth("flo")):
+                        if r.HasField("ack"):
+                            accepted[0] = max(accepted[0], r.ack.highest_sequence)
+                except grpc.RpcError as e:
+                    refusals.append(e)
+                seq_from = accepted[0]
+
+        import threading
+        start = time.monotonic()
+        flooder = threading.Thread(target=flood)
+        flooder.start()
+        # Meanwhile bob streams at his own pace, one batch in flight, and measures each acknowledgement.
+        mine = self.create("bob")
+        sent, latencies = {}, []
+        import queue
+        acks = queue.Queue()
+
+        def one_at_a_time():
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=mine))
+            acks.get(timeout=10)  # the open's acknowledgement
+            for b in self.batches[:40]:
+                sent[b.sequence] = time.monotonic()
+                yield pb.StreamSamplesRequest(batch=b)
+                acks.get(timeout=10)
+        for r in self.stub.StreamSamples(one_at_a_time(), timeout=60, metadata=auth("bob")):
+            if r.HasField("ack"):
+                if r.ack.highest_sequence in sent:
+                    latencies.append(time.monotonic() - sent[r.ack.highest_sequence])
+                acks.put(None)
+        flooder.join()
+        elapsed = time.monotonic() - start
+        self.assertTrue(refusals, "the flood was never refused")
+        # Over the rate; or, reconnecting before the server has closed the last stream, over the streams.
+        odd = [e.details() for e in refusals if e.code() != grpc.StatusCode.RESOURCE_EXHAUSTED or not (
+            "retry in" in e.details() or "--max-streams-per-principal" in e.details())]
+        self.assertEqual(odd, [])
+        self.assertTrue(any("retry in" in e.details() for e in refusals))
+        samples = sum(len(b.ihdst.time_ns) + len(b.ins.time_ns) for b in self.batches[:accepted[0]])
+        self.assertLessEqual(samples, self.RATE * (1 + elapsed))  # a second's burst, then the rate
+        self.assertGreater(samples, self.RATE * 0.5)
+        self.assertEqual(len(latencies), 40)
+        latencies.sort()
+        self.assertLess(latencies[int(0.95 * len(latencies))], 0.25, latencies)
+
+    def test_the_client_waits_out_the_rate_limit_when_it_may_retry(self):
+        ihdst, ins = flight("figure8")  # 37,476 samples: about two seconds at 20,000 a second
+        token_file = os.path.join(SCRATCH, "flo.token")
+        with open(token_file, "w") as f:
+            f.write(TOKENS["flo"][1])
+        start = time.monotonic()
+        r = cli("submit", "--server", self.server.address, "--token-file", token_file, "--ihdst", ihdst, "--ins", ins,
+                "--eop", EOP, "--batch-samples", "1000", "--retry-for", "30")
+        self.assertGreater(time.monotonic() - start, 0.8)
+        self.assertIn("retry in", r.stderr)
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        self.assertEqual(without_ids(json.loads(r.stdout)), offline)
 
 
 if __name__ == "__main__":
