@@ -1,10 +1,11 @@
 # starref — the two commands a new user runs: `make demo` and `make test`.
 # Both install what is missing (Debian packages, scripts/install-deps), configure and build.
 BUILD_DIR ?= build
+SAN_BUILD_DIR ?= build-sanitize
 JOBS ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSTARREF_WERROR=ON
 
-.PHONY: all deps build demo test bench clean
+.PHONY: all deps build demo test test-sanitize bench clean
 
 all: build
 
@@ -20,9 +21,21 @@ demo: build
 
 test: build
 	@cd $(BUILD_DIR) && ctest --output-on-failure -j$(JOBS) --timeout 600
+	@$(MAKE) --no-print-directory test-sanitize
+
+# The whole suite again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer,
+# plus every libFuzzer target for STARREF_FUZZ_SECONDS from its seed corpus (tests/fuzz/).
+# Leak checking is off: gRPC and Abseil keep process-lifetime singletons on purpose.
+SAN_FLAGS ?= -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSTARREF_WERROR=ON -DSTARREF_SANITIZE=ON -DSTARREF_FUZZ=ON \
+             -DSTARREF_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER=clang++-14
+test-sanitize: deps
+	@cmake -S . -B $(SAN_BUILD_DIR) $(SAN_FLAGS) > $(SAN_BUILD_DIR).cmake.log 2>&1 || (cat $(SAN_BUILD_DIR).cmake.log; exit 1)
+	@cmake --build $(SAN_BUILD_DIR) -j$(JOBS)
+	@cd $(SAN_BUILD_DIR) && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j$(JOBS) --timeout 900
 
 bench: build
 	@scripts/bench $(BUILD_DIR)
 
 clean:
-	rm -rf $(BUILD_DIR) $(BUILD_DIR).cmake.log
+	rm -rf $(BUILD_DIR) $(BUILD_DIR).cmake.log $(SAN_BUILD_DIR) $(SAN_BUILD_DIR).cmake.log

@@ -20,8 +20,6 @@
 
 namespace starref {
 
-namespace v1 = ::starref::v1;
-
 struct ClientOptions {
   // How long one outage may last: calls and streams are retried on UNAVAILABLE and CANCELLED until this long
   // has passed without progress (an answer, an acknowledgement). Zero: no retry.

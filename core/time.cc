@@ -39,6 +39,20 @@ int FirstDubiousYear() {
   return year;
 }
 
+// Instants are int64 nanoseconds from an epoch (1958 for TAI, 1970 or 1980 for the others):
+// about ±292 years. Times are kept within ±90,000 days (≈246 years) so that moving between
+// scales cannot overflow.
+constexpr int64_t kMaxDaysFromEpoch = 90000;
+
+absl::Status CheckRepresentable(int64_t ns) {
+  if (ns > kMaxDaysFromEpoch * kNanosPerDay || ns < -kMaxDaysFromEpoch * kNanosPerDay) {
+    return absl::OutOfRangeError(absl::StrFormat(
+        "time %.0f s is more than %d days from its scale's epoch, outside the instants starref represents",
+        static_cast<double>(ns) * 1e-9, kMaxDaysFromEpoch));
+  }
+  return absl::OkStatus();
+}
+
 CalendarDate CalendarFromMjd(int64_t mjd) {
   CalendarDate c;
   double fd = 0;
@@ -153,6 +167,12 @@ absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
 }
 
 absl::StatusOr<TaiTime> TaiFromUtc(const UtcDayTime& utc, Warnings* warnings) {
+  if (utc.mjd - kMjdTaiEpoch > kMaxDaysFromEpoch || kMjdTaiEpoch - utc.mjd > kMaxDaysFromEpoch) {
+    const CalendarDate c = CalendarFromMjd(utc.mjd);
+    return absl::OutOfRangeError(absl::StrFormat(
+        "UTC date %04d-%02d-%02d is more than %d days from 1958-01-01, outside the instants starref represents",
+        c.year, c.month, c.day, kMaxDaysFromEpoch));
+  }
   ASSIGN_OR_RETURN(const double dat, TaiMinusUtcSeconds(utc.mjd, warnings));
   ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(utc.mjd, warnings));
   if (utc.ns_of_day < 0 || utc.ns_of_day >= day_length) {
@@ -183,6 +203,7 @@ absl::StatusOr<UtcDayTime> UtcFromTai(TaiTime t, Warnings* warnings) {
 }
 
 absl::StatusOr<TaiTime> ToTai(TimeScale scale, int64_t ns, Warnings* warnings) {
+  RETURN_IF_ERROR(CheckRepresentable(ns));
   switch (scale) {
     case TimeScale::kTai:
       return TaiTime{ns};
@@ -199,6 +220,7 @@ absl::StatusOr<TaiTime> ToTai(TimeScale scale, int64_t ns, Warnings* warnings) {
 }
 
 absl::StatusOr<int64_t> FromTai(TimeScale scale, TaiTime t, Warnings* warnings) {
+  RETURN_IF_ERROR(CheckRepresentable(t.ns));
   switch (scale) {
     case TimeScale::kTai:
       return t.ns;

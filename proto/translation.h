@@ -18,8 +18,6 @@
 
 namespace starref {
 
-namespace v1 = ::starref::v1;
-
 absl::StatusOr<TimeScale> TimeScaleFromProto(int value, absl::string_view field);
 v1::TimeScale TimeScaleToProto(TimeScale scale);
 absl::StatusOr<FrameModel> FrameModelFromProto(int value, absl::string_view field);

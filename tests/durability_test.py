@@ -115,8 +115,9 @@ class CrashTest(unittest.TestCase):
         port = free_port()
         data = os.path.join(SCRATCH, f"crash-{seed}")
         server = Server(data=data, port=port)
-        # The flight lasts about 300 s; replayed so that it outlasts the kills (0.2-1.2 s apart).
-        rate = max(1.0, 300.0 / (kills_wanted * 0.9))
+        # The flight lasts about 300 s; replayed so that it outlasts the kills (0.2-1.0 s apart, plus
+        # the restart, slower under the sanitizers).
+        rate = max(1.0, 300.0 / (kills_wanted * 1.5))
         # Files, not pipes: a pipe nobody reads until the end would stall the client.
         out_file = open(os.path.join(SCRATCH, f"crash-{seed}.out"), "w+")
         err_file = open(os.path.join(SCRATCH, f"crash-{seed}.err"), "w+")
@@ -126,7 +127,7 @@ class CrashTest(unittest.TestCase):
         kills, recovered_lines = 0, []
         try:
             while kills < kills_wanted and client.poll() is None:
-                time.sleep(rng.uniform(0.2, 1.2))
+                time.sleep(rng.uniform(0.2, 1.0))
                 server.kill()
                 kills += 1
                 server = Server(data=data, port=port)
@@ -141,7 +142,9 @@ class CrashTest(unittest.TestCase):
             out, err = out_file.read(), err_file.read()
         self.assertEqual(client.returncode, 0, err)
         self.assertGreaterEqual(kills, kills_wanted, "the flight ended before the kills did: lower --rate")
-        self.assertGreaterEqual(err.count("retrying"), kills, err)
+        # Each kill breaks the stream, unless it lands while the client is still reconnecting to the
+        # last server (then one retry covers two kills).
+        self.assertGreaterEqual(err.count("retrying"), kills // 2, err)
         lines = out.strip().splitlines()
         summary = json.loads(lines[-1])
         self.assertGreater(len(lines), 20)
