@@ -1,0 +1,208 @@
+// secure_ingest — what TLS and bearer tokens cost (issue 6): the real service on loopback in one
+// process, twice in the same run — plaintext without tokens (the baseline) and TLS with a token
+// checked on every call — over the memory store.
+//
+//   secure_ingest CERT KEY CA [PASSES] [ROUNDS]   (scripts/bench makes the certificates)
+//
+// For each: samples/s at 100 samples a batch on one stream (median of ROUNDS interleaved rounds)
+// and its ratio to plaintext, and the latency from sending a batch to its acknowledgement with
+// one batch in flight (p50/p99).
+#include <unistd.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bench/load_common.h"
+#include "client/file_util.h"
+#include "grpcpp/grpcpp.h"
+#include "server/access.h"
+#include "server/commit_queue.h"
+#include "server/memory_store.h"
+#include "server/service.h"
+#include "server/session_registry.h"
+
+namespace starref {
+namespace {
+
+constexpr char kToken[] = "bench-token-0123456789";
+
+struct Target {
+  std::string name;
+  MemorySessionStore store;
+  std::unique_ptr<CommitQueue> queue;
+  std::unique_ptr<SessionRegistry> registry;
+  std::unique_ptr<Authenticator> auth;
+  std::unique_ptr<StarrefServiceImpl> service;
+  std::unique_ptr<grpc::Server> server;
+  std::unique_ptr<v1::StarrefService::Stub> stub;
+  std::vector<double> rates;
+  double ack_p50_us = 0, ack_p99_us = 0;
+};
+
+// One call's context: the token, when the target wants one.
+void Authorize(const Target& t, grpc::ClientContext& ctx) {
+  if (t.auth) ctx.AddMetadata("authorization", std::string("Bearer ") + kToken);
+}
+
+std::string NewSecureSession(Target& t) {
+  grpc::ClientContext ctx;
+  Authorize(t, ctx);
+  v1::CreateSessionRequest req;
+  req.mutable_config()->set_time_scale(v1::TIME_SCALE_TAI);
+  req.mutable_config()->mutable_earth_orientation()->set_dut1_s(0);
+  req.mutable_config()->set_estimate_every_batches(10);
+  v1::CreateSessionResponse resp;
+  const grpc::Status s = t.stub->CreateSession(&ctx, req, &resp);
+  if (!s.ok()) std::fprintf(stderr, "CreateSession: %s\n", s.error_message().c_str());
+  return resp.session().session_id();
+}
+
+// As load_common's Stream, with the target's token.
+double StreamAll(Target& t, const std::vector<v1::SampleBatch>& batches) {
+  const std::string id = NewSecureSession(t);
+  grpc::ClientContext ctx;
+  Authorize(t, ctx);
+  auto stream = t.stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(id);
+  stream->Write(req);
+  const auto start = Clock::now();
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+    }
+  });
+  for (const v1::SampleBatch& b : batches) {
+    *req.mutable_batch() = b;
+    if (!stream->Write(req)) break;
+  }
+  stream->WritesDone();
+  reader.join();
+  const grpc::Status status = stream->Finish();
+  if (!status.ok()) std::fprintf(stderr, "%s: stream failed: %s\n", t.name.c_str(), status.error_message().c_str());
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+void AckLatency(Target& t, const std::vector<v1::SampleBatch>& small) {
+  const std::string id = NewSecureSession(t);
+  grpc::ClientContext ctx;
+  Authorize(t, ctx);
+  auto stream = t.stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(id);
+  stream->Write(req);
+  std::mutex mu;
+  std::condition_variable acked;
+  uint64_t highest = 0;
+  bool opened = false;
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+      if (!r.has_ack()) continue;
+      std::lock_guard<std::mutex> lock(mu);
+      highest = r.ack().highest_sequence();
+      opened = true;
+      acked.notify_all();
+    }
+  });
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return opened; });
+  }
+  std::vector<double> us;
+  for (const v1::SampleBatch& batch : small) {
+    *req.mutable_batch() = batch;
+    const auto sent = Clock::now();
+    stream->Write(req);
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return highest >= batch.sequence(); });
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
+  }
+  stream->WritesDone();
+  reader.join();
+  stream->Finish();
+  std::sort(us.begin(), us.end());
+  t.ack_p50_us = Percentile(us, 0.5);
+  t.ack_p99_us = Percentile(us, 0.99);
+}
+
+}  // namespace
+}  // namespace starref
+
+int main(int argc, char** argv) {
+  using namespace starref;
+  if (argc < 4) {
+    std::fprintf(stderr, "usage: secure_ingest CERT KEY CA [PASSES] [ROUNDS]\n");
+    return 2;
+  }
+  const int passes = argc > 4 ? std::max(1, std::atoi(argv[4])) : 4;
+  const int rounds = argc > 5 ? std::max(1, std::atoi(argv[5])) : 3;
+  const absl::StatusOr<std::string> cert = ReadFileToString(argv[1]), key = ReadFileToString(argv[2]),
+                                    ca = ReadFileToString(argv[3]);
+  if (!cert.ok() || !key.ok() || !ca.ok()) {
+    std::fprintf(stderr, "cannot read the certificates\n");
+    return 1;
+  }
+  const std::filesystem::path tokens =
+      std::filesystem::temp_directory_path() / ("starref-bench-tokens-" + std::to_string(::getpid()));
+  std::ofstream(tokens) << "bench writer " << Sha256Hex(kToken) << "\n";
+
+  std::vector<std::unique_ptr<Target>> targets;
+  for (const bool secure : {false, true}) {
+    auto t = std::make_unique<Target>();
+    t->name = secure ? "TLS + bearer token" : "plaintext, no token (baseline)";
+    t->queue = std::make_unique<CommitQueue>(&t->store);
+    t->registry = std::make_unique<SessionRegistry>(t->queue.get(), 100000, nullptr);
+    if (secure) t->auth = std::move(*Authenticator::Create(tokens.string()));
+    t->service = std::make_unique<StarrefServiceImpl>(t->registry.get(), ServiceLimits{}, nullptr, t->auth.get());
+    std::shared_ptr<grpc::ServerCredentials> server_creds = grpc::InsecureServerCredentials();
+    std::shared_ptr<grpc::ChannelCredentials> channel_creds = grpc::InsecureChannelCredentials();
+    if (secure) {
+      grpc::SslServerCredentialsOptions options;
+      options.pem_key_cert_pairs.push_back({*key, *cert});
+      server_creds = grpc::SslServerCredentials(options);
+      channel_creds = grpc::SslCredentials({.pem_root_certs = *ca});
+    }
+    int port = 0;
+    grpc::ServerBuilder b;
+    b.AddListeningPort("127.0.0.1:0", server_creds, &port);
+    b.RegisterService(t->service.get());
+    t->server = b.BuildAndStart();
+    t->stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), channel_creds));
+    targets.push_back(std::move(t));
+  }
+  std::filesystem::remove(tokens);
+
+  SimulationConfig c = PaperExperiment(1, 1);
+  c.ins_rate_hz = 200;
+  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
+  const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
+  std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
+  small.resize(1000);
+  const double samples = static_cast<double>(Samples(batches));
+  for (int r = 0; r < rounds; ++r) {
+    for (auto& t : targets) t->rates.push_back(samples / StreamAll(*t, batches));
+  }
+  for (auto& t : targets) AckLatency(*t, small);
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  const double base = median(targets[0]->rates);
+  std::printf("ingest at 100 samples a batch, one stream, %.0f samples, median of %d rounds:\n", samples, rounds);
+  for (auto& t : targets) {
+    std::printf("  %-32s %10.0f samples/s = %3.0f%%   batch->ack p50 %4.0f us, p99 %5.0f us\n", t->name.c_str(),
+                median(t->rates), 100 * median(t->rates) / base, t->ack_p50_us, t->ack_p99_us);
+  }
+  for (auto& t : targets) t->server->Shutdown();
+  return 0;
+}
