@@ -7,6 +7,7 @@
 // Flags are spelled with hyphens as in DESIGN §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
 // field at fault to stderr and exits 1; bad usage exits 2.
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -44,6 +45,7 @@ ABSL_FLAG(std::string, token_file, "", "remote commands: a file holding the bear
 ABSL_FLAG(std::string, ca, "", "remote commands: PEM CA of the server's certificate (with it: TLS)");
 ABSL_FLAG(std::string, cert, "", "remote commands: PEM client certificate (mTLS; with --key)");
 ABSL_FLAG(std::string, key, "", "remote commands: PEM private key of --cert");
+ABSL_FLAG(double, call_deadline_s, 60, "remote commands: deadline of each unary call, s (FinalizeSession: 10x)");
 ABSL_FLAG(double, retry_for, 0,
           "submit, stream: ride through server restarts and broken links, each outage up to this many seconds");
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
@@ -201,6 +203,10 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
     }
     options.credentials = grpc::SslCredentials(ssl);
   }
+  const double deadline = absl::GetFlag(FLAGS_call_deadline_s);
+  if (!(deadline > 0) || !std::isfinite(deadline)) return absl::InvalidArgumentError("--call-deadline-s must be positive");
+  options.call_deadline = absl::Seconds(deadline);
+  options.finalize_deadline = absl::Seconds(10 * deadline);
   if (const std::string token_file = absl::GetFlag(FLAGS_token_file); !token_file.empty()) {
     ASSIGN_OR_RETURN(const std::string token, ReadFileToString(token_file));
     options.bearer_token = std::string(absl::StripAsciiWhitespace(token));

@@ -80,11 +80,13 @@ bool StarrefClient::BackOff(absl::string_view name, const absl::Status& failure,
 }
 
 absl::Status StarrefClient::WithRetry(absl::string_view name,
-                                      const std::function<grpc::Status(grpc::ClientContext&)>& call) {
+                                      const std::function<grpc::Status(grpc::ClientContext&)>& call,
+                                      std::optional<absl::Duration> deadline) {
   const absl::Time start = absl::Now();
   for (int attempt = 0;; ++attempt) {
     grpc::ClientContext ctx;
     Authorize(ctx);
+    ctx.set_deadline(absl::ToChronoTime(absl::Now() + deadline.value_or(options_.call_deadline)));
     const absl::Status s = FromGrpc(call(ctx));
     if (s.ok() || !Retryable(s) || !BackOff(name, s, start, attempt)) return s;
   }
@@ -137,9 +139,9 @@ absl::StatusOr<v1::AssessmentSummary> StarrefClient::FinalizeSession(const std::
   v1::FinalizeSessionRequest req;
   req.set_session_id(id);
   v1::FinalizeSessionResponse resp;
-  RETURN_IF_ERROR(WithRetry("FinalizeSession", [&](grpc::ClientContext& ctx) {
-    return stub_->FinalizeSession(&ctx, req, &resp);
-  }));
+  RETURN_IF_ERROR(WithRetry(
+      "FinalizeSession", [&](grpc::ClientContext& ctx) { return stub_->FinalizeSession(&ctx, req, &resp); },
+      options_.finalize_deadline));
   return resp.summary();
 }
 

@@ -35,6 +35,10 @@ struct ClientOptions {
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   // Sent as "authorization: Bearer TOKEN" with every call when not empty.
   std::string bearer_token;
+  // Deadlines of one attempt of a unary call (and of reading the per-epoch errors), and of
+  // FinalizeSession, which runs the whole assessment. Streams have none: a flight lasts hours.
+  absl::Duration call_deadline = absl::Seconds(60);
+  absl::Duration finalize_deadline = absl::Minutes(10);
 };
 
 class StarrefClient {
@@ -67,7 +71,8 @@ class StarrefClient {
   void Authorize(grpc::ClientContext& ctx) const;
   // Runs `call` (one attempt, given a fresh context) until it succeeds, fails with another code
   // than UNAVAILABLE or CANCELLED, or the retry window closes.
-  absl::Status WithRetry(absl::string_view name, const std::function<grpc::Status(grpc::ClientContext&)>& call);
+  absl::Status WithRetry(absl::string_view name, const std::function<grpc::Status(grpc::ClientContext&)>& call,
+                         std::optional<absl::Duration> deadline = std::nullopt);
   // Sleeps the backoff and waits for the channel; false once the window that began at
   // `last_progress` is over.
   bool BackOff(absl::string_view name, const absl::Status& failure, absl::Time last_progress, int attempt);

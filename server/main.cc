@@ -12,6 +12,7 @@
 // UNAVAILABLE once what they handed over is acknowledged (clients resume elsewhere or later),
 // stops accepting calls, lets running ones end within the grace period, cancels the rest,
 // commits what is queued, and exits.
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -60,6 +61,8 @@ ABSL_FLAG(std::string, tokens, "",
           "(loopback only)");
 ABSL_FLAG(uint32_t, max_sessions_per_principal, 0, "most sessions one principal may hold (0: only --max-sessions)");
 ABSL_FLAG(uint32_t, max_streams_per_principal, 64, "most sample streams one principal may have open at once (0: any)");
+ABSL_FLAG(uint32_t, max_watches_per_principal, 64, "most WatchSession calls one principal may have open (0: any)");
+ABSL_FLAG(double, max_connection_idle_s, 1800, "a connection without calls this long is closed (0: never)");
 ABSL_FLAG(double, max_samples_per_second, 0,
           "most samples a second one principal may send, over all its streams (0: no limit); past it a batch is "
           "RESOURCE_EXHAUSTED with the time to wait");
@@ -190,6 +193,7 @@ int main(int argc, char** argv) {
                                       {.max_batch_samples = absl::GetFlag(FLAGS_max_batch_samples),
                                        .max_sessions_per_principal = absl::GetFlag(FLAGS_max_sessions_per_principal),
                                        .max_streams_per_principal = absl::GetFlag(FLAGS_max_streams_per_principal),
+                                       .max_watches_per_principal = absl::GetFlag(FLAGS_max_watches_per_principal),
                                        .max_samples_per_second = rate},
                                       table ? &*table : nullptr, auth->get());
 
@@ -207,6 +211,9 @@ int main(int argc, char** argv) {
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
+  if (const double idle = absl::GetFlag(FLAGS_max_connection_idle_s); idle > 0) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, static_cast<int>(std::min(idle * 1000, 2e9)));
+  }
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) return Fail(absl::StrFormat("--listen %s: cannot listen there", listen));
   const std::string host = listen.substr(0, listen.rfind(':'));

@@ -43,7 +43,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       : service_(service), caller_(std::move(caller)) {
     absl::Status refused = caller_.status();
     if (refused.ok()) {
-      refused = service_->OpenStream(caller_->name);
+      refused = service_->OpenCall(StarrefServiceImpl::CallKind::kStream, caller_->name);
       counted_ = refused.ok();
     }
     if (!refused.ok() || !service_->Register(this)) {
@@ -119,7 +119,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   void OnDone() override {
     service_->Unregister(this);
-    if (counted_) service_->CloseStream(caller_->name);
+    if (counted_) service_->CloseCall(StarrefServiceImpl::CallKind::kStream, caller_->name);
     // The thread that called Finish may still be leaving its critical section.
     { std::lock_guard<std::mutex> lock(mu_); }
     delete this;
@@ -258,8 +258,9 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 // after the reactor is gone finds it gone.
 class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>, public DrainableCall {
  public:
-  WatchReactor(StarrefServiceImpl* service, std::shared_ptr<FlightSession> session)
-      : service_(service), session_(std::move(session)) {
+  // `who` holds one of its watches (OpenCall) until OnDone.
+  WatchReactor(StarrefServiceImpl* service, std::shared_ptr<FlightSession> session, std::string who)
+      : service_(service), session_(std::move(session)), who_(std::move(who)) {
     state_ = std::make_shared<State>();
     state_->reactor = this;
     std::weak_ptr<State> weak = state_;
@@ -308,6 +309,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
 
   void OnDone() override {
     service_->Unregister(this);
+    service_->CloseCall(StarrefServiceImpl::CallKind::kWatch, who_);
     session_->RemoveWatcher(handle_);
     {
       std::lock_guard<std::mutex> lock(state_->mu);
@@ -342,6 +344,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
 
   StarrefServiceImpl* service_;
   std::shared_ptr<FlightSession> session_;
+  std::string who_;
   std::shared_ptr<State> state_;
   int handle_ = 0;
   v1::RunningEstimate current_;
@@ -406,20 +409,23 @@ void StarrefServiceImpl::Unregister(DrainableCall* call) {
   open_calls_.erase(call);
 }
 
-absl::Status StarrefServiceImpl::OpenStream(const std::string& who) {
+absl::Status StarrefServiceImpl::OpenCall(CallKind kind, const std::string& who) {
+  const size_t limit = kind == CallKind::kStream ? limits_.max_streams_per_principal : limits_.max_watches_per_principal;
   std::lock_guard<std::mutex> lock(calls_mu_);
-  size_t& open = streams_of_[who];
-  if (limits_.max_streams_per_principal > 0 && open >= limits_.max_streams_per_principal) {
+  size_t& open = calls_of_[{kind, who}];
+  if (limit > 0 && open >= limit) {
     return absl::ResourceExhaustedError(absl::StrFormat(
-        "principal %s has %d sample streams open, its limit (--max-streams-per-principal)", who, open));
+        "principal %s has %d %s open, its limit (%s)", who, open,
+        kind == CallKind::kStream ? "sample streams" : "watches",
+        kind == CallKind::kStream ? "--max-streams-per-principal" : "--max-watches-per-principal"));
   }
   ++open;
   return absl::OkStatus();
 }
 
-void StarrefServiceImpl::CloseStream(const std::string& who) {
+void StarrefServiceImpl::CloseCall(CallKind kind, const std::string& who) {
   std::lock_guard<std::mutex> lock(calls_mu_);
-  if (auto it = streams_of_.find(who); it != streams_of_.end() && --it->second == 0) streams_of_.erase(it);
+  if (auto it = calls_of_.find({kind, who}); it != calls_of_.end() && --it->second == 0) calls_of_.erase(it);
 }
 
 absl::Status StarrefServiceImpl::TakeSamples(const std::string& who, size_t samples) {
@@ -527,15 +533,14 @@ grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(
   const absl::StatusOr<Principal> who = Caller(ctx);
   absl::StatusOr<std::shared_ptr<FlightSession>> session =
       who.ok() ? Visible(*who, req->session_id()) : absl::StatusOr<std::shared_ptr<FlightSession>>(who.status());
-  if (!session.ok()) {
-    class Failed final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
-     public:
-      explicit Failed(const grpc::Status& s) { Finish(s); }
-      void OnDone() override { delete this; }
-    };
-    return new Failed(ToGrpcStatus(session.status()));
-  }
-  return new WatchReactor(this, *session);
+  class Failed final : public grpc::ServerWriteReactor<v1::RunningEstimate> {
+   public:
+    explicit Failed(const grpc::Status& s) { Finish(s); }
+    void OnDone() override { delete this; }
+  };
+  if (!session.ok()) return new Failed(ToGrpcStatus(session.status()));
+  if (absl::Status s = OpenCall(CallKind::kWatch, who->name); !s.ok()) return new Failed(ToGrpcStatus(s));
+  return new WatchReactor(this, *session, who->name);
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,

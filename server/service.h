@@ -24,6 +24,7 @@ struct ServiceLimits {
   // Per principal; 0: no limit.
   size_t max_sessions_per_principal = 0;
   size_t max_streams_per_principal = 0;
+  size_t max_watches_per_principal = 0;
   double max_samples_per_second = 0;
 };
 
@@ -81,16 +82,18 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   bool Register(DrainableCall* call);
   void Unregister(DrainableCall* call);
 
-  // A sample stream of `who` opens (RESOURCE_EXHAUSTED past --max-streams-per-principal) and closes.
-  absl::Status OpenStream(const std::string& who);
-  void CloseStream(const std::string& who);
+  // A sample stream (or a watch) of `who` opens — RESOURCE_EXHAUSTED past
+  // --max-streams-per-principal (--max-watches-per-principal) — and closes.
+  enum class CallKind { kStream, kWatch };
+  absl::Status OpenCall(CallKind kind, const std::string& who);
+  void CloseCall(CallKind kind, const std::string& who);
   // Counts `samples` against `who`'s rate: RESOURCE_EXHAUSTED with a retry hint when over it.
   absl::Status TakeSamples(const std::string& who, size_t samples);
 
  private:
   std::mutex calls_mu_;
   std::set<DrainableCall*> open_calls_;
-  std::map<std::string, size_t> streams_of_;
+  std::map<std::pair<CallKind, std::string>, size_t> calls_of_;
   bool draining_ = false;
   SessionRegistry* registry_;
   ServiceLimits limits_;

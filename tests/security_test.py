@@ -277,7 +277,7 @@ class Limits(unittest.TestCase):
         tokens = os.path.join(SCRATCH, "limit-tokens")
         write_tokens(tokens, ["alice", "bob", "flo"])
         cls.server = Server("--tokens", tokens, "--max-sessions-per-principal", "3", "--max-streams-per-principal", "1",
-                            "--max-samples-per-second", str(cls.RATE))
+                            "--max-watches-per-principal", "1", "--max-samples-per-second", str(cls.RATE))
         cls.stub = cls.server.stub
         cls.batches = read_batches(*flight("figure8"), per_batch=100)
 
@@ -329,6 +329,34 @@ class Limits(unittest.TestCase):
             except grpc.RpcError:
                 self.assertLess(time.monotonic(), deadline)
                 time.sleep(0.05)
+
+    def test_watches_per_principal(self):
+        sid = self.create("bob")
+        self.stream_batches("bob", sid, self.batches[:3])
+        first = self.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=30, metadata=auth("bob"))
+        next(first)
+        with self.assertRaises(grpc.RpcError) as e:
+            next(self.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=10, metadata=auth("bob")))
+        self.assertEqual(e.exception.code(), grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("--max-watches-per-principal", e.exception.details())
+        first.cancel()
+        deadline = time.monotonic() + 5
+        while True:  # the cancelled watch stops counting once the server has ended it
+            try:
+                again = self.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=10, metadata=auth("bob"))
+                next(again)
+                again.cancel()
+                break
+            except grpc.RpcError:
+                self.assertLess(time.monotonic(), deadline)
+                time.sleep(0.05)
+
+    def stream_batches(self, who, sid, batches):
+        def requests():
+            yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid))
+            for b in batches:
+                yield pb.StreamSamplesRequest(batch=b)
+        return list(self.stub.StreamSamples(requests(), timeout=30, metadata=auth(who)))
 
     def test_a_flooding_principal_is_held_to_its_rate_and_others_keep_their_latency(self):
         sid = self.create("flo")
@@ -399,6 +427,35 @@ class Limits(unittest.TestCase):
         self.assertIn("retry in", r.stderr)
         offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
         self.assertEqual(without_ids(json.loads(r.stdout)), offline)
+
+
+class Deadlines(unittest.TestCase):
+    def test_a_server_that_never_answers_ends_in_the_clients_deadline(self):
+        """A Python server whose ListSessions never returns: the CLI gives up at --call-deadline-s."""
+        from concurrent import futures
+        import threading
+        release = threading.Event()
+
+        class Stuck(pb_grpc.StarrefServiceServicer):
+            def ListSessions(self, request, context):
+                release.wait(30)
+                return pb.ListSessionsResponse()
+
+        server = grpc.server(futures.ThreadPoolExecutor(max_workers=4))
+        pb_grpc.add_StarrefServiceServicer_to_server(Stuck(), server)
+        port = server.add_insecure_port("127.0.0.1:0")
+        server.start()
+        try:
+            start = time.monotonic()
+            r = cli("sessions", "list", "--server", f"127.0.0.1:{port}", "--call-deadline-s", "1", check=False)
+            took = time.monotonic() - start
+        finally:
+            release.set()
+            server.stop(0)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("DEADLINE_EXCEEDED", r.stderr)
+        self.assertLess(took, 5)
+        self.assertGreater(took, 0.9)
 
 
 if __name__ == "__main__":
