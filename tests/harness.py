@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 
 BUILD, SOURCE, SCRATCH = sys.argv[1:4]
@@ -62,7 +63,8 @@ class Server:
     """starref-server on 127.0.0.1. `data` reuses a data directory (a restart); `port` 0 picks one."""
 
     def __init__(self, *extra, data=None, port=0, wait=True):
-        self.data = data or os.path.join(SCRATCH, "data-%d-%d" % (os.getpid(), id(self)))
+        # A fresh directory each time (id(self) would be reused once an old Server is collected).
+        self.data = data or tempfile.mkdtemp(prefix="data-", dir=SCRATCH)
         self.log = []
         self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:%d" % port, "--data-dir", self.data, "--eop", EOP,
                                       *extra], stderr=subprocess.PIPE, text=True)
