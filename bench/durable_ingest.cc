@@ -9,7 +9,6 @@
 // of the store's transactions (p50/p99) with the batches each group commit carried, and the
 // latency from sending a batch to its acknowledgement with one batch in flight (p50/p99).
 #include <algorithm>
-#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,6 +18,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "bench/load_common.h"
@@ -118,47 +118,6 @@ double Parallel(Target& t, const std::vector<v1::SampleBatch>& batches, int stre
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// One batch in flight at a time: the time from Write to the acknowledgement, which the server
-// sends once the batch's transaction has committed.
-void AckLatency(Target& t, const std::vector<v1::SampleBatch>& small) {
-  grpc::ClientContext ctx;
-  auto stream = t.stub->StreamSamples(&ctx);
-  v1::StreamSamplesRequest req;
-  req.mutable_open()->set_session_id(NewSession(t.stub.get(), 1000000));
-  stream->Write(req);
-  std::mutex mu;
-  std::condition_variable acked;
-  uint64_t highest = 0;
-  std::thread reader([&] {
-    v1::StreamSamplesResponse r;
-    while (stream->Read(&r)) {
-      if (!r.has_ack()) continue;
-      std::lock_guard<std::mutex> lock(mu);
-      highest = r.ack().highest_sequence();
-      acked.notify_all();
-    }
-  });
-  {  // the open's own acknowledgement
-    std::unique_lock<std::mutex> lock(mu);
-    acked.wait_for(lock, std::chrono::seconds(5), [&] { return highest == 0; });
-  }
-  std::vector<double> us;
-  for (const v1::SampleBatch& batch : small) {
-    *req.mutable_batch() = batch;
-    const auto sent = Clock::now();
-    stream->Write(req);
-    std::unique_lock<std::mutex> lock(mu);
-    acked.wait(lock, [&] { return highest >= batch.sequence(); });
-    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
-  }
-  stream->WritesDone();
-  reader.join();
-  stream->Finish();
-  std::sort(us.begin(), us.end());
-  t.ack_p50_us = Percentile(us, 0.5);
-  t.ack_p99_us = Percentile(us, 0.99);
-}
-
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
@@ -208,7 +167,7 @@ int main(int argc, char** argv) {
     }
   }
   for (auto& t : targets) {
-    AckLatency(*t, small);
+    std::tie(t->ack_p50_us, t->ack_p99_us) = AckLatencyUs(t->stub.get(), small);
     t->timed->Take();
   }
 

@@ -1,6 +1,8 @@
 #include "bench/load_common.h"
 
 #include <algorithm>
+#include <condition_variable>
+#include <mutex>
 #include <cstdio>
 #include <fstream>
 #include <thread>
@@ -36,8 +38,10 @@ std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_
   return out;
 }
 
-double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches) {
+double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches,
+              const PrepareCall& prepare) {
   grpc::ClientContext ctx;
+  if (prepare) prepare(ctx);
   auto stream = stub->StreamSamples(&ctx);
   v1::StreamSamplesRequest open;
   open.mutable_open()->set_session_id(session);
@@ -67,8 +71,9 @@ size_t Samples(const std::vector<v1::SampleBatch>& batches) {
   return n;
 }
 
-std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every) {
+std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every, const PrepareCall& prepare) {
   grpc::ClientContext ctx;
+  if (prepare) prepare(ctx);
   v1::CreateSessionRequest req;
   req.mutable_config()->set_time_scale(v1::TIME_SCALE_TAI);
   req.mutable_config()->mutable_earth_orientation()->set_dut1_s(0);
@@ -77,6 +82,49 @@ std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every) {
   const grpc::Status s = stub->CreateSession(&ctx, req, &resp);
   if (!s.ok()) std::fprintf(stderr, "CreateSession: %s\n", s.error_message().c_str());
   return resp.session().session_id();
+}
+
+std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
+                                       const PrepareCall& prepare) {
+  const std::string session = NewSession(stub, 1000000, prepare);
+  grpc::ClientContext ctx;
+  if (prepare) prepare(ctx);
+  auto stream = stub->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(session);
+  stream->Write(req);
+  std::mutex mu;
+  std::condition_variable acked;
+  uint64_t highest = 0;
+  bool opened = false;
+  std::thread reader([&] {
+    v1::StreamSamplesResponse r;
+    while (stream->Read(&r)) {
+      if (!r.has_ack()) continue;
+      std::lock_guard<std::mutex> lock(mu);
+      highest = r.ack().highest_sequence();
+      opened = true;
+      acked.notify_all();
+    }
+  });
+  {  // the open's own acknowledgement first
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return opened; });
+  }
+  std::vector<double> us;
+  for (const v1::SampleBatch& batch : batches) {
+    *req.mutable_batch() = batch;
+    const auto sent = Clock::now();
+    stream->Write(req);
+    std::unique_lock<std::mutex> lock(mu);
+    acked.wait(lock, [&] { return highest >= batch.sequence(); });
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
+  }
+  stream->WritesDone();
+  reader.join();
+  stream->Finish();
+  std::sort(us.begin(), us.end());
+  return {Percentile(us, 0.5), Percentile(us, 0.99)};
 }
 
 double Percentile(const std::vector<double>& sorted, double q) {

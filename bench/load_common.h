@@ -4,8 +4,12 @@
 #define STARREF_BENCH_LOAD_COMMON_H_
 
 #include <chrono>
+#include <functional>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "grpcpp/grpcpp.h"
 
 #include "core/sim.h"
 #include "starref/v1/starref.grpc.pb.h"
@@ -18,11 +22,20 @@ using Clock = std::chrono::steady_clock;
 std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s);
 size_t Samples(const std::vector<v1::SampleBatch>& batches);
 
+// Prepares every call's context (a bearer token, say); may be empty.
+using PrepareCall = std::function<void(grpc::ClientContext&)>;
+
 // A session in TAI with UT1-UTC = 0, a running estimate every `every` batches.
-std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every);
+std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every, const PrepareCall& prepare = {});
 
 // Streams every batch as fast as flow control allows; returns seconds.
-double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches);
+double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches,
+              const PrepareCall& prepare = {});
+
+// One batch in flight at a time into a new session: the time from Write to the acknowledgement
+// (sent once the batch is committed), p50 and p99 in microseconds.
+std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
+                                       const PrepareCall& prepare = {});
 
 // The value below which `q` (0..1) of the sorted `values` lie.
 double Percentile(const std::vector<double>& sorted, double q);

@@ -10,15 +10,14 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "bench/load_common.h"
@@ -48,91 +47,10 @@ struct Target {
   double ack_p50_us = 0, ack_p99_us = 0;
 };
 
-// One call's context: the token, when the target wants one.
-void Authorize(const Target& t, grpc::ClientContext& ctx) {
-  if (t.auth) ctx.AddMetadata("authorization", std::string("Bearer ") + kToken);
-}
-
-std::string NewSecureSession(Target& t) {
-  grpc::ClientContext ctx;
-  Authorize(t, ctx);
-  v1::CreateSessionRequest req;
-  req.mutable_config()->set_time_scale(v1::TIME_SCALE_TAI);
-  req.mutable_config()->mutable_earth_orientation()->set_dut1_s(0);
-  req.mutable_config()->set_estimate_every_batches(10);
-  v1::CreateSessionResponse resp;
-  const grpc::Status s = t.stub->CreateSession(&ctx, req, &resp);
-  if (!s.ok()) std::fprintf(stderr, "CreateSession: %s\n", s.error_message().c_str());
-  return resp.session().session_id();
-}
-
-// As load_common's Stream, with the target's token.
-double StreamAll(Target& t, const std::vector<v1::SampleBatch>& batches) {
-  const std::string id = NewSecureSession(t);
-  grpc::ClientContext ctx;
-  Authorize(t, ctx);
-  auto stream = t.stub->StreamSamples(&ctx);
-  v1::StreamSamplesRequest req;
-  req.mutable_open()->set_session_id(id);
-  stream->Write(req);
-  const auto start = Clock::now();
-  std::thread reader([&] {
-    v1::StreamSamplesResponse r;
-    while (stream->Read(&r)) {
-    }
-  });
-  for (const v1::SampleBatch& b : batches) {
-    *req.mutable_batch() = b;
-    if (!stream->Write(req)) break;
-  }
-  stream->WritesDone();
-  reader.join();
-  const grpc::Status status = stream->Finish();
-  if (!status.ok()) std::fprintf(stderr, "%s: stream failed: %s\n", t.name.c_str(), status.error_message().c_str());
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-void AckLatency(Target& t, const std::vector<v1::SampleBatch>& small) {
-  const std::string id = NewSecureSession(t);
-  grpc::ClientContext ctx;
-  Authorize(t, ctx);
-  auto stream = t.stub->StreamSamples(&ctx);
-  v1::StreamSamplesRequest req;
-  req.mutable_open()->set_session_id(id);
-  stream->Write(req);
-  std::mutex mu;
-  std::condition_variable acked;
-  uint64_t highest = 0;
-  bool opened = false;
-  std::thread reader([&] {
-    v1::StreamSamplesResponse r;
-    while (stream->Read(&r)) {
-      if (!r.has_ack()) continue;
-      std::lock_guard<std::mutex> lock(mu);
-      highest = r.ack().highest_sequence();
-      opened = true;
-      acked.notify_all();
-    }
-  });
-  {
-    std::unique_lock<std::mutex> lock(mu);
-    acked.wait(lock, [&] { return opened; });
-  }
-  std::vector<double> us;
-  for (const v1::SampleBatch& batch : small) {
-    *req.mutable_batch() = batch;
-    const auto sent = Clock::now();
-    stream->Write(req);
-    std::unique_lock<std::mutex> lock(mu);
-    acked.wait(lock, [&] { return highest >= batch.sequence(); });
-    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
-  }
-  stream->WritesDone();
-  reader.join();
-  stream->Finish();
-  std::sort(us.begin(), us.end());
-  t.ack_p50_us = Percentile(us, 0.5);
-  t.ack_p99_us = Percentile(us, 0.99);
+// Every call's context: the token, when the target wants one.
+PrepareCall Authorize(const Target& t) {
+  if (!t.auth) return {};
+  return [](grpc::ClientContext& ctx) { ctx.AddMetadata("authorization", std::string("Bearer ") + kToken); };
 }
 
 }  // namespace
@@ -190,9 +108,12 @@ int main(int argc, char** argv) {
   small.resize(1000);
   const double samples = static_cast<double>(Samples(batches));
   for (int r = 0; r < rounds; ++r) {
-    for (auto& t : targets) t->rates.push_back(samples / StreamAll(*t, batches));
+    for (auto& t : targets) {
+      const PrepareCall prepare = Authorize(*t);
+      t->rates.push_back(samples / Stream(t->stub.get(), NewSession(t->stub.get(), 10, prepare), batches, prepare));
+    }
   }
-  for (auto& t : targets) AckLatency(*t, small);
+  for (auto& t : targets) std::tie(t->ack_p50_us, t->ack_p99_us) = AckLatencyUs(t->stub.get(), small, Authorize(*t));
   const auto median = [](std::vector<double> v) {
     std::sort(v.begin(), v.end());
     return v[v.size() / 2];
