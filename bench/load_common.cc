@@ -65,6 +65,16 @@ double Stream(v1::StarrefService::Stub* stub, const std::string& session, const 
   return s;
 }
 
+IngestLoad MakeIngestLoad(int passes) {
+  SimulationConfig c = PaperExperiment(1, 1);
+  c.ins_rate_hz = 200;
+  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
+  IngestLoad load{.batches = Batches(flight, passes, 100, c.duration_s), .small = Batches(flight, 1, 9, c.duration_s)};
+  load.small.resize(std::min<size_t>(load.small.size(), 1000));
+  load.samples = static_cast<double>(Samples(load.batches));
+  return load;
+}
+
 size_t Samples(const std::vector<v1::SampleBatch>& batches) {
   size_t n = 0;
   for (const auto& b : batches) n += b.ihdst().time_ns_size() + b.ins().time_ns_size();

@@ -18,6 +18,15 @@ namespace starref {
 
 using Clock = std::chrono::steady_clock;
 
+// The drivers' load: a simulated 300 s flight (25 Hz IHDST, 200 Hz INS) as batches of 100
+// samples, `passes` times over, and its first 1,000 batches of 1 IHDST + 8 INS samples (one
+// epoch's worth, for latencies).
+struct IngestLoad {
+  std::vector<v1::SampleBatch> batches, small;
+  double samples = 0;  // in `batches`
+};
+IngestLoad MakeIngestLoad(int passes);
+
 // The flight as batches of `per_batch` samples in time order, `passes` times over (shifted).
 std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s);
 size_t Samples(const std::vector<v1::SampleBatch>& batches);

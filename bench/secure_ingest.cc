@@ -100,13 +100,10 @@ int main(int argc, char** argv) {
   }
   std::filesystem::remove(tokens);
 
-  SimulationConfig c = PaperExperiment(1, 1);
-  c.ins_rate_hz = 200;
-  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
-  const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
-  std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
-  small.resize(1000);
-  const double samples = static_cast<double>(Samples(batches));
+  const IngestLoad load = MakeIngestLoad(passes);
+  const std::vector<v1::SampleBatch>& batches = load.batches;
+  const std::vector<v1::SampleBatch>& small = load.small;
+  const double samples = load.samples;
   for (int r = 0; r < rounds; ++r) {
     for (auto& t : targets) {
       const PrepareCall prepare = Authorize(*t);

@@ -105,6 +105,17 @@ def offline(ihdst, ins):
     return json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
 
 
+def assert_finalizes_as_offline(test, stub, sid, ihdst, ins):
+    """FinalizeSession gives the offline estimate's epochs, X and Y (1e-9 deg); returns the summary."""
+    summary = stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
+    want = offline(ihdst, ins)
+    test.assertEqual(summary.epochs.paired, want["epochs"]["paired"], sid)
+    for key in ("installation_error_deg", "misalignment_error_deg"):
+        for a in ("roll", "pitch", "yaw"):
+            test.assertLessEqual(abs(getattr(getattr(summary, key), a) - want[key][a]), 1e-9, f"{sid} {key}.{a}")
+    return summary
+
+
 class CrashTest(unittest.TestCase):
     def test_kill_9_at_random_moments_loses_and_repeats_nothing(self):
         kills_wanted = int(os.environ.get("STARREF_CRASH_KILLS", "20"))
@@ -223,12 +234,7 @@ class RestartTest(unittest.TestCase):
             self.assertEqual(stream_until_error(server.stub, sid, batches[half - 3:half]), (half, None))
             self.assertEqual(counts(server.stub, sid), before_counts)
             self.assertEqual(stream_until_error(server.stub, sid, batches[half:]), (len(batches), None))
-            summary = server.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
-            want = offline(ihdst, ins)
-            self.assertEqual(summary.epochs.paired, want["epochs"]["paired"])
-            for a in ("roll", "pitch", "yaw"):
-                self.assertLessEqual(abs(getattr(summary.installation_error_deg, a) -
-                                         want["installation_error_deg"][a]), 1e-9)
+            assert_finalizes_as_offline(self, server.stub, sid, ihdst, ins)
         finally:
             server.stop()
 
@@ -290,12 +296,7 @@ class RestartTest(unittest.TestCase):
                 t.join()
             self.assertEqual(acked, {k: only[k][-1].sequence for k in only})
             self.assertEqual(counts(server.stub, sid)[3:], (FIGURE8_IHDST_ROWS, FIGURE8_INS_ROWS))
-            summary = server.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
-            want = offline(ihdst, ins)
-            self.assertEqual(summary.epochs.paired, want["epochs"]["paired"])
-            for a in ("roll", "pitch", "yaw"):
-                self.assertLessEqual(abs(getattr(summary.installation_error_deg, a) -
-                                         want["installation_error_deg"][a]), 1e-9)
+            assert_finalizes_as_offline(self, server.stub, sid, ihdst, ins)
         finally:
             server.stop()
 
@@ -334,12 +335,7 @@ class RestartTest(unittest.TestCase):
                 self.assertEqual(server.stop(), 0)
         try:
             for name, sid in sids.items():
-                summary = server.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
-                want = offline(*flights[name])
-                self.assertEqual(summary.epochs.paired, want["epochs"]["paired"], name)
-                for a in ("roll", "pitch", "yaw"):
-                    self.assertLessEqual(abs(getattr(summary.misalignment_error_deg, a) -
-                                             want["misalignment_error_deg"][a]), 1e-9, name)
+                assert_finalizes_as_offline(self, server.stub, sid, *flights[name])
             new = create(server.stub, "after")
             self.assertNotIn(new, set(sids.values()) | {finished, doomed})
         finally:
@@ -397,7 +393,7 @@ class FailureTest(unittest.TestCase):
         try:
             out = self.refusal(server.data)
             self.assertIn(os.path.join(server.data, "starref.lock"), out)
-            self.assertEqual(create(server.stub, "still-served") != "", True)
+            self.assertTrue(create(server.stub, "still-served"))  # the first server goes on
         finally:
             server.stop()
 
