@@ -6,15 +6,25 @@
 //
 // Prints samples/s at 100 samples a batch for both and their ratio (target: starref ≥ 50% of the
 // bare stream), and the latency from sending a batch (1 IHDST + 8 INS samples: 25 Hz + 200 Hz) to
-// receiving the running estimate that includes it, p50 and p99 (target p99 ≤ 5 ms).
+// receiving the running estimate that includes it, p50 and p99 (target p99 ≤ 5 ms). With each
+// figure, the process's CPU time a batch (client and server together) and, for starref, by thread:
+// what the two cores were spent on.
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
-#include <condition_variable>
 #include <deque>
+#include <filesystem>
+#include <fstream>
+#include <map>
 #include <mutex>
+#include <sstream>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -64,6 +74,42 @@ class BareService final : public v1::StarrefService::CallbackService {
   }
 };
 
+// Process CPU time (every thread, user and system), seconds.
+double CpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// CPU seconds of this process's threads, by thread name (from /proc/self/task).
+std::map<std::string, double> ThreadCpuSeconds() {
+  std::map<std::string, double> out;
+  const double tick = static_cast<double>(sysconf(_SC_CLK_TCK));
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::ifstream comm(task.path() / "comm"), stat(task.path() / "stat");
+    std::string name, line;
+    std::getline(comm, name);
+    std::getline(stat, line);
+    std::istringstream fields(line.substr(line.rfind(')') + 2));
+    std::string f;
+    double utime = 0, stime = 0;
+    for (int i = 3; i <= 15 && fields >> f; ++i) {
+      if (i == 14) utime = std::stod(f);
+      if (i == 15) stime = std::stod(f);
+    }
+    out[name] += (utime + stime) / tick;
+  }
+  return out;
+}
+
+void PrintThreadCpu(const std::map<std::string, double>& before, const std::map<std::string, double>& after,
+                    double batches) {
+  for (const auto& [name, s] : after) {
+    const double d = s - (before.count(name) ? before.at(name) : 0.0);
+    if (d > 0) std::printf("    %-16s %6.0f us a batch\n", name.c_str(), 1e6 * d / batches);
+  }
+}
+
 }  // namespace
 }  // namespace starref
 
@@ -97,6 +143,8 @@ int main(int argc, char** argv) {
     const std::string id = NewSession(stub.get(), 10);
     std::shared_ptr<FlightSession> session = *registry.Get(id);
     std::atomic<size_t> done{0};
+    const double cpu0 = CpuSeconds();
+    const auto before = ThreadCpuSeconds();
     const auto start = Clock::now();
     for (const v1::SampleBatch& b : batches) {
       const absl::Status s = session->Submit("", 0, b, false, [&](absl::StatusOr<BatchOutcome>) { ++done; });
@@ -104,14 +152,30 @@ int main(int argc, char** argv) {
     }
     queue.Flush();
     const double s = std::chrono::duration<double>(Clock::now() - start).count();
-    std::printf("session pipeline alone (Submit -> commit -> apply, memory store): %.0f samples/s\n", Samples(batches) / s);
+    const double cpu_s = CpuSeconds() - cpu0;
+    std::printf("session pipeline alone (Submit -> commit -> apply, memory store): %.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n",
+                Samples(batches) / s, 1e6 * cpu_s / static_cast<double>(batches.size()), cpu_s / s);
+    PrintThreadCpu(before, ThreadCpuSeconds(), static_cast<double>(batches.size()));
   }
+  // CPU time over wall time says whether the two cores were busy (client and server together).
+  double cpu = CpuSeconds();
+  const auto threads0 = ThreadCpuSeconds();
   const double bare_s = Stream(bare_stub.get(), "", batches);
-  const double starref_s = Stream(stub.get(), NewSession(stub.get(), 10), batches);
+  const double bare_cpu = CpuSeconds() - cpu;
+  const auto bare_threads = ThreadCpuSeconds();
+  const std::string one = NewSession(stub.get(), 10);
+  cpu = CpuSeconds();
+  const auto threads1 = ThreadCpuSeconds();
+  const double starref_s = Stream(stub.get(), one, batches);
+  const double starref_cpu = CpuSeconds() - cpu;
+  const double n_batches = static_cast<double>(batches.size());
   std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches):\n", samples, batches.size());
-  std::printf("  bare gRPC stream (ceiling): %10.0f samples/s\n", samples / bare_s);
-  std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling (target >= 50%%)\n",
-              samples / starref_s, 100.0 * bare_s / starref_s);
+  std::printf("  bare gRPC stream (ceiling): %10.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n",
+              samples / bare_s, 1e6 * bare_cpu / n_batches, bare_cpu / bare_s);
+  PrintThreadCpu(threads0, bare_threads, n_batches);
+  std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling (target >= 50%%)  (CPU %.0f us a batch, %.2f cores busy)\n",
+              samples / starref_s, 100.0 * bare_s / starref_s, 1e6 * starref_cpu / n_batches, starref_cpu / starref_s);
+  PrintThreadCpu(threads1, ThreadCpuSeconds(), n_batches);
 
   // Eight streams at once, each on its own channel and (for starref) its own session.
   constexpr int kStreams = 8;

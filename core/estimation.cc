@@ -364,14 +364,17 @@ void DecouplingEstimator::Refine() {
   next_refinement_at_ = epochs_.size() + std::max<size_t>(epochs_.size() / 4, 1);
 }
 
+absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> DecouplingEstimator::RunningAttitudes() const {
+  if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
+  if (refined_ && options_.method == EstimationMethod::kMle) return std::make_pair(refined_->q_x, refined_->q_y);
+  return sums_.Solution();
+}
+
 absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
   Estimate est;
-  if (refined_ && options_.method == EstimationMethod::kMle) {
-    est = *refined_;
-  } else {
-    std::tie(est.q_x, est.q_y) = sums_.Solution();
-  }
+  if (refined_ && options_.method == EstimationMethod::kMle) est = *refined_;
+  std::tie(est.q_x, est.q_y) = *RunningAttitudes();
   est.time_offset_s = options_.pairing_time_offset_s;
   const double n_now = static_cast<double>(epochs_.size());
   est.epochs_used = static_cast<int64_t>(epochs_.size());

@@ -134,6 +134,9 @@ class DecouplingEstimator {
   // The running estimate (see the file comment), O(1); no outlier rejection.
   // FailedPrecondition before any epoch.
   absl::StatusOr<Estimate> RunningEstimate() const;
+  // The attitudes of RunningEstimate() (q_x, q_y), without the uncertainty and observability that
+  // cost most of it: for what needs only the estimate's rotations.
+  absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> RunningAttitudes() const;
 
   // The chosen method over every stored epoch, with outlier rejection; flags outliers.
   absl::StatusOr<Estimate> Solve();

@@ -1,12 +1,26 @@
 #include "server/commit_queue.h"
 
+#include <pthread.h>
+
 #include <future>
 
 namespace starref {
+namespace {
+
+constexpr int kCallerGroups = 4;
+
+}  // namespace
 
 CommitQueue::CommitQueue(SessionStore* store, size_t max_group) : store_(store), max_group_(max_group) {
-  writer_ = std::thread([this] { WriterLoop(); });
-  completer_ = std::thread([this] { CompletionLoop(); });
+  // Named, so that top -H and perf tell them apart from gRPC's threads.
+  writer_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "commit-writer");
+    WriterLoop();
+  });
+  completer_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "commit-complete");
+    CompletionLoop();
+  });
 }
 
 CommitQueue::~CommitQueue() {
@@ -28,6 +42,35 @@ void CommitQueue::Submit(CommitRequest request) {
   wake_writer_.notify_one();
 }
 
+void CommitQueue::SubmitDeferred(CommitRequest request) {
+  if (store_->commit_may_block()) {
+    Submit(std::move(request));
+    return;
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  pending_.push_back(std::move(request));
+  ++submitted_;
+}
+
+void CommitQueue::RunPending() {
+  std::vector<CommitRequest> group;
+  std::unique_lock<std::mutex> lock(mu_);
+  if (committing_ || pending_.empty()) return;  // the committing thread takes it along
+  committing_ = true;
+  // A few groups at most (its own write is in the first): under many streams, what keeps coming
+  // is left to the writer thread, and the caller's own stream reads on.
+  for (int round = 0; round < kCallerGroups && !pending_.empty(); ++round) {
+    TakeGroupLocked(group);
+    lock.unlock();
+    CommitGroup(group);
+    lock.lock();
+  }
+  committing_ = false;
+  const bool wake = stopping_ || !pending_.empty();
+  lock.unlock();
+  if (wake) wake_writer_.notify_one();
+}
+
 void CommitQueue::Flush() {
   std::unique_lock<std::mutex> lock(mu_);
   const uint64_t target = submitted_;
@@ -41,62 +84,88 @@ absl::Status CommitQueue::CommitAndWait(StoreWrite write) {
   return result.get();
 }
 
+void CommitQueue::TakeGroupLocked(std::vector<CommitRequest>& group) {
+  group.clear();
+  while (!pending_.empty() && group.size() < max_group_) {
+    group.push_back(std::move(pending_.front()));
+    pending_.pop_front();
+  }
+}
+
 void CommitQueue::WriterLoop() {
   std::vector<CommitRequest> group;
-  std::vector<StoreWrite> writes;
-  std::vector<absl::Status> statuses;
   while (true) {
-    group.clear();
     {
       std::unique_lock<std::mutex> lock(mu_);
-      wake_writer_.wait(lock, [&] { return stopping_ || !pending_.empty(); });
+      wake_writer_.wait(lock, [&] { return !committing_ && (stopping_ || !pending_.empty()); });
       if (pending_.empty()) break;  // stopping, and everything is written
-      while (!pending_.empty() && group.size() < max_group_) {
-        group.push_back(std::move(pending_.front()));
-        pending_.pop_front();
-      }
+      TakeGroupLocked(group);
+      committing_ = true;
     }
-    // One transaction for the group; the writes move into it and back out afterwards.
-    statuses.assign(group.size(), absl::OkStatus());
-    writes.clear();
-    std::vector<size_t> in_transaction;
-    for (size_t i = 0; i < group.size(); ++i) {
-      if (group[i].precheck) statuses[i] = group[i].precheck();
-      if (statuses[i].ok()) {
-        in_transaction.push_back(i);
-        writes.push_back(std::move(group[i].write));
-      }
-    }
-    absl::Status all = writes.empty() ? absl::OkStatus() : store_->Commit(writes);
-    for (size_t k = 0; k < in_transaction.size(); ++k) group[in_transaction[k]].write = std::move(writes[k]);
-    if (all.ok()) {
-      for (size_t i = 0; i < group.size(); ++i) {
-        if (group[i].committed) group[i].committed(statuses[i]);
-      }
-    } else if (in_transaction.size() == 1) {
-      statuses[in_transaction[0]] = all;
-      for (size_t i = 0; i < group.size(); ++i) {
-        if (group[i].committed) group[i].committed(statuses[i]);
-      }
-    } else {
-      // Alone, in order; a failure is seen by the prechecks of the writes after it.
-      for (size_t i = 0; i < group.size(); ++i) {
-        if (statuses[i].ok() && group[i].precheck) statuses[i] = group[i].precheck();
-        if (statuses[i].ok()) statuses[i] = store_->Commit({&group[i].write, 1});
-        if (group[i].committed) group[i].committed(statuses[i]);
-      }
-    }
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      for (size_t i = 0; i < group.size(); ++i) outcomes_.push_back({std::move(group[i].done), statuses[i]});
-    }
-    wake_completer_.notify_one();
+    CommitGroup(group);
+    std::lock_guard<std::mutex> lock(mu_);
+    committing_ = false;
   }
   {
     std::lock_guard<std::mutex> lock(mu_);
     writer_done_ = true;
   }
   wake_completer_.notify_one();
+}
+
+void CommitQueue::CommitGroup(std::vector<CommitRequest>& group) {
+  // One transaction for the group; the writes move into it and back out afterwards.
+  std::vector<absl::Status> statuses(group.size(), absl::OkStatus());
+  std::vector<StoreWrite> writes;
+  std::vector<size_t> in_transaction;
+  for (size_t i = 0; i < group.size(); ++i) {
+    if (group[i].precheck) statuses[i] = group[i].precheck();
+    if (statuses[i].ok()) {
+      in_transaction.push_back(i);
+      writes.push_back(std::move(group[i].write));
+    }
+  }
+  absl::Status all = writes.empty() ? absl::OkStatus() : store_->Commit(writes);
+  for (size_t k = 0; k < in_transaction.size(); ++k) group[in_transaction[k]].write = std::move(writes[k]);
+  if (all.ok()) {
+    for (size_t i = 0; i < group.size(); ++i) {
+      if (group[i].committed) group[i].committed(statuses[i]);
+    }
+  } else if (in_transaction.size() == 1) {
+    statuses[in_transaction[0]] = all;
+    for (size_t i = 0; i < group.size(); ++i) {
+      if (group[i].committed) group[i].committed(statuses[i]);
+    }
+  } else {
+    // Alone, in order; a failure is seen by the prechecks of the writes after it.
+    for (size_t i = 0; i < group.size(); ++i) {
+      if (statuses[i].ok() && group[i].precheck) statuses[i] = group[i].precheck();
+      if (statuses[i].ok()) statuses[i] = store_->Commit({&group[i].write, 1});
+      if (group[i].committed) group[i].committed(statuses[i]);
+    }
+  }
+  // A commit that blocks is worth overlapping with the completions; one that does not is not
+  // worth a hand-off, as long as the completion thread has nothing earlier left (the order).
+  bool complete_here = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    complete_here = !store_->commit_may_block() && outcomes_.empty() && !completer_busy_;
+    if (!complete_here) {
+      for (size_t i = 0; i < group.size(); ++i) outcomes_.push_back({std::move(group[i].done), statuses[i]});
+    }
+  }
+  if (!complete_here) {
+    wake_completer_.notify_one();
+    return;
+  }
+  for (size_t i = 0; i < group.size(); ++i) {
+    if (group[i].done) group[i].done(statuses[i]);
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    completed_ += group.size();
+  }
+  flushed_.notify_all();
 }
 
 void CommitQueue::CompletionLoop() {
@@ -107,6 +176,7 @@ void CommitQueue::CompletionLoop() {
       wake_completer_.wait(lock, [&] { return writer_done_ || !outcomes_.empty(); });
       if (outcomes_.empty()) break;
       batch.swap(outcomes_);
+      completer_busy_ = true;
     }
     for (Outcome& o : batch) {
       if (o.done) o.done(o.status);
@@ -114,6 +184,7 @@ void CommitQueue::CompletionLoop() {
     {
       std::lock_guard<std::mutex> lock(mu_);
       completed_ += batch.size();
+      completer_busy_ = false;
     }
     batch.clear();
     flushed_.notify_all();

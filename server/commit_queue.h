@@ -4,6 +4,11 @@
 // committed while the last one's batches are applied and acknowledged, and a batch is
 // acknowledged only after its commit.
 //
+// A store whose commits never block (memory) needs no overlap: a write submitted with
+// SubmitDeferred is then committed and completed by the submitting thread itself in RunPending,
+// unless another thread is committing (which then takes it along). On a virtual machine, a
+// thread hand-off (a futex wake and a context switch) costs about as much as applying a batch.
+//
 // When a group fails, each of its writes is tried again alone, so that one session's failure
 // (a deleted session, an oversized batch on a nearly full disk) does not fail the others.
 #ifndef STARREF_SERVER_COMMIT_QUEUE_H_
@@ -27,7 +32,8 @@ struct CommitRequest {
   std::function<absl::Status()> precheck;
   // Writer thread, as soon as the write's outcome is known, in submission order. May be empty.
   std::function<void(const absl::Status&)> committed;
-  // Completion thread, in submission order. May be empty.
+  // Completion thread (or the committing thread, when nothing is to be overlapped), in submission
+  // order, one at a time. May be empty; must not wait for the queue (Flush, CommitAndWait).
   std::function<void(const absl::Status&)> done;
 };
 
@@ -37,6 +43,12 @@ class CommitQueue {
   ~CommitQueue();  // commits and completes everything submitted, then stops
 
   void Submit(CommitRequest request);
+  // The same, except that when the store's commits do not block the writer thread is not woken:
+  // the caller must then call RunPending, holding no lock that the request's callbacks take.
+  void SubmitDeferred(CommitRequest request);
+  // Commits and completes what is pending on the calling thread, unless another thread is
+  // committing (it takes what is pending along) or nothing is.
+  void RunPending();
   // Returns once everything submitted before the call is committed and completed.
   void Flush();
   // Commits one request on the calling thread's behalf and waits for it (for unary calls).
@@ -51,6 +63,11 @@ class CommitQueue {
   };
   void WriterLoop();
   void CompletionLoop();
+  // One group: precheck, commit (each write alone if the group fails), committed callbacks; then
+  // completes it here or hands it to the completion thread. Called by the one committing thread.
+  void CommitGroup(std::vector<CommitRequest>& group);
+  // Takes up to max_group_ pending requests; under mu_.
+  void TakeGroupLocked(std::vector<CommitRequest>& group);
 
   SessionStore* store_;
   size_t max_group_;
@@ -60,6 +77,8 @@ class CommitQueue {
   std::deque<Outcome> outcomes_;
   uint64_t submitted_ = 0, completed_ = 0;
   bool stopping_ = false, writer_done_ = false;
+  bool committing_ = false;       // a thread (the writer or a caller) is in CommitGroup
+  bool completer_busy_ = false;   // the completion thread runs outcomes it took
   std::thread writer_, completer_;
 };
 

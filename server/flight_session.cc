@@ -288,8 +288,9 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
         done(std::move(outcome));
       };
     }
-    queue_->Submit(std::move(request));
+    queue_->SubmitDeferred(std::move(request));
   }
+  queue_->RunPending();  // without mu_: the request's callbacks take it
   return absl::OkStatus();
 }
 
@@ -307,12 +308,15 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
 
   const DecouplingEstimator& estimator = live_->estimator();
   if (estimator.epochs().empty()) return outcome;
-  absl::StatusOr<Estimate> est = estimator.RunningEstimate();
-  if (!est.ok()) return outcome;
+  // Most batches send no estimate: their epochs need only its rotations (its uncertainty and
+  // observability cost more than the rest of the batch's update).
+  absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> attitudes = estimator.RunningAttitudes();
+  if (!attitudes.ok()) return outcome;
+  const auto& [q_x, q_y] = *attitudes;
   // The new epochs' errors at this estimate, into the running statistics.
   for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
     const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
-    running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, est->q_x, est->q_y));
+    running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, q_x, q_y));
   }
   if (want_references) {
     v1::ReferenceColumns refs;
@@ -329,7 +333,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
       refs.add_roll_deg(e.roll * kRadToDeg);
       refs.add_pitch_deg(e.pitch * kRadToDeg);
       refs.add_yaw_deg(e.yaw * kRadToDeg);
-      const Eigen::Quaterniond reference = Canonical(ep.q_a * est->q_x);
+      const Eigen::Quaterniond reference = Canonical(ep.q_a * q_x);
       refs.add_q_ng_reference_w(reference.w());
       refs.add_q_ng_reference_x(reference.x());
       refs.add_q_ng_reference_y(reference.y());
@@ -338,6 +342,8 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
     outcome.references = std::move(refs);
   }
   if (batches_ % estimate_every_ != 0) return outcome;
+  absl::StatusOr<Estimate> est = estimator.RunningEstimate();
+  if (!est.ok()) return outcome;
   v1::RunningEstimate running;
   running.set_session_id(id_);
   EstimateToProto(*est, &running);

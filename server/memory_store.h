@@ -8,6 +8,9 @@
 #include <mutex>
 #include <set>
 #include <tuple>
+#include <vector>
+
+#include "absl/strings/string_view.h"
 
 #include "server/session_store.h"
 
@@ -16,17 +19,36 @@ namespace starref {
 class MemorySessionStore final : public SessionStore {
  public:
   absl::Status Commit(absl::Span<const StoreWrite> writes) override;
+  bool commit_may_block() const override { return false; }
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override;
   absl::Status ReadBatches(const std::string& session_id,
                            const std::function<absl::Status(const StoredBatch&)>& visit) override;
   std::string Describe() const override { return "memory (sessions end with the process)"; }
 
  private:
+  // Payloads are copied into blocks mapped and populated in one call each, which double in size
+  // up to 8 MiB: fresh memory from malloc takes a page fault per 4 KiB on first touch, several
+  // microseconds each on a virtual machine, and a batch of 100 samples is about 6 KiB.
+  struct Block {
+    explicit Block(size_t bytes);
+    ~Block();
+    char* data = nullptr;
+    size_t size = 0, used = 0;
+  };
+  struct HeldBatch {
+    std::string stream_id;
+    uint64_t sequence = 0;
+    absl::string_view payload;  // in one of its session's blocks
+  };
   struct Entry {
     StoredSession session;
-    std::vector<std::shared_ptr<const StoredBatch>> batches;  // shared: reads copy pointers, not payloads
+    std::vector<HeldBatch> batches;
+    std::vector<std::shared_ptr<Block>> blocks;  // shared with reads in progress
     std::map<std::pair<std::string, uint64_t>, size_t> keys;  // (stream, sequence) → index in batches
   };
+  // A copy of `bytes` in the entry's blocks; ResourceExhausted if no memory can be mapped.
+  static absl::StatusOr<absl::string_view> Keep(Entry& e, absl::string_view bytes);
+
   std::mutex mu_;
   std::map<std::string, Entry> sessions_;
 };

@@ -103,6 +103,10 @@ class SessionStore {
   // Shared stores: ends this server's leases at once (a graceful stop), so others take over now.
   virtual void ReleaseLeases() {}
 
+  // Whether Commit may wait on a disk or a network. A store whose commits never do (memory) lets
+  // the commit queue commit on the thread that submitted, without a hand-off to its writer.
+  virtual bool commit_may_block() const { return true; }
+
   // A short description for logs ("sqlite /data/starref.db (synchronous=FULL)", "memory").
   virtual std::string Describe() const = 0;
 };

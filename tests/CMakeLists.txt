@@ -29,6 +29,8 @@ starref_test(aberration_test)
 starref_test(estimation_test)
 starref_test(align_test)
 starref_test(assessment_test)
+starref_test(commit_queue_test)
+target_link_libraries(commit_queue_test PRIVATE starref_server_lib)
 starref_test(service_inprocess_test)
 target_link_libraries(service_inprocess_test PRIVATE starref_server_lib)
 starref_test(session_store_test PROPERTIES FIXTURES_REQUIRED postgres

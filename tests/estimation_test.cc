@@ -168,6 +168,23 @@ TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
   }
 }
 
+TEST(DecouplingEstimator, RunningAttitudesAreThoseOfTheRunningEstimate) {
+  // The cheap form the server uses between running estimates must give the same rotations, for
+  // the closed form and for the MLE before and after its refinements (from 50 epochs on).
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(PaperExperiment(1, 5));
+  for (EstimationMethod method : {EstimationMethod::kCls, EstimationMethod::kMle}) {
+    DecouplingEstimator estimator({.method = method});
+    EXPECT_EQ(estimator.RunningAttitudes().status().code(), absl::StatusCode::kFailedPrecondition);
+    for (size_t i = 0; i < 400; i += 7) {
+      estimator.AddEpochs(std::span(epochs).subspan(i, 7));
+      const auto [q_x, q_y] = *estimator.RunningAttitudes();
+      const Estimate full = *estimator.RunningEstimate();
+      EXPECT_EQ(q_x.coeffs(), full.q_x.coeffs()) << "after " << i + 7 << " epochs";
+      EXPECT_EQ(q_y.coeffs(), full.q_y.coeffs()) << "after " << i + 7 << " epochs";
+    }
+  }
+}
+
 TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {
   // Sensors 17, 2285, §4.1: N = 1…5, five repeats, the mean of the five; |error| < 2e-3°.
   for (int n = 1; n <= 5; ++n) {

@@ -173,6 +173,29 @@ TEST_P(StoreContract, ReadingStopsAtTheVisitorsError) {
   EXPECT_EQ(seen, 1);
 }
 
+TEST_P(StoreContract, ManyBatchesAndOneLargerThanAnyBlockReadBackByteForByte) {
+  // Thousands of batch-sized payloads (the memory engine keeps them in blocks that grow to
+  // 8 MiB) and one of 9 MiB, with every byte value, in a session created in the same commit.
+  std::vector<StoreWrite> writes = {Create("s", "c")};
+  std::vector<std::string> payloads;
+  for (uint64_t seq = 1; seq <= 3000; ++seq) {
+    std::string p(6000 + seq % 500, '\0');
+    for (size_t i = 0; i < p.size(); ++i) p[i] = static_cast<char>((i * 31 + seq) & 0xff);
+    payloads.push_back(p);
+  }
+  std::string large(9u << 20, '\0');
+  for (size_t i = 0; i < large.size(); ++i) large[i] = static_cast<char>((i * 7) & 0xff);
+  payloads.insert(payloads.begin() + 1500, large);
+  for (size_t k = 0; k < payloads.size(); ++k) writes.push_back(Append("s", "", k + 1, payloads[k]));
+  ASSERT_TRUE(store_->Commit(writes).ok());
+  const std::vector<StoredBatch> read = Batches(*store_, "s");
+  ASSERT_EQ(read.size(), payloads.size());
+  for (size_t k = 0; k < read.size(); ++k) {
+    ASSERT_EQ(read[k].sequence, k + 1);
+    ASSERT_EQ(read[k].payload, payloads[k]) << "batch " << k + 1;
+  }
+}
+
 // A fresh database on the fixture's PostgreSQL (tests/postgres_fixture) for every test.
 std::string FreshPostgresDatabase() {
   const char* uri_file = std::getenv("STARREF_TEST_POSTGRES");
@@ -216,6 +239,23 @@ INSTANTIATE_TEST_SUITE_P(
                       Engine{"postgres",
                              [](const std::string&) { return OpenPostgres(FreshPostgresDatabase(), "a", 5); }}),
     [](const ::testing::TestParamInfo<Engine>& param) { return param.param.name; });
+
+TEST(MemoryStore, AReadInProgressKeepsItsBatchesWhenTheSessionIsDeleted) {
+  MemorySessionStore store;
+  ASSERT_TRUE(store.Commit({Create("s", "c"), Append("s", "", 1, std::string(70000, 'a')),
+                            Append("s", "", 2, std::string(70000, 'b'))}).ok());
+  std::vector<std::string> seen;
+  ASSERT_TRUE(store.ReadBatches("s", [&](const StoredBatch& b) {
+                     if (seen.empty()) {
+                       EXPECT_TRUE(store.Commit({{.kind = Kind::kDeleteSession, .session_id = "s"}}).ok());
+                     }
+                     seen.push_back(b.payload);
+                     return absl::OkStatus();
+                   }).ok());
+  ASSERT_EQ(seen.size(), 2u);
+  EXPECT_EQ(seen[1], std::string(70000, 'b'));
+  EXPECT_TRUE(Batches(store, "s").empty());
+}
 
 TEST(SqliteStore, TheDatabaseOutlivesTheStore) {
   const std::string dir = ScratchDir("reopen");
