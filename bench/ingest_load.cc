@@ -2,7 +2,8 @@
 // loopback, in one process: the real service on one port and, as the ceiling, a bare service on
 // another that answers every batch with an Ack and does nothing else (the same message shapes).
 //
-//   ingest_load [PASSES]   (passes over a simulated 300 s flight; default 8)
+//   ingest_load [PASSES] [ROUNDS]   (passes over a simulated 300 s flight, default 8; rounds of
+//                                    bare and starref in turn, default 3: the median ratio counts)
 //
 // Prints samples/s at 100 samples a batch for both and their ratio (target: starref ≥ 50% of the
 // bare stream), and the latency from sending a batch (1 IHDST + 8 INS samples: 25 Hz + 200 Hz) to
@@ -116,6 +117,7 @@ void PrintThreadCpu(const std::map<std::string, double>& before, const std::map<
 int main(int argc, char** argv) {
   using namespace starref;
   const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 8;
+  const int rounds = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
   MemorySessionStore store;
   CommitQueue queue(&store);
   SessionRegistry registry(&queue, 100000, nullptr);
@@ -157,30 +159,47 @@ int main(int argc, char** argv) {
                 Samples(batches) / s, 1e6 * cpu_s / static_cast<double>(batches.size()), cpu_s / s);
     PrintThreadCpu(before, ThreadCpuSeconds(), static_cast<double>(batches.size()));
   }
-  // CPU time over wall time says whether the two cores were busy (client and server together).
-  double cpu = CpuSeconds();
-  const auto threads0 = ThreadCpuSeconds();
-  const double bare_s = Stream(bare_stub.get(), "", batches);
-  const double bare_cpu = CpuSeconds() - cpu;
-  const auto bare_threads = ThreadCpuSeconds();
-  const std::string one = NewSession(stub.get(), 10);
-  cpu = CpuSeconds();
-  const auto threads1 = ThreadCpuSeconds();
-  const double starref_s = Stream(stub.get(), one, batches);
-  const double starref_cpu = CpuSeconds() - cpu;
+  // Rounds of the bare stream and starref's in turn: the ratio is taken within a round (this
+  // machine's speed drifts between seconds) and its median over the rounds is the figure.
   const double n_batches = static_cast<double>(batches.size());
-  std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches):\n", samples, batches.size());
-  std::printf("  bare gRPC stream (ceiling): %10.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n",
-              samples / bare_s, 1e6 * bare_cpu / n_batches, bare_cpu / bare_s);
-  PrintThreadCpu(threads0, bare_threads, n_batches);
-  std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling (target >= 50%%)  (CPU %.0f us a batch, %.2f cores busy)\n",
-              samples / starref_s, 100.0 * bare_s / starref_s, 1e6 * starref_cpu / n_batches, starref_cpu / starref_s);
-  PrintThreadCpu(threads1, ThreadCpuSeconds(), n_batches);
+  const auto drop = [&](const std::string& id) {
+    grpc::ClientContext ctx;
+    v1::DeleteSessionRequest req;
+    req.set_session_id(id);
+    v1::DeleteSessionResponse resp;
+    (void)stub->DeleteSession(&ctx, req, &resp);
+  };
+  std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches), %d rounds:\n", samples,
+              batches.size(), rounds);
+  std::vector<double> one_stream;
+  for (int r = 1; r <= rounds; ++r) {
+    // CPU time over wall time says whether the two cores were busy (client and server together).
+    double cpu = CpuSeconds();
+    auto threads = ThreadCpuSeconds();
+    const double bare_s = Stream(bare_stub.get(), "", batches);
+    const double bare_cpu = CpuSeconds() - cpu;
+    const auto bare_threads = ThreadCpuSeconds();
+    const std::string id = NewSession(stub.get(), 10);
+    cpu = CpuSeconds();
+    const auto starref_threads = ThreadCpuSeconds();
+    const double starref_s = Stream(stub.get(), id, batches);
+    const double starref_cpu = CpuSeconds() - cpu;
+    one_stream.push_back(bare_s / starref_s);
+    std::printf(" round %d\n  bare gRPC stream (ceiling): %10.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n", r,
+                samples / bare_s, 1e6 * bare_cpu / n_batches, bare_cpu / bare_s);
+    PrintThreadCpu(threads, bare_threads, n_batches);
+    std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling  (CPU %.0f us a batch, %.2f cores busy)\n",
+                samples / starref_s, 100.0 * bare_s / starref_s, 1e6 * starref_cpu / n_batches, starref_cpu / starref_s);
+    PrintThreadCpu(starref_threads, ThreadCpuSeconds(), n_batches);
+    drop(id);
+  }
 
   // Eight streams at once, each on its own channel and (for starref) its own session.
   constexpr int kStreams = 8;
   const auto parallel = [&](bool bare_target) {
     std::vector<std::thread> threads;
+    std::mutex ids_mu;
+    std::vector<std::string> ids;
     const auto start = Clock::now();
     for (int s = 0; s < kStreams; ++s) {
       threads.emplace_back([&, bare_target] {
@@ -192,18 +211,33 @@ int main(int argc, char** argv) {
               return a;
             }());
         auto own = v1::StarrefService::NewStub(channel);
-        Stream(own.get(), bare_target ? "" : NewSession(own.get(), 10), batches);
+        const std::string id = bare_target ? "" : NewSession(own.get(), 10);
+        Stream(own.get(), id, batches);
+        std::lock_guard<std::mutex> lock(ids_mu);
+        ids.push_back(id);
       });
     }
     for (std::thread& t : threads) t.join();
-    return std::chrono::duration<double>(Clock::now() - start).count();
+    const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    if (!bare_target) {
+      for (const std::string& id : ids) drop(id);
+    }
+    return seconds;
   };
-  const double bare_parallel = parallel(true);
-  const double starref_parallel = parallel(false);
-  std::printf("ingest over %d streams at once (own connections, own sessions):\n", kStreams);
-  std::printf("  bare gRPC streams (ceiling): %10.0f samples/s\n", kStreams * samples / bare_parallel);
-  std::printf("  starref StreamSamples:       %10.0f samples/s  = %.0f%% of the ceiling\n",
-              kStreams * samples / starref_parallel, 100.0 * bare_parallel / starref_parallel);
+  std::printf("ingest over %d streams at once (own connections, own sessions), %d rounds:\n", kStreams, rounds);
+  std::vector<double> eight_streams;
+  for (int r = 1; r <= rounds; ++r) {
+    const double bare_parallel = parallel(true);
+    const double starref_parallel = parallel(false);
+    eight_streams.push_back(bare_parallel / starref_parallel);
+    std::printf(" round %d: bare %10.0f samples/s, starref %10.0f samples/s = %.0f%% of the ceiling\n", r,
+                kStreams * samples / bare_parallel, kStreams * samples / starref_parallel,
+                100.0 * bare_parallel / starref_parallel);
+  }
+  std::sort(one_stream.begin(), one_stream.end());
+  std::sort(eight_streams.begin(), eight_streams.end());
+  std::printf("starref / bare ceiling, median of %d rounds: one stream %.0f%% (target >= 50%%), 8 streams %.0f%%\n",
+              rounds, 100 * one_stream[one_stream.size() / 2], 100 * eight_streams[eight_streams.size() / 2]);
 
   // Latency: 25 Hz IHDST + 200 Hz INS = 1 + 8 samples a batch, one batch in flight at a time.
   const std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);

@@ -171,6 +171,8 @@ absl::StatusOr<FlightSession::Decoded> FlightSession::CheckLocked(const v1::Samp
         tail.ihdst + tail.ins, batch.sequence(), max_samples_));
   }
   std::vector<TaiTime> ti, tn;
+  ti.reserve(d.ihdst.size());
+  tn.reserve(d.ins.size());
   for (const IhdstSample& s : d.ihdst) ti.push_back(s.t);
   for (const InsSample& s : d.ins) tn.push_back(s.t);
   RETURN_IF_ERROR(CheckOrder(ti, tail.last_ihdst, "batch.ihdst"));
@@ -181,10 +183,16 @@ absl::StatusOr<FlightSession::Decoded> FlightSession::CheckLocked(const v1::Samp
       for (TaiTime t : *times) RETURN_IF_ERROR(CheckNoLeapSecondBetween(first, t));
     }
   }
-  for (size_t i = 0; i < d.ihdst.size(); ++i) {
-    absl::StatusOr<EarthOrientation> eo = provider_->At(d.ihdst[i].t, &d.warnings);
-    if (!eo.ok()) {
-      return absl::Status(eo.status().code(), absl::StrFormat("batch.ihdst[%d]: %s", i, eo.status().message()));
+  // Earth orientation is there for a stretch of time (the table's, or always for constants), and
+  // the times increase: the first and last samples stand for the batch. If either fails, every
+  // sample is tried, so that the error names the first one without it.
+  if (!d.ihdst.empty() && (!provider_->At(d.ihdst.front().t, &d.warnings).ok() ||
+                           !provider_->At(d.ihdst.back().t, &d.warnings).ok())) {
+    for (size_t i = 0; i < d.ihdst.size(); ++i) {
+      absl::StatusOr<EarthOrientation> eo = provider_->At(d.ihdst[i].t, nullptr);
+      if (!eo.ok()) {
+        return absl::Status(eo.status().code(), absl::StrFormat("batch.ihdst[%d]: %s", i, eo.status().message()));
+      }
     }
   }
   tail.first = first;

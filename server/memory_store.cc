@@ -41,6 +41,10 @@ MemorySessionStore::Block::Block(size_t bytes) {
   data = reinterpret_cast<char*>(aligned);
   size = bytes;
   (void)madvise(data, size, MADV_HUGEPAGE);  // advice: without it, ordinary pages
+  // Faulted in now, in one call, rather than page by page as batches arrive (Linux 5.14).
+#ifdef MADV_POPULATE_WRITE
+  (void)madvise(data, size, MADV_POPULATE_WRITE);
+#endif
 }
 
 MemorySessionStore::Block::~Block() {
