@@ -5,6 +5,7 @@
 #include <memory>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "core/sim.h"
 #include "core/status_macros.h"
 #include "grpcpp/grpcpp.h"
@@ -194,6 +195,45 @@ TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
   EXPECT_NE(third.status().message().find("limit of 250"), absl::string_view::npos);
   EXPECT_EQ(session->Attach("").highest_sequence, 2u);
   EXPECT_EQ(session->Describe().ins_samples() + session->Describe().ihdst_samples(), 200u);
+}
+
+TEST_F(InProcessService, EarthOrientationMissingWithinABatchNamesTheFirstSampleWithoutIt) {
+  // The session's own table ends a day or two after the flight starts, and a batch's IHDST
+  // samples, 4 h apart, run past its end: the error must name the first sample the table does
+  // not cover, as Earth orientation taken sample by sample says, not the batch's last.
+  const TaiTime t0 = flight_.ihdst.front().t;
+  const int64_t day = kMjdTaiEpoch + t0.ns / kNanosPerDay;
+  v1::SessionConfig config;
+  config.set_time_scale(v1::TIME_SCALE_TAI);
+  config.mutable_earth_orientation()->set_error_outside_table(true);
+  for (int64_t mjd = day - 5; mjd <= day + 1; ++mjd) {
+    v1::EopRow* row = config.mutable_earth_orientation()->add_rows();
+    row->set_mjd(mjd);
+    row->set_ut1_minus_utc_s(-0.1);
+  }
+  v1::SampleBatch batch;
+  batch.set_sequence(1);
+  std::vector<TaiTime> times;
+  for (int k = 0; k < 20; ++k) {
+    IhdstSample s = flight_.ihdst[k];
+    s.t.ns = t0.ns + k * int64_t{4 * 3600} * 1'000'000'000;
+    times.push_back(s.t);
+    ASSERT_TRUE(IhdstToProto(s, TimeScale::kTai, batch.mutable_ihdst()).ok());
+  }
+  absl::StatusOr<SessionEarthOrientation> eop = EarthOrientationFromProto(config.earth_orientation(), nullptr, "eop");
+  ASSERT_TRUE(eop.ok()) << eop.status();
+  const EarthOrientationProvider provider = eop->Provider();
+  size_t first_missing = times.size();
+  for (size_t k = 0; k < times.size() && first_missing == times.size(); ++k) {
+    if (!provider.At(times[k], nullptr).ok()) first_missing = k;
+  }
+  ASSERT_GT(first_missing, 0u);
+  ASSERT_LT(first_missing, times.size() - 1) << "the batch must straddle the table's end";
+  std::vector<v1::StreamSamplesResponse> responses;
+  const grpc::Status status = Stream(Create(config), {batch}, &responses);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::OUT_OF_RANGE) << status.error_message();
+  EXPECT_NE(status.error_message().find(absl::StrCat("batch.ihdst[", first_missing, "]")), std::string::npos)
+      << status.error_message();
 }
 
 TEST_F(InProcessService, LimitsAndUnknownSessionsGetTheirCodes) {
