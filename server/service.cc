@@ -35,9 +35,11 @@ grpc::Status ShuttingDown() {
 }
 
 // Reads batches, hands each to the session (checked there, then committed and applied by the
-// commit queue), and writes what comes back. The read of the next batch does not wait for the
-// commit of the last. Finish waits until every batch handed over has come back, so the reactor
-// outlives its callbacks.
+// commit queue), and writes what comes back. The next read starts as soon as a message has
+// arrived, before it is handled: gRPC receives and parses batch N+1 on one thread while batch N
+// is handled on another. Messages are handled in order, by whichever thread is handling when
+// they arrive (no hand-off, no wake-up). Finish waits until every message taken in has been
+// handled and every batch handed over has come back, so the reactor outlives its callbacks.
 class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>,
                                    public DrainableCall {
  public:
@@ -64,31 +66,34 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   }
 
   void OnReadDone(bool ok) override {
+    std::unique_lock<std::mutex> lock(mu_);
+    reading_ = false;
     if (!ok) {  // the client has finished sending
-      std::lock_guard<std::mutex> lock(mu_);
-      reading_ = false;
       reads_done_ = true;
       MaybeFinishLocked(grpc::Status::OK);
       return;
     }
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (pending_finish_) {  // ending (a failed commit, a cancel): what still arrives is not taken
-        reading_ = false;
-        MaybeFinishLocked(*pending_finish_);
-        return;
-      }
-      handling_ = true;  // no Finish until the batch is handed over (its callback needs this reactor)
-    }
-    const absl::Status status = Handle();
-    std::lock_guard<std::mutex> lock(mu_);
-    reading_ = false;
-    handling_ = false;
-    if (!status.ok()) {
-      MaybeFinishLocked(ToGrpcStatus(status));
+    if (pending_finish_) {  // ending (a failed commit, a cancel): what still arrives is not taken
+      MaybeFinishLocked(*pending_finish_);
       return;
     }
-    if (pending_finish_) {  // ended (drain, cancel, a failed commit) while the batch was handed over
+    inbox_.push_back(std::move(request_));
+    request_.Clear();
+    MaybeReadLocked();
+    if (handling_) return;  // the thread handling the one before takes this one along
+    handling_ = true;       // no Finish while a message is handled (its callback needs this reactor)
+    // The client's end of sending (an OK to finish with) still lets what it sent be handled.
+    while (!inbox_.empty() && !(pending_finish_ && !pending_finish_->ok())) {
+      const v1::StreamSamplesRequest request = std::move(inbox_.front());
+      inbox_.pop_front();
+      lock.unlock();
+      const absl::Status status = Handle(request);
+      lock.lock();
+      if (!status.ok()) MaybeFinishLocked(ToGrpcStatus(status));
+    }
+    inbox_.clear();  // ended (drain, cancel, a failed commit, a bad message): what waits is not taken
+    handling_ = false;
+    if (pending_finish_) {
       MaybeFinishLocked(*pending_finish_);
       return;
     }
@@ -129,15 +134,15 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   }
 
  private:
-  absl::Status Handle() {
-    if (request_.has_open()) {
+  absl::Status Handle(const v1::StreamSamplesRequest& request) {
+    if (request.has_open()) {
       if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
-      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, service_->Visible(*caller_, request_.open().session_id()));
+      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, service_->Visible(*caller_, request.open().session_id()));
       RETURN_IF_ERROR(CheckCanWrite(*caller_, session->config()));
       ASSIGN_OR_RETURN(session_, service_->registry()->Lease(session->id()));
       session_->StreamOpened();
-      send_references_ = request_.open().send_references();
-      stream_id_ = request_.open().stream_id();
+      send_references_ = request.open().send_references();
+      stream_id_ = request.open().stream_id();
       const StreamAttachment attachment = session_->Attach(stream_id_);
       generation_ = attachment.generation;
       v1::StreamSamplesResponse ack;
@@ -146,9 +151,9 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       EnqueueLocked(std::move(ack));
       return absl::OkStatus();
     }
-    if (!request_.has_batch()) return absl::InvalidArgumentError("request has neither open nor batch");
+    if (!request.has_batch()) return absl::InvalidArgumentError("request has neither open nor batch");
     if (!session_) return absl::FailedPreconditionError("send StreamOpen with the session_id before any batch");
-    const v1::SampleBatch& batch = request_.batch();
+    const v1::SampleBatch& batch = request.batch();
     const size_t n = std::max(batch.ihdst().time_ns_size(), batch.ins().time_ns_size());
     if (n > service_->limits().max_batch_samples) {
       return absl::ResourceExhaustedError(absl::StrFormat(
@@ -222,7 +227,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   // One read outstanding at most, none once the stream is ending or while it is full.
   void MaybeReadLocked() {
     if (reading_ || reads_done_ || pending_finish_ || finished_) return;
-    if (in_flight_ >= kMaxInFlightBatches || queue_.size() >= kMaxQueuedResponses) return;
+    if (in_flight_ + inbox_.size() >= kMaxInFlightBatches || queue_.size() >= kMaxQueuedResponses) return;
     reading_ = true;
     StartRead(&request_);
   }
@@ -249,8 +254,9 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   std::string stream_id_;
   uint64_t generation_ = 0;
   bool send_references_ = false;
-  v1::StreamSamplesRequest request_;
+  v1::StreamSamplesRequest request_;  // the read in progress
   std::mutex mu_;
+  std::deque<v1::StreamSamplesRequest> inbox_;  // read, waiting for the thread handling to take them
   std::deque<v1::StreamSamplesResponse> queue_;
   size_t in_flight_ = 0;
   bool reading_ = true;  // the constructor's read
