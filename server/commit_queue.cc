@@ -8,6 +8,7 @@ namespace starref {
 namespace {
 
 constexpr int kCallerGroups = 4;
+constexpr size_t kCallerWrites = 256;
 
 }  // namespace
 
@@ -53,22 +54,24 @@ void CommitQueue::SubmitDeferred(CommitRequest request) {
 }
 
 void CommitQueue::RunPending() {
+  if (store_->commit_may_block()) return;  // SubmitDeferred woke the writer thread
   std::vector<CommitRequest> group;
   std::unique_lock<std::mutex> lock(mu_);
   if (committing_ || pending_.empty()) return;  // the committing thread takes it along
   committing_ = true;
-  // A few groups at most (its own write is in the first): under many streams, what keeps coming
-  // is left to the writer thread, and the caller's own stream reads on.
-  for (int round = 0; round < kCallerGroups && !pending_.empty(); ++round) {
+  // A few groups and writes at most (its own write is in the first): under many streams, what
+  // keeps coming is left to the writer thread, and the caller's own stream reads on.
+  size_t taken = 0;
+  for (int round = 0; round < kCallerGroups && taken < kCallerWrites && !pending_.empty(); ++round) {
     TakeGroupLocked(group);
+    taken += group.size();
     lock.unlock();
     CommitGroup(group);
     lock.lock();
   }
   committing_ = false;
-  const bool wake = stopping_ || !pending_.empty();
-  lock.unlock();
-  if (wake) wake_writer_.notify_one();
+  // Woken under the lock: once committing_ is clear a stopping writer may exit and the queue go.
+  if (stopping_ || !pending_.empty()) wake_writer_.notify_one();
 }
 
 void CommitQueue::Flush() {

@@ -75,9 +75,19 @@ TEST(CommitQueue, ABlockingStoreIsCommittedByTheWriterThread) {
   BlockingStore store;
   CommitQueue queue(&store);
   ASSERT_TRUE(queue.CommitAndWait({.kind = Kind::kCreateSession, .session_id = "s"}).ok());
+  const std::thread::id caller = std::this_thread::get_id();
   std::atomic<bool> done{false};
   std::thread::id done_on;
-  queue.SubmitDeferred({.write = Append("s", 1), .done = [&](const absl::Status& s) {
+  // Many writes, each followed at once by RunPending (as a gRPC thread does): none may be
+  // committed here, where a commit would block the caller on a disk or a network.
+  std::atomic<int> committed_here{0};
+  for (uint64_t seq = 1; seq <= 200; ++seq) {
+    queue.SubmitDeferred({.write = Append("s", seq), .committed = [&](const absl::Status&) {
+                            if (std::this_thread::get_id() == caller) ++committed_here;
+                          }});
+    queue.RunPending();
+  }
+  queue.SubmitDeferred({.write = Append("s", 201), .done = [&](const absl::Status& s) {
                           EXPECT_TRUE(s.ok()) << s;
                           done_on = std::this_thread::get_id();
                           done = true;
@@ -85,8 +95,9 @@ TEST(CommitQueue, ABlockingStoreIsCommittedByTheWriterThread) {
   queue.RunPending();  // nothing to run here: the writer thread has it
   queue.Flush();
   EXPECT_TRUE(done);
+  EXPECT_EQ(committed_here, 0);
   EXPECT_NE(done_on, std::this_thread::get_id());
-  EXPECT_EQ(StoredBatches(store, "s"), 1u);
+  EXPECT_EQ(StoredBatches(store, "s"), 201u);
 }
 
 // Four threads submit to their own sessions at once; each session's writes must complete in the
