@@ -12,7 +12,8 @@ constexpr size_t kCallerWrites = 256;
 
 }  // namespace
 
-CommitQueue::CommitQueue(SessionStore* store, size_t max_group) : store_(store), max_group_(max_group) {
+CommitQueue::CommitQueue(SessionStore* store, size_t max_group)
+    : store_(store), callers_commit_(!store->commit_may_block()), max_group_(max_group) {
   // Named, so that top -H and perf tell them apart from gRPC's threads.
   writer_ = std::thread([this] {
     pthread_setname_np(pthread_self(), "commit-writer");
@@ -44,7 +45,7 @@ void CommitQueue::Submit(CommitRequest request) {
 }
 
 void CommitQueue::SubmitDeferred(CommitRequest request) {
-  if (store_->commit_may_block()) {
+  if (!callers_commit_) {
     Submit(std::move(request));
     return;
   }
@@ -54,7 +55,7 @@ void CommitQueue::SubmitDeferred(CommitRequest request) {
 }
 
 void CommitQueue::RunPending() {
-  if (store_->commit_may_block()) return;  // SubmitDeferred woke the writer thread
+  if (!callers_commit_) return;  // SubmitDeferred woke the writer thread
   std::vector<CommitRequest> group;
   std::unique_lock<std::mutex> lock(mu_);
   if (committing_ || pending_.empty()) return;  // the committing thread takes it along
@@ -152,7 +153,7 @@ void CommitQueue::CommitGroup(std::vector<CommitRequest>& group) {
   bool complete_here = false;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    complete_here = !store_->commit_may_block() && outcomes_.empty() && !completer_busy_;
+    complete_here = callers_commit_ && outcomes_.empty() && !completer_busy_;
     if (!complete_here) {
       for (size_t i = 0; i < group.size(); ++i) outcomes_.push_back({std::move(group[i].done), statuses[i]});
     }

@@ -30,7 +30,8 @@ struct CommitRequest {
   // Writer thread, just before the write joins a transaction: a non-OK status drops it (for a
   // batch validated against an earlier batch whose commit failed). May be empty.
   std::function<absl::Status()> precheck;
-  // Writer thread, as soon as the write's outcome is known, in submission order. May be empty.
+  // The committing thread (the writer, or the submitter when the store does not block), as soon
+  // as the write's outcome is known, in submission order. May be empty.
   std::function<void(const absl::Status&)> committed;
   // Completion thread (or the committing thread, when nothing is to be overlapped), in submission
   // order, one at a time. May be empty; must not wait for the queue (Flush, CommitAndWait).
@@ -70,6 +71,7 @@ class CommitQueue {
   void TakeGroupLocked(std::vector<CommitRequest>& group);
 
   SessionStore* store_;
+  const bool callers_commit_;  // the store's commits do not block: submitters commit (RunPending)
   size_t max_group_;
   std::mutex mu_;
   std::condition_variable wake_writer_, wake_completer_, flushed_;
