@@ -2,8 +2,9 @@
 // loopback, in one process: the real service on one port and, as the ceiling, a bare service on
 // another that answers every batch with an Ack and does nothing else (the same message shapes).
 //
-//   ingest_load [PASSES] [ROUNDS]   (passes over a simulated 300 s flight, default 8; rounds of
+//   ingest_load [PASSES] [ROUNDS]   (a simulated flight of PASSES × 300 s, default 8; rounds of
 //                                    bare and starref in turn, default 3: the median ratio counts)
+//   ingest_load PASSES ROUNDS starref|bare   (one side only, one stream, nothing else: for perf)
 //
 // Prints samples/s at 100 samples a batch for both and their ratio (target: starref ≥ 50% of the
 // bare stream), and the latency from sending a batch (1 IHDST + 8 INS samples: 25 Hz + 200 Hz) to
@@ -118,6 +119,7 @@ int main(int argc, char** argv) {
   using namespace starref;
   const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 8;
   const int rounds = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
+  const std::string only = argc > 3 ? argv[3] : "";
   MemorySessionStore store;
   CommitQueue queue(&store);
   SessionRegistry registry(&queue, 100000, nullptr);
@@ -134,12 +136,25 @@ int main(int argc, char** argv) {
   auto stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
   auto bare_stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(bare_port), grpc::InsecureChannelCredentials()));
 
-  SimulationConfig c = PaperExperiment(1, 1);
-  c.ins_rate_hz = 200;
-  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
-  const std::vector<v1::SampleBatch> batches = Batches(flight, passes, 100, c.duration_s);
+  const SimulatedFlight flight = *SimulateFlight(LoadFlightConfig(passes), nullptr);
+  const std::vector<v1::SampleBatch> batches = Batches(flight, 100);
   const size_t samples = Samples(batches);
 
+  if (only == "starref" || only == "bare") {
+    for (int r = 1; r <= rounds; ++r) {
+      const std::string id = only == "bare" ? "" : NewSession(stub.get(), 10);
+      const double s = Stream(only == "bare" ? bare_stub.get() : stub.get(), id, batches);
+      std::printf("%s round %d: %.0f samples/s\n", only.c_str(), r, samples / s);
+      if (!id.empty()) {
+        grpc::ClientContext ctx;
+        v1::DeleteSessionRequest req;
+        req.set_session_id(id);
+        v1::DeleteSessionResponse resp;
+        (void)stub->DeleteSession(&ctx, req, &resp);
+      }
+    }
+    return 0;
+  }
   // The session pipeline alone (check, store, apply), no gRPC: what the service adds per sample.
   {
     const std::string id = NewSession(stub.get(), 10);
@@ -240,7 +255,8 @@ int main(int argc, char** argv) {
               rounds, 100 * one_stream[one_stream.size() / 2], 100 * eight_streams[eight_streams.size() / 2]);
 
   // Latency: 25 Hz IHDST + 200 Hz INS = 1 + 8 samples a batch, one batch in flight at a time.
-  const std::vector<v1::SampleBatch> small = Batches(flight, 1, 9, c.duration_s);
+  std::vector<v1::SampleBatch> small = Batches(flight, 9);
+  small.resize(std::min<size_t>(small.size(), 7500));  // the first 300 s
   const std::string session = NewSession(stub.get(), 1);
   grpc::ClientContext ctx;
   auto stream = stub->StreamSamples(&ctx);

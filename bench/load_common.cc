@@ -12,28 +12,21 @@
 
 namespace starref {
 
-std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s) {
+std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, size_t per_batch) {
   std::vector<v1::SampleBatch> out;
   uint64_t seq = 0;
-  for (int p = 0; p < passes; ++p) {
-    const int64_t shift = static_cast<int64_t>(p * (duration_s + 1) * 1e9);
-    size_t i = 0, k = 0;
-    while (i < f.ihdst.size() || k < f.ins.size()) {
-      v1::SampleBatch b;
-      b.set_sequence(++seq);
-      for (size_t n = 0; n < per_batch && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
-        if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
-          InsSample s = f.ins[k++];
-          s.t.ns += shift;
-          (void)InsToProto(s, TimeScale::kTai, b.mutable_ins());
-        } else {
-          IhdstSample s = f.ihdst[i++];
-          s.t.ns += shift;
-          (void)IhdstToProto(s, TimeScale::kTai, b.mutable_ihdst());
-        }
+  size_t i = 0, k = 0;
+  while (i < f.ihdst.size() || k < f.ins.size()) {
+    v1::SampleBatch b;
+    b.set_sequence(++seq);
+    for (size_t n = 0; n < per_batch && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
+      if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
+        (void)InsToProto(f.ins[k++], TimeScale::kTai, b.mutable_ins());
+      } else {
+        (void)IhdstToProto(f.ihdst[i++], TimeScale::kTai, b.mutable_ihdst());
       }
-      out.push_back(std::move(b));
     }
+    out.push_back(std::move(b));
   }
   return out;
 }
@@ -65,11 +58,16 @@ double Stream(v1::StarrefService::Stub* stub, const std::string& session, const 
   return s;
 }
 
-IngestLoad MakeIngestLoad(int passes) {
+SimulationConfig LoadFlightConfig(int passes) {
   SimulationConfig c = PaperExperiment(1, 1);
   c.ins_rate_hz = 200;
-  const SimulatedFlight flight = *SimulateFlight(c, nullptr);
-  IngestLoad load{.batches = Batches(flight, passes, 100, c.duration_s), .small = Batches(flight, 1, 9, c.duration_s)};
+  c.duration_s *= passes;
+  return c;
+}
+
+IngestLoad MakeIngestLoad(int passes) {
+  const SimulatedFlight flight = *SimulateFlight(LoadFlightConfig(passes), nullptr);
+  IngestLoad load{.batches = Batches(flight, 100), .small = Batches(flight, 9)};
   load.small.resize(std::min<size_t>(load.small.size(), 1000));
   load.samples = static_cast<double>(Samples(load.batches));
   return load;

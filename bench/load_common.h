@@ -18,17 +18,22 @@ namespace starref {
 
 using Clock = std::chrono::steady_clock;
 
-// The drivers' load: a simulated 300 s flight (25 Hz IHDST, 200 Hz INS) as batches of 100
-// samples, `passes` times over, and its first 1,000 batches of 1 IHDST + 8 INS samples (one
-// epoch's worth, for latencies).
+// The drivers' flight: the paper's experiment (25 Hz IHDST, 200 Hz INS), `passes` × 300 s long.
+// One flight, not copies of a 300 s one shifted in time: a copy's inertial attitudes no longer
+// agree with the Earth's rotation at its new times, and such data (degrees off) keeps the
+// estimator re-linearising as no real flight does.
+SimulationConfig LoadFlightConfig(int passes);
+
+// The drivers' load: that flight as batches of 100 samples, and its first 1,000 batches of
+// 1 IHDST + 8 INS samples (one epoch's worth, for latencies).
 struct IngestLoad {
   std::vector<v1::SampleBatch> batches, small;
   double samples = 0;  // in `batches`
 };
 IngestLoad MakeIngestLoad(int passes);
 
-// The flight as batches of `per_batch` samples in time order, `passes` times over (shifted).
-std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, int passes, size_t per_batch, double duration_s);
+// The flight as batches of `per_batch` samples in time order.
+std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, size_t per_batch);
 size_t Samples(const std::vector<v1::SampleBatch>& batches);
 
 // Prepares every call's context (a bearer token, say); may be empty.

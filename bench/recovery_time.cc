@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::vector<std::string> batches;
-  for (const v1::SampleBatch& b : Batches(*flight, 1, 250, c.duration_s)) batches.push_back(b.SerializeAsString());
+  for (const v1::SampleBatch& b : Batches(*flight, 250)) batches.push_back(b.SerializeAsString());
   const size_t per_flight = flight->ihdst.size() + flight->ins.size();
 
   auto start = Clock::now();

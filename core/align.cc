@@ -37,37 +37,55 @@ EpochAligner::EpochAligner(AlignmentOptions options)
       gap_ns_(std::llround(options.max_gap_s * 1e9)),
       rate_window_ns_(std::llround(options.rate_window_s * 1e9)) {}
 
-absl::Status EpochAligner::AddIns(const InsSample& sample) {
-  if (have_ins_ && sample.t <= last_ins_) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "INS sample %d at %s is not after the previous one at %s; times must be strictly "
-        "increasing",
-        ins_count_, FormatIsoUtc(sample.t), FormatIsoUtc(last_ins_)));
+absl::Status EpochAligner::AddIns(const InsSample& sample) { return AddIns(std::span(&sample, 1)); }
+
+absl::Status EpochAligner::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
+
+absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
+  TaiTime last = last_ins_;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if ((have_ins_ || i > 0) && samples[i].t <= last) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "INS sample %d at %s is not after the previous one at %s; times must be strictly "
+          "increasing",
+          ins_count_ + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
+    }
+    last = samples[i].t;
   }
+  if (samples.empty()) return absl::OkStatus();
   have_ins_ = true;
-  last_ins_ = sample.t;
-  ++ins_count_;
-  ins_.push_back(sample);
-  if (ins_.size() > kMaxBufferedIns) ins_.pop_front();
+  last_ins_ = last;
+  ins_count_ += static_cast<int64_t>(samples.size());
+  for (const InsSample& s : samples) {
+    ins_.push_back(s);
+    if (ins_.size() > kMaxBufferedIns) ins_.pop_front();
+  }
   Process();
   return absl::OkStatus();
 }
 
-absl::Status EpochAligner::AddIhdst(const IhdstSample& sample) {
-  if (have_ihdst_ && sample.t <= last_ihdst_) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "IHDST sample %d at %s is not after the previous one at %s; times must be strictly "
-        "increasing",
-        ihdst_count_, FormatIsoUtc(sample.t), FormatIsoUtc(last_ihdst_)));
+absl::Status EpochAligner::AddIhdst(std::span<const IhdstSample> samples) {
+  TaiTime last = last_ihdst_;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if ((have_ihdst_ || i > 0) && samples[i].t <= last) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "IHDST sample %d at %s is not after the previous one at %s; times must be strictly "
+          "increasing",
+          ihdst_count_ + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
+    }
+    last = samples[i].t;
   }
+  if (samples.empty()) return absl::OkStatus();
   have_ihdst_ = true;
-  last_ihdst_ = sample.t;
-  ++ihdst_count_;
-  if (!sample.valid) {
-    ++invalid_;
-    return absl::OkStatus();
+  last_ihdst_ = last;
+  ihdst_count_ += static_cast<int64_t>(samples.size());
+  for (const IhdstSample& s : samples) {
+    if (s.valid) {
+      pending_.push_back(s);
+    } else {
+      ++invalid_;
+    }
   }
-  pending_.push_back(sample);
   Process();
   return absl::OkStatus();
 }

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <span>
 #include <vector>
 
 #include "Eigen/Geometry"
@@ -58,6 +59,10 @@ class EpochAligner {
   // aligner is then unchanged.
   absl::Status AddIns(const InsSample& sample);
   absl::Status AddIhdst(const IhdstSample& sample);
+  // The same for several samples of one stream in time order, paired once after the last: the
+  // same pairs as one at a time. At the first sample out of order, none of them is added.
+  absl::Status AddIns(std::span<const InsSample> samples);
+  absl::Status AddIhdst(std::span<const IhdstSample> samples);
 
   // No more samples will come: every pending epoch is decided.
   void Finish();

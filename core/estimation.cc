@@ -63,58 +63,79 @@ struct NormalEquations {
   double cost = 0;
 };
 
+// The sums of Accumulate, in fixed-size blocks.
+struct NormalSums {
+  Eigen::Matrix3d hxx = Eigen::Matrix3d::Zero(), hxy = Eigen::Matrix3d::Zero(), hyy = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d hxt = Eigen::Vector3d::Zero(), hyt = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gx = Eigen::Vector3d::Zero(), gy = Eigen::Vector3d::Zero();
+  double htt = 0, gt = 0, cost = 0;
+};
+
+// One epoch's terms into the sums; s_in_g is the IHDST covariance in g at q_x.
+void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+                   double dtau, const Eigen::Matrix3d& s_in_g, bool with_tau, bool unit_weights, bool residuals,
+                   NormalSums* sums) {
+  NormalSums& n = *sums;
+  const EpochTerms t = Terms(ep, q_x, q_y, dtau);
+  const Eigen::Matrix3d w =
+      unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
+  // J = [−I, R_ybᵀ, −ω]
+  const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
+  n.hxx += w;
+  n.hxy -= w_ryb;
+  n.hyy += t.r_yb * w_ryb;
+  if (residuals) {
+    const Eigen::Vector3d we = w * t.e;
+    n.gx -= we;
+    n.gy += t.r_yb * we;
+    n.cost += t.e.dot(we);
+    if (with_tau) n.gt -= ep.rate_g.cast<double>().dot(we);
+  }
+  if (with_tau) {
+    const Eigen::Vector3d rate = ep.rate_g.cast<double>();
+    const Eigen::Vector3d ww = w * rate;
+    n.hxt += ww;
+    n.hyt -= t.r_yb * ww;
+    n.htt += rate.dot(ww);
+  }
+}
+
+Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_x, const NoiseModel& noise) {
+  const Eigen::Matrix3d r_x = q_x.toRotationMatrix();
+  return r_x.transpose() * noise.IhdstCovariance() * r_x;
+}
+
+// Adds the 6×6 blocks of the sums (no time offset) to h and g.
+void AddSums(const NormalSums& n, Eigen::MatrixXd* h, Eigen::VectorXd* g) {
+  h->block<3, 3>(0, 0) += n.hxx;
+  h->block<3, 3>(0, 3) += n.hxy;
+  h->block<3, 3>(3, 0) += n.hxy.transpose();
+  h->block<3, 3>(3, 3) += n.hyy;
+  g->segment<3>(0) += n.gx;
+  g->segment<3>(3) += n.gy;
+}
+
 NormalEquations Accumulate(std::span<const EstimationEpoch> epochs, const std::vector<bool>* skip,
                            const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
                            const NoiseModel& noise, bool with_tau, bool unit_weights,
                            bool residuals) {
   const int n = with_tau ? 7 : 6;
   NormalEquations ne{Eigen::MatrixXd::Zero(n, n), Eigen::VectorXd::Zero(n), 0};
-  const Eigen::Matrix3d r_x = q_x.toRotationMatrix();
-  const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
-  Eigen::Matrix3d hxx = Eigen::Matrix3d::Zero(), hxy = Eigen::Matrix3d::Zero(),
-                  hyy = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d hxt = Eigen::Vector3d::Zero(), hyt = Eigen::Vector3d::Zero();
-  Eigen::Vector3d gx = Eigen::Vector3d::Zero(), gy = Eigen::Vector3d::Zero();
-  double htt = 0, gt = 0;
+  const Eigen::Matrix3d s_in_g = IhdstCovarianceInG(q_x, noise);
+  NormalSums sums;
   for (size_t i = 0; i < epochs.size(); ++i) {
     if (skip != nullptr && (*skip)[i]) continue;
-    const EstimationEpoch& ep = epochs[i];
-    const EpochTerms t = Terms(ep, q_x, q_y, dtau);
-    const Eigen::Matrix3d w =
-        unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
-    // J = [−I, R_ybᵀ, −ω]
-    const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
-    hxx += w;
-    hxy -= w_ryb;
-    hyy += t.r_yb * w_ryb;
-    if (residuals) {
-      const Eigen::Vector3d we = w * t.e;
-      gx -= we;
-      gy += t.r_yb * we;
-      ne.cost += t.e.dot(we);
-      if (with_tau) gt -= ep.rate_g.cast<double>().dot(we);
-    }
-    if (with_tau) {
-      const Eigen::Vector3d rate = ep.rate_g.cast<double>();
-      const Eigen::Vector3d ww = w * rate;
-      hxt += ww;
-      hyt -= t.r_yb * ww;
-      htt += rate.dot(ww);
-    }
+    AddEpochTerms(epochs[i], q_x, q_y, dtau, s_in_g, with_tau, unit_weights, residuals, &sums);
   }
-  ne.h.block<3, 3>(0, 0) = hxx;
-  ne.h.block<3, 3>(0, 3) = hxy;
-  ne.h.block<3, 3>(3, 0) = hxy.transpose();
-  ne.h.block<3, 3>(3, 3) = hyy;
-  ne.g.segment<3>(0) = gx;
-  ne.g.segment<3>(3) = gy;
+  AddSums(sums, &ne.h, &ne.g);
+  ne.cost = sums.cost;
   if (with_tau) {
-    ne.h.block<3, 1>(0, 6) = hxt;
-    ne.h.block<1, 3>(6, 0) = hxt.transpose();
-    ne.h.block<3, 1>(3, 6) = hyt;
-    ne.h.block<1, 3>(6, 3) = hyt.transpose();
-    ne.h(6, 6) = htt;
-    ne.g[6] = gt;
+    ne.h.block<3, 1>(0, 6) = sums.hxt;
+    ne.h.block<1, 3>(6, 0) = sums.hxt.transpose();
+    ne.h.block<3, 1>(3, 6) = sums.hyt;
+    ne.h.block<1, 3>(6, 3) = sums.hyt.transpose();
+    ne.h(6, 6) = sums.htt;
+    ne.g[6] = sums.gt;
   }
   return ne;
 }
@@ -335,27 +356,70 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
   for (const EstimationEpoch& e : batch) sums_.Add(e);
   epochs_.insert(epochs_.end(), batch.begin(), batch.end());
   outlier_.resize(epochs_.size(), false);
+  if (refined_) {
+    NormalSums sums;
+    const bool mle = options_.method == EstimationMethod::kMle;
+    for (const EstimationEpoch& e : batch) {
+      AddEpochTerms(e, linear_x_, linear_y_, 0, linear_s_in_g_, false, false, mle, &sums);
+    }
+    AddSums(sums, &running_h_, &running_g_);
+  }
   if (options_.refine_running && epochs_.size() >= next_refinement_at_) Refine();
 }
 
+void DecouplingEstimator::Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
+  MoveLinearPoint(q_x, q_y);
+  const bool mle = options_.method == EstimationMethod::kMle;
+  NormalEquations ne = Accumulate(epochs_, nullptr, q_x, q_y, 0, options_.noise, false, false, mle);
+  running_h_ = std::move(ne.h);
+  running_g_ = std::move(ne.g);
+}
+
+void DecouplingEstimator::MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
+  linear_x_ = q_x;
+  linear_y_ = q_y;
+  linear_s_in_g_ = IhdstCovarianceInG(q_x, options_.noise);
+}
+
 void DecouplingEstimator::Refine() {
+  constexpr double kRelinearizeRad = 1e-5;
   Estimate est;
-  std::tie(est.q_x, est.q_y) = sums_.Solution();
-  if (refined_ && options_.method == EstimationMethod::kMle) {
-    est.q_x = refined_->q_x;
-    est.q_y = refined_->q_y;
-  }
   Eigen::MatrixXd information;
-  if (options_.method == EstimationMethod::kMle) {
-    // From CLS the first time; later from the previous refinement, already close: one iteration,
-    // whose pass also gives the information matrix (taken at the start of the step).
-    const int iterations = refined_ ? 1 : 3;
-    for (int it = 0; it < iterations; ++it) {
-      std::tie(est.q_x, est.q_y) = MleIterationWithInformation(epochs_, est.q_x, est.q_y, options_.noise, &information);
-      est.iterations = it + 1;
+  if (!refined_) {
+    // The first time: from CLS, over the stored epochs (3 iterations for the MLE).
+    std::tie(est.q_x, est.q_y) = sums_.Solution();
+    if (options_.method == EstimationMethod::kMle) {
+      for (int it = 0; it < 3; ++it) {
+        std::tie(est.q_x, est.q_y) = MleIterationWithInformation(epochs_, est.q_x, est.q_y, options_.noise, &information);
+        est.iterations = it + 1;
+      }
+      Relinearize(est.q_x, est.q_y);
+    } else {
+      Relinearize(est.q_x, est.q_y);
+      information = running_h_;
+    }
+  } else if (options_.method == EstimationMethod::kMle) {
+    // One Gauss–Newton step on the kept normal equations; the information is that at its start.
+    information = running_h_;
+    const Eigen::VectorXd step = MinimumNormStep(running_h_, running_g_);
+    est.q_x = (linear_x_ * ExpSo3(step.segment<3>(0))).normalized();
+    est.q_y = (ExpSo3(step.segment<3>(3)) * linear_y_).normalized();
+    est.iterations = 1;
+    if (step.norm() > kRelinearizeRad) {
+      Relinearize(est.q_x, est.q_y);
+    } else {
+      running_g_ += running_h_ * step;
+      MoveLinearPoint(est.q_x, est.q_y);
     }
   } else {
-    information = InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false);
+    // CLS: the closed form, with the information kept (taken at the earlier closed forms).
+    std::tie(est.q_x, est.q_y) = sums_.Solution();
+    if (AngleBetween(est.q_x, linear_x_) + AngleBetween(est.q_y, linear_y_) > kRelinearizeRad) {
+      Relinearize(est.q_x, est.q_y);
+    } else {
+      MoveLinearPoint(est.q_x, est.q_y);
+    }
+    information = running_h_;
   }
   est.time_offset_s = options_.pairing_time_offset_s;
   est.epochs_used = static_cast<int64_t>(epochs_.size());

@@ -22,10 +22,16 @@
 // and its sign is taken against the running estimate. On a geometric schedule — once 50 epochs
 // are stored, then whenever their number has grown by a quarter since the last time — it also
 // refines over all stored epochs: Gauss–Newton iterations of the MLE (3 from CLS the first time,
-// then 1 from the previous refinement), whose pass also gives the information matrix (MLE), or
-// the information matrix at the CLS estimate (CLS). The refinements
-// cost O(N) each but O(1) per epoch in total. RunningEstimate() is O(1): the closed-form CLS (CLS)
-// or the last refinement (MLE), with the last refinement's covariance scaled by N_then / N_now.
+// then one Gauss–Newton step from the previous refinement), with the information matrix at the
+// start of the step (MLE), or the information matrix at the CLS estimate (CLS). Only the first is
+// a pass over the stored epochs: from then on the normal equations are kept, each epoch's terms
+// taken as it arrives at the last refinement's point and, when a step moves that point, the
+// gradient of the epochs already in carried to the new point to first order (g + H·Δ). Steps
+// after the first refinement are of the order of σ/√N, where the second order is below 1e-9 of
+// σ; a step above 1e-5 rad (2″) re-linearises every stored epoch instead. So a refinement costs
+// O(1) however long the flight, and each epoch is linearised once. RunningEstimate() is O(1): the
+// closed-form CLS (CLS) or the last refinement (MLE), with the last refinement's covariance scaled
+// by N_then / N_now.
 // Solve() runs the chosen method over all stored epochs, with outlier rejection.
 //
 // Observability (from the 6×6 covariance P = H⁻¹ of the six error angles, H the information):
@@ -151,8 +157,16 @@ class DecouplingEstimator {
   RunningClsSums sums_;
   // The last refinement and when the next is due.
   void Refine();
+  // Normal equations (H, and g for the MLE) of every stored epoch, linearised at linear_x_ and
+  // linear_y_: from the first refinement on, each epoch is added as it arrives.
+  void Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+  void MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
   std::optional<Estimate> refined_;
   size_t next_refinement_at_ = 50;
+  Eigen::MatrixXd running_h_;
+  Eigen::VectorXd running_g_;
+  Eigen::Quaterniond linear_x_ = Eigen::Quaterniond::Identity(), linear_y_ = Eigen::Quaterniond::Identity();
+  Eigen::Matrix3d linear_s_in_g_ = Eigen::Matrix3d::Zero();  // the IHDST covariance in g at linear_x_
 };
 
 // --- The building blocks, exposed for tests and benchmarks. ---

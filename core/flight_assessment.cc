@@ -48,17 +48,23 @@ FlightAssessment::FlightAssessment(const AssessmentOptions& options,
       noise_(options.noise),
       warnings_(warnings) {}
 
-absl::Status FlightAssessment::AddIhdst(const IhdstSample& sample) {
-  RETURN_IF_ERROR(aligner_.AddIhdst(sample));
-  if (!ihdst_first_) ihdst_first_ = sample.t;
-  ihdst_last_ = sample.t;
+absl::Status FlightAssessment::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
+
+absl::Status FlightAssessment::AddIns(const InsSample& sample) { return AddIns(std::span(&sample, 1)); }
+
+absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> samples) {
+  RETURN_IF_ERROR(aligner_.AddIhdst(samples));
+  if (samples.empty()) return absl::OkStatus();
+  if (!ihdst_first_) ihdst_first_ = samples.front().t;
+  ihdst_last_ = samples.back().t;
   return Drain();
 }
 
-absl::Status FlightAssessment::AddIns(const InsSample& sample) {
-  RETURN_IF_ERROR(aligner_.AddIns(sample));
-  if (!ins_first_) ins_first_ = sample.t;
-  ins_last_ = sample.t;
+absl::Status FlightAssessment::AddIns(std::span<const InsSample> samples) {
+  RETURN_IF_ERROR(aligner_.AddIns(samples));
+  if (samples.empty()) return absl::OkStatus();
+  if (!ins_first_) ins_first_ = samples.front().t;
+  ins_last_ = samples.back().t;
   return Drain();
 }
 

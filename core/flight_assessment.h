@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,9 @@ class FlightAssessment {
 
   absl::Status AddIhdst(const IhdstSample& sample);
   absl::Status AddIns(const InsSample& sample);
+  // Several samples of one stream in time order at once (see EpochAligner).
+  absl::Status AddIhdst(std::span<const IhdstSample> samples);
+  absl::Status AddIns(std::span<const InsSample> samples);
   // Decides every pending epoch; FailedPrecondition when no epoch could be paired.
   absl::Status Finish();
 

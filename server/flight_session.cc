@@ -308,8 +308,8 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   for (const std::string& w : decoded.warnings.list()) warnings_.Add(w);
   const size_t epochs_before = live_->estimator().epochs().size();
   // Checked before it was stored; the live pass cannot refuse it.
-  for (const InsSample& s : decoded.ins) (void)live_->AddIns(s);
-  for (const IhdstSample& s : decoded.ihdst) (void)live_->AddIhdst(s);
+  (void)live_->AddIns(decoded.ins);
+  (void)live_->AddIhdst(decoded.ihdst);
   applied_[stream_id] = sequence;
   outcome.highest_sequence = sequence;
   ++batches_;

@@ -2,6 +2,9 @@
 // sign, any input sign, positions across the antimeridian, and the order checks.
 #include "core/align.h"
 
+#include <span>
+#include <vector>
+
 #include "core/units.h"
 #include "gtest/gtest.h"
 #include "tests/matchers.h"
@@ -93,6 +96,63 @@ TEST(EpochAligner, RefusesTimesOutOfOrderAndStaysUsable) {
   EXPECT_THAT(aligner.AddIhdst({TaiTime{55 * kMs}, Eigen::Quaterniond::Identity()}),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("IHDST sample")));
   ASSERT_THAT(aligner.AddIns(Ins(6)), IsOk());
+  aligner.Finish();
+  EXPECT_EQ(aligner.TakePaired().size(), 1u);
+}
+
+TEST(EpochAligner, SamplesInBatchesPairAsOneAtATime) {
+  // Batches of INS then IHDST (as a server applies them), with a hole in the INS and an invalid
+  // epoch: the same epochs, bit for bit, as the samples one at a time in time order.
+  std::vector<InsSample> ins;
+  for (int64_t k = 0; k <= 400; ++k) {
+    if (k < 150 || k > 160) ins.push_back(Ins(k, k % 7 == 0));
+  }
+  std::vector<IhdstSample> ihdst;
+  for (int64_t j = 0; j < 100; ++j) {
+    ihdst.push_back({TaiTime{(3 + 40 * j) * kMs}, Eigen::Quaterniond(1, 0, 0.01 * j, 0).normalized(), j % 13 != 5});
+  }
+  EpochAligner one({}), batched({});
+  size_t i = 0, k = 0;
+  while (i < ihdst.size() || k < ins.size()) {
+    if (k < ins.size() && (i == ihdst.size() || ins[k].t <= ihdst[i].t)) {
+      ASSERT_THAT(one.AddIns(ins[k++]), IsOk());
+    } else {
+      ASSERT_THAT(one.AddIhdst(ihdst[i++]), IsOk());
+    }
+  }
+  for (size_t b = 0; b < 10; ++b) {
+    ASSERT_THAT(batched.AddIns(std::span(ins).subspan(b * ins.size() / 10, (b + 1) * ins.size() / 10 - b * ins.size() / 10)), IsOk());
+    ASSERT_THAT(batched.AddIhdst(std::span(ihdst).subspan(b * 10, 10)), IsOk());
+  }
+  one.Finish();
+  batched.Finish();
+  const std::vector<PairedEpoch> a = one.TakePaired(), b = batched.TakePaired();
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_GT(a.size(), 80u);
+  for (size_t n = 0; n < a.size(); ++n) {
+    EXPECT_EQ(a[n].t.ns, b[n].t.ns);
+    EXPECT_EQ(a[n].q_ng.coeffs(), b[n].q_ng.coeffs()) << n;
+    EXPECT_EQ(a[n].rate_g, b[n].rate_g) << n;
+    EXPECT_EQ(a[n].position.lat_rad, b[n].position.lat_rad) << n;
+  }
+  EXPECT_EQ(one.unpaired(), batched.unpaired());
+  EXPECT_EQ(one.invalid(), batched.invalid());
+  EXPECT_EQ(batched.invalid(), 8);
+}
+
+TEST(EpochAligner, ABatchWithASampleOutOfOrderAddsNoneAndNamesIt) {
+  EpochAligner aligner({});
+  ASSERT_THAT(aligner.AddIns(Ins(0)), IsOk());
+  const std::vector<InsSample> bad = {Ins(1), Ins(2), Ins(2), Ins(3)};
+  EXPECT_THAT(aligner.AddIns(bad), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("INS sample 3 at")));
+  EXPECT_EQ(aligner.ins_count(), 1);
+  const std::vector<IhdstSample> epochs = {{TaiTime{15 * kMs}, Eigen::Quaterniond::Identity()},
+                                           {TaiTime{5 * kMs}, Eigen::Quaterniond::Identity()}};
+  EXPECT_THAT(aligner.AddIhdst(epochs), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("IHDST sample 1 at")));
+  EXPECT_EQ(aligner.ihdst_count(), 0);
+  // Usable afterwards: the good samples still pair.
+  ASSERT_THAT(aligner.AddIns(std::vector<InsSample>{Ins(1), Ins(2), Ins(3)}), IsOk());
+  ASSERT_THAT(aligner.AddIhdst(std::span(epochs).first(1)), IsOk());
   aligner.Finish();
   EXPECT_EQ(aligner.TakePaired().size(), 1u);
 }

@@ -185,6 +185,57 @@ TEST(DecouplingEstimator, RunningAttitudesAreThoseOfTheRunningEstimate) {
   }
 }
 
+TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
+  // The running refinements keep the normal equations instead of passing over every stored
+  // epoch again. The reference is the full-pass schedule built here from the public building
+  // blocks: CLS and 3 MLE iterations over the first 50 epochs, then at each growth by a quarter one
+  // iteration over all epochs from the previous result; for CLS, the information matrix over all
+  // epochs at the closed form. Epochs arrive one at a time, so the refinement points are exact.
+  const SimulationConfig c = PaperExperiment(1, 21);
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  for (EstimationMethod method : {EstimationMethod::kMle, EstimationMethod::kCls}) {
+    SCOPED_TRACE(method == EstimationMethod::kMle ? "mle" : "cls");
+    DecouplingEstimator estimator({.method = method, .noise = c.noise});
+    RunningClsSums sums;
+    Eigen::Quaterniond x, y;
+    double worst_arcsec = 0, worst_sigma_ratio = 0;
+    size_t at = 50, fed = 0, points = 0;
+    while (at <= epochs.size()) {
+      for (; fed < at; ++fed) {
+        estimator.AddEpochs(std::span(epochs).subspan(fed, 1));
+        sums.Add(epochs[fed]);
+      }
+      const std::span<const EstimationEpoch> stored(epochs.data(), at);
+      Eigen::MatrixXd information;
+      if (method == EstimationMethod::kMle) {
+        if (points == 0) std::tie(x, y) = sums.Solution();
+        for (int it = 0; it < (points == 0 ? 3 : 1); ++it) {
+          std::tie(x, y) = MleIterationWithInformation(stored, x, y, c.noise, &information);
+        }
+      } else {
+        std::tie(x, y) = sums.Solution();
+        information = InformationMatrix(stored, x, y, c.noise, false);
+      }
+      const Estimate running = *estimator.RunningEstimate();
+      const Eigen::MatrixXd p = information.inverse();
+      worst_arcsec = std::max({worst_arcsec, AngleBetween(running.q_x, x) * kRadToArcsec,
+                               AngleBetween(running.q_y, y) * kRadToArcsec});
+      for (int i = 0; i < 3; ++i) {
+        const double full_sigma = std::sqrt(p(i, i)), kept_sigma = std::sqrt(running.covariance(i, i));
+        worst_sigma_ratio = std::max(worst_sigma_ratio, std::abs(kept_sigma / full_sigma - 1));
+      }
+      ++points;
+      at += std::max<size_t>(at / 4, 1);
+    }
+    std::printf("%zu refinements: rotations within %.2e arcsec of the full passes, sigma within %.2e\n", points,
+                worst_arcsec, worst_sigma_ratio);
+    EXPECT_GE(points, 20u);
+    // σ is about 0.5 arcsec here: 1e-4 arcsec is 2e-4 of it.
+    EXPECT_LT(worst_arcsec, 1e-4);
+    EXPECT_LT(worst_sigma_ratio, 1e-3);
+  }
+}
+
 TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {
   // Sensors 17, 2285, §4.1: N = 1…5, five repeats, the mean of the five; |error| < 2e-3°.
   for (int n = 1; n <= 5; ++n) {
