@@ -115,7 +115,9 @@ void AddSums(const NormalSums& n, Eigen::MatrixXd* h, Eigen::VectorXd* g) {
   g->segment<3>(3) += n.gy;
 }
 
-NormalEquations Accumulate(std::span<const EstimationEpoch> epochs, const std::vector<bool>* skip,
+// Over a span or the estimator's EpochLog.
+template <typename Epochs>
+NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip,
                            const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
                            const NoiseModel& noise, bool with_tau, bool unit_weights,
                            bool residuals) {
@@ -302,13 +304,24 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const E
   return MleIterationWithInformation(epochs, q_x, q_y, noise, &unused);
 }
 
-std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
-    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-    const NoiseModel& noise, Eigen::MatrixXd* information) {
+namespace {
+
+template <typename Epochs>
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleStep(const Epochs& epochs, const Eigen::Quaterniond& q_x,
+                                                          const Eigen::Quaterniond& q_y, const NoiseModel& noise,
+                                                          Eigen::MatrixXd* information) {
   const NormalEquations ne = Accumulate(epochs, nullptr, q_x, q_y, 0, noise, false, false, true);
   const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
   *information = ne.h;
   return {(q_x * ExpSo3(step.segment<3>(0))).normalized(), (ExpSo3(step.segment<3>(3)) * q_y).normalized()};
+}
+
+}  // namespace
+
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
+    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
+    const NoiseModel& noise, Eigen::MatrixXd* information) {
+  return MleStep(epochs, q_x, q_y, noise, information);
 }
 
 Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio,
@@ -347,14 +360,20 @@ Eigen::Matrix4d RunningClsSums::K() const { return KFromSignedSum(sign_sum_); }
 
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> RunningClsSums::Solution() const { return ClsFromK(K()); }
 
-void DecouplingEstimator::Reserve(size_t n) {
-  epochs_.reserve(n);
-  outlier_.reserve(n);
+void EpochLog::Append(std::span<const EstimationEpoch> epochs) {
+  for (const EstimationEpoch& e : epochs) {
+    if ((size_ & kMask) == 0) {
+      chunks_.emplace_back();
+      chunks_.back().reserve(kChunk);
+    }
+    chunks_.back().push_back(e);
+    ++size_;
+  }
 }
 
 void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
   for (const EstimationEpoch& e : batch) sums_.Add(e);
-  epochs_.insert(epochs_.end(), batch.begin(), batch.end());
+  epochs_.Append(batch);
   outlier_.resize(epochs_.size(), false);
   if (refined_) {
     NormalSums sums;
@@ -390,7 +409,7 @@ void DecouplingEstimator::Refine() {
     std::tie(est.q_x, est.q_y) = sums_.Solution();
     if (options_.method == EstimationMethod::kMle) {
       for (int it = 0; it < 3; ++it) {
-        std::tie(est.q_x, est.q_y) = MleIterationWithInformation(epochs_, est.q_x, est.q_y, options_.noise, &information);
+        std::tie(est.q_x, est.q_y) = MleStep(epochs_, est.q_x, est.q_y, options_.noise, &information);
         est.iterations = it + 1;
       }
       Relinearize(est.q_x, est.q_y);
@@ -447,7 +466,8 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
     const double scale = static_cast<double>(refined_->epochs_used) / n_now;
     FillUncertainty(refined_->covariance * scale, &est);
   } else {
-    FillUncertainty(FlooredInverse(InformationMatrix(epochs_, est.q_x, est.q_y, options_.noise, false)), &est);
+    FillUncertainty(
+        FlooredInverse(Accumulate(epochs_, nullptr, est.q_x, est.q_y, 0, options_.noise, false, false, false).h), &est);
   }
   return est;
 }

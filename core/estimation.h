@@ -73,6 +73,21 @@ struct EstimationEpoch {
 };
 static_assert(sizeof(EstimationEpoch) <= 112, "an epoch must stay small: 10 h at 25 Hz is 900,000 of them");
 
+// Stored epochs in chunks of 4,096 that never move: appending does not copy what is stored (a
+// growing vector would copy it all at each doubling, into memory touched for the first time).
+class EpochLog {
+ public:
+  size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  const EstimationEpoch& operator[](size_t i) const { return chunks_[i >> kShift][i & kMask]; }
+  void Append(std::span<const EstimationEpoch> epochs);
+
+ private:
+  static constexpr size_t kShift = 12, kChunk = size_t{1} << kShift, kMask = kChunk - 1;
+  std::vector<std::vector<EstimationEpoch>> chunks_;  // each reserved to kChunk
+  size_t size_ = 0;
+};
+
 // Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
 EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
                                     const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
@@ -134,8 +149,6 @@ class DecouplingEstimator {
 
   // Stores the epochs and adds them to the running sums. Cost proportional to the batch.
   void AddEpochs(std::span<const EstimationEpoch> epochs);
-  // Room for `n` epochs, when the length of the flight is known.
-  void Reserve(size_t n);
 
   // The running estimate (see the file comment), O(1); no outlier rejection.
   // FailedPrecondition before any epoch.
@@ -147,12 +160,12 @@ class DecouplingEstimator {
   // The chosen method over every stored epoch, with outlier rejection; flags outliers.
   absl::StatusOr<Estimate> Solve();
 
-  const std::vector<EstimationEpoch>& epochs() const { return epochs_; }
+  const EpochLog& epochs() const { return epochs_; }
   const std::vector<bool>& outlier_flags() const { return outlier_; }
 
  private:
   EstimatorOptions options_;
-  std::vector<EstimationEpoch> epochs_;
+  EpochLog epochs_;
   std::vector<bool> outlier_;
   RunningClsSums sums_;
   // The last refinement and when the next is due.
