@@ -236,6 +236,23 @@ TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
   }
 }
 
+TEST(EpochLog, HoldsEveryEpochInOrderAcrossChunks) {
+  // Appended in pieces of 1 to 5,000 epochs, across the 4,096-epoch chunks; each stays in place.
+  EpochLog log;
+  std::vector<EstimationEpoch> piece;
+  int64_t next = 0;
+  std::vector<const EstimationEpoch*> addresses;
+  for (size_t n : {1, 4095, 1, 5000, 3, 8192, 700}) {
+    piece.assign(n, EstimationEpoch{});
+    for (EstimationEpoch& e : piece) e.t_ns = next++;
+    log.Append(piece);
+    addresses.push_back(&log[0]);
+  }
+  ASSERT_EQ(log.size(), static_cast<size_t>(next));
+  for (size_t i = 0; i < log.size(); ++i) ASSERT_EQ(log[i].t_ns, static_cast<int64_t>(i));
+  for (const EstimationEpoch* a : addresses) EXPECT_EQ(a, &log[0]);
+}
+
 TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {
   // Sensors 17, 2285, §4.1: N = 1…5, five repeats, the mean of the five; |error| < 2e-3°.
   for (int n = 1; n <= 5; ++n) {
