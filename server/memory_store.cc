@@ -1,5 +1,6 @@
 #include "server/memory_store.h"
 
+#include <pthread.h>
 #include <sys/mman.h>
 
 #include <algorithm>
@@ -13,8 +14,9 @@
 namespace starref {
 namespace {
 
-constexpr size_t kFirstBlock = size_t{64} << 10, kLargestBlock = size_t{8} << 20, kPage = 4096;
+constexpr size_t kFirstBlock = size_t{64} << 10, kPage = 4096;
 constexpr size_t kHugePage = size_t{2} << 20;
+constexpr size_t kReadyBlocks = 4;  // 8 MiB: a 100-sample batch a second for an hour is 22 MiB
 
 }  // namespace
 
@@ -51,11 +53,58 @@ MemorySessionStore::Block::~Block() {
   if (data != nullptr) munmap(data, size);
 }
 
+MemorySessionStore::MemorySessionStore() {
+  provisioner_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "store-blocks");
+    ProvisionLoop();
+  });
+}
+
+MemorySessionStore::~MemorySessionStore() {
+  {
+    std::lock_guard<std::mutex> lock(ready_mu_);
+    stopping_ = true;
+  }
+  wake_provisioner_.notify_one();
+  provisioner_.join();
+}
+
+void MemorySessionStore::ProvisionLoop() {
+  std::unique_lock<std::mutex> lock(ready_mu_);
+  while (true) {
+    wake_provisioner_.wait(lock, [&] { return stopping_ || ready_.size() < kReadyBlocks / 2; });
+    if (stopping_) return;
+    while (ready_.size() < kReadyBlocks && !stopping_) {
+      lock.unlock();
+      auto block = std::make_shared<Block>(kHugePage);
+      lock.lock();
+      if (block->data == nullptr) break;  // out of memory: commits map (and fail) themselves
+      ready_.push_back(std::move(block));
+    }
+  }
+}
+
+std::shared_ptr<MemorySessionStore::Block> MemorySessionStore::TakeReadyBlock() {
+  std::shared_ptr<Block> block;
+  bool low = false;
+  {
+    std::lock_guard<std::mutex> lock(ready_mu_);
+    if (!ready_.empty()) {
+      block = std::move(ready_.back());
+      ready_.pop_back();
+    }
+    low = ready_.size() < kReadyBlocks / 2;
+  }
+  if (low) wake_provisioner_.notify_one();
+  return block;
+}
+
 absl::StatusOr<absl::string_view> MemorySessionStore::Keep(Entry& e, absl::string_view bytes) {
   if (e.blocks.empty() || e.blocks.back()->size - e.blocks.back()->used < bytes.size()) {
-    const size_t doubled = e.blocks.empty() ? kFirstBlock : std::min(2 * e.blocks.back()->size, kLargestBlock);
+    const size_t doubled = e.blocks.empty() ? kFirstBlock : std::min(2 * e.blocks.back()->size, kHugePage);
     const size_t size = std::max(doubled, (bytes.size() + kPage - 1) / kPage * kPage);
-    auto block = std::make_shared<Block>(size);
+    std::shared_ptr<Block> block = size == kHugePage ? TakeReadyBlock() : nullptr;
+    if (block == nullptr) block = std::make_shared<Block>(size);
     if (block->data == nullptr) {
       return absl::ResourceExhaustedError(
           absl::StrFormat("session %s: no memory for a batch of %d bytes (a block of %d)", e.session.session_id,

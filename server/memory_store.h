@@ -3,10 +3,12 @@
 #ifndef STARREF_SERVER_MEMORY_STORE_H_
 #define STARREF_SERVER_MEMORY_STORE_H_
 
+#include <condition_variable>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <set>
+#include <thread>
 #include <tuple>
 #include <vector>
 
@@ -18,6 +20,9 @@ namespace starref {
 
 class MemorySessionStore final : public SessionStore {
  public:
+  MemorySessionStore();
+  ~MemorySessionStore() override;
+
   absl::Status Commit(absl::Span<const StoreWrite> writes) override;
   bool commit_may_block() const override { return false; }
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override;
@@ -27,14 +32,20 @@ class MemorySessionStore final : public SessionStore {
 
  private:
   // Payloads are copied into blocks mapped and populated in one call each, which double in size
-  // up to 8 MiB: fresh memory from malloc takes a page fault per 4 KiB on first touch, several
-  // microseconds each on a virtual machine, and a batch of 100 samples is about 6 KiB.
+  // from 64 KiB to 1 MiB and are 2 MiB (a huge page) from then on: fresh memory from malloc takes
+  // a page fault per 4 KiB on first touch, several microseconds each on a virtual machine, and a
+  // batch of 100 samples is about 6 KiB. Even populated in one call, the kernel zeroes fresh
+  // memory at about 1 GB/s there: 2 MiB blocks are therefore made ahead of need by a thread of
+  // their own (kReadyBlocks of them), and a commit maps one itself only if none is ready.
   struct Block {
     explicit Block(size_t bytes);
     ~Block();
     char* data = nullptr;
     size_t size = 0, used = 0;
   };
+  // A ready 2 MiB block, or null when none is (the provisioning thread is then woken).
+  std::shared_ptr<Block> TakeReadyBlock();
+  void ProvisionLoop();
   struct HeldBatch {
     std::string stream_id;
     uint64_t sequence = 0;
@@ -47,10 +58,16 @@ class MemorySessionStore final : public SessionStore {
     std::map<std::pair<std::string, uint64_t>, size_t> keys;  // (stream, sequence) → index in batches
   };
   // A copy of `bytes` in the entry's blocks; ResourceExhausted if no memory can be mapped.
-  static absl::StatusOr<absl::string_view> Keep(Entry& e, absl::string_view bytes);
+  absl::StatusOr<absl::string_view> Keep(Entry& e, absl::string_view bytes);
 
   std::mutex mu_;
   std::map<std::string, Entry> sessions_;
+
+  std::mutex ready_mu_;
+  std::condition_variable wake_provisioner_;
+  std::vector<std::shared_ptr<Block>> ready_;
+  bool stopping_ = false;
+  std::thread provisioner_;
 };
 
 }  // namespace starref
