@@ -28,6 +28,8 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const absl::Sta
 // reading requests (flow control then holds the client).
 constexpr size_t kMaxInFlightBatches = 64;
 constexpr size_t kMaxQueuedResponses = 8;
+// Batches whose ack may be held back while more wait to be handled (see AckLocked).
+constexpr size_t kAckEvery = 32;
 
 grpc::Status ShuttingDown() {
   return grpc::Status(grpc::StatusCode::UNAVAILABLE,
@@ -93,6 +95,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     }
     inbox_.clear();  // ended (drain, cancel, a failed commit, a bad message): what waits is not taken
     handling_ = false;
+    FlushAckLocked();
     if (pending_finish_) {
       MaybeFinishLocked(*pending_finish_);
       return;
@@ -185,6 +188,8 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     }
     {
       AckLocked(outcome->highest_sequence);
+      // What follows names batches: their ack goes first.
+      if ((outcome->references && outcome->references->time_ns_size() > 0) || outcome->estimate) FlushAckLocked();
       if (outcome->references && outcome->references->time_ns_size() > 0) {
         v1::StreamSamplesResponse r;
         *r.mutable_references() = std::move(*outcome->references);
@@ -200,9 +205,23 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     if (pending_finish_) MaybeFinishLocked(*pending_finish_);
   }
 
-  // Acks are cumulative: one still waiting behind the write in progress is raised, not repeated
-  // (under load a single write then acknowledges many batches).
+  // Acks are cumulative. While more batches wait in the inbox, the ack is held back (for up to
+  // kAckEvery batches, and never past the end of the handling that drains the inbox): under a
+  // backlog one write then acknowledges many batches, while a live stream, with nothing waiting,
+  // is acknowledged batch by batch. Each write costs a system call on the handling thread.
   void AckLocked(uint64_t highest) {
+    held_ack_ = std::max(held_ack_.value_or(0), highest);
+    if (!inbox_.empty() && ++held_batches_ < kAckEvery) return;
+    FlushAckLocked();
+  }
+
+  // Queues the ack held back, if any; one still waiting behind the write in progress is raised,
+  // not repeated.
+  void FlushAckLocked() {
+    if (!held_ack_) return;
+    const uint64_t highest = *held_ack_;
+    held_ack_.reset();
+    held_batches_ = 0;
     if (queue_.size() > 1 && queue_.back().has_ack()) {
       queue_.back().mutable_ack()->set_highest_sequence(std::max(queue_.back().ack().highest_sequence(), highest));
       return;
@@ -238,6 +257,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   void MaybeFinishLocked(const grpc::Status& status) {
     // A failure outranks the OK of a client that has finished sending: its last batches failed.
     if (!pending_finish_ || (pending_finish_->ok() && !status.ok())) pending_finish_ = status;
+    FlushAckLocked();  // what was stored is acknowledged before the end
     if (!writing_ && !handling_ && queue_.empty() && in_flight_ == 0) FinishOnceLocked(*pending_finish_);
   }
 
@@ -259,6 +279,8 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   std::deque<v1::StreamSamplesRequest> inbox_;  // read, waiting for the thread handling to take them
   std::deque<v1::StreamSamplesResponse> queue_;
   size_t in_flight_ = 0;
+  std::optional<uint64_t> held_ack_;  // the highest batch done and not yet acknowledged
+  size_t held_batches_ = 0;
   bool reading_ = true;  // the constructor's read
   bool writing_ = false, handling_ = false, reads_done_ = false, finished_ = false, cancelled_ = false;
   std::optional<grpc::Status> pending_finish_;

@@ -151,6 +151,43 @@ TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
   EXPECT_GT(estimates, 10);
 }
 
+TEST_F(InProcessService, AcksAreHeldBackOnlyWhileBatchesWait) {
+  const std::vector<v1::SampleBatch> batches = Batches(50);
+  // All at once: acks only rise, and the last names the last batch, however many were held back.
+  std::vector<v1::StreamSamplesResponse> responses;
+  ASSERT_TRUE(Stream(Create(TaiConfig()), batches, &responses).ok());
+  uint64_t last = 0;
+  size_t acks = 0;
+  for (const v1::StreamSamplesResponse& r : responses) {
+    if (!r.has_ack()) continue;
+    EXPECT_GE(r.ack().highest_sequence(), last);
+    last = r.ack().highest_sequence();
+    ++acks;
+  }
+  EXPECT_EQ(last, batches.size());
+  std::printf("%zu batches at once: %zu acks\n", batches.size(), acks);
+  // One at a time, as a live ground station sends: each batch is acknowledged by itself.
+  grpc::ClientContext ctx;
+  auto stream = stub_->StreamSamples(&ctx);
+  v1::StreamSamplesRequest req;
+  req.mutable_open()->set_session_id(Create(TaiConfig()));
+  ASSERT_TRUE(stream->Write(req));
+  v1::StreamSamplesResponse r;
+  ASSERT_TRUE(stream->Read(&r));  // the open's ack
+  for (size_t i = 0; i < 200; ++i) {
+    *req.mutable_batch() = batches[i];
+    ASSERT_TRUE(stream->Write(req));
+    do {
+      ASSERT_TRUE(stream->Read(&r));
+    } while (!r.has_ack());
+    EXPECT_EQ(r.ack().highest_sequence(), i + 1);
+  }
+  stream->WritesDone();
+  while (stream->Read(&r)) {
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
 TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
   const std::string id = Create(TaiConfig());
   std::vector<v1::SampleBatch> batches = Batches(100);
