@@ -58,7 +58,7 @@ absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
   ins_count_ += static_cast<int64_t>(samples.size());
   for (const InsSample& s : samples) {
     ins_.push_back(s);
-    if (ins_.size() > kMaxBufferedIns) ins_.pop_front();
+    if (ins_.size() - ins_head_ > kMaxBufferedIns) ++ins_head_;
   }
   Process();
   return absl::OkStatus();
@@ -102,18 +102,19 @@ std::vector<PairedEpoch> EpochAligner::TakePaired() {
 }
 
 void EpochAligner::Process() {
+  const auto first = ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_), last = ins_.end();
   while (!pending_.empty()) {
     const IhdstSample& e = pending_.front();
     const int64_t u = e.t.ns - offset_ns_;  // the INS clock's reading for this epoch
-    const auto after = std::lower_bound(ins_.begin(), ins_.end(), u,
+    const auto after = std::lower_bound(first, last, u,
                                         [](const InsSample& s, int64_t v) { return s.t.ns < v; });
-    if (after == ins_.end()) {
+    if (after == last) {
       if (!finished_) break;  // a later INS sample may still bracket it
       ++unpaired_;
       pending_.pop_front();
       continue;
     }
-    if (after == ins_.begin() && after->t.ns != u) {  // nothing before it will ever come
+    if (after == first && after->t.ns != u) {  // nothing before it will ever come
       ++unpaired_;
       pending_.pop_front();
       continue;
@@ -139,11 +140,11 @@ void EpochAligner::Process() {
       p.position = InterpolatePosition(a.position, b.position, f);
     }
     // The samples nearest to u ∓ rate window, within what is buffered.
-    const auto lo = std::lower_bound(ins_.begin(), ins_.end(), u - rate_window_ns_,
+    const auto lo = std::lower_bound(first, last, u - rate_window_ns_,
                                      [](const InsSample& s, int64_t v) { return s.t.ns < v; });
-    auto hi = std::upper_bound(ins_.begin(), ins_.end(), u + rate_window_ns_,
+    auto hi = std::upper_bound(first, last, u + rate_window_ns_,
                                [](int64_t v, const InsSample& s) { return v < s.t.ns; });
-    if (hi != ins_.begin()) --hi;
+    if (hi != first) --hi;
     p.rate_g = hi > lo ? MeanBodyRate(*lo, *hi, p.q_ng) : Eigen::Vector3d::Zero();
     ready_.push_back(p);
     pending_.pop_front();
@@ -154,10 +155,16 @@ void EpochAligner::Process() {
 void EpochAligner::Prune() {
   // Later epochs read the INS at u > (oldest pending, or last IHDST epoch) − τ: keep the last
   // sample at or before that and everything after.
-  if (!have_ihdst_) return;
-  const int64_t horizon =
-      (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
-  while (ins_.size() >= 2 && ins_[1].t.ns <= horizon) ins_.pop_front();
+  if (have_ihdst_) {
+    const int64_t horizon =
+        (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
+    while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
+  }
+  // The samples let go of are erased in bulk, once they are as many as those kept (or 4,096).
+  if (ins_head_ >= 4096 && ins_head_ >= ins_.size() - ins_head_) {
+    ins_.erase(ins_.begin(), ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_));
+    ins_head_ = 0;
+  }
 }
 
 }  // namespace starref

@@ -83,7 +83,8 @@ class EpochAligner {
   int64_t offset_ns_;
   int64_t gap_ns_;
   int64_t rate_window_ns_;
-  std::deque<InsSample> ins_;
+  std::vector<InsSample> ins_;  // buffered from ins_head_ on; those before are let go of
+  size_t ins_head_ = 0;
   std::deque<IhdstSample> pending_;
   std::vector<PairedEpoch> ready_;
   bool finished_ = false;

@@ -50,6 +50,29 @@ TEST(EpochAligner, PairsEachEpochWithTheInsAttitudeAtTheSameInstant) {
   }
 }
 
+TEST(EpochAligner, PairsALongFlightWhileLettingGoOfOldInsSamples) {
+  // 20,000 INS samples (200 s) one at a time, an epoch every 40 ms: the buffer lets go of old
+  // samples many times over, and every epoch still pairs with the true attitude.
+  EpochAligner aligner({});
+  size_t paired = 0;
+  int64_t next_epoch_ms = 3;
+  for (int64_t k = 0; k < 20000; ++k) {
+    ASSERT_THAT(aligner.AddIns(Ins(k)), IsOk());
+    while (next_epoch_ms * kMs < k * 10 * kMs) {
+      ASSERT_THAT(aligner.AddIhdst({TaiTime{next_epoch_ms * kMs}, Eigen::Quaterniond::Identity()}), IsOk());
+      next_epoch_ms += 40;
+    }
+    for (const PairedEpoch& p : aligner.TakePaired()) {
+      ASSERT_THAT(p.q_ng, RotationNear(TruthAt(p.t.ns * 1e-9), 1e-11)) << p.t.ns;
+      ++paired;
+    }
+  }
+  aligner.Finish();
+  paired += aligner.TakePaired().size();
+  EXPECT_EQ(paired, 5000u);
+  EXPECT_EQ(aligner.unpaired(), 0);
+}
+
 TEST(EpochAligner, TheOffsetMeansTheInsSampleStampedUIsTheInstantUPlusTau) {
   // τ = +20 ms: the IHDST epoch at 0.5 s reads the INS stamped 0.48 s.
   EpochAligner aligner({.time_offset_s = 0.020});
