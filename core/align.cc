@@ -160,8 +160,8 @@ void EpochAligner::Prune() {
         (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
     while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
   }
-  // The samples let go of are erased in bulk, once they are as many as those kept (or 4,096).
-  if (ins_head_ >= 4096 && ins_head_ >= ins_.size() - ins_head_) {
+  // The samples let go of are erased in bulk, once they are as many as those kept (and 512).
+  if (ins_head_ >= 512 && ins_head_ >= ins_.size() - ins_head_) {
     ins_.erase(ins_.begin(), ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_));
     ins_head_ = 0;
   }
