@@ -57,6 +57,8 @@ absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
   last_ins_ = last;
   ins_count_ += static_cast<int64_t>(samples.size());
   for (const InsSample& s : samples) {
+    // At the cap, what is ready pairs before the oldest sample goes, as one at a time.
+    if (ins_.size() - ins_head_ == kMaxBufferedIns) Process();
     ins_.push_back(s);
     if (ins_.size() - ins_head_ > kMaxBufferedIns) ++ins_head_;
   }
@@ -160,8 +162,9 @@ void EpochAligner::Prune() {
         (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
     while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
   }
-  // The samples let go of are erased in bulk, once they are as many as those kept (and 512).
-  if (ins_head_ >= 512 && ins_head_ >= ins_.size() - ins_head_) {
+  // The samples let go of are erased in bulk, once they are as many as those kept (and at least
+  // 512, at most 65,536: a buffer at its cap holds at most 1/16 more).
+  if (ins_head_ >= 512 && ins_head_ >= std::min(ins_.size() - ins_head_, size_t{1} << 16)) {
     ins_.erase(ins_.begin(), ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_));
     ins_head_ = 0;
   }

@@ -72,13 +72,19 @@ MemorySessionStore::~MemorySessionStore() {
 void MemorySessionStore::ProvisionLoop() {
   std::unique_lock<std::mutex> lock(ready_mu_);
   while (true) {
-    wake_provisioner_.wait(lock, [&] { return stopping_ || ready_.size() < kReadyBlocks / 2; });
+    wake_provisioner_.wait(lock, [&] {
+      return stopping_ || (wanted_ && !provision_failed_ && ready_.size() < kReadyBlocks / 2);
+    });
     if (stopping_) return;
     while (ready_.size() < kReadyBlocks && !stopping_) {
       lock.unlock();
       auto block = std::make_shared<Block>(kHugePage);
       lock.lock();
-      if (block->data == nullptr) break;  // out of memory: commits map (and fail) themselves
+      if (block->data == nullptr) {
+        // Out of memory: commits map (and fail) themselves; tried again at the next block taken.
+        provision_failed_ = true;
+        break;
+      }
       ready_.push_back(std::move(block));
     }
   }
@@ -89,11 +95,13 @@ std::shared_ptr<MemorySessionStore::Block> MemorySessionStore::TakeReadyBlock() 
   bool low = false;
   {
     std::lock_guard<std::mutex> lock(ready_mu_);
+    wanted_ = true;
     if (!ready_.empty()) {
       block = std::move(ready_.back());
       ready_.pop_back();
     }
     low = ready_.size() < kReadyBlocks / 2;
+    if (low) provision_failed_ = false;
   }
   if (low) wake_provisioner_.notify_one();
   return block;

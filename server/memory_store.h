@@ -36,7 +36,8 @@ class MemorySessionStore final : public SessionStore {
   // a page fault per 4 KiB on first touch, several microseconds each on a virtual machine, and a
   // batch of 100 samples is about 6 KiB. Even populated in one call, the kernel zeroes fresh
   // memory at about 1 GB/s there: 2 MiB blocks are therefore made ahead of need by a thread of
-  // their own (kReadyBlocks of them), and a commit maps one itself only if none is ready.
+  // their own (kReadyBlocks of them, once a session has needed one), and a commit maps one itself
+  // only if none is ready.
   struct Block {
     explicit Block(size_t bytes);
     ~Block();
@@ -67,6 +68,8 @@ class MemorySessionStore final : public SessionStore {
   std::condition_variable wake_provisioner_;
   std::vector<std::shared_ptr<Block>> ready_;
   bool stopping_ = false;
+  bool wanted_ = false;            // a session has needed a 2 MiB block: from then on some are kept ready
+  bool provision_failed_ = false;  // the last mapping failed: not tried again until a block is taken
   std::thread provisioner_;
 };
 

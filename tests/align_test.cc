@@ -163,6 +163,26 @@ TEST(EpochAligner, SamplesInBatchesPairAsOneAtATime) {
   EXPECT_EQ(batched.invalid(), 8);
 }
 
+TEST(EpochAligner, AtTheInsBufferCapABatchPairsAsOneAtATime) {
+  // An epoch waits at 1 s while INS-only data runs past the buffer's cap of 2^20 samples (about
+  // 3 h at 100 Hz), sent as one batch: the epoch pairs with its INS before the oldest go, as it
+  // does one sample at a time; a second epoch, older than what is left, is not paired.
+  std::vector<InsSample> ins;
+  for (int64_t k = 0; k < (int64_t{1} << 20) + 5000; ++k) ins.push_back(Ins(k));
+  const IhdstSample early{TaiTime{1000 * kMs}, Eigen::Quaterniond::Identity()};
+  EpochAligner one({}), batched({});
+  ASSERT_THAT(one.AddIhdst(early), IsOk());
+  ASSERT_THAT(batched.AddIhdst(early), IsOk());
+  for (const InsSample& s : ins) ASSERT_THAT(one.AddIns(s), IsOk());
+  ASSERT_THAT(batched.AddIns(ins), IsOk());
+  const std::vector<PairedEpoch> a = one.TakePaired(), b = batched.TakePaired();
+  ASSERT_EQ(a.size(), 1u);
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_EQ(a[0].q_ng.coeffs(), b[0].q_ng.coeffs());
+  EXPECT_EQ(a[0].rate_g, b[0].rate_g);
+  EXPECT_EQ(batched.ins_count(), static_cast<int64_t>(ins.size()));
+}
+
 TEST(EpochAligner, ABatchWithASampleOutOfOrderAddsNoneAndNamesIt) {
   EpochAligner aligner({});
   ASSERT_THAT(aligner.AddIns(Ins(0)), IsOk());
