@@ -26,12 +26,13 @@
 // start of the step (MLE), or the information matrix at the CLS estimate (CLS). Only the first is
 // a pass over the stored epochs: from then on the normal equations are kept, each epoch's terms
 // taken as it arrives at the last refinement's point and, when a step moves that point, the
-// gradient of the epochs already in carried to the new point to first order (g + H·Δ). Steps
-// after the first refinement are of the order of σ/√N, where the second order is below 1e-9 of
-// σ; a step above 1e-5 rad (2″) re-linearises every stored epoch instead. So a refinement costs
-// O(1) however long the flight, and each epoch is linearised once. RunningEstimate() is O(1): the
-// closed-form CLS (CLS) or the last refinement (MLE), with the last refinement's covariance scaled
-// by N_then / N_now.
+// gradient of the epochs already in carried to the new point to first order (g + H·Δ). Once the
+// estimate has settled the steps are microradians, and what the first order leaves out is far
+// below σ: the running estimates agree with full passes to 6e-6″ (estimation_test). A step above
+// 1e-5 rad (2″), as early in a flight, re-linearises every stored epoch instead. So a refinement
+// costs O(1) however long the flight, and each epoch is linearised once. RunningEstimate() is
+// O(1): the closed-form CLS (CLS) or the last refinement (MLE), with the last refinement's
+// covariance scaled by N_then / N_now.
 // Solve() runs the chosen method over all stored epochs, with outlier rejection.
 //
 // Observability (from the 6×6 covariance P = H⁻¹ of the six error angles, H the information):
