@@ -163,8 +163,8 @@ void EpochAligner::Prune() {
     while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
   }
   // The samples let go of are erased in bulk, once they are as many as those kept (and at least
-  // 512, at most 65,536: a buffer at its cap holds at most 1/16 more).
-  if (ins_head_ >= 512 && ins_head_ >= std::min(ins_.size() - ins_head_, size_t{1} << 16)) {
+  // 64, at most 65,536: a buffer at its cap holds at most 1/16 more).
+  if (ins_head_ >= 64 && ins_head_ >= std::min(ins_.size() - ins_head_, size_t{1} << 16)) {
     ins_.erase(ins_.begin(), ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_));
     ins_head_ = 0;
   }
