@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/rotation.h"
+#include "core/status_macros.h"
 #include "core/units.h"
 
 namespace starref {
@@ -21,6 +22,22 @@ Eigen::Vector3d MeanBodyRate(const InsSample& a, const InsSample& b, const Eigen
   const Eigen::Vector3d rotation = LogSo3(a.q_ng.conjugate() * b.q_ng);
   const Eigen::Quaterniond mid = a.q_ng * ExpSo3(rotation / 2);
   return (q_at.conjugate() * mid) * (rotation / dt);
+}
+
+// InvalidArgument naming the first sample of a stream (numbered from `count`, the samples before
+// it) that is not strictly after the one before it; `last` is the stream's last before these.
+template <typename Sample>
+absl::Status CheckAfterEachOther(std::span<const Sample> samples, bool have_last, TaiTime last, int64_t count,
+                                 absl::string_view stream) {
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if ((have_last || i > 0) && samples[i].t <= last) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s sample %d at %s is not after the previous one at %s; times must be strictly increasing", stream,
+          count + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
+    }
+    last = samples[i].t;
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -42,19 +59,10 @@ absl::Status EpochAligner::AddIns(const InsSample& sample) { return AddIns(std::
 absl::Status EpochAligner::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
 
 absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
-  TaiTime last = last_ins_;
-  for (size_t i = 0; i < samples.size(); ++i) {
-    if ((have_ins_ || i > 0) && samples[i].t <= last) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "INS sample %d at %s is not after the previous one at %s; times must be strictly "
-          "increasing",
-          ins_count_ + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
-    }
-    last = samples[i].t;
-  }
+  RETURN_IF_ERROR(CheckAfterEachOther(samples, have_ins_, last_ins_, ins_count_, "INS"));
   if (samples.empty()) return absl::OkStatus();
   have_ins_ = true;
-  last_ins_ = last;
+  last_ins_ = samples.back().t;
   ins_count_ += static_cast<int64_t>(samples.size());
   for (const InsSample& s : samples) {
     // At the cap, what is ready pairs before the oldest sample goes, as one at a time.
@@ -67,19 +75,10 @@ absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
 }
 
 absl::Status EpochAligner::AddIhdst(std::span<const IhdstSample> samples) {
-  TaiTime last = last_ihdst_;
-  for (size_t i = 0; i < samples.size(); ++i) {
-    if ((have_ihdst_ || i > 0) && samples[i].t <= last) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "IHDST sample %d at %s is not after the previous one at %s; times must be strictly "
-          "increasing",
-          ihdst_count_ + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
-    }
-    last = samples[i].t;
-  }
+  RETURN_IF_ERROR(CheckAfterEachOther(samples, have_ihdst_, last_ihdst_, ihdst_count_, "IHDST"));
   if (samples.empty()) return absl::OkStatus();
   have_ihdst_ = true;
-  last_ihdst_ = last;
+  last_ihdst_ = samples.back().t;
   ihdst_count_ += static_cast<int64_t>(samples.size());
   for (const IhdstSample& s : samples) {
     if (s.valid) {
