@@ -140,18 +140,19 @@ int main(int argc, char** argv) {
   const std::vector<v1::SampleBatch> batches = Batches(flight, 100);
   const size_t samples = Samples(batches);
 
+  const auto drop = [&](const std::string& id) {
+    grpc::ClientContext ctx;
+    v1::DeleteSessionRequest req;
+    req.set_session_id(id);
+    v1::DeleteSessionResponse resp;
+    (void)stub->DeleteSession(&ctx, req, &resp);
+  };
   if (only == "starref" || only == "bare") {
     for (int r = 1; r <= rounds; ++r) {
       const std::string id = only == "bare" ? "" : NewSession(stub.get(), 10);
       const double s = Stream(only == "bare" ? bare_stub.get() : stub.get(), id, batches);
       std::printf("%s round %d: %.0f samples/s\n", only.c_str(), r, samples / s);
-      if (!id.empty()) {
-        grpc::ClientContext ctx;
-        v1::DeleteSessionRequest req;
-        req.set_session_id(id);
-        v1::DeleteSessionResponse resp;
-        (void)stub->DeleteSession(&ctx, req, &resp);
-      }
+      if (!id.empty()) drop(id);
     }
     return 0;
   }
@@ -177,13 +178,6 @@ int main(int argc, char** argv) {
   // Rounds of the bare stream and starref's in turn: the ratio is taken within a round (this
   // machine's speed drifts between seconds) and its median over the rounds is the figure.
   const double n_batches = static_cast<double>(batches.size());
-  const auto drop = [&](const std::string& id) {
-    grpc::ClientContext ctx;
-    v1::DeleteSessionRequest req;
-    req.set_session_id(id);
-    v1::DeleteSessionResponse resp;
-    (void)stub->DeleteSession(&ctx, req, &resp);
-  };
   std::printf("ingest at 100 samples a batch, one stream, %zu samples (%zu batches), %d rounds:\n", samples,
               batches.size(), rounds);
   std::vector<double> one_stream;
