@@ -28,6 +28,8 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_format.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "core/status_macros.h"
 #include "client/file_util.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
@@ -83,6 +85,10 @@ ABSL_FLAG(double, default_deadline_s, 300,
 ABSL_FLAG(bool, insecure, false, "allow plaintext on a listen address that is not loopback");
 
 namespace {
+
+// How long a drained server keeps its connections after the last call has ended (within
+// --shutdown-grace-s): long enough for a client on a loaded machine to read its status.
+constexpr absl::Duration kDrainLinger = absl::Milliseconds(250);
 
 int Fail(const std::string& message) {
   std::fprintf(stderr, "starref-server: %s\n", message.c_str());
@@ -267,14 +273,19 @@ int main(int argc, char** argv) {
     std::fflush(stderr);
   }
   std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
-  service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
+  const size_t drained = service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
   server->Shutdown(std::chrono::system_clock::now() +
                    std::chrono::milliseconds(static_cast<int64_t>(grace * 1000)));
   server->Wait();
+  const absl::Time calls_ended = absl::Now();
   registry.StopSync();
   queue.Flush();
   store->ReleaseLeases();  // another server takes the sessions over without waiting out the leases
+  // A drained client goes on writing until it has read its status. Were the process to exit at
+  // once, the kernel would answer those writes with a reset, and the client could see "Broken
+  // pipe" instead of the status; the open connections go on reading a moment longer.
+  if (drained > 0) absl::SleepFor(std::min(kDrainLinger, absl::Seconds(grace)) - (absl::Now() - calls_ended));
   std::fprintf(stderr, "starref-server: stopped\n");
   return 0;
 }

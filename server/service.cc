@@ -462,11 +462,12 @@ class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErro
 
 }  // namespace
 
-void StarrefServiceImpl::Drain() {
+size_t StarrefServiceImpl::Drain() {
   std::lock_guard<std::mutex> lock(calls_mu_);
   draining_ = true;
   // Under the lock: a call's OnDone unregisters first, so none is deleted while it is ended here.
   for (DrainableCall* call : open_calls_) call->EndForShutdown();
+  return open_calls_.size();
 }
 
 bool StarrefServiceImpl::Register(DrainableCall* call) {

@@ -81,8 +81,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   const ServiceLimits& limits() const { return limits_; }
 
   // Ends every open stream and watch (before grpc::Server::Shutdown, whose deadline would cancel
-  // them); calls that start afterwards are refused with UNAVAILABLE.
-  void Drain();
+  // them); calls that start afterwards are refused with UNAVAILABLE. Returns how many it ended.
+  size_t Drain();
   // False once draining: the call should end at once.
   bool Register(DrainableCall* call);
   void Unregister(DrainableCall* call);
