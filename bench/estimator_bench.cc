@@ -3,11 +3,15 @@
 // run: copying the epoch into storage (the least any running estimator does) and one quaternion
 // product with its normalisation.
 #include <cstdio>
+#include <optional>
+#include <span>
+#include <vector>
 #include <string>
 
 #include "bench/timing_reporter.h"
 #include "benchmark/benchmark.h"
 #include "core/estimation.h"
+#include "core/flight_assessment.h"
 #include "core/sim.h"
 
 namespace starref {
@@ -87,6 +91,78 @@ void BM_MleIteration(benchmark::State& state) {
 }
 BENCHMARK(BM_MleIteration);
 
+// The ingest load's flight (bench/load_common: 300 s, IHDST at the paper's rate, INS at 200 Hz)
+// cut into the batches the load driver streams: 100 samples, in time order, the two kinds
+// interleaved.
+struct SampleBatchOfBoth {
+  std::vector<IhdstSample> ihdst;
+  std::vector<InsSample> ins;
+};
+
+const std::vector<SampleBatchOfBoth>& LoadBatches() {
+  static const std::vector<SampleBatchOfBoth> batches = [] {
+    SimulationConfig c = PaperExperiment(1, 1);
+    c.ins_rate_hz = 200;
+    const SimulatedFlight f = *SimulateFlight(c, nullptr);
+    std::vector<SampleBatchOfBoth> out;
+    size_t i = 0, k = 0;
+    while (i < f.ihdst.size() || k < f.ins.size()) {
+      SampleBatchOfBoth b;
+      for (size_t n = 0; n < 100 && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
+        if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
+          b.ins.push_back(f.ins[k++]);
+        } else {
+          b.ihdst.push_back(f.ihdst[i++]);
+        }
+      }
+      out.push_back(std::move(b));
+    }
+    return out;
+  }();
+  return batches;
+}
+
+// One batch into a live session's assessment, as the server applies it once stored: pairing, the
+// frame chain, the running estimate and each epoch's errors. Baseline: copying the batch.
+void BM_ApplyBatch(benchmark::State& state) {
+  const std::vector<SampleBatchOfBoth>& batches = LoadBatches();
+  const EarthOrientationProvider eop(nullptr, EopConstants{.dut1_s = 0.0});
+  AssessmentOptions options;
+  options.refine_running = true;
+  Warnings warnings;
+  std::optional<FlightAssessment> pass;
+  size_t next = batches.size();
+  for (auto _ : state) {
+    if (next == batches.size()) {
+      state.PauseTiming();
+      pass.emplace(options, eop, 0.0, &warnings);
+      next = 0;
+      state.ResumeTiming();
+    }
+    const SampleBatchOfBoth& b = batches[next++];
+    if (!pass->AddIhdst(b.ihdst).ok() || !pass->AddIns(b.ins).ok()) state.SkipWithError("a batch was refused");
+  }
+}
+BENCHMARK(BM_ApplyBatch);
+
+void BM_CopyBatch(benchmark::State& state) {
+  const std::vector<SampleBatchOfBoth>& batches = LoadBatches();
+  std::vector<SampleBatchOfBoth> kept;
+  kept.reserve(batches.size());
+  size_t next = 0;
+  for (auto _ : state) {
+    if (next == batches.size()) {
+      state.PauseTiming();
+      kept.clear();
+      next = 0;
+      state.ResumeTiming();
+    }
+    kept.push_back(batches[next++]);
+    benchmark::DoNotOptimize(kept.back());
+  }
+}
+BENCHMARK(BM_CopyBatch);
+
 void PrintRatios(const TimingReporter& t) {
   const double copy = t.ns("BM_CopyEpoch"), product = t.ns("BM_QuaternionProduct");
   const double accumulate = t.ns("BM_AccumulateEpoch");
@@ -101,6 +177,10 @@ void PrintRatios(const TimingReporter& t) {
               iteration, iteration / copy, iteration / product);
   std::printf("  baselines: copy %.1f ns, quaternion product %.1f ns; sizeof(EstimationEpoch) = %zu bytes\n", copy,
               product, sizeof(EstimationEpoch));
+  if (const double apply = t.ns("BM_ApplyBatch"), copy_batch = t.ns("BM_CopyBatch"); apply > 0 && copy_batch > 0) {
+    std::printf("\nper 100-sample batch of the ingest load: applying it %.2f us = %.0fx copying it (%.2f us)\n",
+                apply / 1000, apply / copy_batch, copy_batch / 1000);
+  }
 }
 
 }  // namespace

@@ -64,11 +64,15 @@ absl::Status EpochAligner::AddIns(std::span<const InsSample> samples) {
   have_ins_ = true;
   last_ins_ = samples.back().t;
   ins_count_ += static_cast<int64_t>(samples.size());
-  for (const InsSample& s : samples) {
-    // At the cap, what is ready pairs before the oldest sample goes, as one at a time.
-    if (ins_.size() - ins_head_ == kMaxBufferedIns) Process();
-    ins_.push_back(s);
-    if (ins_.size() - ins_head_ > kMaxBufferedIns) ++ins_head_;
+  if (ins_.size() - ins_head_ + samples.size() <= kMaxBufferedIns) {
+    ins_.insert(ins_.end(), samples.begin(), samples.end());
+  } else {
+    for (const InsSample& s : samples) {
+      // At the cap, what is ready pairs before the oldest sample goes, as one at a time.
+      if (ins_.size() - ins_head_ == kMaxBufferedIns) Process();
+      ins_.push_back(s);
+      if (ins_.size() - ins_head_ > kMaxBufferedIns) ++ins_head_;
+    }
   }
   Process();
   return absl::OkStatus();

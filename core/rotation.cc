@@ -45,8 +45,15 @@ Eigen::Quaterniond Slerp(const Eigen::Quaterniond& a, const Eigen::Quaterniond& 
 }
 
 double WrapPi(double angle_rad) {
-  double wrapped = std::remainder(angle_rad, 2.0 * kPi);
-  if (wrapped <= -kPi) wrapped += 2.0 * kPi;
+  constexpr double kTwoPi = 2.0 * kPi;
+  if (angle_rad > -kPi && angle_rad <= kPi) return angle_rad;
+  // One turn off (any difference of two wrapped angles): x ∓ 2π is exact for π ≤ |x| ≤ 4π
+  // (Sterbenz), so when it lands in (−π, π] it is what std::remainder gives, bit for bit, at a
+  // fraction of its cost. This runs for every Euler angle of every epoch.
+  const double once = angle_rad > 0 ? angle_rad - kTwoPi : angle_rad + kTwoPi;
+  if (once > -kPi && once <= kPi) return once;
+  double wrapped = std::remainder(angle_rad, kTwoPi);  // far off, NaN and ±∞ (NaN)
+  if (wrapped <= -kPi) wrapped += kTwoPi;
   return wrapped;
 }
 

@@ -9,20 +9,23 @@
 #include <string>
 #include <vector>
 
-#include "absl/container/flat_hash_set.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/strings/string_view.h"
 
 namespace starref {
 
 class Warnings {
  public:
-  // Adds `message` unless an identical one was added before. Keeps first-seen order.
-  void Add(std::string message);
+  // Adds `message` unless an identical one was added before. Keeps first-seen order. A repeat
+  // (the common case: a condition holds for every sample) allocates nothing.
+  void Add(absl::string_view message);
   const std::vector<std::string>& list() const { return list_; }
   bool empty() const { return list_.empty(); }
 
  private:
   std::vector<std::string> list_;
-  absl::flat_hash_set<std::string> seen_;
+  absl::flat_hash_map<std::string, size_t> seen_;  // → its index in list_
+  size_t last_ = 0;  // index in list_ of the message added or repeated last
 };
 
 }  // namespace starref

@@ -53,7 +53,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       counted_ = refused.ok();
     }
     if (!refused.ok() || !service_->Register(this)) {
-      std::lock_guard<std::mutex> lock(mu_);
+      Locked lock(this);
       reading_ = false;
       MaybeFinishLocked(refused.ok() ? ShuttingDown() : ToGrpcStatus(refused));
       return;
@@ -63,12 +63,12 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   // Takes no more batches; those handed over are acknowledged first.
   void EndForShutdown() override {
-    std::lock_guard<std::mutex> lock(mu_);
+    Locked lock(this);
     MaybeFinishLocked(ShuttingDown());
   }
 
   void OnReadDone(bool ok) override {
-    std::unique_lock<std::mutex> lock(mu_);
+    Locked lock(this);
     reading_ = false;
     if (!ok) {  // the client has finished sending
       reads_done_ = true;
@@ -104,7 +104,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   }
 
   void OnWriteDone(bool ok) override {
-    std::lock_guard<std::mutex> lock(mu_);
+    Locked lock(this);
     writing_ = false;
     if (!ok || cancelled_) {
       if (!pending_finish_) pending_finish_ = grpc::Status(grpc::StatusCode::CANCELLED, "the client stopped reading");
@@ -113,14 +113,13 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       return;
     }
     queue_.pop_front();
-    WriteNextLocked();
     MaybeReadLocked();
     if (pending_finish_) MaybeFinishLocked(*pending_finish_);
   }
 
   // A cancelled call still needs its Finish: once no write and no batch is outstanding.
   void OnCancel() override {
-    std::lock_guard<std::mutex> lock(mu_);
+    Locked lock(this);
     cancelled_ = true;
     if (!pending_finish_) pending_finish_ = grpc::Status::CANCELLED;
     if (!writing_) queue_.clear();
@@ -150,7 +149,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
       generation_ = attachment.generation;
       v1::StreamSamplesResponse ack;
       ack.mutable_ack()->set_highest_sequence(attachment.highest_sequence);
-      std::lock_guard<std::mutex> lock(mu_);
+      Locked lock(this);
       EnqueueLocked(std::move(ack));
       return absl::OkStatus();
     }
@@ -180,7 +179,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
 
   // From the commit queue's completion thread.
   void OnBatchDone(absl::StatusOr<BatchOutcome> outcome) {
-    std::lock_guard<std::mutex> lock(mu_);
+    Locked lock(this);
     --in_flight_;
     if (!outcome.ok()) {
       MaybeFinishLocked(ToGrpcStatus(outcome.status()));
@@ -231,17 +230,41 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     EnqueueLocked(std::move(ack));
   }
 
+  // Written once the lock is let go (see Locked).
   void EnqueueLocked(v1::StreamSamplesResponse response) {
     if (finished_ || cancelled_) return;
     queue_.push_back(std::move(response));
-    WriteNextLocked();
   }
 
-  void WriteNextLocked() {
-    if (writing_ || queue_.empty() || finished_) return;
-    writing_ = true;
-    StartWrite(&queue_.front());
-  }
+  // The reactor's lock. A response queued under it is written once it is let go: StartWrite may
+  // send on the calling thread, and the thread that has read the next batch should not wait for
+  // that. The front of the queue, once being written, is neither moved nor changed until
+  // OnWriteDone (the queue is a deque, and an ack is raised in place only behind the front).
+  class Locked {
+   public:
+    explicit Locked(StreamSamplesReactor* reactor) : reactor_(reactor), lock_(reactor->mu_) {}
+    ~Locked() {
+      if (lock_.owns_lock()) unlock();
+    }
+    Locked(const Locked&) = delete;
+    Locked& operator=(const Locked&) = delete;
+
+    void lock() { lock_.lock(); }
+    void unlock() {
+      StreamSamplesReactor& r = *reactor_;
+      const v1::StreamSamplesResponse* next = nullptr;
+      if (!r.writing_ && !r.queue_.empty() && !r.finished_) {
+        r.writing_ = true;  // no Finish and no other write until OnWriteDone
+        next = &r.queue_.front();
+      }
+      lock_.unlock();
+      if (next != nullptr) r.StartWrite(next);
+    }
+
+   private:
+    StreamSamplesReactor* reactor_;
+    std::unique_lock<std::mutex> lock_;
+  };
 
   // One read outstanding at most, none once the stream is ending or while it is full.
   void MaybeReadLocked() {

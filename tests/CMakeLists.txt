@@ -22,6 +22,7 @@ set_tests_properties(postgres_start PROPERTIES FIXTURES_SETUP postgres)
 set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres)
 
 starref_test(rotation_test)
+starref_test(warnings_test)
 starref_test(time_test)
 starref_test(eop_test)
 starref_test(frames_test)

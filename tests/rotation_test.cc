@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "core/units.h"
 #include "gtest/gtest.h"
@@ -81,6 +82,35 @@ TEST(WrapPi, MapsIntoTheHalfOpenInterval) {
   EXPECT_DOUBLE_EQ(WrapPi(3 * kPi), kPi);
   EXPECT_NEAR(WrapPi(2 * kPi + 0.1), 0.1, 1e-15);
   EXPECT_NEAR(WrapPi(-kPi - 0.1), kPi - 0.1, 1e-15);
+  EXPECT_TRUE(std::isnan(WrapPi(std::nan(""))));
+  EXPECT_TRUE(std::isnan(WrapPi(INFINITY)));
+}
+
+// The shortcut for angles one turn off must be bit for bit the remainder it replaces, at the
+// edges (±π, ±3π and their neighbours) and far out.
+TEST(WrapPi, IsTheIeeeRemainderBitForBit) {
+  const auto reference = [](double x) {
+    double r = std::remainder(x, 2.0 * kPi);
+    if (r <= -kPi) r += 2.0 * kPi;
+    return r;
+  };
+  std::vector<double> angles;
+  for (double edge : {kPi, 3 * kPi, 4 * kPi, 5 * kPi, 2 * kPi, 0.0}) {
+    for (double sign : {1.0, -1.0}) {
+      double x = sign * edge;
+      for (int k = 0; k < 4; ++k) x = std::nextafter(x, -INFINITY);
+      for (int k = 0; k < 9; ++k, x = std::nextafter(x, INFINITY)) angles.push_back(x);
+    }
+  }
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> near(-5 * kPi, 5 * kPi), far(-1e6, 1e6);
+  for (int i = 0; i < 200000; ++i) angles.push_back(i % 2 ? near(rng) : far(rng));
+  for (double x : angles) {
+    const double got = WrapPi(x);
+    ASSERT_EQ(got, reference(x)) << "x = " << x;
+    ASSERT_GT(got, -kPi) << "x = " << x;
+    ASSERT_LE(got, kPi) << "x = " << x;
+  }
 }
 
 TEST(Euler, QuaternionFromEulerIsRzRyRx) {
