@@ -20,9 +20,10 @@ constexpr size_t kReadyBlocks = 4;  // 8 MiB: a 100-sample batch a second for an
 
 }  // namespace
 
-MemorySessionStore::Block::Block(size_t bytes) {
-  if (bytes < kHugePage) {
-    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+MemorySessionStore::Block::Block(size_t bytes, bool populate) {
+  if (!populate) {
+    bytes = (bytes + kPage - 1) / kPage * kPage;
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (p == MAP_FAILED) return;
     data = static_cast<char*>(p);
     size = bytes;
@@ -78,7 +79,7 @@ void MemorySessionStore::ProvisionLoop() {
     if (stopping_) return;
     while (ready_.size() < kReadyBlocks && !stopping_) {
       lock.unlock();
-      auto block = std::make_shared<Block>(kHugePage);
+      auto block = std::make_shared<Block>(kHugePage, /*populate=*/true);
       lock.lock();
       if (block->data == nullptr) {
         // Out of memory: commits map (and fail) themselves; tried again at the next block taken.
@@ -112,7 +113,7 @@ absl::StatusOr<absl::string_view> MemorySessionStore::Keep(Entry& e, absl::strin
     const size_t doubled = e.blocks.empty() ? kFirstBlock : std::min(2 * e.blocks.back()->size, kHugePage);
     const size_t size = std::max(doubled, (bytes.size() + kPage - 1) / kPage * kPage);
     std::shared_ptr<Block> block = size == kHugePage ? TakeReadyBlock() : nullptr;
-    if (block == nullptr) block = std::make_shared<Block>(size);
+    if (block == nullptr) block = std::make_shared<Block>(size, /*populate=*/false);
     if (block->data == nullptr) {
       return absl::ResourceExhaustedError(
           absl::StrFormat("session %s: no memory for a batch of %d bytes (a block of %d)", e.session.session_id,

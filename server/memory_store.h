@@ -31,15 +31,17 @@ class MemorySessionStore final : public SessionStore {
   std::string Describe() const override { return "memory (sessions end with the process)"; }
 
  private:
-  // Payloads are copied into blocks mapped and populated in one call each, which double in size
-  // from 64 KiB to 1 MiB and are 2 MiB (a huge page) from then on: fresh memory from malloc takes
-  // a page fault per 4 KiB on first touch, several microseconds each on a virtual machine, and a
-  // batch of 100 samples is about 6 KiB. Even populated in one call, the kernel zeroes fresh
-  // memory at about 1 GB/s there: 2 MiB blocks are therefore made ahead of need by a thread of
-  // their own (kReadyBlocks of them, once a session has needed one), and a commit maps one itself
-  // only if none is ready.
+  // Payloads are copied into blocks that double in size from 64 KiB to 1 MiB and are 2 MiB (a
+  // huge page) from then on. Fresh memory costs a page fault per 4 KiB on first touch (several
+  // microseconds each on a virtual machine; a batch of 100 samples is about 6 KiB), and the kernel
+  // zeroes it at about 1 GB/s there. 2 MiB blocks are therefore made and populated ahead of need
+  // by a thread of their own (kReadyBlocks of them, once a session has needed one). A block a
+  // commit maps itself (the small ones, or a 2 MiB one when none is ready) is not populated: its
+  // pages fault in as batches arrive. Commits run one at a time, and hundreds of sessions started
+  // together cross their block sizes together: populating there would hold every session's
+  // commit for the sum of their zeroing (500 × 128 KiB ≈ 64 ms).
   struct Block {
-    explicit Block(size_t bytes);
+    Block(size_t bytes, bool populate);
     ~Block();
     char* data = nullptr;
     size_t size = 0, used = 0;
