@@ -1,9 +1,12 @@
 #include "core/frames.h"
 
 #include <cmath>
+#include <mutex>
+#include <tuple>
 #include <vector>
 
 #include "GeographicLib/Geocentric.hpp"
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
@@ -99,6 +102,52 @@ Eigen::Quaterniond QeiDirect(FrameModel model, TaiTime t, const EarthOrientation
   return QuaternionFromErfa(r);
 }
 
+namespace {
+
+struct CelestialNode {
+  std::array<double, 4> q{};  // w, x, y, z
+  double gast_minus_era = 0;
+};
+
+CelestialNode ComputeCelestialNode(FrameModel model, double jd2) {
+  CelestialNode node;
+  double r[3][3];
+  if (model == FrameModel::kIau2006) {
+    eraC2i06a(kJ2000, jd2, r);
+  } else {
+    eraPnm00b(kJ2000, jd2, r);
+    node.gast_minus_era = WrapPi(eraGst00b(kJ2000, jd2) - eraEra00(kJ2000, jd2));
+  }
+  const Eigen::Quaterniond q = Canonical(QuaternionFromErfa(r));
+  node.q = {q.w(), q.x(), q.y(), q.z()};
+  return node;
+}
+
+// A node depends only on (model, grid step, index), and every session flying at the same time
+// needs the same few: one IAU 2006/2000A node costs about 0.1 ms, and hundreds of sessions
+// starting together would each compute their own. Computed once per process, outside the lock
+// (two threads may both compute one: the same value). Bounded: 4,096 nodes are 170 days of the
+// default grid; past that the memo starts again.
+CelestialNode SharedCelestialNode(FrameModel model, double step_days, int64_t index) {
+  struct Memo {
+    std::mutex mu;
+    absl::flat_hash_map<std::tuple<FrameModel, double, int64_t>, CelestialNode> nodes;
+  };
+  static Memo& memo = *new Memo;  // never destroyed: converters may run while the process exits
+  const auto key = std::make_tuple(model, step_days, index);
+  {
+    std::lock_guard<std::mutex> lock(memo.mu);
+    if (auto it = memo.nodes.find(key); it != memo.nodes.end()) return it->second;
+  }
+  const CelestialNode node = ComputeCelestialNode(model, static_cast<double>(index) * step_days);
+  std::lock_guard<std::mutex> lock(memo.mu);
+  if (memo.nodes.size() >= 4096) memo.nodes.clear();
+  memo.nodes.emplace(key, node);
+  return node;
+}
+
+}  // namespace
+
 ReferenceConverter::ReferenceConverter(FrameModel model, AberrationTerms aberration,
                                        double grid_step_s)
     : model_(model), aberration_(aberration), grid_step_days_(grid_step_s / kSecondsPerDay) {}
@@ -106,17 +155,9 @@ ReferenceConverter::ReferenceConverter(FrameModel model, AberrationTerms aberrat
 const ReferenceConverter::Node& ReferenceConverter::NodeAt(int64_t index) {
   Node& node = cache_[static_cast<size_t>(((index % kCacheSlots) + kCacheSlots) % kCacheSlots)];
   if (node.index == index) return node;
-  const double jd2 = static_cast<double>(index) * grid_step_days_;
-  double r[3][3];
-  if (model_ == FrameModel::kIau2006) {
-    eraC2i06a(kJ2000, jd2, r);
-    node.gast_minus_era = 0;
-  } else {
-    eraPnm00b(kJ2000, jd2, r);
-    node.gast_minus_era = WrapPi(eraGst00b(kJ2000, jd2) - eraEra00(kJ2000, jd2));
-  }
-  const Eigen::Quaterniond q = Canonical(QuaternionFromErfa(r));
-  node.q = {q.w(), q.x(), q.y(), q.z()};
+  const CelestialNode shared = SharedCelestialNode(model_, grid_step_days_, index);
+  node.q = shared.q;
+  node.gast_minus_era = shared.gast_minus_era;
   node.index = index;
   return node;
 }

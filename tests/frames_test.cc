@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <random>
+#include <vector>
 
 #include "client/csv_reader.h"
 #include "core/rotation.h"
@@ -112,6 +113,29 @@ TEST(ReferenceConverter, InterpolatedChainMatchesErfaDirectWithinOneMicroarcseco
     }
     EXPECT_LT(worst, kInterpolationToleranceMicroarcsec) << FrameModelName(model);
     std::printf("%s: worst interpolation error %.4g uas\n", std::string(FrameModelName(model)).c_str(), worst);
+  }
+}
+
+// Grid nodes are shared between converters across the process: converters of both models and of
+// two grid steps, taking turns at the same instants, each still match ERFA's direct chain (a node
+// of one handed to another would be off by arcseconds to degrees).
+TEST(ReferenceConverter, ConvertersOfEachModelAndGridStepKeepTheirOwnNodes) {
+  const TaiTime start{(60000 - kMjdTaiEpoch) * kNanosPerDay};
+  const EarthOrientation eo{-37.2, 0.1 * kArcsecToRad, 0.3 * kArcsecToRad};
+  std::vector<std::pair<FrameModel, double>> kinds = {{FrameModel::kIau2006, 3600.0},
+                                                      {FrameModel::kPaper, 3600.0},
+                                                      {FrameModel::kIau2006, 900.0},
+                                                      {FrameModel::kPaper, 900.0}};
+  std::vector<ReferenceConverter> converters;
+  for (const auto& [model, step] : kinds) converters.emplace_back(model, AberrationTerms{}, step);
+  for (int i = 0; i < 400; ++i) {
+    const TaiTime t{start.ns + static_cast<int64_t>(i) * 97'000'000'000};  // 97 s apart, 11 h in all
+    for (size_t k = 0; k < converters.size(); ++k) {
+      const FrameModel model = kinds[k].first;
+      const double angle = AngleBetween(converters[k].Qei(t, eo), QeiDirect(model, t, eo));
+      ASSERT_LT(angle * kRadToMicroarcsec, kInterpolationToleranceMicroarcsec)
+          << FrameModelName(model) << " grid " << kinds[k].second << " s, i = " << i;
+    }
   }
 }
 
