@@ -8,6 +8,7 @@
 #include <vector>
 #include <string>
 
+#include "bench/load_flight.h"
 #include "bench/timing_reporter.h"
 #include "benchmark/benchmark.h"
 #include "core/estimation.h"
@@ -91,41 +92,16 @@ void BM_MleIteration(benchmark::State& state) {
 }
 BENCHMARK(BM_MleIteration);
 
-// The ingest load's flight (bench/load_common: 300 s, IHDST at the paper's rate, INS at 200 Hz)
-// cut into the batches the load driver streams: 100 samples, in time order, the two kinds
-// interleaved.
-struct SampleBatchOfBoth {
-  std::vector<IhdstSample> ihdst;
-  std::vector<InsSample> ins;
-};
-
-const std::vector<SampleBatchOfBoth>& LoadBatches() {
-  static const std::vector<SampleBatchOfBoth> batches = [] {
-    SimulationConfig c = PaperExperiment(1, 1);
-    c.ins_rate_hz = 200;
-    const SimulatedFlight f = *SimulateFlight(c, nullptr);
-    std::vector<SampleBatchOfBoth> out;
-    size_t i = 0, k = 0;
-    while (i < f.ihdst.size() || k < f.ins.size()) {
-      SampleBatchOfBoth b;
-      for (size_t n = 0; n < 100 && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
-        if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
-          b.ins.push_back(f.ins[k++]);
-        } else {
-          b.ihdst.push_back(f.ihdst[i++]);
-        }
-      }
-      out.push_back(std::move(b));
-    }
-    return out;
-  }();
+// The ingest load's flight (bench/load_flight: 300 s), cut as the load driver streams it.
+const std::vector<FlightBatch>& LoadBatches() {
+  static const std::vector<FlightBatch> batches = CutIntoBatches(*SimulateFlight(LoadFlightConfig(1), nullptr), 100);
   return batches;
 }
 
 // One batch into a live session's assessment, as the server applies it once stored: pairing, the
 // frame chain, the running estimate and each epoch's errors. Baseline: copying the batch.
 void BM_ApplyBatch(benchmark::State& state) {
-  const std::vector<SampleBatchOfBoth>& batches = LoadBatches();
+  const std::vector<FlightBatch>& batches = LoadBatches();
   const EarthOrientationProvider eop(nullptr, EopConstants{.dut1_s = 0.0});
   AssessmentOptions options;
   options.refine_running = true;
@@ -139,15 +115,15 @@ void BM_ApplyBatch(benchmark::State& state) {
       next = 0;
       state.ResumeTiming();
     }
-    const SampleBatchOfBoth& b = batches[next++];
+    const FlightBatch& b = batches[next++];
     if (!pass->AddIhdst(b.ihdst).ok() || !pass->AddIns(b.ins).ok()) state.SkipWithError("a batch was refused");
   }
 }
 BENCHMARK(BM_ApplyBatch);
 
 void BM_CopyBatch(benchmark::State& state) {
-  const std::vector<SampleBatchOfBoth>& batches = LoadBatches();
-  std::vector<SampleBatchOfBoth> kept;
+  const std::vector<FlightBatch>& batches = LoadBatches();
+  std::vector<FlightBatch> kept;
   kept.reserve(batches.size());
   size_t next = 0;
   for (auto _ : state) {

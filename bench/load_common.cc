@@ -15,17 +15,11 @@ namespace starref {
 std::vector<v1::SampleBatch> Batches(const SimulatedFlight& f, size_t per_batch) {
   std::vector<v1::SampleBatch> out;
   uint64_t seq = 0;
-  size_t i = 0, k = 0;
-  while (i < f.ihdst.size() || k < f.ins.size()) {
+  for (const FlightBatch& cut : CutIntoBatches(f, per_batch)) {
     v1::SampleBatch b;
     b.set_sequence(++seq);
-    for (size_t n = 0; n < per_batch && (i < f.ihdst.size() || k < f.ins.size()); ++n) {
-      if (k < f.ins.size() && (i == f.ihdst.size() || f.ins[k].t <= f.ihdst[i].t)) {
-        (void)InsToProto(f.ins[k++], TimeScale::kTai, b.mutable_ins());
-      } else {
-        (void)IhdstToProto(f.ihdst[i++], TimeScale::kTai, b.mutable_ihdst());
-      }
-    }
+    for (const IhdstSample& s : cut.ihdst) (void)IhdstToProto(s, TimeScale::kTai, b.mutable_ihdst());
+    for (const InsSample& s : cut.ins) (void)InsToProto(s, TimeScale::kTai, b.mutable_ins());
     out.push_back(std::move(b));
   }
   return out;
@@ -56,13 +50,6 @@ double Stream(v1::StarrefService::Stub* stub, const std::string& session, const 
   const double s = std::chrono::duration<double>(Clock::now() - start).count();
   if (!status.ok()) std::fprintf(stderr, "stream failed: %s\n", status.error_message().c_str());
   return s;
-}
-
-SimulationConfig LoadFlightConfig(int passes) {
-  SimulationConfig c = PaperExperiment(1, 1);
-  c.ins_rate_hz = 200;
-  c.duration_s *= passes;
-  return c;
 }
 
 IngestLoad MakeIngestLoad(int passes) {

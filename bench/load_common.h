@@ -11,18 +11,13 @@
 
 #include "grpcpp/grpcpp.h"
 
+#include "bench/load_flight.h"
 #include "core/sim.h"
 #include "starref/v1/starref.grpc.pb.h"
 
 namespace starref {
 
 using Clock = std::chrono::steady_clock;
-
-// The drivers' flight: the paper's experiment (25 Hz IHDST, 200 Hz INS), `passes` × 300 s long.
-// One flight, not copies of a 300 s one shifted in time: a copy's inertial attitudes no longer
-// agree with the Earth's rotation at its new times, and such data (degrees off) keeps the
-// estimator re-linearising as no real flight does.
-SimulationConfig LoadFlightConfig(int passes);
 
 // The drivers' load: that flight as batches of 100 samples, and its first 1,000 batches of
 // 1 IHDST + 8 INS samples (one epoch's worth, for latencies).
