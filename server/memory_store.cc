@@ -21,6 +21,8 @@ constexpr size_t kReadyBlocks = 4;  // 8 MiB: a 100-sample batch a second for an
 }  // namespace
 
 MemorySessionStore::Block::Block(size_t bytes, bool populate) {
+  // Mapped on the commit path: ordinary pages, faulted in as batches fill them. (A huge page
+  // would be zeroed whole, 2 MiB at once, by the commit that first touches it.)
   if (!populate) {
     bytes = (bytes + kPage - 1) / kPage * kPage;
     void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -29,7 +31,7 @@ MemorySessionStore::Block::Block(size_t bytes, bool populate) {
     size = bytes;
     return;
   }
-  // Large blocks on 2 MiB boundaries, as transparent huge pages where the kernel allows them
+  // Made ahead of need: on 2 MiB boundaries, as transparent huge pages where the kernel allows them
   // ("madvise" mode): one page-table entry per 2 MiB instead of 512, which matters most where
   // the hypervisor shadows page tables.
   bytes = (bytes + kHugePage - 1) / kHugePage * kHugePage;
