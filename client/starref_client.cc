@@ -5,6 +5,7 @@
 #include <deque>
 #include <mutex>
 #include <optional>
+#include <random>
 #include <thread>
 #include <vector>
 
@@ -42,14 +43,22 @@ bool Retryable(const absl::Status& s) {
 
 }  // namespace
 
+std::string RandomRequestId() {
+  thread_local std::mt19937_64 rng(std::random_device{}());
+  const uint64_t hi = rng(), lo = rng();
+  // A version 4 UUID (RFC 9562): 122 random bits.
+  return absl::StrFormat("%08x-%04x-4%03x-%04x-%012x", hi >> 32, (hi >> 16) & 0xffff, hi & 0xfff,
+                         0x8000 | ((lo >> 48) & 0x3fff), lo & 0xffffffffffffULL);
+}
+
 absl::Status FromGrpc(const grpc::Status& status) {
   if (status.ok()) return absl::OkStatus();
   return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
 }
 
 StarrefClient::StarrefClient(const std::string& address, ClientOptions options) : options_(std::move(options)) {
+  // gRPC's default receive limit (4 MiB) stands: the server keeps every response within it.
   grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(64 << 20);
   // A restarted server is found within 100 ms-1 s; gRPC's defaults (1 s growing to 120 s) would
   // leave a ground station waiting long after the server is back.
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
@@ -110,9 +119,10 @@ absl::StatusOr<std::string> StarrefClient::CheckHealth(const std::string& servic
 absl::StatusOr<v1::Session> StarrefClient::CreateSession(const v1::SessionConfig& config) {
   v1::CreateSessionRequest req;
   *req.mutable_config() = config;
+  // One request id for every attempt: a retry after an answer lost on the way gets the session
+  // the first attempt made, not a second one.
+  req.set_request_id(RandomRequestId());
   v1::CreateSessionResponse resp;
-  // A retry after an answer that was lost on the way leaves an empty session behind; it holds no
-  // samples and can be deleted.
   RETURN_IF_ERROR(WithRetry("CreateSession", [&](grpc::ClientContext& ctx) {
     return stub_->CreateSession(&ctx, req, &resp);
   }));

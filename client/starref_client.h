@@ -47,6 +47,7 @@ class StarrefClient {
   // A client of the server at `address` (HOST:PORT), over TLS when options.credentials is set.
   explicit StarrefClient(const std::string& address, ClientOptions options = {});
 
+  // Sends a request id of its own and keeps it across retries: one session, however often retried.
   absl::StatusOr<v1::Session> CreateSession(const v1::SessionConfig& config);
   absl::StatusOr<v1::Session> GetSession(const std::string& id);
   absl::StatusOr<v1::ListSessionsResponse> ListSessions(const std::string& page_token, uint32_t page_size);
@@ -85,6 +86,9 @@ class StarrefClient {
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::StarrefService::Stub> stub_;
 };
+
+// A fresh idempotency key for CreateSessionRequest.request_id (a random UUID).
+std::string RandomRequestId();
 
 // grpc::Status → absl::Status (the codes share their numbering).
 absl::Status FromGrpc(const grpc::Status& status);

@@ -10,6 +10,7 @@
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "google/protobuf/util/json_util.h"
+#include "proto/api_limits.h"
 
 namespace starref {
 namespace {
@@ -290,8 +291,16 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   *s.mutable_ame_before_deg() = StatisticsToProto(r.before);
   *s.mutable_ame_after_deg() = StatisticsToProto(r.after);
   s.set_frame_model(FrameModelToProto(r.frame_model));
-  for (const std::string& w : r.warnings) s.add_warnings(w);
+  AddWarnings(r.warnings, s.mutable_warnings());
   return s;
+}
+
+void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::RepeatedPtrField<std::string>* out) {
+  for (size_t i = 0; i < warnings.size() && i < kMaxWarningsListed; ++i) out->Add(std::string(warnings[i]));
+  if (warnings.size() > kMaxWarningsListed) {
+    out->Add(absl::StrFormat("%d more warnings not listed (only the first %d are)", warnings.size() - kMaxWarningsListed,
+                             kMaxWarningsListed));
+  }
 }
 
 void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {

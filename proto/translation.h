@@ -55,6 +55,8 @@ absl::Status InsToProto(const InsSample& sample, TimeScale scale, v1::InsColumns
 v1::AssessmentSummary SummaryToProto(const AssessmentResult& result);
 v1::EulerAnglesDeg AnglesToProto(double roll_rad, double pitch_rad, double yaw_rad);
 v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s);
+// The first kMaxWarningsListed of `warnings`, then one line counting the rest.
+void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::RepeatedPtrField<std::string>* out);
 // Fills the estimate fields of a running estimate.
 void EstimateToProto(const Estimate& estimate, v1::RunningEstimate* out);
 void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out);

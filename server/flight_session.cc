@@ -2,11 +2,13 @@
 
 #include <cmath>
 
+#include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "proto/api_limits.h"
 
 namespace starref {
 namespace {
@@ -223,7 +225,15 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
           stored_.Highest(stream_id)));
     }
     const uint64_t seq = batch.sequence();
-    if (seq <= accepted_.Highest(stream_id)) {
+    const uint64_t highest = accepted_.Highest(stream_id);
+    if (seq > highest + 1) {
+      // A gap: acknowledging past it would promise batches the session never received.
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "stream \"%s\" of session %s: batch.sequence = %d, expected %d (the next after %d, the highest "
+          "held) or one already held; send batch %d first",
+          absl::CHexEscape(stream_id), id_, seq, highest + 1, highest, highest + 1));
+    }
+    if (seq <= highest) {
       // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
       request.done = [this, stream_id, seq, done = std::move(done)](const absl::Status& s) {
         BatchOutcome outcome{.duplicate = true};
@@ -327,8 +337,9 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
     running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, q_x, q_y));
   }
   if (want_references) {
-    v1::ReferenceColumns refs;
     for (size_t i = epochs_before; i < estimator.epochs().size(); ++i) {
+      if ((i - epochs_before) % kMaxReferencesPerResponse == 0) outcome.references.emplace_back();
+      v1::ReferenceColumns& refs = outcome.references.back();
       const EstimationEpoch& ep = estimator.epochs()[i];
       absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{ep.t_ns}, nullptr);
       refs.add_time_ns(ns.ok() ? *ns : ep.t_ns);
@@ -347,7 +358,6 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
       refs.add_q_ng_reference_y(reference.y());
       refs.add_q_ng_reference_z(reference.z());
     }
-    outcome.references = std::move(refs);
   }
   if (batches_ % estimate_every_ != 0) return outcome;
   absl::StatusOr<Estimate> est = estimator.RunningEstimate();
@@ -363,7 +373,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   latest_ = running;
   outcome.estimate = std::move(running);
   if (notify != nullptr) {
-    for (const auto& [handle, watcher] : watchers_) notify->push_back(watcher);
+    for (const Watch& w : watchers_) notify->push_back(w.on_estimate);
     MaybeSnapshotLocked();
   }
   return outcome;
@@ -458,15 +468,72 @@ absl::StatusOr<v1::RunningEstimate> FlightSession::Latest() const {
   return *latest_;
 }
 
-int FlightSession::AddWatcher(Watcher watcher) {
-  std::lock_guard<std::mutex> lock(mu_);
-  watchers_.emplace_back(next_watcher_, std::move(watcher));
-  return next_watcher_++;
+int FlightSession::AddWatcher(Watcher on_estimate, WatchEnd on_end) {
+  std::optional<v1::RunningEstimate> final_estimate;
+  absl::Status ended;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!deleted_ && !summary_) {
+      watchers_.push_back({next_watcher_, std::move(on_estimate), std::move(on_end)});
+      return next_watcher_++;
+    }
+    if (deleted_) {
+      ended = absl::NotFoundError(absl::StrFormat("session %s was deleted", id_));
+    } else {
+      final_estimate = FinalEstimateLocked(*summary_);
+    }
+  }
+  if (final_estimate) on_estimate(*final_estimate);
+  on_end(ended);
+  return 0;
 }
 
 void FlightSession::RemoveWatcher(int handle) {
   std::lock_guard<std::mutex> lock(mu_);
-  std::erase_if(watchers_, [&](const auto& w) { return w.first == handle; });
+  std::erase_if(watchers_, [&](const Watch& w) { return w.handle == handle; });
+}
+
+void FlightSession::EndWatches(const absl::Status& status) {
+  std::vector<Watch> ending;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ending.swap(watchers_);
+  }
+  for (const Watch& w : ending) w.on_end(status);
+}
+
+void FlightSession::EndWatchesWithSummary(const v1::AssessmentSummary& summary) {
+  std::vector<Watch> ending;
+  v1::RunningEstimate final_estimate;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ending.swap(watchers_);
+    final_estimate = FinalEstimateLocked(summary);
+    latest_ = final_estimate;
+  }
+  for (const Watch& w : ending) {
+    w.on_estimate(final_estimate);
+    w.on_end(absl::OkStatus());
+  }
+}
+
+v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSummary& summary) const {
+  v1::RunningEstimate e;
+  e.set_session_id(id_);
+  *e.mutable_epochs() = summary.epochs();
+  *e.mutable_installation_error_deg() = summary.installation_error_deg();
+  *e.mutable_installation_error_sigma_deg() = summary.installation_error_sigma_deg();
+  *e.mutable_misalignment_error_deg() = summary.misalignment_error_deg();
+  *e.mutable_misalignment_error_sigma_deg() = summary.misalignment_error_sigma_deg();
+  e.set_time_offset_s(summary.time_offset_s());
+  e.set_observability(summary.observability());
+  *e.mutable_ame_after_deg() = summary.ame_after_deg();
+  if (latest_) {
+    e.set_highest_sequence(latest_->highest_sequence());
+    e.set_stream_id(latest_->stream_id());
+  }
+  e.set_final(true);
+  return e;
 }
 
 void FlightSession::HoldLease(uint64_t epoch) {
@@ -510,12 +577,31 @@ absl::Status FlightSession::Observe(const StoredSession& stored) {
   if (stored.snapshot && !snapshot.ParseFromString(*stored.snapshot)) {
     return absl::DataLossError(absl::StrFormat("session %s: its stored snapshot does not parse", id_));
   }
-  if (stored.summary) snapshot.mutable_session()->set_state(v1::SESSION_STATE_FINALIZED);
+  std::optional<v1::AssessmentSummary> summary;
+  if (stored.summary) {
+    snapshot.mutable_session()->set_state(v1::SESSION_STATE_FINALIZED);
+    if (!summary.emplace().ParseFromString(*stored.summary)) {
+      return absl::DataLossError(absl::StrFormat("session %s: its stored summary does not parse", id_));
+    }
+  }
   std::vector<Watcher> notify;
   v1::RunningEstimate estimate;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (!follower_) return absl::OkStatus();
+    if (summary) {
+      // Finalised by the writer: what this copy's watchers get last.
+      observed_ = std::move(snapshot);
+      summary_ = summary;
+      finalized_ = true;
+    }
+  }
+  if (summary) {
+    EndWatchesWithSummary(*summary);
+    return absl::OkStatus();
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
     // Two reads taken at different times may arrive out of order: never go back.
     const auto held = [](const store::SessionSnapshot& s) {
       return static_cast<uint64_t>(s.session().ihdst_samples()) + s.session().ins_samples();
@@ -525,7 +611,7 @@ absl::Status FlightSession::Observe(const StoredSession& stored) {
     observed_ = std::move(snapshot);
     if (!fresh || !observed_.has_estimate()) return absl::OkStatus();
     latest_ = estimate = observed_.estimate();
-    for (const auto& [handle, watcher] : watchers_) notify.push_back(watcher);
+    for (const Watch& w : watchers_) notify.push_back(w.on_estimate);
   }
   for (const Watcher& w : notify) w(estimate);
   return absl::OkStatus();
@@ -611,7 +697,7 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
       return fail(s);
     }
   }
-  std::lock_guard<std::mutex> lock(mu_);
+  std::unique_lock<std::mutex> lock(mu_);
   summary_ = summary;
   errors_ = std::move(errors);
   finalized_ = true;
@@ -619,6 +705,8 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   StartLivePass();  // the live pass is no longer needed: release its epochs
   // Nothing more is written: a shared store's lease goes at once rather than after --lease-s.
   if (lease_epoch_ > 0 && open_streams_ == 0) ReleaseLeaseLocked();
+  lock.unlock();
+  EndWatchesWithSummary(summary);
   return summary;
 }
 

@@ -34,7 +34,8 @@ struct BatchOutcome {
   uint64_t highest_sequence = 0;                 // the stream's highest stored batch
   bool duplicate = false;                        // already held: acknowledged, not applied again
   std::optional<v1::RunningEstimate> estimate;   // when the cadence says so
-  std::optional<v1::ReferenceColumns> references;
+  // On request: the batch's epochs, in parts of at most kMaxReferencesPerResponse (none: no epoch).
+  std::vector<v1::ReferenceColumns> references;
 };
 
 // What a stream learns when it opens: where to resume, and the session's generation (which a
@@ -70,8 +71,10 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   // Checks a batch as a whole — every sample's fields, order against what the session accepted,
   // Earth orientation — and, if good, queues it for commit; `done` is then called once, from the
   // commit queue's completion thread, after the batch is durable and applied (or with the
-  // commit's error). A batch whose sequence is not above the stream's highest is acknowledged
-  // and not applied again. Errors returned here leave the session unchanged.
+  // commit's error). Within a stream a batch's sequence is the next one (the highest accepted + 1)
+  // or one already accepted, which is acknowledged and not applied again; any other is refused
+  // with FAILED_PRECONDITION naming the expected sequence, so that an acknowledgement of N always
+  // means batches 1…N. Errors returned here leave the session unchanged.
   using BatchDone = std::function<void(absl::StatusOr<BatchOutcome>)>;
   absl::Status Submit(const std::string& stream_id, uint64_t generation, const v1::SampleBatch& batch,
                       bool want_references, BatchDone done);
@@ -89,11 +92,16 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   // The latest running estimate; FailedPrecondition before any epoch was paired.
   absl::StatusOr<v1::RunningEstimate> Latest() const;
 
-  // Called with every new running estimate (from the completion thread). Returns a handle for
-  // RemoveWatcher.
+  // `on_estimate` is called with every new running estimate (from the completion thread) and
+  // `on_end` once the watch has nothing more to tell: OK after the final estimate (the summary's,
+  // RunningEstimate.final) once the session is finalised, NOT_FOUND once it is deleted. A session
+  // finalised or deleted already tells at once. Returns a handle for RemoveWatcher.
   using Watcher = std::function<void(const v1::RunningEstimate&)>;
-  int AddWatcher(Watcher watcher);
+  using WatchEnd = std::function<void(const absl::Status&)>;
+  int AddWatcher(Watcher on_estimate, WatchEnd on_end);
   void RemoveWatcher(int handle);
+  // The registry has deleted the session (committed): its watches end with NOT_FOUND.
+  void EndWatches(const absl::Status& status);
 
   // Ends ingest: waits for the batches in flight, assesses the flight over every stored sample
   // and stores the summary (idempotent).
@@ -144,6 +152,10 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   BatchOutcome ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded, bool want_references,
                            std::vector<Watcher>* notify);
   void MaybeSnapshotLocked();
+  // The summary as the last estimate a watch gets.
+  v1::RunningEstimate FinalEstimateLocked(const v1::AssessmentSummary& summary) const;
+  // Finalised: every watch gets the final estimate and ends with OK (called without mu_).
+  void EndWatchesWithSummary(const v1::AssessmentSummary& summary);
   // A write's outcome: a lease lost to another server stops this copy's writes.
   void NoteCommit(const absl::Status& status);
   void ReleaseLeaseLocked();
@@ -180,7 +192,12 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   std::chrono::steady_clock::time_point last_snapshot_{};
   bool snapshot_pending_ = false;  // an estimate newer than the last snapshot
   int open_streams_ = 0;
-  std::vector<std::pair<int, Watcher>> watchers_;
+  struct Watch {
+    int handle;
+    Watcher on_estimate;
+    WatchEnd on_end;
+  };
+  std::vector<Watch> watchers_;
   int next_watcher_ = 1;
   bool finalizing_ = false, finalized_ = false, deleted_ = false;
   uint64_t lease_epoch_ = 0;

@@ -256,6 +256,10 @@ int main(int argc, char** argv) {
   }
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) return Fail(absl::StrFormat("--listen %s: cannot listen there", listen));
+  // Health answers for the server as a whole ("") and by the service's name, which clients with
+  // health checking configured ask about; both turn NOT_SERVING as soon as a drain begins.
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  health->SetServingStatus(starref::v1::StarrefService::service_full_name(), true);
   const std::string host = listen.substr(0, listen.rfind(':'));
   std::fprintf(stderr, "starref-server listening on %s:%d%s%s\n", host.c_str(), port, tls ? " (TLS)" : " (plaintext)",
                table ? "" : " (no --eop: sessions without their own Earth orientation assume UT1-UTC = 0)");
@@ -273,6 +277,7 @@ int main(int argc, char** argv) {
     std::fflush(stderr);
   }
   std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
+  health->SetServingStatus(false);
   const size_t drained = service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
   server->Shutdown(std::chrono::system_clock::now() +

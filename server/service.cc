@@ -13,7 +13,9 @@
 #include "core/rotation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "proto/api_limits.h"
 #include "proto/translation.h"
+#include "server/request_bounds.h"
 
 namespace starref {
 namespace {
@@ -139,6 +141,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   absl::Status Handle(const v1::StreamSamplesRequest& request) {
     if (request.has_open()) {
       if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
+      RETURN_IF_ERROR(CheckBounds(request.open()));
       ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, service_->Visible(*caller_, request.open().session_id()));
       RETURN_IF_ERROR(CheckCanWrite(*caller_, session->config()));
       ASSIGN_OR_RETURN(session_, service_->registry()->Lease(session->id()));
@@ -188,10 +191,10 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     {
       AckLocked(outcome->highest_sequence);
       // What follows names batches: their ack goes first.
-      if ((outcome->references && outcome->references->time_ns_size() > 0) || outcome->estimate) FlushAckLocked();
-      if (outcome->references && outcome->references->time_ns_size() > 0) {
+      if (!outcome->references.empty() || outcome->estimate) FlushAckLocked();
+      for (v1::ReferenceColumns& part : outcome->references) {
         v1::StreamSamplesResponse r;
-        *r.mutable_references() = std::move(*outcome->references);
+        *r.mutable_references() = std::move(part);
         EnqueueLocked(std::move(r));
       }
       if (outcome->estimate) {
@@ -319,12 +322,20 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
     state_ = std::make_shared<State>();
     state_->reactor = this;
     std::weak_ptr<State> weak = state_;
-    handle_ = session_->AddWatcher([weak](const v1::RunningEstimate& e) {
-      if (std::shared_ptr<State> s = weak.lock()) {
-        std::lock_guard<std::mutex> lock(s->mu);
-        if (s->reactor != nullptr) s->reactor->OfferLocked(e);
-      }
-    });
+    // A finalised or deleted session calls back at once: its final estimate and the end.
+    handle_ = session_->AddWatcher(
+        [weak](const v1::RunningEstimate& e) {
+          if (std::shared_ptr<State> s = weak.lock()) {
+            std::lock_guard<std::mutex> lock(s->mu);
+            if (s->reactor != nullptr) s->reactor->OfferLocked(e);
+          }
+        },
+        [weak](const absl::Status& status) {
+          if (std::shared_ptr<State> s = weak.lock()) {
+            std::lock_guard<std::mutex> lock(s->mu);
+            if (s->reactor != nullptr) s->reactor->EndLocked(ToGrpcStatus(status));
+          }
+        });
     if (absl::StatusOr<v1::RunningEstimate> latest = session_->Latest(); latest.ok()) {
       std::lock_guard<std::mutex> lock(state_->mu);
       OfferLocked(*latest);
@@ -335,8 +346,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
   // After the newest estimate is written: a watcher that reconnects then misses nothing.
   void EndForShutdown() override {
     std::lock_guard<std::mutex> lock(state_->mu);
-    ending_ = true;
-    if (!writing_) FinishOnceLocked(ShuttingDown());
+    EndLocked(ShuttingDown());
   }
 
   void OnWriteDone(bool ok) override {
@@ -351,8 +361,8 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
       pending_.reset();
       writing_ = true;
       StartWrite(&current_);
-    } else if (ending_) {
-      FinishOnceLocked(ShuttingDown());
+    } else if (end_) {
+      FinishOnceLocked(*end_);
     }
   }
 
@@ -379,9 +389,10 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
     WatchReactor* reactor = nullptr;
   };
 
-  // The newest estimate replaces any not yet written: never a queue.
+  // The newest estimate replaces any not yet written: never a queue. Once the watch is ending
+  // nothing more is taken (the session's final estimate came before its end).
   void OfferLocked(const v1::RunningEstimate& e) {
-    if (finished_) return;
+    if (finished_ || end_) return;
     if (writing_) {
       pending_ = e;
       return;
@@ -389,6 +400,13 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
     current_ = e;
     writing_ = true;
     StartWrite(&current_);
+  }
+
+  // Ends once the estimate being written (and the one waiting) is out; the first end stands.
+  void EndLocked(const grpc::Status& status) {
+    if (end_) return;
+    end_ = status;
+    if (!writing_) FinishOnceLocked(status);
   }
 
   void FinishOnceLocked(const grpc::Status& status) {
@@ -404,7 +422,8 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::RunningEstimate>,
   int handle_ = 0;
   v1::RunningEstimate current_;
   std::optional<v1::RunningEstimate> pending_;
-  bool writing_ = false, finished_ = false, ending_ = false;
+  bool writing_ = false, finished_ = false;
+  std::optional<grpc::Status> end_;  // how the watch ends, once the writes are out
 };
 
 // Pages of per-epoch errors. Past the server's deadline the next page is not sent; a client that
@@ -562,6 +581,7 @@ absl::StatusOr<Principal> StarrefServiceImpl::Caller(const grpc::CallbackServerC
 
 absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const Principal& who,
                                                                            const std::string& id) const {
+  RETURN_IF_ERROR(CheckName("session_id", id));
   ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, registry_->Get(id));
   if (!CanSee(who, session->config())) {
     return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id));
@@ -575,9 +595,11 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServer
   const absl::StatusOr<Principal> who = Caller(ctx);
   if (!who.ok()) return Done(ctx, who.status());
   if (absl::Status s = CheckCanCreate(*who); !s.ok()) return Done(ctx, s);
+  if (absl::Status s = CheckBounds(*req); !s.ok()) return Done(ctx, s);
   v1::SessionConfig config = req->config();
   config.set_owner(who->name);
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = registry_->Create(config, limits_.max_sessions_per_principal);
+  absl::StatusOr<std::shared_ptr<FlightSession>> session =
+      registry_->Create(config, limits_.max_sessions_per_principal, req->request_id());
   if (session.ok()) *resp->mutable_session() = (*session)->Describe();
   return Done(ctx, session.status());
 }
@@ -596,9 +618,12 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerC
                                                            v1::ListSessionsResponse* resp) {
   const absl::StatusOr<Principal> who = Caller(ctx);
   if (!who.ok()) return Done(ctx, who.status());
+  if (absl::Status s = CheckBounds(*req); !s.ok()) return Done(ctx, s);
   const size_t page = req->page_size() == 0 ? 100 : std::min<size_t>(req->page_size(), 1000);
-  // Only the sessions the caller may see; pages are filled from the registry's order.
+  // Only the sessions the caller may see; pages are filled from the registry's order, and end
+  // early where the next session would take the page past kMaxListPageBytes.
   std::string token = req->page_token();
+  size_t page_bytes = 0;
   while (true) {
     const absl::StatusOr<std::vector<std::shared_ptr<FlightSession>>> listed = registry_->List(token, page + 1);
     if (!listed.ok()) return Done(ctx, listed.status());
@@ -606,11 +631,15 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerC
     for (const std::shared_ptr<FlightSession>& s : sessions) {
       token = s->id();
       if (!CanSee(*who, s->config())) continue;
-      if (static_cast<size_t>(resp->sessions_size()) == page) {
+      v1::Session described = s->Describe();
+      const size_t bytes = described.ByteSizeLong();
+      if (static_cast<size_t>(resp->sessions_size()) == page ||
+          (resp->sessions_size() > 0 && page_bytes + bytes > kMaxListPageBytes)) {
         resp->set_next_page_token(resp->sessions(resp->sessions_size() - 1).session_id());
         return Done(ctx, absl::OkStatus());
       }
-      *resp->add_sessions() = s->Describe();
+      page_bytes += bytes;
+      *resp->add_sessions() = std::move(described);
     }
     if (sessions.size() <= page) break;
   }
@@ -688,7 +717,8 @@ grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::Li
   if (!session.ok()) return new Failed(ToGrpcStatus(session.status()));
   absl::StatusOr<std::vector<EpochError>> errors = (*session)->AttitudeErrors();
   if (!errors.ok()) return new Failed(ToGrpcStatus(errors.status()));
-  const size_t page = req->page_size() == 0 ? 10000 : std::min<size_t>(req->page_size(), 100000);
+  // A larger page_size is read as the largest (a page must fit a default client's 4 MiB).
+  const size_t page = req->page_size() == 0 ? 10000 : std::min<size_t>(req->page_size(), kMaxErrorsPerPage);
   return new ErrorsReactor(ctx, std::move(*errors), (*session)->time_scale(), page, DefaultDeadline(),
                            limits_.default_deadline_s);
 }
@@ -701,12 +731,16 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
     RETURN_IF_ERROR(Caller(ctx).status());
     ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(req->time_scale(), "time_scale"));
     ASSIGN_OR_RETURN(const FrameModel model, FrameModelFromProto(req->frame_model(), "frame_model"));
+    RETURN_IF_ERROR(CheckBounds(req->earth_orientation(), "earth_orientation"));
     ASSIGN_OR_RETURN(const SessionEarthOrientation eo,
                      EarthOrientationFromProto(req->earth_orientation(), server_table_, "earth_orientation"));
     const int n = req->time_ns_size();
-    if (static_cast<size_t>(n) > limits_.max_batch_samples) {
-      return absl::ResourceExhaustedError(
-          absl::StrFormat("%d samples; the limit is %d (--max-batch-samples)", n, limits_.max_batch_samples));
+    const size_t max_samples = std::min(limits_.max_batch_samples, kMaxConvertSamples);
+    if (static_cast<size_t>(n) > max_samples) {
+      return absl::ResourceExhaustedError(absl::StrFormat(
+          "time_ns has %d samples; the limit is %d a request (%s): split the conversion into several requests", n,
+          max_samples,
+          max_samples == kMaxConvertSamples ? "so that the answer fits in 4 MiB" : "--max-batch-samples"));
     }
     if (req->lat_deg_size() != n || req->lon_deg_size() != n || req->alt_m_size() != n) {
       return absl::InvalidArgumentError("lat_deg, lon_deg and alt_m need one value per time_ns");
@@ -748,7 +782,7 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
         resp->add_yaw_deg(eu.yaw * kRadToDeg);
       }
     }
-    for (const std::string& w : warnings.list()) resp->add_warnings(w);
+    AddWarnings(warnings.list(), resp->mutable_warnings());
     return absl::OkStatus();
   };
   const absl::Status status = run();

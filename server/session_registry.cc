@@ -7,7 +7,11 @@
 #include <random>
 #include <thread>
 
+#include "absl/strings/escaping.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "google/protobuf/util/message_differencer.h"
+#include "server/access.h"
 #include "core/status_macros.h"
 
 namespace starref {
@@ -19,6 +23,25 @@ constexpr auto kTakeoverPoll = std::chrono::milliseconds(100);
 
 absl::Status NoSuchSession(const std::string& id) {
   return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id));
+}
+
+// The id of the session a CreateSession with `request_id` makes for `owner`: "r" and 32 hex
+// digits, which never collide with the counted ids ("s0000000042-…").
+std::string KeyedSessionId(const std::string& owner, const std::string& request_id) {
+  return "r" + Sha256Hex(absl::StrCat(owner.size(), ":", owner, request_id)).substr(0, 32);
+}
+
+// The session an earlier create with the same request id made: it, if it was made for the same
+// configuration.
+absl::StatusOr<std::shared_ptr<FlightSession>> SameRequest(std::shared_ptr<FlightSession> existing,
+                                                           const v1::SessionConfig& config,
+                                                           const std::string& request_id) {
+  if (!google::protobuf::util::MessageDifferencer::Equals(existing->config(), config)) {
+    return absl::AlreadyExistsError(absl::StrFormat(
+        "request_id = \"%s\" made session %s with another configuration; send a new request_id for a new session",
+        absl::CHexEscape(request_id), existing->id()));
+  }
+  return existing;
 }
 
 // This server's copy, writable: created here or taken over under a lease not lost since.
@@ -77,7 +100,12 @@ void SessionRegistry::SyncLoop() {
     for (const std::shared_ptr<FlightSession>& s : held) s->FlushSnapshot();
     for (const std::shared_ptr<FlightSession>& s : watched) {
       absl::StatusOr<std::optional<StoredSession>> stored = queue_->store()->LoadSession(s->id());
-      if (stored.ok() && stored->has_value()) (void)s->Observe(**stored);
+      if (!stored.ok()) continue;
+      if (stored->has_value()) {
+        (void)s->Observe(**stored);
+      } else {
+        s->EndWatches(absl::NotFoundError(absl::StrFormat("session %s was deleted", s->id())));
+      }
     }
   }
 }
@@ -194,10 +222,17 @@ absl::StatusOr<RecoveryReport> SessionRegistry::Recover(int threads) {
 }
 
 absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1::SessionConfig& config,
-                                                                       size_t max_owned) {
-  std::string id;
+                                                                       size_t max_owned,
+                                                                       const std::string& request_id) {
+  const bool keyed = !request_id.empty();
+  std::string id = keyed ? KeyedSessionId(config.owner(), request_id) : "";
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    std::unique_lock<std::mutex> lock(mu_);
+    if (keyed) {
+      // The same request still being created (a retry that overtook its first attempt): its outcome.
+      keyed_created_.wait(lock, [&] { return creating_keyed_.count(id) == 0; });
+      if (auto it = sessions_.find(id); it != sessions_.end()) return SameRequest(it->second, config, request_id);
+    }
     // On a shared store, the sessions this server writes (it only shows the others).
     const size_t held = shared_ ? static_cast<size_t>(std::count_if(sessions_.begin(), sessions_.end(),
                                                                     [](const auto& e) { return Held(*e.second); }))
@@ -219,12 +254,17 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1:
     }
     // Ids sort by creation (for paging) and are not guessable.
     thread_local std::mt19937_64 rng(std::random_device{}());
-    id = absl::StrFormat("s%010d-%016x", ++counter_, rng());
+    if (!keyed) id = absl::StrFormat("s%010d-%016x", ++counter_, rng());
+    if (keyed) creating_keyed_.insert(id);
     ++creating_;
   }
   const auto release = [&] {
-    std::lock_guard<std::mutex> lock(mu_);
-    --creating_;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      --creating_;
+      creating_keyed_.erase(id);
+    }
+    keyed_created_.notify_all();
   };
   absl::StatusOr<std::unique_ptr<FlightSession>> session =
       FlightSession::Create(id, config, server_table_, queue_, max_session_samples_);
@@ -236,13 +276,22 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1:
       {.kind = StoreWrite::Kind::kCreateSession, .session_id = id, .bytes = config.SerializeAsString()});
   if (!stored.ok()) {
     release();
+    // Created by another server of a shared store, or before a restart that Recover missed.
+    if (keyed && absl::IsAlreadyExists(stored)) {
+      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> existing, Get(id));
+      return SameRequest(std::move(existing), config, request_id);
+    }
     return stored;
   }
   std::shared_ptr<FlightSession> shared(std::move(*session));
   if (shared_) shared->HoldLease(1);  // the store gave its creator the first lease
-  std::lock_guard<std::mutex> lock(mu_);
-  --creating_;
-  sessions_[id] = shared;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    --creating_;
+    creating_keyed_.erase(id);
+    sessions_[id] = shared;
+  }
+  keyed_created_.notify_all();
   return shared;
 }
 
@@ -272,6 +321,7 @@ absl::Status SessionRegistry::Delete(const std::string& id) {
     session->MarkDeleted(false);
     return s;
   }
+  session->EndWatches(absl::NotFoundError(absl::StrFormat("session %s was deleted", id)));
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(id);
   return absl::OkStatus();

@@ -8,6 +8,7 @@
 #include <memory>
 #include <condition_variable>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -40,7 +41,12 @@ class SessionRegistry {
   // RESOURCE_EXHAUSTED at the limit; INVALID_ARGUMENT for a bad configuration; the store's
   // error if the commit fails.
   // `max_owned` > 0: RESOURCE_EXHAUSTED when config.owner() already holds that many sessions.
-  absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config, size_t max_owned = 0);
+  // `request_id` (an idempotency key, may be empty): the session's id is derived from it and the
+  // owner, so that the same create again — retried, concurrent, after a restart or on another
+  // server of a shared store — answers the session the first one created; ALREADY_EXISTS if that
+  // one has another configuration.
+  absl::StatusOr<std::shared_ptr<FlightSession>> Create(const v1::SessionConfig& config, size_t max_owned = 0,
+                                                        const std::string& request_id = "");
   // To read: NOT_FOUND naming the id.
   absl::StatusOr<std::shared_ptr<FlightSession>> Get(const std::string& id);
   // To write (stream, finalise, delete): on a shared store, this server's copy under its lease,
@@ -76,6 +82,8 @@ class SessionRegistry {
   size_t max_session_samples_;
   std::map<std::string, std::shared_ptr<FlightSession>> sessions_;
   size_t creating_ = 0;  // created, not yet committed
+  std::set<std::string> creating_keyed_;  // ids from a request_id among them
+  std::condition_variable keyed_created_;
   uint64_t counter_ = 0;
 };
 

@@ -84,3 +84,10 @@ if(NOT STARREF_SANITIZE)
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/container)
   set_tests_properties(container PROPERTIES TIMEOUT 1800 COST 100000)
 endif()
+
+# The API's promises to third-party clients: acks and sequence gaps on every store engine, 4 MiB
+# responses, request bounds, health by name, idempotent creates, watches that end.
+add_test(NAME api_contract
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api_contract_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/api_contract)
+set_tests_properties(api_contract PROPERTIES TIMEOUT 900)

@@ -160,15 +160,21 @@ def without_ids(summary):
     return {k: v for k, v in summary.items() if k not in ("session_id", "flight_id")}
 
 
+def csv_rows(path):
+    """A sample CSV's rows as dicts ('#' comment lines skipped)."""
+    with open(path) as f:
+        return list(csv.DictReader(line for line in f if not line.startswith("#")))
+
+
+def ns(text):
+    """Exact decimal seconds → nanoseconds, as the C++ reader does."""
+    whole, _, frac = text.partition(".")
+    return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+
+
 def read_batches(ihdst_path, ins_path, per_batch=500):
     """The files as packed-column batches (what any client in any language would build)."""
-    def rows(path):
-        with open(path) as f:
-            return list(csv.DictReader(line for line in f if not line.startswith("#")))
-    ihdst, ins = rows(ihdst_path), rows(ins_path)
-    def ns(text):  # exact decimal seconds → nanoseconds, as the C++ reader does
-        whole, _, frac = text.partition(".")
-        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+    ihdst, ins = csv_rows(ihdst_path), csv_rows(ins_path)
     batches, seq = [], 0
     for start in range(0, max(len(ihdst), len(ins) // 4 + 1), per_batch):
         seq += 1

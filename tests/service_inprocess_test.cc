@@ -10,6 +10,7 @@
 #include "core/status_macros.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
+#include "proto/api_limits.h"
 #include "proto/translation.h"
 #include "server/memory_store.h"
 #include "server/service.h"
@@ -232,6 +233,97 @@ TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
   EXPECT_NE(third.status().message().find("limit of 250"), absl::string_view::npos);
   EXPECT_EQ(session->Attach("").highest_sequence, 2u);
   EXPECT_EQ(session->Describe().ins_samples() + session->Describe().ihdst_samples(), 200u);
+}
+
+TEST_F(InProcessService, ASequenceGapIsRefusedAndAnAckOfNMeansBatchesOneToN) {
+  MemorySessionStore store;
+  CommitQueue queue(&store);
+  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "gaps"}).ok());
+  auto session = *FlightSession::Create("gaps", TaiConfig(), nullptr, &queue);
+  const std::vector<v1::SampleBatch> batches = Batches(100);
+  const auto held = [&](size_t n) {
+    size_t samples = 0;
+    for (size_t i = 0; i < n; ++i) samples += batches[i].ihdst().time_ns_size() + batches[i].ins().time_ns_size();
+    return samples;
+  };
+  // The order of the report: 1, 2, 2, 1 are acknowledged 1, 2, 2, 2; then 5 (3 never sent) and
+  // 4 are refused, naming the sequence expected.
+  std::vector<uint64_t> acks;
+  for (size_t seq : {1, 2, 2, 1}) {
+    absl::StatusOr<BatchOutcome> o = SubmitAndWait(*session, batches[seq - 1]);
+    ASSERT_TRUE(o.ok()) << o.status();
+    acks.push_back(o->highest_sequence);
+    EXPECT_EQ(session->Describe().ihdst_samples() + session->Describe().ins_samples(), held(o->highest_sequence));
+  }
+  EXPECT_EQ(acks, (std::vector<uint64_t>{1, 2, 2, 2}));
+  for (size_t seq : {5, 4}) {
+    const absl::StatusOr<BatchOutcome> o = SubmitAndWait(*session, batches[seq - 1]);
+    EXPECT_EQ(o.status().code(), absl::StatusCode::kFailedPrecondition);
+    EXPECT_NE(o.status().message().find(absl::StrCat("batch.sequence = ", seq, ", expected 3")), absl::string_view::npos)
+        << o.status();
+  }
+  EXPECT_EQ(session->Attach("").highest_sequence, 2u);
+  EXPECT_EQ(session->Describe().ihdst_samples() + session->Describe().ins_samples(), held(2));
+  // Each stream numbers its own batches.
+  v1::SampleBatch other = batches[2];
+  other.set_sequence(1);
+  std::promise<absl::StatusOr<BatchOutcome>> done;
+  ASSERT_TRUE(session->Submit("ins", session->Attach("ins").generation, other, false,
+                              [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
+                  .ok());
+  EXPECT_EQ(done.get_future().get()->highest_sequence, 1u);
+  EXPECT_EQ(session->Attach("").highest_sequence, 2u);
+}
+
+TEST_F(InProcessService, ACreateWithARequestIdMakesOneSessionHoweverOftenItComes) {
+  v1::SessionConfig config = TaiConfig();
+  config.set_owner("alice");
+  std::vector<std::string> ids(6);
+  std::vector<std::thread> threads;
+  for (std::string& id : ids) {
+    threads.emplace_back([&] { id = (*registry_.Create(config, 0, "one-request"))->id(); });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const std::string& id : ids) EXPECT_EQ(id, ids[0]);
+  EXPECT_EQ(registry_.List("", 100)->size(), 1u);
+  // Another principal's request of the same id is another request.
+  v1::SessionConfig bob = config;
+  bob.set_owner("bob");
+  EXPECT_NE((*registry_.Create(bob, 0, "one-request"))->id(), ids[0]);
+  // The same id for another configuration is refused, naming the session it made.
+  v1::SessionConfig changed = config;
+  changed.set_flight_id("another");
+  const absl::StatusOr<std::shared_ptr<FlightSession>> refused = registry_.Create(changed, 0, "one-request");
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_NE(refused.status().message().find(ids[0]), absl::string_view::npos) << refused.status();
+  // At the registry's limit a retry still finds its session.
+  for (int i = 0; i < 8; ++i) ASSERT_TRUE(registry_.Create(config).ok());
+  EXPECT_EQ(registry_.Create(config).status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_EQ((*registry_.Create(config, 0, "one-request"))->id(), ids[0]);
+}
+
+TEST_F(InProcessService, TheReferencesOfABatchFitADefaultClient) {
+  MemorySessionStore store;
+  CommitQueue queue(&store);
+  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "refs"}).ok());
+  auto session = *FlightSession::Create("refs", TaiConfig(), nullptr, &queue);
+  // The whole 120 s flight (3,000 IHDST epochs) in one batch: one part, every epoch in it. The
+  // split into several parts is tested at 100,000 epochs by tests/api_contract_test.py.
+  v1::SampleBatch all;
+  all.set_sequence(1);
+  for (const v1::SampleBatch& b : Batches(100)) {
+    all.mutable_ihdst()->MergeFrom(b.ihdst());
+    all.mutable_ins()->MergeFrom(b.ins());
+  }
+  std::promise<absl::StatusOr<BatchOutcome>> done;
+  ASSERT_TRUE(session->Submit("", session->Attach("").generation, all, true,
+                              [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
+                  .ok());
+  const absl::StatusOr<BatchOutcome> outcome = done.get_future().get();
+  ASSERT_TRUE(outcome.ok()) << outcome.status();
+  ASSERT_EQ(outcome->references.size(), 1u);
+  EXPECT_EQ(outcome->references[0].time_ns_size(), static_cast<int>(session->Describe().epochs().paired()));
+  EXPECT_LT(outcome->references[0].ByteSizeLong(), kMaxResponseBytes);
 }
 
 TEST_F(InProcessService, EarthOrientationMissingWithinABatchNamesTheFirstSampleWithoutIt) {
