@@ -196,8 +196,8 @@ def big_ihdst_ins_batch(n):
     return b
 
 
-class ResponseSizes(unittest.TestCase):
-    """The largest request each RPC accepts is answered within a default client's 4 MiB."""
+class OneServer(unittest.TestCase):
+    """One server on the SQLite store for the tests of a class."""
 
     @classmethod
     def setUpClass(cls):
@@ -207,6 +207,10 @@ class ResponseSizes(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.server.stop()
+
+
+class ResponseSizes(OneServer):
+    """The largest request each RPC accepts is answered within a default client's 4 MiB."""
 
     def test_convert_reference_at_its_limit_and_past_it(self):
         n = 40_000
@@ -267,16 +271,7 @@ class ResponseSizes(unittest.TestCase):
         self.assertGreaterEqual(pages, 3)  # 1.3 MB a session: two to a page at most
 
 
-class StringBounds(unittest.TestCase):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server()
-        cls.stub = cls.server.stub
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.stop()
-
+class StringBounds(OneServer):
     def refused(self, call, *needles):
         with self.assertRaises(grpc.RpcError) as ctx:
             call()
@@ -409,16 +404,7 @@ def _until_error(it):
         return
 
 
-class WatchEnds(unittest.TestCase):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server()
-        cls.stub = cls.server.stub
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.stop()
-
+class WatchEnds(OneServer):
     def session_with_batches(self, n):
         sid = self.stub.CreateSession(pb.CreateSessionRequest(), timeout=10).session.session_id
         s = Stream(self.stub, sid)

@@ -230,9 +230,10 @@ class ScaleOut(unittest.TestCase):
             self.assertEqual(self.holder()[0], "b")
         finally:
             a.proc.send_signal(signal.SIGCONT)
-        # Replica a still thinks it writes the session: batch 41, sent on its old stream, is refused
-        # by the store (a's epoch is old), and the stream ends so that its client reconnects.
-        to_a.put(batches[40])
+        # Replica a still thinks it writes the session: batch 21, the next on its old stream as far
+        # as a knows, is refused by the store (a's epoch is old; b has stored 21 since), and the
+        # stream ends so that its client reconnects.
+        to_a.put(batches[20])
         end = acks_a.get(timeout=20)
         self.assertIsInstance(end, grpc.RpcError)
         self.assertEqual(end.code(), grpc.StatusCode.UNAVAILABLE)
@@ -258,15 +259,17 @@ class ScaleOut(unittest.TestCase):
         sid = self.replicas["a"].stub.CreateSession(
             pb.CreateSessionRequest(config=pb.SessionConfig(flight_id="watched")), timeout=10).session.session_id
         watch = b.stub.WatchSession(pb.WatchSessionRequest(session_id=sid), timeout=60)
-        seen = []
+        seen, ended = [], []
 
         def read():
             try:
                 for e in watch:
-                    seen.append((time.monotonic(), e.highest_sequence))
-            except grpc.RpcError:
-                pass
-        threading.Thread(target=read, daemon=True).start()
+                    seen.append((time.monotonic(), e.highest_sequence, e.final))
+                ended.append(grpc.StatusCode.OK)
+            except grpc.RpcError as e:
+                ended.append(e.code())
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
 
         def requests():
             yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=sid))
@@ -278,12 +281,15 @@ class ScaleOut(unittest.TestCase):
         while not seen or seen[-1][1] < 60:
             self.assertLess(time.monotonic() - done, 5, seen)
             time.sleep(0.05)
-        watch.cancel()
         self.assertGreaterEqual(len(seen), 2)  # updates while the stream ran, not only at the end
         self.assertLess(seen[0][0], done)
-        # The same summary from either replica.
+        # The same summary from either replica; the watch ends there by itself, with the final
+        # estimate and OK.
         summary = a.stub.FinalizeSession(pb.FinalizeSessionRequest(session_id=sid), timeout=60).summary
         self.assertEqual(b.stub.GetSummary(pb.GetSummaryRequest(session_id=sid), timeout=10).summary, summary)
+        reader.join(timeout=10)
+        self.assertEqual(ended, [grpc.StatusCode.OK], seen[-3:])
+        self.assertTrue(seen[-1][2], seen[-3:])
 
 
 if __name__ == "__main__":

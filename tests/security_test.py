@@ -509,19 +509,18 @@ class Deadlines(unittest.TestCase):
         self.assertEqual(e.exception.code(), grpc.StatusCode.CANCELLED)
 
     def test_a_long_conversion_ends_at_the_servers_default_deadline(self):
-        """100,000 conversions (about 0.5 s here) against --default-deadline-s 0.05."""
-        server = Server("--default-deadline-s", "0.05")
+        """40,000 conversions, the most a request may carry (about 0.2 s here), against
+        --default-deadline-s 0.02."""
+        server = Server("--default-deadline-s", "0.02")
         try:
-            n = 100000
+            n = 40000
             req = pb.ConvertReferenceRequest(time_scale=pb.TIME_SCALE_TAI, frame_model=pb.FRAME_MODEL_IAU2006,
                                              time_ns=[1_700_000_000 * 10**9 + i * 40_000_000 for i in range(n)],
                                              lat_deg=[45.0] * n, lon_deg=[7.0] * n, alt_m=[1000.0] * n)
-            channel = grpc.insecure_channel(server.address, options=[("grpc.max_receive_message_length", 1 << 28)])
             with self.assertRaises(grpc.RpcError) as e:
-                pb_grpc.StarrefServiceStub(channel).ConvertReference(req, timeout=60)
-            channel.close()
+                server.stub.ConvertReference(req, timeout=60)
             self.assertEqual(e.exception.code(), grpc.StatusCode.DEADLINE_EXCEEDED)
-            self.assertRegex(e.exception.details(), r"--default-deadline-s\) at sample\[\d+\] of 100000")
+            self.assertRegex(e.exception.details(), r"--default-deadline-s\) at sample\[\d+\] of 40000")
         finally:
             server.stop()
 

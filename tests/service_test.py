@@ -256,10 +256,11 @@ class FromPython(unittest.TestCase):
         call = self.stub.StreamSamples(some(), timeout=10)
         next(call)
         call.cancel()
-        # Never reads its responses: sends as fast as flow control lets it, then goes away.
+        # Never reads its responses: sends everything again from the start (what the server holds
+        # is acknowledged, not applied twice) as fast as flow control lets it, then goes away.
         def many():
             yield pb.StreamSamplesRequest(open=pb.StreamOpen(session_id=s.session_id, send_references=True))
-            for b in batches[10:]:
+            for b in batches:
                 yield pb.StreamSamplesRequest(batch=b)
         call2 = self.stub.StreamSamples(many(), timeout=10)
         time.sleep(1.0)
