@@ -28,6 +28,15 @@ ABSL_FLAG(bool, estimate_time_offset, false, "estimate the INS-IHDST clock offse
 ABSL_FLAG(double, time_offset_s, 0, "INS clock offset tau: the INS sample stamped t is the instant t+tau");
 ABSL_FLAG(double, max_gap_s, 0.05, "largest gap to an INS sample on either side of an IHDST epoch, s");
 ABSL_FLAG(double, outlier_sigma, 5, "Mahalanobis gate for IHDST outliers (0 = no rejection)");
+ABSL_FLAG(double, time_offset_search_s, 1,
+          "search the INS clock offset coarsely over +-S s (rate magnitudes) before refining it; without "
+          "--estimate-time-offset an offset found is named when the data fit badly (0: no search)");
+// The verdict's thresholds (see README, "The verdict").
+ABSL_FLAG(double, max_chi2_per_dof, 4, "verdict: largest chi2 per degree of freedom of the fit");
+ABSL_FLAG(double, max_outlier_fraction, 0.05, "verdict: largest fraction of paired epochs past the outlier gate");
+ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y|, deg");
+ABSL_FLAG(double, max_eop_days_outside, 30, "verdict: how far the flight may reach outside the EOP table, days");
+ABSL_FLAG(double, max_time_offset_sigma_s, 0.001, "verdict: largest sigma of an estimated time offset, s");
 
 namespace starref {
 namespace {
@@ -94,6 +103,13 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   o.time_offset_s = absl::GetFlag(FLAGS_time_offset_s);
   o.max_gap_s = absl::GetFlag(FLAGS_max_gap_s);
   o.outlier_sigma = absl::GetFlag(FLAGS_outlier_sigma);
+  o.time_offset_search_s = absl::GetFlag(FLAGS_time_offset_search_s);
+  o.thresholds = {.max_chi2_per_dof = absl::GetFlag(FLAGS_max_chi2_per_dof),
+                  .max_outlier_fraction = absl::GetFlag(FLAGS_max_outlier_fraction),
+                  .max_misalignment_deg = absl::GetFlag(FLAGS_max_misalignment_deg),
+                  .max_eop_days_outside = absl::GetFlag(FLAGS_max_eop_days_outside),
+                  .max_time_offset_sigma_s = absl::GetFlag(FLAGS_max_time_offset_sigma_s)};
+  ASSIGN_OR_RETURN(o.time_scale, TimeScaleFromFlags());
   RETURN_IF_ERROR(ValidateAssessmentOptions(o));
   return o;
 }
@@ -127,6 +143,13 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   e->set_time_offset_s(checked.time_offset_s);
   e->set_max_gap_s(checked.max_gap_s);
   e->set_outlier_sigma(checked.outlier_sigma == 0 ? -1 : checked.outlier_sigma);  // proto: 0 = default
+  e->set_time_offset_search_s(checked.time_offset_search_s == 0 ? -1 : checked.time_offset_search_s);
+  v1::VerdictThresholds* t = c.mutable_verdict_thresholds();
+  t->set_max_chi2_per_dof(checked.thresholds.max_chi2_per_dof);
+  t->set_max_outlier_fraction(checked.thresholds.max_outlier_fraction);
+  t->set_max_misalignment_deg(checked.thresholds.max_misalignment_deg);
+  t->set_max_eop_days_outside(checked.thresholds.max_eop_days_outside);
+  t->set_max_time_offset_sigma_s(checked.thresholds.max_time_offset_sigma_s);
   return c;
 }
 

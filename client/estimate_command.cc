@@ -67,16 +67,15 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, TimeSca
       AssessFlight(
           options, provider,
           [&](FlightAssessment& pass) {
+            reader_warnings = Warnings();  // each pass reads the files again
             return FeedFiles(files, scale, pass.pairing_offset_s(), pass, &reader_warnings);
           },
           [&](const EpochError& e) {
             if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';
           }));
   if (errors.is_open() && !errors) return absl::DataLossError(absl::StrFormat("%s: write failed", files.errors_out));
-  Warnings merged;
-  for (const std::string& w : reader_warnings.list()) merged.Add(w);
-  for (const std::string& w : result.warnings) merged.Add(w);
-  result.warnings = merged.list();
+  reader_warnings.Merge(result.warnings);
+  result.warnings = std::move(reader_warnings);
   return result;
 }
 

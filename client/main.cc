@@ -71,6 +71,9 @@ ABSL_FLAG(bool, ins_quaternion, false, "simulate: write the INS attitude as qw..
 namespace starref {
 namespace {
 
+// The exit status of a command whose assessment is not VERDICT_OK (failures are 1, usage 2).
+constexpr int kExitNotTrusted = 3;
+
 constexpr char kUsage[] =
     "starref COMMAND [flags]\n\n"
     "Commands:\n"
@@ -134,7 +137,7 @@ absl::Status Convert(Warnings* warnings) {
   return RunConvert(options, in, in_path, *out, warnings);
 }
 
-absl::Status Estimate() {
+absl::StatusOr<v1::AssessmentSummary> Estimate() {
   EstimateFiles files{absl::GetFlag(FLAGS_ihdst), absl::GetFlag(FLAGS_ins), absl::GetFlag(FLAGS_errors_out)};
   if (files.ihdst.empty()) return absl::InvalidArgumentError("--ihdst is required");
   if (files.ins.empty()) return absl::InvalidArgumentError("--ins is required");
@@ -142,8 +145,9 @@ absl::Status Estimate() {
   ASSIGN_OR_RETURN(const AssessmentOptions options, AssessmentOptionsFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, scale, options, eop));
-  std::printf("%s\n", SummaryJson(SummaryToProto(result)).c_str());
-  return absl::OkStatus();
+  const v1::AssessmentSummary summary = SummaryToProto(result);
+  std::printf("%s\n", SummaryJson(summary).c_str());
+  return summary;
 }
 
 absl::Status Simulate() {
@@ -217,7 +221,7 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
   return options;
 }
 
-absl::Status SubmitOrStreamCommand(bool stream) {
+absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
   RemoteFlight f;
   ASSIGN_OR_RETURN(f.server, ServerFlag());
   f.ihdst = absl::GetFlag(FLAGS_ihdst);
@@ -252,14 +256,16 @@ int Main(int argc, char** argv) {
   const std::string command = positional[1];
   Warnings warnings;
   absl::Status status;
+  // Commands that print an assessment: its verdict sets the exit status.
+  std::optional<absl::StatusOr<v1::AssessmentSummary>> assessed;
   if (command == "convert") {
     status = Convert(&warnings);
   } else if (command == "estimate") {
-    status = Estimate();
+    assessed = Estimate();
   } else if (command == "simulate") {
     status = Simulate();
   } else if (command == "submit" || command == "stream") {
-    status = SubmitOrStreamCommand(command == "stream");
+    assessed = SubmitOrStreamCommand(command == "stream");
   } else if (command == "sessions") {
     const absl::StatusOr<std::string> server = ServerFlag();
     const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
@@ -277,19 +283,28 @@ int Main(int argc, char** argv) {
   } else if (command == "summary" || command == "errors") {
     const absl::StatusOr<std::string> server = ServerFlag();
     const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
-    status = !server.ok()       ? server.status()
-             : !connection.ok() ? connection.status()
-             : command == "summary"
-                 ? SummaryCommand(*server, *connection, absl::GetFlag(FLAGS_session))
-                 : ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
+    status = !server.ok() ? server.status() : connection.status();
+    if (status.ok() && command == "summary") {
+      assessed = SummaryCommand(*server, *connection, absl::GetFlag(FLAGS_session));
+    } else if (status.ok()) {
+      status = ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
+    }
   } else {
     std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), kUsage);
     return 2;
   }
+  if (assessed) status = assessed->status();
   for (const std::string& w : warnings.list()) std::fprintf(stderr, "warning: %s\n", w.c_str());
   if (!status.ok()) {
     std::fprintf(stderr, "starref %s: %s\n", command.c_str(), std::string(status.message()).c_str());
     return 1;
+  }
+  if (assessed && (*assessed)->verdict() != v1::VERDICT_OK) {
+    const v1::AssessmentSummary& s = **assessed;
+    std::fprintf(stderr, "starref %s: %s; the numbers above are not to be trusted as they stand:\n", command.c_str(),
+                 v1::Verdict_Name(s.verdict()).c_str());
+    for (const std::string& r : s.verdict_reasons()) std::fprintf(stderr, "  - %s\n", r.c_str());
+    return kExitNotTrusted;
   }
   return 0;
 }

@@ -39,7 +39,7 @@ std::string SessionLine(const v1::Session& s) {
 
 }  // namespace
 
-absl::Status SubmitOrStream(const RemoteFlight& f) {
+absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
   v1::SessionConfig config = f.config;
   if (f.eop.table) {
     // The rows covering the flight travel with the session, so it carries its own data.
@@ -91,7 +91,7 @@ absl::Status SubmitOrStream(const RemoteFlight& f) {
   absl::StatusOr<v1::AssessmentSummary> summary = client.FinalizeSession(id);
   RETURN_IF_ERROR(Remote(absl::StrCat("FinalizeSession ", id), summary.status()));
   std::printf("%s\n", SummaryJson(*summary).c_str());
-  return absl::OkStatus();
+  return summary;
 }
 
 RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
@@ -173,13 +173,14 @@ absl::Status SessionsCommand(const std::string& server, const ClientOptions& con
   return absl::InvalidArgumentError(absl::StrFormat("sessions \"%s\"; must be list, get ID or delete ID", action));
 }
 
-absl::Status SummaryCommand(const std::string& server, const ClientOptions& connection, const std::string& id) {
+absl::StatusOr<v1::AssessmentSummary> SummaryCommand(const std::string& server, const ClientOptions& connection,
+                                                     const std::string& id) {
   if (id.empty()) return absl::InvalidArgumentError("--session is required");
   StarrefClient client(server, connection);
   absl::StatusOr<v1::AssessmentSummary> summary = client.GetSummary(id);
   RETURN_IF_ERROR(Remote("GetSummary", summary.status()));
   std::printf("%s\n", SummaryJson(*summary).c_str());
-  return absl::OkStatus();
+  return summary;
 }
 
 absl::Status ErrorsCommand(const std::string& server, const ClientOptions& connection, const std::string& id,

@@ -34,7 +34,8 @@ struct RemoteFlight {
 // Creates a session (or resumes `session_id`), streams both files into it, finalises it, prints
 // the summary JSON. With a retry window, outages of the server or the link are ridden through:
 // each retry is told on stderr.
-absl::Status SubmitOrStream(const RemoteFlight& flight);
+// Returns the summary (its verdict sets the exit status).
+absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& flight);
 
 // convert --server: a converter for RunConvert that sends rows to the server's ConvertReference,
 // with the Earth orientation of `eop` (the table's rows covering each chunk travel with it).
@@ -46,7 +47,8 @@ absl::Status SessionsCommand(const std::string& server, const ClientOptions& con
 // Prints the server's grpc.health.v1 status; an error unless it is SERVING (container and
 // orchestrator probes run it).
 absl::Status HealthCommand(const std::string& server, const ClientOptions& connection, const std::string& service);
-absl::Status SummaryCommand(const std::string& server, const ClientOptions& connection, const std::string& id);
+absl::StatusOr<v1::AssessmentSummary> SummaryCommand(const std::string& server, const ClientOptions& connection,
+                                                     const std::string& id);
 absl::Status ErrorsCommand(const std::string& server, const ClientOptions& connection, const std::string& id,
                            const std::string& out_path);
 

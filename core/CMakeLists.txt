@@ -3,6 +3,7 @@ add_library(starref_core
   aberration.cc
   align.cc
   assessment.cc
+  clock_offset_search.cc
   estimation.cc
   flight_assessment.cc
   noise_model.cc
@@ -12,6 +13,7 @@ add_library(starref_core
   rotation.cc
   sim.cc
   time.cc
+  verdict.cc
   warnings.cc
 )
 target_include_directories(starref_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -142,6 +142,7 @@ void EpochAligner::Process() {
     } else {
       const double f = static_cast<double>(u - a.t.ns) / static_cast<double>(b.t.ns - a.t.ns);
       p.q_ng = Slerp(a.q_ng, b.q_ng, f);
+      p.ins_fraction = f;
       p.position = InterpolatePosition(a.position, b.position, f);
     }
     // The samples nearest to u ∓ rate window, within what is buffered.

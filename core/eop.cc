@@ -171,12 +171,15 @@ absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy
   const Node& first = nodes_.front();
   const Node& last = nodes_.back();
   if (t.ns < first.tai_ns || t.ns > last.tai_ns) {
-    const std::string message = absl::StrFormat(
-        "%s is outside the Earth orientation table %s (MJD %d to %d)", FormatIsoUtc(t), source_,
-        rows_.front().mjd, rows_.back().mjd);
-    if (policy == EopOutsidePolicy::kError) return absl::OutOfRangeError(message);
+    if (policy == EopOutsidePolicy::kError) {
+      return absl::OutOfRangeError(absl::StrFormat("%s is outside the Earth orientation table %s (MJD %d to %d)",
+                                                   FormatIsoUtc(t), source_, rows_.front().mjd, rows_.back().mjd));
+    }
     if (warnings != nullptr) {
-      warnings->Add(message + "; the values of its nearest row are used");
+      warnings->Add(absl::StrFormat("outside the Earth orientation table %s (MJD %d to %d): the values of its "
+                                    "nearest row are used",
+                                    source_, rows_.front().mjd, rows_.back().mjd),
+                    t);
     }
     return node_value(t.ns < first.tai_ns ? first : last);
   }
@@ -187,8 +190,7 @@ absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy
   const Node& a = *(upper - 1);
   const double f = static_cast<double>(t.ns - a.tai_ns) / static_cast<double>(b.tai_ns - a.tai_ns);
   if ((a.predicted || b.predicted) && warnings != nullptr) {
-    warnings->Add(absl::StrFormat("Earth orientation for %s comes from predicted rows of %s",
-                                  FormatIsoUtc(t), source_));
+    warnings->Add(absl::StrFormat("Earth orientation comes from predicted rows of %s", source_), t);
   }
   return EarthOrientation{a.ut1_minus_tai_s + f * (b.ut1_minus_tai_s - a.ut1_minus_tai_s),
                           a.xp_rad + f * (b.xp_rad - a.xp_rad),

@@ -106,6 +106,9 @@ class EarthOrientationProvider {
   absl::StatusOr<EarthOrientation> At(TaiTime t, const EopConstants& per_sample,
                                       Warnings* warnings) const;
 
+  const EopTable* table() const { return table_; }  // may be null
+  const EopConstants& constants() const { return constants_; }
+
  private:
   const EopTable* table_;
   EopConstants constants_;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "Eigen/Eigenvalues"
 #include "Eigen/SVD"
@@ -61,6 +62,8 @@ struct NormalEquations {
   Eigen::MatrixXd h;
   Eigen::VectorXd g;
   double cost = 0;
+  int64_t gated = 0;
+  double fit_cost = 0;
 };
 
 // The sums of Accumulate, in fixed-size blocks.
@@ -69,6 +72,10 @@ struct NormalSums {
   Eigen::Vector3d hxt = Eigen::Vector3d::Zero(), hyt = Eigen::Vector3d::Zero();
   Eigen::Vector3d gx = Eigen::Vector3d::Zero(), gy = Eigen::Vector3d::Zero();
   double htt = 0, gt = 0, cost = 0;
+  int64_t gated = 0;  // epochs whose eᵀ W e exceeds gate2 (with residuals)
+  double gate2 = std::numeric_limits<double>::infinity();
+  bool fit = false;    // also the fit statistic (with residuals)
+  double fit_cost = 0;
 };
 
 // One epoch's terms into the sums; s_in_g is the IHDST covariance in g at q_x.
@@ -88,7 +95,14 @@ void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, con
     const Eigen::Vector3d we = w * t.e;
     n.gx -= we;
     n.gy += t.r_yb * we;
-    n.cost += t.e.dot(we);
+    const double d2 = t.e.dot(we);
+    n.cost += d2;
+    n.gated += d2 > n.gate2;
+    if (n.fit) {
+      n.fit_cost += ep.ins_averaging == 1 || unit_weights
+                        ? d2
+                        : t.e.dot((s_in_g + ep.ins_averaging * InsCovariance(ep)).inverse() * t.e);
+    }
     if (with_tau) n.gt -= ep.rate_g.cast<double>().dot(we);
   }
   if (with_tau) {
@@ -120,17 +134,22 @@ template <typename Epochs>
 NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip,
                            const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
                            const NoiseModel& noise, bool with_tau, bool unit_weights,
-                           bool residuals) {
+                           bool residuals, double gate2 = std::numeric_limits<double>::infinity(),
+                           bool fit = false) {
   const int n = with_tau ? 7 : 6;
   NormalEquations ne{Eigen::MatrixXd::Zero(n, n), Eigen::VectorXd::Zero(n), 0};
   const Eigen::Matrix3d s_in_g = IhdstCovarianceInG(q_x, noise);
   NormalSums sums;
+  sums.gate2 = gate2;
+  sums.fit = fit;
   for (size_t i = 0; i < epochs.size(); ++i) {
     if (skip != nullptr && (*skip)[i]) continue;
     AddEpochTerms(epochs[i], q_x, q_y, dtau, s_in_g, with_tau, unit_weights, residuals, &sums);
   }
   AddSums(sums, &ne.h, &ne.g);
   ne.cost = sums.cost;
+  ne.gated = sums.gated;
+  ne.fit_cost = sums.fit_cost;
   if (with_tau) {
     ne.h.block<3, 1>(0, 6) = sums.hxt;
     ne.h.block<1, 3>(6, 0) = sums.hxt.transpose();
@@ -208,12 +227,13 @@ absl::string_view ObservabilityName(Observability o) {
 
 EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
                                     const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
-                                    const NoiseModel& noise) {
+                                    const NoiseModel& noise, double ins_fraction) {
   const EulerZyx e = EulerFromQuaternion(q_b);
   const Eigen::Matrix3d c = noise.InsCovariance(e.roll, e.pitch);
   const auto f = [](double v) { return static_cast<float>(v); };
   return {q_a, q_b, t_ns, rate_g.cast<float>(),
-          {f(c(0, 0)), f(c(1, 1)), f(c(2, 2)), f(c(0, 1)), f(c(0, 2)), f(c(1, 2))}};
+          {f(c(0, 0)), f(c(1, 1)), f(c(2, 2)), f(c(0, 1)), f(c(0, 2)), f(c(1, 2))},
+          f((1 - ins_fraction) * (1 - ins_fraction) + ins_fraction * ins_fraction)};
 }
 
 Eigen::Matrix4d LeftMultiplication(const Eigen::Quaterniond& p) {
@@ -377,21 +397,32 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
   outlier_.resize(epochs_.size(), false);
   if (refined_) {
     NormalSums sums;
+    sums.gate2 = Gate2();
+    sums.fit = true;
     const bool mle = options_.method == EstimationMethod::kMle;
     for (const EstimationEpoch& e : batch) {
       AddEpochTerms(e, linear_x_, linear_y_, 0, linear_s_in_g_, false, false, mle, &sums);
     }
     AddSums(sums, &running_h_, &running_g_);
+    running_fit_ += sums.fit_cost;
+    running_gated_ += sums.gated;
   }
   if (options_.refine_running && epochs_.size() >= next_refinement_at_) Refine();
+}
+
+double DecouplingEstimator::Gate2() const {
+  return options_.outlier_sigma > 0 ? options_.outlier_sigma * options_.outlier_sigma
+                                    : std::numeric_limits<double>::infinity();
 }
 
 void DecouplingEstimator::Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
   MoveLinearPoint(q_x, q_y);
   const bool mle = options_.method == EstimationMethod::kMle;
-  NormalEquations ne = Accumulate(epochs_, nullptr, q_x, q_y, 0, options_.noise, false, false, mle);
+  NormalEquations ne = Accumulate(epochs_, nullptr, q_x, q_y, 0, options_.noise, false, false, mle, Gate2(), mle);
   running_h_ = std::move(ne.h);
   running_g_ = std::move(ne.g);
+  running_fit_ = ne.fit_cost;
+  running_gated_ = ne.gated;
 }
 
 void DecouplingEstimator::MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
@@ -461,6 +492,11 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   est.time_offset_s = options_.pairing_time_offset_s;
   const double n_now = static_cast<double>(epochs_.size());
   est.epochs_used = static_cast<int64_t>(epochs_.size());
+  if (refined_ && options_.method == EstimationMethod::kMle) {
+    est.chi2 = running_fit_;
+    est.dof = 3 * est.epochs_used - 6;
+    est.past_gate = running_gated_;
+  }
   if (refined_) {
     // Information grows with the number of epochs: scale the last refinement's covariance.
     const double scale = static_cast<double>(refined_->epochs_used) / n_now;
@@ -517,7 +553,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
     } else if (round > 0) {
       cls(&est.q_x, &est.q_y);
     }
-    if (options_.outlier_sigma <= 0) break;
+    if (options_.outlier_sigma <= 0 || est.gate_rejected_all) break;
     // Gate every epoch (flagged ones too, so a wrongly flagged epoch can come back).
     const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
     const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
@@ -533,10 +569,11 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
       flagged += flag;
     }
     if (flagged == static_cast<int64_t>(epochs_.size())) {
-      return absl::FailedPreconditionError(absl::StrFormat(
-          "every one of the %d epochs fails the %g-sigma outlier gate: the noise model "
-          "(--ihdst-noise-arcsec, --ins-noise-deg) is far too small for these data",
-          epochs_.size(), options_.outlier_sigma));
+      // Nothing would be left: the gate is dropped and every epoch used, and the estimate says so
+      // (its fit then shows how far the data are from the model).
+      std::fill(outlier_.begin(), outlier_.end(), false);
+      est.gate_rejected_all = true;
+      continue;
     }
     if (!changed) break;
     if (options_.method == EstimationMethod::kCls) cls(&est.q_x, &est.q_y);
@@ -547,7 +584,11 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   est.time_offset_s = options_.pairing_time_offset_s + dtau;
   est.time_offset_estimated = with_tau;
   const NormalEquations ne =
-      Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, false);
+      Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true,
+                 std::numeric_limits<double>::infinity(), /*fit=*/true);
+  est.chi2 = ne.fit_cost;
+  est.dof = 3 * est.epochs_used - (with_tau ? 7 : 6);
+  est.past_gate = est.outliers;
   Eigen::MatrixXd covariance = FlooredInverse(ne.h);
   if (options_.method == EstimationMethod::kCls) {
     // Unweighted least squares is not efficient: its covariance is the sandwich

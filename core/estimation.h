@@ -71,6 +71,11 @@ struct EstimationEpoch {
   Eigen::Vector3f rate_g;    // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
   // INS noise covariance in g (xx, yy, zz, xy, xz, yz), rad²: NoiseModel::InsCovariance.
   std::array<float, 6> ins_cov;
+  // (1 − f)² + f²: the share of one sample's INS noise variance left in an attitude interpolated at
+  // fraction f between two samples, if that noise is white. Only the fit statistic (χ²) uses it:
+  // the weights keep the whole variance, which real INS noise, correlated over the 10 ms between
+  // samples, keeps too — so σ is never optimistic, and conservative for white noise.
+  float ins_averaging = 1;
 };
 static_assert(sizeof(EstimationEpoch) <= 112, "an epoch must stay small: 10 h at 25 Hz is 900,000 of them");
 
@@ -90,9 +95,10 @@ class EpochLog {
 };
 
 // Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
+// `ins_fraction`: where between two INS samples q_b was interpolated.
 EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
                                     const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
-                                    const NoiseModel& noise);
+                                    const NoiseModel& noise, double ins_fraction = 0);
 
 struct EstimatorOptions {
   EstimationMethod method = EstimationMethod::kMle;
@@ -123,6 +129,19 @@ struct Estimate {
   int64_t epochs_used = 0;
   int64_t outliers = 0;
   int iterations = 0;
+  // The fit: χ² = Σ eᵀ (Σ_s + a·Σ_ins)⁻¹ e of the epochs used, under the declared noise model (a:
+  // EstimationEpoch::ins_averaging), with dof = 3·epochs − 6 (− 1 with τ). χ²/dof near 1: the
+  // noise model holds; far above: σ is too optimistic. Running estimates: each epoch's term at the
+  // estimate of the last full pass, or of its arrival after it (MLE only).
+  double chi2 = 0;
+  int64_t dof = -1;  // −1: not computed (a running CLS estimate, or one before the first refinement)
+  // Every epoch failed the outlier gate, so none was rejected: the data do not fit the model and
+  // its settings at all (a clock offset, the noise model, the time scale).
+  bool gate_rejected_all = false;
+  // Epochs past the outlier gate: the outliers of Solve(); for running estimates (which reject
+  // none) those past it when they arrived.
+  int64_t past_gate = 0;
+  double ChiSquarePerDof() const { return dof > 0 ? chi2 / static_cast<double>(dof) : 0; }
 };
 
 // The running sufficient statistic of the CLS, Σ s_i q_A,i q_B,iᵀ, with its signs from continuity
@@ -175,12 +194,17 @@ class DecouplingEstimator {
   // linear_y_: from the first refinement on, each epoch is added as it arrives.
   void Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
   void MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+  double Gate2() const;  // the outlier gate on eᵀ W e (infinite without rejection)
   std::optional<Estimate> refined_;
   size_t next_refinement_at_ = 50;
   Eigen::MatrixXd running_h_;
   Eigen::VectorXd running_g_;
   Eigen::Quaterniond linear_x_ = Eigen::Quaterniond::Identity(), linear_y_ = Eigen::Quaterniond::Identity();
   Eigen::Matrix3d linear_s_in_g_ = Eigen::Matrix3d::Zero();  // the IHDST covariance in g at linear_x_
+  // The fit statistic of the stored epochs, each at the point it was linearised at (MLE), and how
+  // many were past the outlier gate there.
+  double running_fit_ = 0;
+  int64_t running_gated_ = 0;
 };
 
 // --- The building blocks, exposed for tests and benchmarks. ---

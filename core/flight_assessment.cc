@@ -25,6 +25,11 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   if (o.estimate_time_offset && o.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
   }
+  if (!std::isfinite(o.time_offset_search_s) || o.time_offset_search_s < 0 || o.time_offset_search_s > 10) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "time_offset_search_s = %g; must be within [0, 10] s (0: no search)", o.time_offset_search_s));
+  }
+  RETURN_IF_ERROR(ValidateVerdictThresholds(o.thresholds));
   if (o.aberration.vehicle) {
     return absl::InvalidArgumentError(
         "aberration term vehicle is not available when assessing (no velocity in the INS data)");
@@ -34,8 +39,9 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
 
 FlightAssessment::FlightAssessment(const AssessmentOptions& options,
                                    const EarthOrientationProvider& eop, double pairing_offset_s,
-                                   Warnings* warnings)
-    : aligner_({.time_offset_s = pairing_offset_s, .max_gap_s = options.max_gap_s}),
+                                   Warnings* warnings, bool track_rates)
+    : options_(options),
+      aligner_({.time_offset_s = pairing_offset_s, .max_gap_s = options.max_gap_s}),
       converter_(options.frame_model, options.aberration),
       eop_(eop),
       estimator_({.method = options.method,
@@ -46,7 +52,9 @@ FlightAssessment::FlightAssessment(const AssessmentOptions& options,
                   .outlier_sigma = options.outlier_sigma}),
       pairing_offset_s_(pairing_offset_s),
       noise_(options.noise),
-      warnings_(warnings) {}
+      warnings_(warnings) {
+  if (track_rates) rate_track_.emplace();
+}
 
 absl::Status FlightAssessment::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
 
@@ -55,6 +63,11 @@ absl::Status FlightAssessment::AddIns(const InsSample& sample) { return AddIns(s
 absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> samples) {
   RETURN_IF_ERROR(aligner_.AddIhdst(samples));
   if (samples.empty()) return absl::OkStatus();
+  if (rate_track_) {
+    for (const IhdstSample& s : samples) {
+      if (s.valid) rate_track_->AddIhdst(s.t, s.q_is);
+    }
+  }
   if (!ihdst_first_) ihdst_first_ = samples.front().t;
   ihdst_last_ = samples.back().t;
   return Drain();
@@ -63,6 +76,9 @@ absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> samples) {
 absl::Status FlightAssessment::AddIns(std::span<const InsSample> samples) {
   RETURN_IF_ERROR(aligner_.AddIns(samples));
   if (samples.empty()) return absl::OkStatus();
+  if (rate_track_) {
+    for (const InsSample& s : samples) rate_track_->AddIns(s.t, s.q_ng);
+  }
   if (!ins_first_) ins_first_ = samples.front().t;
   ins_last_ = samples.back().t;
   return Drain();
@@ -76,7 +92,7 @@ absl::Status FlightAssessment::Drain() {
     ASSIGN_OR_RETURN(const EarthOrientation eo, eop_.At(p.t, warnings_));
     const Eigen::Quaterniond q_ns =
         converter_.Qns(p.t, p.position, eo, p.q_is, Eigen::Vector3d::Zero(), nullptr, warnings_);
-    batch_.push_back(MakeEstimationEpoch(p.t.ns, q_ns, p.q_ng, p.rate_g, noise_));
+    batch_.push_back(MakeEstimationEpoch(p.t.ns, q_ns, p.q_ng, p.rate_g, noise_, p.ins_fraction));
   }
   estimator_.AddEpochs(batch_);
   return absl::OkStatus();
@@ -98,21 +114,54 @@ absl::Status FlightAssessment::Finish() {
   return absl::OkStatus();
 }
 
+VerdictReport FlightAssessment::Judge(const Estimate& estimate,
+                                      const std::optional<ClockOffsetFound>& clock_search) const {
+  const EpochLog& epochs = estimator_.epochs();
+  VerdictInputs in{.estimate = &estimate,
+                   .paired = static_cast<int64_t>(epochs.size()),
+                   .estimate_time_offset = options_.estimate_time_offset,
+                   .time_offset_search_s = options_.time_offset_search_s,
+                   .pairing_time_offset_s = pairing_offset_s_,
+                   .outlier_sigma = options_.outlier_sigma,
+                   .clock_search = clock_search,
+                   .time_scale = options_.time_scale,
+                   .eop = &eop_};
+  if (!epochs.empty()) {
+    in.first_epoch = TaiTime{epochs[0].t_ns};
+    in.last_epoch = TaiTime{epochs[epochs.size() - 1].t_ns};
+  }
+  return JudgeAssessment(in, options_.thresholds);
+}
+
 absl::StatusOr<AssessmentResult> AssessFlight(
     const AssessmentOptions& options, const EarthOrientationProvider& eop, const FlightFeed& feed,
     const std::function<void(const EpochError&)>& on_epoch) {
   RETURN_IF_ERROR(ValidateAssessmentOptions(options));
-  Warnings warnings;
+  Warnings warnings;  // the last pass's: every pass meets the same samples
   double pairing_offset = options.time_offset_s;
   std::optional<FlightAssessment> pass;
   Estimate estimate;
   AssessmentOptions one_shot = options;
   one_shot.refine_running = false;  // one Solve() at the end
-  for (int attempt = 0; attempt < 3; ++attempt) {
-    pass.emplace(one_shot, eop, pairing_offset, &warnings);
+  std::optional<ClockOffsetFound> clock_search;
+  for (int solves = 0, passes = 0; solves < 3; ++passes) {
+    warnings = Warnings();
+    const bool first = passes == 0;
+    pass.emplace(one_shot, eop, pairing_offset, &warnings, first && options.time_offset_search_s > 0);
     RETURN_IF_ERROR(feed(*pass));
     RETURN_IF_ERROR(pass->Finish());
+    if (first && pass->rate_track()) {
+      clock_search = pass->rate_track()->Search(options.time_offset_search_s);
+      // Far from where the epochs were paired: paired again there before the refinement, whose
+      // linearisation holds for milliseconds only.
+      if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
+          options.estimate_time_offset && usable && std::abs(usable->tau_s - pairing_offset) > kRepairAfterSearchS) {
+        pairing_offset = usable->tau_s;
+        continue;
+      }
+    }
     ASSIGN_OR_RETURN(estimate, pass->estimator().Solve());
+    ++solves;
     if (!options.estimate_time_offset || std::abs(estimate.time_offset_s - pairing_offset) <= 20e-6) break;
     pairing_offset = estimate.time_offset_s;
   }
@@ -140,20 +189,20 @@ absl::StatusOr<AssessmentResult> AssessFlight(
   }
   result.before = before.Summarize();
   result.after = after.Summarize();
-  if (estimate.observability != Observability::kOk) {
-    warnings.Add(absl::StrFormat(
-        "the flight's motion does not determine X and Y well (%s: the weakest combination of the six "
-        "angles has sigma %.3g deg, %.3g times the best); rotate about more than one axis (turns "
-        "with banking, pitch changes) before trusting the estimates",
-        ObservabilityName(estimate.observability), estimate.sigma_worst_rad * kRadToDeg,
-        estimate.sigma_ratio));
+  result.clock_search = clock_search;
+  result.time_scale = options.time_scale;
+  if (!estimator.epochs().empty()) {
+    result.first_epoch = TaiTime{estimator.epochs()[0].t_ns};
+    result.last_epoch = TaiTime{estimator.epochs()[estimator.epochs().size() - 1].t_ns};
   }
+  result.verdict = pass->Judge(estimate, clock_search);
+  for (const std::string& note : result.verdict.notes) warnings.Add(note);
   if (pass->unpaired() > 0) {
     warnings.Add(absl::StrFormat("%d IHDST epochs were not paired (no INS sample within %.3f s on "
                                  "both sides, or marked invalid)",
                                  pass->unpaired(), options.max_gap_s));
   }
-  result.warnings = warnings.list();
+  result.warnings = std::move(warnings);
   return result;
 }
 

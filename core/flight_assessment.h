@@ -14,9 +14,11 @@
 #include "absl/status/statusor.h"
 #include "core/align.h"
 #include "core/assessment.h"
+#include "core/clock_offset_search.h"
 #include "core/eop.h"
 #include "core/estimation.h"
 #include "core/frames.h"
+#include "core/verdict.h"
 #include "core/warnings.h"
 
 namespace starref {
@@ -32,6 +34,11 @@ struct AssessmentOptions {
   double outlier_sigma = 5;
   // Refine the running estimate as epochs arrive (live sessions); off for a one-shot assessment.
   bool refine_running = false;
+  // The coarse clock-offset search over ±this (0: none): with estimate_time_offset its result
+  // seeds the refinement; without, it names an offset the data show (see verdict.h).
+  double time_offset_search_s = 1;
+  VerdictThresholds thresholds;
+  TimeScale time_scale = TimeScale::kGps;  // the input times' scale: for the verdict's hints
 };
 
 // Checks every option; errors name the option and its value.
@@ -42,14 +49,19 @@ struct AssessmentResult {
   int64_t paired = 0, unpaired = 0, outliers = 0;
   AttitudeErrorStatistics before, after;  // over the epochs that are not outliers
   FrameModel frame_model = FrameModel::kIau2006;
-  std::vector<std::string> warnings;
+  Warnings warnings;
+  VerdictReport verdict;
+  TimeScale time_scale = TimeScale::kGps;  // of the input times
+  std::optional<ClockOffsetFound> clock_search;  // the coarse search's result, if it ran and found one
+  std::optional<TaiTime> first_epoch, last_epoch;  // paired
 };
 
 // One pass over a flight with a fixed pairing time offset.
 class FlightAssessment {
  public:
+  // `track_rates`: keep what the clock-offset search needs (RateMagnitudeTrack).
   FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
-                   double pairing_offset_s, Warnings* warnings);
+                   double pairing_offset_s, Warnings* warnings, bool track_rates = false);
 
   absl::Status AddIhdst(const IhdstSample& sample);
   absl::Status AddIns(const InsSample& sample);
@@ -60,12 +72,17 @@ class FlightAssessment {
   absl::Status Finish();
 
   DecouplingEstimator& estimator() { return estimator_; }
+  const DecouplingEstimator& estimator() const { return estimator_; }
+  const std::optional<RateMagnitudeTrack>& rate_track() const { return rate_track_; }
+  // The verdict on an estimate of this pass's epochs (a running one, or Solve()'s).
+  VerdictReport Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search) const;
   int64_t unpaired() const { return aligner_.unpaired() + aligner_.invalid(); }
   double pairing_offset_s() const { return pairing_offset_s_; }
 
  private:
   absl::Status Drain();
 
+  AssessmentOptions options_;
   EpochAligner aligner_;
   ReferenceConverter converter_;
   const EarthOrientationProvider& eop_;
@@ -75,7 +92,12 @@ class FlightAssessment {
   Warnings* warnings_;
   std::optional<TaiTime> ihdst_first_, ihdst_last_, ins_first_, ins_last_;
   std::vector<EstimationEpoch> batch_;
+  std::optional<RateMagnitudeTrack> rate_track_;
 };
+
+// A coarse clock offset this far from the one the first pass was paired with is paired again
+// before the refinement.
+inline constexpr double kRepairAfterSearchS = 2e-3;
 
 // Pushes a whole flight into a pass.
 using FlightFeed = std::function<absl::Status(FlightAssessment&)>;

@@ -27,8 +27,8 @@ struct CalendarDate {
   int year = 0, month = 0, day = 0;
 };
 
-// The first year eraDat calls dubious (release year + 5; 2027 for Debian's ERFA 2.0), so that
-// the warning reads the same for every such year and is given once.
+}  // namespace
+
 int FirstDubiousYear() {
   static const int year = [] {
     double dat = 0;
@@ -38,6 +38,8 @@ int FirstDubiousYear() {
   }();
   return year;
 }
+
+namespace {
 
 // Instants are int64 nanoseconds from an epoch (1958 for TAI, 1970 or 1980 for the others):
 // about ±292 years. Times are kept within ±90,000 days (≈246 years) so that moving between

@@ -15,6 +15,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/instant.h"
 #include "core/warnings.h"
 
 namespace starref {
@@ -37,15 +38,6 @@ inline constexpr int64_t kMjdPosixEpoch = 40587;  // 1970-01-01
 inline constexpr int64_t kMjdGpsEpoch = 44244;    // 1980-01-06
 inline constexpr int64_t kGpsMinusTaiNs = -19 * kNanosPerSecond;
 inline constexpr int64_t kTtMinusTaiNs = 32'184'000'000;
-
-// An instant: nanoseconds since 1958-01-01T00:00:00 TAI (int64 covers ±292 years).
-struct TaiTime {
-  int64_t ns = 0;
-  auto operator<=>(const TaiTime&) const = default;
-  double SecondsSince(TaiTime earlier) const {
-    return static_cast<double>(ns - earlier.ns) * 1e-9;
-  }
-};
 
 // A two-part Julian date (jd1 + jd2 days) in a time scale named by the function producing it.
 struct JulianDate {
@@ -84,6 +76,10 @@ JulianDate Ut1JulianDate(TaiTime t, double ut1_minus_tai_s);
 // Parses ISO 8601 UTC "YYYY-MM-DDThh:mm:ss[.f…][Z]" (also with a space for T, or "+00:00"),
 // accepting second 60 only in the last minute of a day that ends in a leap second.
 absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings);
+
+// The first year ERFA's leap-second table is not known to be valid for (eraDat's "dubious year":
+// its release year + 5, 2027 for Debian's ERFA 2.0). Times after it are most likely misread.
+int FirstDubiousYear();
 
 // Formats a TAI instant as ISO 8601 UTC with nanoseconds, e.g. "2016-12-31T23:59:60.250000000Z".
 std::string FormatIsoUtc(TaiTime t);

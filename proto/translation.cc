@@ -97,6 +97,16 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
   o.time_offset_s = e.time_offset_s();
   o.max_gap_s = e.max_gap_s() == 0 ? 0.05 : e.max_gap_s();
   o.outlier_sigma = e.outlier_sigma() == 0 ? 5 : (e.outlier_sigma() < 0 ? 0 : e.outlier_sigma());
+  o.time_offset_search_s =
+      e.time_offset_search_s() == 0 ? 1 : (e.time_offset_search_s() < 0 ? 0 : e.time_offset_search_s());
+  const v1::VerdictThresholds& t = c.verdict_thresholds();
+  const VerdictThresholds dt;
+  o.thresholds = {.max_chi2_per_dof = pick(t.max_chi2_per_dof(), 1, dt.max_chi2_per_dof),
+                  .max_outlier_fraction = pick(t.max_outlier_fraction(), 1, dt.max_outlier_fraction),
+                  .max_misalignment_deg = pick(t.max_misalignment_deg(), 1, dt.max_misalignment_deg),
+                  .max_eop_days_outside = pick(t.max_eop_days_outside(), 1, dt.max_eop_days_outside),
+                  .max_time_offset_sigma_s = pick(t.max_time_offset_sigma_s(), 1, dt.max_time_offset_sigma_s)};
+  ASSIGN_OR_RETURN(o.time_scale, TimeScaleFromProto(c.time_scale(), "config.time_scale"));
   absl::Status valid = ValidateAssessmentOptions(o);
   if (!valid.ok()) return absl::InvalidArgumentError(absl::StrCat("config: ", valid.message()));
   return o;
@@ -291,8 +301,42 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   *s.mutable_ame_before_deg() = StatisticsToProto(r.before);
   *s.mutable_ame_after_deg() = StatisticsToProto(r.after);
   s.set_frame_model(FrameModelToProto(r.frame_model));
-  AddWarnings(r.warnings, s.mutable_warnings());
+  AddWarnings(r.warnings.list(), s.mutable_warnings());
+  s.set_verdict(VerdictToProto(r.verdict.verdict));
+  AddWarnings(r.verdict.reasons, s.mutable_verdict_reasons());
+  if (e.dof >= 0) {
+    s.set_fit_chi2_per_dof(e.ChiSquarePerDof());
+    s.set_fit_dof(e.dof);
+  }
+  if (const std::optional<double> k = r.verdict.sigma_scale) {
+    *s.mutable_installation_error_sigma_scaled_deg() =
+        AnglesToProto(*k * e.x_euler_sigma[0], *k * e.x_euler_sigma[1], *k * e.x_euler_sigma[2]);
+    *s.mutable_misalignment_error_sigma_scaled_deg() =
+        AnglesToProto(*k * e.y_euler_sigma[0], *k * e.y_euler_sigma[1], *k * e.y_euler_sigma[2]);
+    s.set_time_offset_sigma_scaled_s(*k * e.time_offset_sigma_s);
+  }
+  s.set_time_scale(TimeScaleToProto(r.time_scale));
+  if (r.first_epoch) s.set_first_epoch_utc(FormatIsoUtc(*r.first_epoch));
+  if (r.last_epoch) s.set_last_epoch_utc(FormatIsoUtc(*r.last_epoch));
   return s;
+}
+
+v1::Verdict VerdictToProto(Verdict v) {
+  switch (v) {
+    case Verdict::kOk:
+      return v1::VERDICT_OK;
+    case Verdict::kSuspect:
+      return v1::VERDICT_SUSPECT;
+    case Verdict::kNotObservable:
+      return v1::VERDICT_NOT_OBSERVABLE;
+  }
+  return v1::VERDICT_UNSPECIFIED;
+}
+
+void VerdictToProto(const VerdictReport& report, const Estimate& e, v1::RunningEstimate* out) {
+  out->set_verdict(VerdictToProto(report.verdict));
+  AddWarnings(report.reasons, out->mutable_verdict_reasons());
+  if (e.dof > 0) out->set_fit_chi2_per_dof(e.ChiSquarePerDof());
 }
 
 void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::RepeatedPtrField<std::string>* out) {

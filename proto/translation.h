@@ -23,6 +23,7 @@ v1::TimeScale TimeScaleToProto(TimeScale scale);
 absl::StatusOr<FrameModel> FrameModelFromProto(int value, absl::string_view field);
 v1::FrameModel FrameModelToProto(FrameModel model);
 v1::Observability ObservabilityToProto(Observability o);
+v1::Verdict VerdictToProto(Verdict v);
 
 // A session's assessment options (defaults for zero fields), validated.
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionConfig& config);
@@ -59,6 +60,8 @@ v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s);
 void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::RepeatedPtrField<std::string>* out);
 // Fills the estimate fields of a running estimate.
 void EstimateToProto(const Estimate& estimate, v1::RunningEstimate* out);
+// Its verdict, reasons and fit.
+void VerdictToProto(const VerdictReport& report, const Estimate& estimate, v1::RunningEstimate* out);
 void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out);
 
 // The summary JSON of DESIGN §9: proto3 JSON, proto field names, every field printed, one line.

@@ -315,7 +315,7 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
 BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded,
                                         bool want_references, std::vector<Watcher>* notify) {
   BatchOutcome outcome;
-  for (const std::string& w : decoded.warnings.list()) warnings_.Add(w);
+  warnings_.Merge(decoded.warnings);
   const size_t epochs_before = live_->estimator().epochs().size();
   // Checked before it was stored; the live pass cannot refuse it.
   (void)live_->AddIns(decoded.ins);
@@ -365,6 +365,8 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   v1::RunningEstimate running;
   running.set_session_id(id_);
   EstimateToProto(*est, &running);
+  VerdictToProto(live_->Judge(*est, std::nullopt), *est, &running);
+  AddWarnings(warnings_.list(), running.mutable_warnings());
   running.mutable_epochs()->set_paired(static_cast<uint32_t>(estimator.epochs().size()));
   running.mutable_epochs()->set_unpaired(static_cast<uint32_t>(live_->unpaired()));
   *running.mutable_ame_after_deg() = StatisticsToProto(running_after_.Summarize());
@@ -528,6 +530,10 @@ v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSumma
   e.set_time_offset_s(summary.time_offset_s());
   e.set_observability(summary.observability());
   *e.mutable_ame_after_deg() = summary.ame_after_deg();
+  e.set_verdict(summary.verdict());
+  *e.mutable_verdict_reasons() = summary.verdict_reasons();
+  e.set_fit_chi2_per_dof(summary.fit_chi2_per_dof());
+  *e.mutable_warnings() = summary.warnings();
   if (latest_) {
     e.set_highest_sequence(latest_->highest_sequence());
     e.set_stream_id(latest_->stream_id());
@@ -680,8 +686,8 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   {
     std::lock_guard<std::mutex> lock(mu_);
     Warnings merged = warnings_;
-    for (const std::string& w : result->warnings) merged.Add(w);
-    result->warnings = merged.list();
+    merged.Merge(result->warnings);
+    result->warnings = std::move(merged);
     summary = SummaryToProto(*result);
     summary.set_session_id(id_);
     summary.set_flight_id(config_.flight_id());

@@ -23,10 +23,11 @@ def run(*args):
     return subprocess.run([BINARY, *args], capture_output=True, text=True, timeout=300)
 
 
-def estimate(*args):
+def estimate(*args, exit_code=0):
+    """The summary; exit 0 means VERDICT_OK, 3 any other verdict (the summary is printed either way)."""
     r = run("estimate", *args)
-    if r.returncode != 0:
-        raise AssertionError(f"estimate failed ({r.returncode}): {r.stderr}")
+    if r.returncode != exit_code:
+        raise AssertionError(f"estimate exited {r.returncode}, not {exit_code}: {r.stderr}")
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 1, r.stdout
     return json.loads(lines[0])
@@ -80,10 +81,12 @@ class ReferenceFlights(unittest.TestCase):
 
     def test_yaw_only_is_not_ok_and_its_yaw_is_not_confident(self):
         d, _ = reference_flight("yaw-only")
-        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, exit_code=3)
         self.assertNotEqual(s["observability"], "OBSERVABILITY_OK")
+        self.assertEqual(s["verdict"], "VERDICT_NOT_OBSERVABLE")
         self.assertGreater(s["installation_error_sigma_deg"]["yaw"], 0.1)
-        self.assertTrue(any("does not determine X and Y" in w for w in s["warnings"]))
+        self.assertTrue(any(r.startswith("observability: OBSERVABILITY_") and "rotate about more than one axis" in r
+                            for r in s["verdict_reasons"]), s["verdict_reasons"])
 
     def test_errors_out_has_one_row_per_paired_epoch(self):
         d, truth = reference_flight("figure8")
@@ -135,7 +138,9 @@ class SimulatedFlights(unittest.TestCase):
 
     def test_without_estimating_the_offset_the_estimates_are_biased(self):
         d, truth = self.simulate("bias", "--seed", "8", "--ins-time-offset-s", "0.010")
-        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
+        s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, exit_code=3)
+        self.assertEqual(s["verdict"], "VERDICT_SUSPECT")
+        self.assertIn("the INS clock appears 0.010 s behind", s["verdict_reasons"][0])
         worst = max(abs(s["installation_error_deg"][a] - truth["installation_error_deg"][a]) /
                     s["installation_error_sigma_deg"][a] for a in AXES)
         self.assertGreater(worst, 10)
