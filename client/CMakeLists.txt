@@ -10,6 +10,7 @@ add_library(starref_client_lib
   sample_readers.cc
   simulate_command.cc
   starref_client.cc
+  time_scale_header.cc
 )
 target_include_directories(starref_client_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_client_lib

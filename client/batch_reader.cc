@@ -5,13 +5,14 @@
 
 namespace starref {
 absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path, const std::string& ins_path,
-                                                               TimeScale scale, size_t max_samples, double max_span_s) {
+                                                               TimeScale scale, TimeScale ins_scale, size_t max_samples,
+                                                               double max_span_s) {
   auto r = std::unique_ptr<BatchReader>(new BatchReader());
   r->scale_ = scale;
   r->max_samples_ = std::max<size_t>(1, max_samples);
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
   ASSIGN_OR_RETURN(r->ihdst_, TimedCsv::Open(ihdst_path, scale));
-  ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, scale));
+  ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, ins_scale));
   ASSIGN_OR_RETURN(r->ihdst_q_, QuaternionColumns(r->ihdst_->csv()));
   r->ihdst_valid_ = r->ihdst_->csv().Column("valid");
   ASSIGN_OR_RETURN(r->ins_cols_, FindInsColumns(r->ins_->csv()));

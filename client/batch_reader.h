@@ -19,7 +19,8 @@ class BatchReader {
   // A batch closes at `max_samples` samples or when it spans more than `max_span_s` seconds.
   static absl::StatusOr<std::unique_ptr<BatchReader>> Open(const std::string& ihdst_path,
                                                            const std::string& ins_path, TimeScale scale,
-                                                           size_t max_samples, double max_span_s);
+                                                           TimeScale ins_scale, size_t max_samples,
+                                                           double max_span_s);
   // The next batch, nullopt at the end; errors name file:line:column.
   absl::StatusOr<std::optional<v1::SampleBatch>> Next(Warnings* warnings);
   // The time of the first sample of the batch last returned.

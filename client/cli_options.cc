@@ -7,10 +7,16 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "client/file_util.h"
+#include "client/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
-ABSL_FLAG(std::string, time_scale, "gps", "time scale of the input times: gps, tai, utc or tt");
+// Empty: not given (gps, unless a file declares its own).
+ABSL_FLAG(std::string, time_scale, "",
+          "time scale of the input times: gps, tai, utc or tt [gps] (a file's own \"# time_scale: X\" line is "
+          "read; a contradicting --time-scale is refused)");
+ABSL_FLAG(std::string, ihdst_time_scale, "", "time scale of the IHDST file's times (default: --time-scale)");
+ABSL_FLAG(std::string, ins_time_scale, "", "time scale of the INS file's times (default: --time-scale)");
 ABSL_FLAG(std::string, frame_model, "iau2006", "inertial to Earth model: iau2006 or paper");
 ABSL_FLAG(std::string, eop, "", "IERS Earth orientation file (14 C04 or finals2000A)");
 ABSL_FLAG(std::string, eop_outside, "nearest",
@@ -37,6 +43,7 @@ ABSL_FLAG(double, max_outlier_fraction, 0.05, "verdict: largest fraction of pair
 ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y|, deg");
 ABSL_FLAG(double, max_eop_days_outside, 30, "verdict: how far the flight may reach outside the EOP table, days");
 ABSL_FLAG(double, max_time_offset_sigma_s, 0.001, "verdict: largest sigma of an estimated time offset, s");
+ABSL_FLAG(int64_t, min_epochs, 100, "verdict: fewest paired epochs");
 
 namespace starref {
 namespace {
@@ -68,7 +75,31 @@ absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n
   return out;
 }
 
-absl::StatusOr<TimeScale> TimeScaleFromFlags() { return ParseTimeScale(absl::GetFlag(FLAGS_time_scale)); }
+absl::StatusOr<TimeScale> TimeScaleFromFlags() {
+  ASSIGN_OR_RETURN(const std::optional<TimeScale> given, GivenTimeScaleFromFlags());
+  return given.value_or(TimeScale::kGps);
+}
+
+absl::StatusOr<std::optional<TimeScale>> GivenTimeScaleFromFlags() {
+  const std::string name = absl::GetFlag(FLAGS_time_scale);
+  if (name.empty()) return std::optional<TimeScale>();
+  ASSIGN_OR_RETURN(const TimeScale scale, ParseTimeScale(name));
+  return std::optional<TimeScale>(scale);
+}
+
+absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_path, const std::string& ins_path) {
+  ASSIGN_OR_RETURN(const std::optional<TimeScale> common, GivenTimeScaleFromFlags());
+  const auto one = [&](const std::string& path, const std::string& own, const char* own_flag) -> absl::StatusOr<TimeScale> {
+    if (own.empty()) return FileTimeScale(path, common, "--time-scale");
+    absl::StatusOr<TimeScale> scale = ParseTimeScale(own);
+    if (!scale.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s: %s", own_flag, scale.status().message()));
+    return FileTimeScale(path, *scale, own_flag);
+  };
+  FileTimeScales s;
+  ASSIGN_OR_RETURN(s.ihdst, one(ihdst_path, absl::GetFlag(FLAGS_ihdst_time_scale), "--ihdst-time-scale"));
+  ASSIGN_OR_RETURN(s.ins, one(ins_path, absl::GetFlag(FLAGS_ins_time_scale), "--ins-time-scale"));
+  return s;
+}
 
 absl::StatusOr<FrameModel> FrameModelFromFlags() { return ParseFrameModel(absl::GetFlag(FLAGS_frame_model)); }
 
@@ -108,7 +139,8 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
                   .max_outlier_fraction = absl::GetFlag(FLAGS_max_outlier_fraction),
                   .max_misalignment_deg = absl::GetFlag(FLAGS_max_misalignment_deg),
                   .max_eop_days_outside = absl::GetFlag(FLAGS_max_eop_days_outside),
-                  .max_time_offset_sigma_s = absl::GetFlag(FLAGS_max_time_offset_sigma_s)};
+                  .max_time_offset_sigma_s = absl::GetFlag(FLAGS_max_time_offset_sigma_s),
+                  .min_epochs = absl::GetFlag(FLAGS_min_epochs)};
   ASSIGN_OR_RETURN(o.time_scale, TimeScaleFromFlags());
   RETURN_IF_ERROR(ValidateAssessmentOptions(o));
   return o;
@@ -150,6 +182,7 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   t->set_max_misalignment_deg(checked.thresholds.max_misalignment_deg);
   t->set_max_eop_days_outside(checked.thresholds.max_eop_days_outside);
   t->set_max_time_offset_sigma_s(checked.thresholds.max_time_offset_sigma_s);
+  t->set_min_epochs(static_cast<uint32_t>(std::min<int64_t>(checked.thresholds.min_epochs, UINT32_MAX)));
   return c;
 }
 

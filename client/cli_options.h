@@ -25,6 +25,14 @@ struct EopChoice {
 };
 
 absl::StatusOr<TimeScale> TimeScaleFromFlags();
+// The scale --time-scale names if it was given on the command line.
+absl::StatusOr<std::optional<TimeScale>> GivenTimeScaleFromFlags();
+// The scales to read an IHDST and an INS file in: what each declares ("# time_scale: …"), else
+// --ihdst-time-scale / --ins-time-scale, else --time-scale [gps]; a contradiction is refused.
+struct FileTimeScales {
+  TimeScale ihdst = TimeScale::kGps, ins = TimeScale::kGps;
+};
+absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_path, const std::string& ins_path);
 absl::StatusOr<FrameModel> FrameModelFromFlags();
 absl::StatusOr<AberrationTerms> AberrationFromFlags();
 absl::StatusOr<EopChoice> EopFromFlags();

@@ -1,3 +1,4 @@
+#include "client/time_scale_header.h"
 #include "client/convert_command.h"
 
 #include <array>
@@ -192,7 +193,7 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
   header += ",ni_qw,ni_qx,ni_qy,ni_qz";
   if (cols.q_is) header += ",ns_qw,ns_qx,ns_qy,ns_qz,roll_deg,pitch_deg,yaw_deg";
   if (options.aberration.any()) header += ",aberration_arcsec";
-  out << header << '\n';
+  out << TimeScaleComment(options.time_scale) << '\n' << header << '\n';
 
   RowParser parser(&csv, &cols, &options);
   std::string row;

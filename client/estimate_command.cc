@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/sample_readers.h"
+#include "client/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -19,10 +20,10 @@ std::string TimeText(int64_t t_ns, TimeScale scale) {
 }
 
 // Pushes both files into a pass, merged in time order on the IHDST clock.
-absl::Status FeedFiles(const EstimateFiles& files, TimeScale scale, double pairing_offset_s,
-                       FlightAssessment& pass, Warnings* warnings) {
-  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, scale));
-  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, scale));
+absl::Status FeedFiles(const EstimateFiles& files, double pairing_offset_s, FlightAssessment& pass,
+                       Warnings* warnings) {
+  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, files.ihdst_scale));
+  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale));
   const int64_t offset_ns = std::llround(pairing_offset_s * 1e9);
   ASSIGN_OR_RETURN(std::optional<IhdstSample> next_ihdst, ihdst.Next(warnings));
   ASSIGN_OR_RETURN(std::optional<InsSample> next_ins, ins.Next(warnings));
@@ -52,13 +53,14 @@ std::string AttitudeErrorCsvRow(const EpochError& e, TimeScale scale) {
                       Deg(e.rotation_after.y()), ",", Deg(e.rotation_after.z()), ",", e.outlier ? 1 : 0);
 }
 
-absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, TimeScale scale,
-                                             const AssessmentOptions& options, const EopChoice& eop) {
+absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& options,
+                                             const EopChoice& eop) {
+  const TimeScale scale = files.ihdst_scale;
   std::ofstream errors;
   if (!files.errors_out.empty()) {
     errors.open(files.errors_out);
     if (!errors) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", files.errors_out));
-    errors << kAttitudeErrorCsvHeader << '\n';
+    errors << TimeScaleComment(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
   }
   Warnings reader_warnings;
   const EarthOrientationProvider provider = eop.Provider();
@@ -68,7 +70,7 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, TimeSca
           options, provider,
           [&](FlightAssessment& pass) {
             reader_warnings = Warnings();  // each pass reads the files again
-            return FeedFiles(files, scale, pass.pairing_offset_s(), pass, &reader_warnings);
+            return FeedFiles(files, pass.pairing_offset_s(), pass, &reader_warnings);
           },
           [&](const EpochError& e) {
             if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';

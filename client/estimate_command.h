@@ -15,7 +15,8 @@ namespace starref {
 struct EstimateFiles {
   std::string ihdst;
   std::string ins;
-  std::string errors_out;  // empty: no per-epoch CSV
+  std::string errors_out;  // empty: no per-epoch CSV, written with the IHDST file's times
+  TimeScale ihdst_scale = TimeScale::kGps, ins_scale = TimeScale::kGps;
 };
 
 // Header of the per-epoch error CSV (--errors-out, `starref errors`).
@@ -27,8 +28,8 @@ inline constexpr char kAttitudeErrorCsvHeader[] =
 // One row of that CSV; the time is written in `scale` (ISO 8601 for UTC).
 std::string AttitudeErrorCsvRow(const EpochError& e, TimeScale scale);
 
-absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, TimeScale scale,
-                                             const AssessmentOptions& options, const EopChoice& eop);
+absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& options,
+                                             const EopChoice& eop);
 
 }  // namespace starref
 

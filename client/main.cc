@@ -28,6 +28,7 @@
 #include "client/remote_commands.h"
 #include "client/starref_client.h"
 #include "client/simulate_command.h"
+#include "client/time_scale_header.h"
 #include "proto/translation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
@@ -110,7 +111,10 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags();
 
 absl::Status Convert(Warnings* warnings) {
   ConvertOptions options;
-  ASSIGN_OR_RETURN(options.time_scale, TimeScaleFromFlags());
+  const std::string in_path = absl::GetFlag(FLAGS_in);
+  if (in_path.empty()) return absl::InvalidArgumentError("--in is required");
+  ASSIGN_OR_RETURN(const std::optional<TimeScale> given, GivenTimeScaleFromFlags());
+  ASSIGN_OR_RETURN(options.time_scale, FileTimeScale(in_path, given, "--time-scale"));
   ASSIGN_OR_RETURN(options.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(options.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
@@ -122,8 +126,6 @@ absl::Status Convert(Warnings* warnings) {
     options.remote = MakeRemoteConverter(std::make_shared<StarrefClient>(server, connection), options.time_scale,
                                          options.frame_model, &eop);
   }
-  const std::string in_path = absl::GetFlag(FLAGS_in);
-  if (in_path.empty()) return absl::InvalidArgumentError("--in is required");
   std::ifstream in(in_path);
   if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot open", in_path));
   const std::string out_path = absl::GetFlag(FLAGS_out);
@@ -141,10 +143,13 @@ absl::StatusOr<v1::AssessmentSummary> Estimate() {
   EstimateFiles files{absl::GetFlag(FLAGS_ihdst), absl::GetFlag(FLAGS_ins), absl::GetFlag(FLAGS_errors_out)};
   if (files.ihdst.empty()) return absl::InvalidArgumentError("--ihdst is required");
   if (files.ins.empty()) return absl::InvalidArgumentError("--ins is required");
-  ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromFlags());
-  ASSIGN_OR_RETURN(const AssessmentOptions options, AssessmentOptionsFromFlags());
+  ASSIGN_OR_RETURN(const FileTimeScales scales, FileTimeScalesFromFlags(files.ihdst, files.ins));
+  files.ihdst_scale = scales.ihdst;
+  files.ins_scale = scales.ins;
+  ASSIGN_OR_RETURN(AssessmentOptions options, AssessmentOptionsFromFlags());
+  options.time_scale = scales.ihdst;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
-  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, scale, options, eop));
+  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop));
   const v1::AssessmentSummary summary = SummaryToProto(result);
   std::printf("%s\n", SummaryJson(summary).c_str());
   return summary;
@@ -228,8 +233,11 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
   f.ins = absl::GetFlag(FLAGS_ins);
   if (f.ihdst.empty() || f.ins.empty()) return absl::InvalidArgumentError("--ihdst and --ins are required");
   f.flight_id = absl::GetFlag(FLAGS_flight_id);
-  ASSIGN_OR_RETURN(f.scale, TimeScaleFromFlags());
+  ASSIGN_OR_RETURN(const FileTimeScales scales, FileTimeScalesFromFlags(f.ihdst, f.ins));
+  f.scale = scales.ihdst;  // the session's: the INS times are sent in it too
+  f.ins_scale = scales.ins;
   ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
+  f.config.set_time_scale(TimeScaleToProto(f.scale));
   ASSIGN_OR_RETURN(f.eop, EopFromFlags());
   f.rate = stream ? absl::GetFlag(FLAGS_rate) : 0;
   if (!(f.rate >= 0) || !std::isfinite(f.rate)) return absl::InvalidArgumentError("--rate must be 0 or positive");

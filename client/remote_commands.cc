@@ -12,6 +12,7 @@
 #include "client/batch_reader.h"
 #include "client/estimate_command.h"
 #include "client/starref_client.h"
+#include "client/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "proto/translation.h"
@@ -53,7 +54,7 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
   config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
   ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
-                   BatchReader::Open(f.ihdst, f.ins, f.scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
+                   BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
   ClientOptions options = f.connection;
   options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
     std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),
@@ -193,7 +194,7 @@ absl::Status ErrorsCommand(const std::string& server, const ClientOptions& conne
   ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(session->config().time_scale(), "time_scale"));
   std::ofstream out(out_path);
   if (!out) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
-  out << kAttitudeErrorCsvHeader << '\n';
+  out << TimeScaleComment(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
   absl::Status page_status;
   RETURN_IF_ERROR(Remote("ListAttitudeErrors", client.ListAttitudeErrors(id, [&](const v1::AttitudeErrorColumns& c) {
     for (int i = 0; i < c.time_ns_size(); ++i) {

@@ -21,7 +21,8 @@ struct RemoteFlight {
   std::string server;
   std::string ihdst, ins;
   std::string flight_id;
-  TimeScale scale = TimeScale::kGps;
+  TimeScale scale = TimeScale::kGps;  // the IHDST file's, and the session's
+  TimeScale ins_scale = TimeScale::kGps;
   v1::SessionConfig config;   // without Earth orientation
   EopChoice eop;              // --eop rows covering the flight are sent with the session
   double rate = 0;            // × real time; 0: as fast as possible

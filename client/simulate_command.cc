@@ -6,6 +6,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -42,7 +43,7 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     std::ofstream f(output.dir + "/ihdst.csv");
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ihdst.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: IHDST q_is (Hamilton, scalar first), time = " << scale_name
-      << " seconds since the scale's epoch\ntime,qw,qx,qy,qz\n";
+      << " seconds since the scale's epoch\n" << TimeScaleComment(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
     for (const IhdstSample& s : flight.ihdst) {
       ASSIGN_OR_RETURN(const std::string t, time_text(s.t));
       f << t << ',' << Q(s.q_is) << '\n';
@@ -52,7 +53,7 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     std::ofstream f(output.dir + "/ins.csv");
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ins.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: INS attitude of g relative to n', time = " << scale_name
-      << " seconds since the scale's epoch\n";
+      << " seconds since the scale's epoch\n" << TimeScaleComment(output.time_scale) << "\n";
     f << (output.ins_quaternion ? "time,qw,qx,qy,qz,lat_deg,lon_deg,alt_m\n"
                                 : "time,roll_deg,pitch_deg,yaw_deg,lat_deg,lon_deg,alt_m\n");
     for (const InsSample& s : flight.ins) {

@@ -106,6 +106,7 @@ absl::Status ValidateVerdictThresholds(const VerdictThresholds& t) {
   RETURN_IF_ERROR(positive(t.max_misalignment_deg, "max_misalignment_deg"));
   RETURN_IF_ERROR(positive(t.max_eop_days_outside, "max_eop_days_outside"));
   RETURN_IF_ERROR(positive(t.max_time_offset_sigma_s, "max_time_offset_sigma_s"));
+  if (t.min_epochs < 1) return absl::InvalidArgumentError(absl::StrFormat("min_epochs = %d; must be at least 1", t.min_epochs));
   if (!(t.max_outlier_fraction > 0 && t.max_outlier_fraction < 1)) {
     return absl::InvalidArgumentError(
         absl::StrFormat("max_outlier_fraction = %g; must be within (0, 1)", t.max_outlier_fraction));
@@ -129,7 +130,6 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
   const std::optional<double> clock = in.estimate_time_offset ? std::nullopt : FoundClockOffset(in);
   const std::string scale_hint = TimeScaleHint(in);
   const double chi2_dof = e.ChiSquarePerDof();
-  const int64_t used = e.epochs_used;
   const double outlier_fraction = in.paired > 0 ? static_cast<double>(e.past_gate) / in.paired : 0;
   const bool misfit = e.dof > 0 && chi2_dof > th.max_chi2_per_dof;
   const bool many_outliers = e.gate_rejected_all || outlier_fraction > th.max_outlier_fraction;
@@ -147,11 +147,13 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
                          "rerun with --estimate-time-offset",
                          DescribeClockOffset(*clock), in.clock_search->correlation));
   }
-  if (e.dof == 0 || (e.dof < 0 && used > 0 && used < 3)) {
-    fail(absl::StrFormat("fit: %d epochs leave no degrees of freedom beyond the %d unknowns; a result needs many "
-                         "more epochs",
-                         used, e.time_offset_estimated ? 7 : 6));
-  } else if (misfit) {
+  if (in.paired < th.min_epochs) {
+    fail(absl::StrFormat("epochs: %d paired, fewer than --min-epochs %d: too few to test the fit against the noise "
+                         "model or to trust sigma; give the whole flight (the tracker at 25 Hz gives 100 epochs in "
+                         "4 s)",
+                         in.paired, th.min_epochs));
+  }
+  if (misfit) {
     fail(absl::StrFormat("fit: chi2/dof = %.3g over %d degrees of freedom exceeds --max-chi2-per-dof %g: the "
                          "residuals are %.3g times the declared noise, so sigma is too optimistic (scaled sigma "
                          "given beside it); likely causes, in order: %s",

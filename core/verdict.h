@@ -2,8 +2,8 @@
 //
 // Observability answers "can X and Y be told apart by this motion?"; the verdict answers "can these
 // numbers be trusted?". A flight is VERDICT_OK only when every check passes:
-//   fit          χ²/dof of the residuals under the declared noise model ≤ max_chi2_per_dof (and
-//                some degrees of freedom at all);
+//   epochs       at least min_epochs paired: fewer leave the fit untestable and σ unproven;
+//   fit          χ²/dof of the residuals under the declared noise model ≤ max_chi2_per_dof;
 //   outliers     at most max_outlier_fraction of the paired epochs past the outlier gate;
 //   misalignment |Y| ≤ max_misalignment_deg: a working INS is aligned to a fraction of a degree,
 //                and a large Y is the signature of a wrong time scale, Earth orientation, frame
@@ -39,6 +39,7 @@ struct VerdictThresholds {
   double max_misalignment_deg = 2;      // --max-misalignment-deg
   double max_eop_days_outside = 30;     // --max-eop-days-outside
   double max_time_offset_sigma_s = 1e-3;  // --max-time-offset-sigma-s
+  int64_t min_epochs = 100;             // --min-epochs
 };
 absl::Status ValidateVerdictThresholds(const VerdictThresholds& t);
 
@@ -55,7 +56,6 @@ struct VerdictInputs {
   int64_t paired = 0;
   bool estimate_time_offset = false;
   double time_offset_search_s = 0;  // ±range of the coarse search (0: none)
-  double pairing_time_offset_s = 0;  // τ the epochs were paired with when it is not estimated
   double outlier_sigma = 5;
   std::optional<ClockOffsetFound> clock_search;
   std::optional<TaiTime> first_epoch, last_epoch;

@@ -105,7 +105,8 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
                   .max_outlier_fraction = pick(t.max_outlier_fraction(), 1, dt.max_outlier_fraction),
                   .max_misalignment_deg = pick(t.max_misalignment_deg(), 1, dt.max_misalignment_deg),
                   .max_eop_days_outside = pick(t.max_eop_days_outside(), 1, dt.max_eop_days_outside),
-                  .max_time_offset_sigma_s = pick(t.max_time_offset_sigma_s(), 1, dt.max_time_offset_sigma_s)};
+                  .max_time_offset_sigma_s = pick(t.max_time_offset_sigma_s(), 1, dt.max_time_offset_sigma_s),
+                  .min_epochs = t.min_epochs() == 0 ? dt.min_epochs : static_cast<int64_t>(t.min_epochs())};
   ASSIGN_OR_RETURN(o.time_scale, TimeScaleFromProto(c.time_scale(), "config.time_scale"));
   absl::Status valid = ValidateAssessmentOptions(o);
   if (!valid.ok()) return absl::InvalidArgumentError(absl::StrCat("config: ", valid.message()));
@@ -306,14 +307,14 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   AddWarnings(r.verdict.reasons, s.mutable_verdict_reasons());
   if (e.dof >= 0) {
     s.set_fit_chi2_per_dof(e.ChiSquarePerDof());
-    s.set_fit_dof(e.dof);
+    s.set_fit_dof(static_cast<uint32_t>(e.dof));
   }
   if (const std::optional<double> k = r.verdict.sigma_scale) {
     *s.mutable_installation_error_sigma_scaled_deg() =
         AnglesToProto(*k * e.x_euler_sigma[0], *k * e.x_euler_sigma[1], *k * e.x_euler_sigma[2]);
     *s.mutable_misalignment_error_sigma_scaled_deg() =
         AnglesToProto(*k * e.y_euler_sigma[0], *k * e.y_euler_sigma[1], *k * e.y_euler_sigma[2]);
-    s.set_time_offset_sigma_scaled_s(*k * e.time_offset_sigma_s);
+    if (e.time_offset_estimated) s.set_time_offset_sigma_scaled_s(*k * e.time_offset_sigma_s);
   }
   s.set_time_scale(TimeScaleToProto(r.time_scale));
   if (r.first_epoch) s.set_first_epoch_utc(FormatIsoUtc(*r.first_epoch));

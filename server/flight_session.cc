@@ -532,7 +532,7 @@ v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSumma
   *e.mutable_ame_after_deg() = summary.ame_after_deg();
   e.set_verdict(summary.verdict());
   *e.mutable_verdict_reasons() = summary.verdict_reasons();
-  e.set_fit_chi2_per_dof(summary.fit_chi2_per_dof());
+  if (summary.has_fit_chi2_per_dof()) e.set_fit_chi2_per_dof(summary.fit_chi2_per_dof());
   *e.mutable_warnings() = summary.warnings();
   if (latest_) {
     e.set_highest_sequence(latest_->highest_sequence());

@@ -1,0 +1,52 @@
+#include "client/time_scale_header.h"
+
+#include <fstream>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/strip.h"
+#include "core/status_macros.h"
+
+namespace starref {
+
+std::string TimeScaleComment(TimeScale scale) { return absl::StrFormat("# time_scale: %s", TimeScaleName(scale)); }
+
+absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return std::optional<TimeScale>();  // the reader names what is wrong with the file
+  std::string line;
+  for (int number = 1; number <= 100 && std::getline(in, line); ++number) {
+    absl::string_view text = absl::StripAsciiWhitespace(line);
+    if (number == 1) absl::ConsumePrefix(&text, "\xEF\xBB\xBF");  // a UTF-8 byte order mark
+    if (text.empty()) continue;
+    if (!absl::ConsumePrefix(&text, "#")) break;  // the header: no declaration before it
+    text = absl::StripLeadingAsciiWhitespace(text);
+    if (!absl::StartsWithIgnoreCase(text, "time_scale")) continue;
+    text.remove_prefix(10);
+    text = absl::StripLeadingAsciiWhitespace(text);
+    if (!absl::ConsumePrefix(&text, ":") && !absl::ConsumePrefix(&text, "=")) continue;
+    text = absl::StripAsciiWhitespace(text);
+    absl::StatusOr<TimeScale> scale = ParseTimeScale(text);
+    if (!scale.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s:%d: time_scale \"%s\" is not gps, tai, utc or tt", path, number, text));
+    }
+    return std::optional<TimeScale>(*scale);
+  }
+  return std::optional<TimeScale>();
+}
+
+absl::StatusOr<TimeScale> FileTimeScale(const std::string& path, std::optional<TimeScale> given,
+                                        absl::string_view given_by) {
+  ASSIGN_OR_RETURN(const std::optional<TimeScale> declared, DeclaredTimeScale(path));
+  if (declared && given && *declared != *given) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s declares \"# time_scale: %s\", but %s %s was given: drop %s, or correct the file's declaration", path,
+        TimeScaleName(*declared), given_by, TimeScaleName(*given), given_by));
+  }
+  if (declared) return *declared;
+  return given.value_or(TimeScale::kGps);
+}
+
+}  // namespace starref
