@@ -16,6 +16,10 @@ add_executable(estimator_bench estimator_bench.cc)
 target_include_directories(estimator_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(estimator_bench PRIVATE starref_core starref_load_flight benchmark::benchmark)
 
+add_executable(clock_search_bench clock_search_bench.cc)
+target_include_directories(clock_search_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(clock_search_bench PRIVATE starref_core benchmark::benchmark)
+
 add_executable(accuracy_table accuracy_table.cc)
 target_link_libraries(accuracy_table PRIVATE starref_core)
 

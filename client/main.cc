@@ -7,6 +7,7 @@
 // Flags are spelled with hyphens as in DESIGN §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
 // field at fault to stderr and exits 1; bad usage exits 2.
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -68,6 +69,9 @@ ABSL_FLAG(int, paper_noise, 0,
           "overrides --ihdst-noise-arcsec and --ins-noise-deg");
 ABSL_FLAG(bool, random_signs, true, "simulate: flip quaternion signs at random");
 ABSL_FLAG(bool, ins_quaternion, false, "simulate: write the INS attitude as qw..qz instead of Euler angles");
+ABSL_FLAG(std::string, start_utc, "", "simulate: when the flight starts, ISO 8601 UTC (default 2019-08-20T20:00:00Z)");
+ABSL_FLAG(std::string, start_position, "",
+          "simulate: where the flight starts, LAT_DEG,LON_DEG,ALT_M (default 34.2,108.9,4000)");
 
 namespace starref {
 namespace {
@@ -99,6 +103,8 @@ std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
     if (a == "--") after_terminator = true;
     if (after_terminator || a.size() < 3 || a[0] != '-') continue;
     const size_t start = a[1] == '-' ? 2 : 1;
+    // A value ("-0.4", "-78,-60,3000") is not a flag name.
+    if (!std::isalpha(static_cast<unsigned char>(a[start]))) continue;
     const size_t end = std::min(a.find('='), a.size());
     for (size_t k = start; k < end; ++k) {
       if (a[k] == '-') a[k] = '_';
@@ -172,6 +178,15 @@ absl::Status Simulate() {
   c.outlier_fraction = absl::GetFlag(FLAGS_outlier_fraction);
   c.outlier_deg = absl::GetFlag(FLAGS_outlier_deg);
   c.random_signs = absl::GetFlag(FLAGS_random_signs);
+  if (const std::string start = absl::GetFlag(FLAGS_start_utc); !start.empty()) {
+    absl::StatusOr<TaiTime> t = ParseIsoUtc(start, nullptr);
+    if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("--start-utc: %s", t.status().message()));
+    c.start = *t;
+  }
+  if (const std::string where = absl::GetFlag(FLAGS_start_position); !where.empty()) {
+    ASSIGN_OR_RETURN(const std::vector<double> p, NumberList(where, 3, "start-position"));
+    ASSIGN_OR_RETURN(c.start_position, GeodeticFromDegrees(p[0], p[1], p[2], "--start-position"));
+  }
   for (const auto& [flag, name, target] : {std::tuple{absl::GetFlag(FLAGS_installation_deg), "installation-deg", &c.installation},
                                            std::tuple{absl::GetFlag(FLAGS_misalignment_deg), "misalignment-deg", &c.misalignment}}) {
     if (flag.empty()) continue;

@@ -51,7 +51,7 @@ void RateMagnitudeTrack::AddIns(TaiTime t, const Eigen::Quaterniond& q_ng) {
   Keep(ins_, FloorDiv(t.ns, bin_ns_), t, q_ng);
 }
 
-std::vector<double> RateMagnitudeTrack::Rates(const std::vector<Kept>& kept, int64_t first_bin, size_t bins) const {
+std::vector<std::pair<int64_t, double>> RateMagnitudeTrack::Rates(const std::vector<Kept>& kept) const {
   // |ω| at each kept sample's own instant: the rotation between the earliest kept sample within
   // half a baseline before it and the latest within half a baseline after it (a stream slower
   // than the bins keeps every other bin or fewer), over their time apart; none across a gap.
@@ -70,24 +70,27 @@ std::vector<double> RateMagnitudeTrack::Rates(const std::vector<Kept>& kept, int
     const double angle = 2 * std::atan2(static_cast<double>(d.vec().norm()), std::abs(static_cast<double>(d.w())));
     at.emplace_back((kept[lo].t_ns + kept[hi].t_ns) / 2, angle / dt);
   }
-  // Onto the bin centres, linearly between neighbouring estimates at most a baseline apart: a
-  // stream's samples sit anywhere in their bins (a tracker 3.1 ms off the INS grid), and the
-  // offset must not take that in.
-  std::vector<double> rates(bins, kNaN);
-  for (size_t i = 0; i + 1 < at.size(); ++i) {
+  return at;
+}
+
+std::vector<double> RateMagnitudeTrack::OnGrid(const std::vector<std::pair<int64_t, double>>& at, int64_t first_bin,
+                                               size_t bins) const {
+  // At bin b, the value at its centre, linearly between neighbouring estimates at most a
+  // baseline apart: a stream's samples sit anywhere in their bins (a tracker 3.1 ms off the INS
+  // grid), and the offset found must not take that in.
+  std::vector<double> grid(bins, kNaN);
+  const int64_t max_apart = 2 * half_baseline_bins_ * bin_ns_;
+  size_t i = 0;
+  for (size_t b = 0; b < bins; ++b) {
+    const int64_t t = (first_bin + static_cast<int64_t>(b)) * bin_ns_ + bin_ns_ / 2;
+    while (i + 1 < at.size() && at[i + 1].first < t) ++i;
+    if (i + 1 >= at.size()) break;
     const auto [t0, r0] = at[i];
     const auto [t1, r1] = at[i + 1];
-    if (t1 - t0 > 2 * half_baseline_bins_ * bin_ns_) continue;
-    for (int64_t b = FloorDiv(t0 - bin_ns_ / 2, bin_ns_) + 1; b * bin_ns_ + bin_ns_ / 2 <= t1; ++b) {
-      const int64_t centre = b * bin_ns_ + bin_ns_ / 2;
-      if (centre < t0) continue;
-      const int64_t index = b - first_bin;
-      if (index < 0 || index >= static_cast<int64_t>(bins)) continue;
-      const double f = static_cast<double>(centre - t0) / static_cast<double>(t1 - t0);
-      rates[index] = r0 + f * (r1 - r0);
-    }
+    if (t < t0 || t > t1 || t1 - t0 > max_apart) continue;
+    grid[b] = r0 + static_cast<double>(t - t0) / static_cast<double>(t1 - t0) * (r1 - r0);
   }
-  return rates;
+  return grid;
 }
 
 std::optional<ClockOffsetFound> RateMagnitudeTrack::Search(double range_s) const {
@@ -96,7 +99,7 @@ std::optional<ClockOffsetFound> RateMagnitudeTrack::Search(double range_s) const
   const int64_t last = std::max(ihdst_.back().bin, ins_.back().bin);
   const size_t bins = static_cast<size_t>(last - first + 1);
   if (bins > (size_t{1} << 28)) return std::nullopt;  // streams days apart: nothing to correlate
-  const std::vector<double> tracker = Rates(ihdst_, first, bins), ins = Rates(ins_, first, bins);
+  const std::vector<double> tracker = OnGrid(Rates(ihdst_), first, bins), ins = OnGrid(Rates(ins_), first, bins);
   // τ > 0: the INS sample stamped t is the instant t + τ, so INS bin b goes with tracker bin b + lag.
   const int64_t max_lag = std::max<int64_t>(1, std::llround(range_s * 1e9 / static_cast<double>(bin_ns_)));
   std::vector<double> corr(2 * max_lag + 1, kNaN);
@@ -108,7 +111,8 @@ std::optional<ClockOffsetFound> RateMagnitudeTrack::Search(double range_s) const
     if (overlap[i] < 100 || std::isnan(corr[i])) continue;
     if (best < 0 || corr[i] > corr[best]) best = static_cast<int64_t>(i);
   }
-  if (best < 0) return std::nullopt;
+  // The best at an end of the range: the peak lies outside it, if anywhere.
+  if (best <= 0 || best + 1 >= static_cast<int64_t>(corr.size())) return std::nullopt;
   double delta = 0;  // the parabola's vertex, in bins from the best
   if (best > 0 && best + 1 < static_cast<int64_t>(corr.size()) && !std::isnan(corr[best - 1]) &&
       !std::isnan(corr[best + 1])) {

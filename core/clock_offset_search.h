@@ -11,13 +11,16 @@
 // stream, 3.5 MB for an hour at 0.02 s); |ω| at a kept sample is the rotation between the kept
 // samples `half_baseline_s` before and after it over their time apart, which holds the INS's
 // per-sample noise (0.01° at 100 Hz) to 0.07°/s against the degrees per second of manoeuvres.
-// Search() tries every shift of the bins in ±range and refines the best by a parabola through
-// it and its neighbours.
+// Search() tries every shift of the bins in ±range and refines the best by a parabola through it
+// and its neighbours: to about 15 ms on a 2-minute flight, well inside what the Gauss–Newton
+// refinement of τ starts from (the assessment refines a found offset that way, see
+// flight_assessment.h).
 #ifndef STARREF_CORE_CLOCK_OFFSET_SEARCH_H_
 #define STARREF_CORE_CLOCK_OFFSET_SEARCH_H_
 
 #include <cstdint>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "Eigen/Geometry"
@@ -30,6 +33,9 @@ struct ClockOffsetFound {
   double correlation = 0;  // Pearson correlation of the two |ω| series at τ
   double runner_up = 0;    // the best correlation more than 0.5 s (or a quarter of the range) away
   int64_t overlap = 0;     // bins compared at τ
+  // Set by an assessment that did not estimate τ but fit badly: what estimating it from here finds
+  // (the MLE's τ and its fit), to name the offset precisely.
+  std::optional<double> refined_tau_s, refined_chi2_per_dof;
 };
 
 class RateMagnitudeTrack {
@@ -41,7 +47,8 @@ class RateMagnitudeTrack {
   void AddIns(TaiTime t, const Eigen::Quaterniond& q_ng);
 
   // The best offset in [−range_s, range_s]; nullopt when the flight has too little rate change to
-  // tell (fewer than 100 overlapping bins, or |ω| of either stream nearly constant).
+  // tell (fewer than 100 overlapping bins, or |ω| of either stream nearly constant), or when the
+  // best lies at an end of the range (the peak is outside it).
   std::optional<ClockOffsetFound> Search(double range_s) const;
 
   size_t bins_kept() const { return ihdst_.size() + ins_.size(); }
@@ -52,8 +59,9 @@ class RateMagnitudeTrack {
     Eigen::Quaternionf q;  // float: 1e-7 of a radian is far below what the search resolves
     int64_t t_ns;
   };
-  // |ω| per bin from first_bin on (NaN where no estimate).
-  std::vector<double> Rates(const std::vector<Kept>& kept, int64_t first_bin, size_t bins) const;
+  // |ω| at the kept samples' instants, and on the bin centres from first_bin on (NaN where none).
+  std::vector<std::pair<int64_t, double>> Rates(const std::vector<Kept>& kept) const;
+  std::vector<double> OnGrid(const std::vector<std::pair<int64_t, double>>& at, int64_t first_bin, size_t bins) const;
   static void Keep(std::vector<Kept>& kept, int64_t bin, TaiTime t, const Eigen::Quaterniond& q);
 
   int64_t bin_ns_;

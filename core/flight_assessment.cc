@@ -165,6 +165,23 @@ absl::StatusOr<AssessmentResult> AssessFlight(
     pairing_offset = estimate.time_offset_s;
   }
   DecouplingEstimator& estimator = pass->estimator();
+  // Not estimated, fitting badly, and the rates show an offset: what estimating it from there gives
+  // names it precisely (a pass of its own; the result is this one's).
+  if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
+      !options.estimate_time_offset && options.method == EstimationMethod::kMle && usable &&
+      std::abs(usable->tau_s - options.time_offset_s) >= kClockOffsetWorthNamingS &&
+      FitsBadly(estimate, static_cast<int64_t>(estimator.epochs().size()), options.thresholds)) {
+    AssessmentOptions probe = one_shot;
+    probe.estimate_time_offset = true;
+    Warnings unused;
+    FlightAssessment at_found(probe, eop, usable->tau_s, &unused);
+    if (feed(at_found).ok() && at_found.Finish().ok()) {
+      if (const absl::StatusOr<Estimate> e = at_found.estimator().Solve(); e.ok()) {
+        clock_search->refined_tau_s = e->time_offset_s;
+        clock_search->refined_chi2_per_dof = e->ChiSquarePerDof();
+      }
+    }
+  }
   AssessmentResult result;
   result.estimate = estimate;
   result.frame_model = options.frame_model;

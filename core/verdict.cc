@@ -73,8 +73,9 @@ std::optional<double> FoundClockOffset(const VerdictInputs& in) {
   const std::optional<ClockOffsetFound> found = UsableClockSearch(in.clock_search);
   if (!found) return std::nullopt;
   const double used = in.estimate->time_offset_s;
-  if (std::abs(found->tau_s - used) < kClockOffsetWorthNamingS) return std::nullopt;
-  return found->tau_s;
+  const double tau = found->refined_tau_s.value_or(found->tau_s);
+  if (std::abs(tau - used) < kClockOffsetWorthNamingS) return std::nullopt;
+  return tau;
 }
 
 std::string DescribeClockOffset(double tau_s) {
@@ -114,6 +115,12 @@ absl::Status ValidateVerdictThresholds(const VerdictThresholds& t) {
   return absl::OkStatus();
 }
 
+bool FitsBadly(const Estimate& e, int64_t paired, const VerdictThresholds& th) {
+  const double outlier_fraction = paired > 0 ? static_cast<double>(e.past_gate) / static_cast<double>(paired) : 0;
+  return e.gate_rejected_all || outlier_fraction > th.max_outlier_fraction ||
+         (e.dof > 0 && e.ChiSquarePerDof() > th.max_chi2_per_dof);
+}
+
 std::optional<ClockOffsetFound> UsableClockSearch(const std::optional<ClockOffsetFound>& found) {
   if (!found || !(found->correlation >= kClockSearchMinCorrelation)) return std::nullopt;
   return found;
@@ -143,9 +150,14 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
   if (scale_hint.empty()) causes.push_back("the time scale (--time-scale)");
 
   if (clock && (misfit || many_outliers)) {
-    fail(absl::StrFormat("time offset: %s, where the angular-rate magnitudes of both correlate best (r = %.2f); "
-                         "rerun with --estimate-time-offset",
-                         DescribeClockOffset(*clock), in.clock_search->correlation));
+    const ClockOffsetFound& found = *in.clock_search;
+    fail(absl::StrFormat(
+        "time offset: %s: the angular-rate magnitudes of both correlate best there (r = %.2f)%s; rerun with "
+        "--estimate-time-offset",
+        DescribeClockOffset(*clock), found.correlation,
+        found.refined_chi2_per_dof
+            ? absl::StrFormat(", and estimating it from there gives chi2/dof = %.2f", *found.refined_chi2_per_dof)
+            : ""));
   }
   if (in.paired < th.min_epochs) {
     fail(absl::StrFormat("epochs: %d paired, fewer than --min-epochs %d: too few to test the fit against the noise "

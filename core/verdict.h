@@ -73,6 +73,9 @@ struct VerdictReport {
 
 VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& thresholds);
 
+// The fit or the outlier check fails: the data do not fit the model as read.
+bool FitsBadly(const Estimate& e, int64_t paired, const VerdictThresholds& thresholds);
+
 // A usable result of the clock search (correlation high enough), if any.
 std::optional<ClockOffsetFound> UsableClockSearch(const std::optional<ClockOffsetFound>& found);
 

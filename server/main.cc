@@ -14,6 +14,7 @@
 // stops accepting calls, lets running ones end within the grace period, cancels the rest,
 // commits what is queued, and exits.
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -130,7 +131,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv, argv + argc);
   for (size_t i = 1; i < args.size(); ++i) {
     std::string& a = args[i];
-    if (a.size() < 3 || a[0] != '-') continue;
+    if (a.size() < 3 || a[0] != '-' || !std::isalpha(static_cast<unsigned char>(a[a[1] == '-' ? 2 : 1]))) continue;
     const size_t end = std::min(a.find('='), a.size());
     for (size_t k = 2; k < end; ++k) {
       if (a[k] == '-') a[k] = '_';

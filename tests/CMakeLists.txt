@@ -23,6 +23,8 @@ set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres)
 
 starref_test(rotation_test)
 starref_test(warnings_test)
+starref_test(clock_offset_search_test)
+starref_test(verdict_unit_test)
 starref_test(time_test)
 starref_test(eop_test)
 starref_test(frames_test)

@@ -42,5 +42,29 @@ TEST(Warnings, ACopyDeduplicatesOnItsOwn) {
   EXPECT_TRUE(w.empty());
 }
 
+TEST(Warnings, ARepeatedWarningIsListedOnceWithItsCountAndSpan) {
+  Warnings w;
+  const TaiTime t0{2'000'000'000'000'000'000};
+  for (int k = 0; k < 14975; ++k) w.Add("outside the Earth orientation table", TaiTime{t0.ns + k * 40'000'000LL});
+  w.Add("no polar motion given");
+  w.Add("once", t0);
+  EXPECT_THAT(w.list(), ElementsAre("outside the Earth orientation table (14975 times, from "
+                                    "2021-05-18T03:32:43.000000000Z to 2021-05-18T03:42:41.960000000Z)",
+                                    "no polar motion given", "once (at 2021-05-18T03:32:43.000000000Z)"));
+}
+
+TEST(Warnings, MergingTheSameConditionSeenTwiceKeepsTheLargerCountAndTheWiderSpan) {
+  Warnings live, final_pass;
+  const int64_t t0 = 2'000'000'000'000'000'000;  // 2021-05-18T03:32:43Z
+  for (int k = 0; k < 10; ++k) live.Add("late", TaiTime{t0 + k});
+  for (int k = 5; k < 30; ++k) final_pass.Add("late", TaiTime{t0 + k});
+  final_pass.Add("only in the final pass");
+  live.Merge(final_pass);
+  ASSERT_EQ(live.size(), 2u);
+  EXPECT_THAT(live.list()[0], ::testing::HasSubstr("(25 times, from 2021-05-18T03:32:43.000000000Z to "
+                                                   "2021-05-18T03:32:43.000000029Z)"));
+  EXPECT_EQ(live.list()[1], "only in the final pass");
+}
+
 }  // namespace
 }  // namespace starref
