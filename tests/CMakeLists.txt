@@ -59,6 +59,13 @@ add_test(NAME service_integration
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
 set_tests_properties(service_integration PROPERTIES TIMEOUT 600)
 
+# The verdict: the common mistakes through the real binary and server are not OK and name their
+# cause; clean flights are OK.
+add_test(NAME verdict
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/verdict_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/verdict)
+set_tests_properties(verdict PROPERTIES TIMEOUT 600)
+
 # Durability: kill -9 during a live stream, restarts, a full disk, refused data directories.
 add_test(NAME durability
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/durability_test.py
