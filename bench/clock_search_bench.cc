@@ -1,7 +1,7 @@
-// clock_search_bench — the cost of the coarse clock-offset search on a 1-hour flight (25 Hz
+// clock_search_bench — the cost of the coarse clock-offset search on a clean 1-hour flight (25 Hz
 // tracker, 100 Hz INS), as a share of the whole assessment of the same flight measured in the same
-// run: AssessFlight with the search off (the baseline) and on, and the search alone (keeping both
-// streams' rates and correlating them over ±1 s).
+// run: AssessFlight with the search off (the baseline) and on (what every assessment pays), and
+// the search alone (keeping both streams' rates and correlating them over ±1 s).
 #include <cstdio>
 #include <optional>
 
@@ -17,7 +17,6 @@ const SimulatedFlight& Flight() {
   static const SimulatedFlight flight = [] {
     SimulationConfig c = PaperExperiment(1, 5);
     c.duration_s = 3600;
-    c.ins_time_offset_s = 0.35;
     return *SimulateFlight(c, nullptr);
   }();
   return flight;
