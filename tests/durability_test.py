@@ -102,7 +102,11 @@ def counts(stub, session_id):
 
 
 def offline(ihdst, ins):
-    return json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+    """The offline summary; yaw-only's verdict is NOT_OBSERVABLE (exit 3), the others' OK."""
+    r = cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, check=False)
+    s = json.loads(r.stdout)
+    assert r.returncode == (0 if s["verdict"] == "VERDICT_OK" else 3), r.stderr
+    return s
 
 
 def assert_finalizes_as_offline(test, stub, sid, ihdst, ins):
@@ -192,7 +196,7 @@ class CrashTest(unittest.TestCase):
                 self.assertEqual(server.stop(), 0)  # SIGTERM; the grace period is 5 s
                 stop_seconds.append(time.monotonic() - start)
                 server = Server(data=data, port=port)
-            self.assertEqual(client.wait(timeout=120), 0)
+            self.assertEqual(client.wait(timeout=120), 3)  # yaw-only: VERDICT_NOT_OBSERVABLE
         server.stop()
         with open(err_path) as f:
             err = f.read()

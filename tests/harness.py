@@ -149,10 +149,11 @@ class Postgres:
         subprocess.run([self.FIXTURE, "stop", self.dir], capture_output=True)
 
 
-def cli(*args, check=True):
+def cli(*args, check=True, exit_code=0):
+    """`exit_code` 3: an assessment whose verdict is not OK (yaw-only, say), printed all the same."""
     r = subprocess.run([STARREF, *args], capture_output=True, text=True, timeout=300)
-    if check and r.returncode != 0:
-        raise AssertionError(f"starref {args[0]} failed: {r.stderr}")
+    if check and r.returncode != exit_code:
+        raise AssertionError(f"starref {args[0]} exited {r.returncode}, not {exit_code}: {r.stderr}")
     return r
 
 

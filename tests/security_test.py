@@ -181,9 +181,10 @@ class TokensAndRoles(unittest.TestCase):
         token_file = os.path.join(SCRATCH, "alice.token")
         with open(token_file, "w") as f:
             f.write(TOKENS["alice"][1] + "\n")
+        # yaw-only: VERDICT_NOT_OBSERVABLE, exit 3, through the server as offline.
         remote = json.loads(cli("submit", "--server", self.server.address, "--ca", pki("ca.pem"), "--token-file",
-                                token_file, "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
-        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+                                token_file, "--ihdst", ihdst, "--ins", ins, "--eop", EOP, exit_code=3).stdout)
+        offline = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, exit_code=3).stdout)
         self.assertEqual(without_ids(remote), offline)
         r = cli("sessions", "list", "--server", self.server.address, "--ca", pki("ca.pem"), check=False)
         self.assertNotEqual(r.returncode, 0)
