@@ -318,6 +318,9 @@ int Main(int argc, char** argv) {
   }
   if (assessed) status = assessed->status();
   for (const std::string& w : warnings.list()) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  if (assessed && assessed->ok()) {
+    for (const std::string& w : (*assessed)->warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  }
   if (!status.ok()) {
     std::fprintf(stderr, "starref %s: %s\n", command.c_str(), std::string(status.message()).c_str());
     return 1;

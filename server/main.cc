@@ -281,8 +281,11 @@ int main(int argc, char** argv) {
   health->SetServingStatus(false);
   const size_t drained = service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
-  server->Shutdown(std::chrono::system_clock::now() +
-                   std::chrono::milliseconds(static_cast<int64_t>(grace * 1000)));
+  const auto grace_ends = std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(grace * 1000));
+  // Until the drained calls have ended the server still answers — health with NOT_SERVING, so that
+  // a balancer polling it moves on; new streams and watches with UNAVAILABLE — within half the grace.
+  (void)service.WaitDrained(std::chrono::milliseconds(static_cast<int64_t>(grace * 500)));
+  server->Shutdown(grace_ends);
   server->Wait();
   const absl::Time calls_ended = absl::Now();
   registry.StopSync();

@@ -520,8 +520,16 @@ bool StarrefServiceImpl::Register(DrainableCall* call) {
 }
 
 void StarrefServiceImpl::Unregister(DrainableCall* call) {
-  std::lock_guard<std::mutex> lock(calls_mu_);
-  open_calls_.erase(call);
+  {
+    std::lock_guard<std::mutex> lock(calls_mu_);
+    open_calls_.erase(call);
+  }
+  calls_ended_.notify_all();
+}
+
+bool StarrefServiceImpl::WaitDrained(std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(calls_mu_);
+  return calls_ended_.wait_for(lock, timeout, [&] { return open_calls_.empty(); });
 }
 
 absl::Status StarrefServiceImpl::OpenCall(CallKind kind, const std::string& who) {

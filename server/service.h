@@ -5,6 +5,7 @@
 #define STARREF_SERVER_SERVICE_H_
 
 #include <chrono>
+#include <condition_variable>
 #include <cstddef>
 #include <map>
 #include <mutex>
@@ -83,6 +84,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   // Ends every open stream and watch (before grpc::Server::Shutdown, whose deadline would cancel
   // them); calls that start afterwards are refused with UNAVAILABLE. Returns how many it ended.
   size_t Drain();
+  // Until every call Drain ended has finished, or `timeout`; false on the timeout.
+  bool WaitDrained(std::chrono::milliseconds timeout);
   // False once draining: the call should end at once.
   bool Register(DrainableCall* call);
   void Unregister(DrainableCall* call);
@@ -99,6 +102,7 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
 
  private:
   std::mutex calls_mu_;
+  std::condition_variable calls_ended_;
   std::set<DrainableCall*> open_calls_;
   std::map<std::pair<CallKind, std::string>, size_t> calls_of_;
   bool draining_ = false;
