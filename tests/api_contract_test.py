@@ -23,7 +23,7 @@ import threading
 import time
 import unittest
 
-from harness import EOP, Postgres, Server, cli, csv_rows, flight, ns, pb, read_batches, simulated
+from harness import EOP, OneServer, Postgres, Server, cli, csv_rows, flight, ns, pb, read_batches, simulated
 import grpc  # noqa: E402
 
 MIB4 = 4 << 20
@@ -194,19 +194,6 @@ def big_ihdst_ins_batch(n):
     for col in ("lat_deg", "lon_deg", "alt_m", "roll_deg", "pitch_deg", "yaw_deg"):
         getattr(b.ins, col).extend(float(r[col]) for r in ins)
     return b
-
-
-class OneServer(unittest.TestCase):
-    """One server on the SQLite store for the tests of a class."""
-
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server()
-        cls.stub = cls.server.stub
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.stop()
 
 
 class ResponseSizes(OneServer):

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import unittest
 
 BUILD, SOURCE, SCRATCH = sys.argv[1:4]
 STARREF = os.path.join(BUILD, "client", "starref")
@@ -112,6 +113,19 @@ class Server:
         self.proc.wait(timeout=30)
         self.reader.join(timeout=5)
         self.proc.stderr.close()
+
+
+class OneServer(unittest.TestCase):
+    """One server (SQLite store) shared by the tests of a class: self.server, self.stub."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.server = Server()
+        cls.stub = cls.server.stub
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
 
 
 def free_port():

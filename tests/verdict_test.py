@@ -14,7 +14,7 @@ import subprocess
 import sys
 import unittest
 
-from harness import EOP, SCRATCH, STARREF, Server, flight, pb, read_batches, stream
+from harness import EOP, SCRATCH, STARREF, OneServer, flight, pb, read_batches, stream
 import grpc  # noqa: E402,F401
 
 AXES = ("roll", "pitch", "yaw")
@@ -185,15 +185,7 @@ class TimeScales(unittest.TestCase):
         self.assertEqual(code, 1 if s is None else 3)  # 22 years apart: nothing pairs, or nothing fits
 
 
-class ThroughTheServer(unittest.TestCase):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server()
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.stop()
-
+class ThroughTheServer(OneServer):
     def test_submit_exits_3_with_the_servers_verdict(self):
         ihdst, ins, _ = simulate("server-late", "--seed", "61", "--ins-time-offset-s", "0.2")
         code, s, err = run("submit", "--server", self.server.address, "--ihdst", ihdst, "--ins", ins, "--eop", EOP)
