@@ -124,13 +124,6 @@ std::optional<ClockOffsetFound> RateMagnitudeTrack::Search(double range_s) const
   found.tau_s = (static_cast<double>(best - max_lag) + delta) * static_cast<double>(bin_ns_) * 1e-9;
   found.correlation = corr[best];
   found.overlap = overlap[best];
-  const int64_t apart = std::max<int64_t>(1, std::min<int64_t>(std::llround(0.5e9 / bin_ns_), max_lag / 2));
-  found.runner_up = -1;
-  for (size_t i = 0; i < corr.size(); ++i) {
-    if (std::abs(static_cast<int64_t>(i) - best) > apart && !std::isnan(corr[i])) {
-      found.runner_up = std::max(found.runner_up, corr[i]);
-    }
-  }
   return found;
 }
 

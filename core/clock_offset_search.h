@@ -31,7 +31,6 @@ namespace starref {
 struct ClockOffsetFound {
   double tau_s = 0;        // the INS sample stamped t is the instant t + τ of the tracker's clock
   double correlation = 0;  // Pearson correlation of the two |ω| series at τ
-  double runner_up = 0;    // the best correlation more than 0.5 s (or a quarter of the range) away
   int64_t overlap = 0;     // bins compared at τ
   // Set by an assessment that did not estimate τ but fit badly: what estimating it from here finds
   // (the MLE's τ and its fit), to name the offset precisely.
