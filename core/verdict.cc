@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
-#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/status_macros.h"
@@ -14,10 +14,14 @@ namespace {
 
 constexpr double kDayS = 86400;
 
-int YearOf(TaiTime t) {
-  int year = 0;
-  (void)absl::SimpleAtoi(FormatIsoUtc(t).substr(0, 4), &year);
-  return year;
+// Past the years ERFA's leap-second table knows: a date that is most likely misread. (Running
+// estimates are judged at every batch: no formatting here.)
+bool PastLeapSecondTable(TaiTime t) {
+  static const TaiTime start = [] {
+    absl::StatusOr<TaiTime> s = ParseIsoUtc(absl::StrFormat("%04d-01-01T00:00:00Z", FirstDubiousYear()), nullptr);
+    return s.ok() ? *s : TaiTime{std::numeric_limits<int64_t>::max()};
+  }();
+  return t >= start;
 }
 
 std::string DateOf(TaiTime t) { return FormatIsoUtc(t).substr(0, 10); }
@@ -50,7 +54,7 @@ std::string TimeScaleHint(const VerdictInputs& in) {
   absl::StatusOr<int64_t> raw = FromTai(in.time_scale, first, nullptr);
   if (!raw.ok()) return "";
   const std::optional<std::pair<TaiTime, TaiTime>> table = TableSpan(in.eop ? in.eop->table() : nullptr);
-  const bool implausible = table ? DaysOutside(first, *in.last_epoch, *table) > 30 : YearOf(first) >= FirstDubiousYear();
+  const bool implausible = table ? DaysOutside(first, *in.last_epoch, *table) > 30 : PastLeapSecondTable(first);
   if (!implausible) return "";
   for (TimeScale other : {TimeScale::kUtc, TimeScale::kGps, TimeScale::kTai, TimeScale::kTt}) {
     if (other == in.time_scale) continue;
@@ -58,7 +62,7 @@ std::string TimeScaleHint(const VerdictInputs& in) {
     if (!alt.ok()) continue;
     const double span_s = in.last_epoch->SecondsSince(first);
     const TaiTime alt_last{alt->ns + static_cast<int64_t>(span_s * 1e9)};
-    const bool plausible = table ? DaysOutside(*alt, alt_last, *table) <= 30 : YearOf(*alt) < FirstDubiousYear();
+    const bool plausible = table ? DaysOutside(*alt, alt_last, *table) <= 30 : !PastLeapSecondTable(*alt);
     if (!plausible) continue;
     return absl::StrFormat(" (these times read as %s fall on %s; read as %s%s they fall on %s%s: check --time-scale)",
                            Upper(in.time_scale), DateOf(first), Upper(other),
