@@ -2,7 +2,7 @@
 //
 // Baselines measured in the same run: ERFA's full chain per sample (eraC2t06a; eraPnm00b +
 // eraGst00b for the paper's model) and the Earth rotation angle alone (eraEra00). The interpolated
-// path must be at least 100× faster than the direct one (issue 2). After the usual table the
+// path must be at least 100× faster than the direct one. After the usual table the
 // program prints the ratios.
 #include <cstdio>
 #include <string>

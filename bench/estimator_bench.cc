@@ -1,4 +1,4 @@
-// estimator_bench — the estimator's costs per epoch (issue 3): accumulating an epoch into the
+// estimator_bench — the estimator's costs per epoch: accumulating an epoch into the
 // running sums, and one MLE Gauss–Newton iteration, each beside a baseline measured in the same
 // run: copying the epoch into storage (the least any running estimator does) and one quaternion
 // product with its normalisation.

@@ -1,4 +1,4 @@
-// ingest_load — an end-to-end load driver for starref-server's StreamSamples (issue 4), on
+// ingest_load — an end-to-end load driver for starref-server's StreamSamples, on
 // loopback, in one process: the real service on one port and, as the ceiling, a bare service on
 // another that answers every batch with an Ack and does nothing else (the same message shapes).
 //

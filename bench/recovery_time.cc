@@ -1,5 +1,5 @@
 // recovery_time — how long starref-server takes to start on a store holding many flights
-// (issue 5): every session back, each active one's estimator rebuilt by replaying its batches.
+// (every session back, each active one's estimator rebuilt by replaying its batches).
 //
 //   recovery_time [FLIGHTS] [HOURS] [THREADS] [DIR]   (defaults 100, 1, 2, a fresh folder under /tmp)
 //

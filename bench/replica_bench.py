@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Scale-out figures (issue 7), all in one run on this machine:
+"""Scale-out figures, all in one run on this machine:
 
   replica_bench.py BUILD_DIR SOURCE_DIR SCRATCH_DIR [FLIGHTS]
 

@@ -1,4 +1,4 @@
-// secure_ingest — what TLS and bearer tokens cost (issue 6): the real service on loopback in one
+// secure_ingest — what TLS and bearer tokens cost: the real service on loopback in one
 // process, twice in the same run — plaintext without tokens (the baseline) and TLS with a token
 // checked on every call — over the memory store.
 //

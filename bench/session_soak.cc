@@ -1,4 +1,4 @@
-// session_soak — many live sessions at once (issue 4): N ground stations each stream a flight in
+// session_soak — many live sessions at once: N ground stations each stream a flight in
 // real time (25 Hz IHDST + 100 Hz INS, a batch every 200 ms) into its own session on loopback,
 // for D seconds. Reports errors, the update latency (batch sent → the running estimate that
 // includes it) p50/p99, and the server's memory per session.

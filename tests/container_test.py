@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Containers (issue 7): the starref-server image built here and run with podman, and the compose
+"""Containers: the starref-server image built here and run with podman, and the compose
 deployment (two replicas on PostgreSQL behind nginx, TLS and tokens from secrets).
 
   container_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Scale-out (issue 7): two starref-server replicas sharing a private PostgreSQL, behind nginx.
+"""Scale-out: two starref-server replicas sharing a private PostgreSQL, behind nginx.
 
   scaleout_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
 

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Security of starref-server (issue 6): TLS and mTLS, bearer tokens against SHA-256 hashes,
+"""Security of starref-server: TLS and mTLS, bearer tokens against SHA-256 hashes,
 per-session authorisation, and the rules for addresses that are not loopback.
 
   security_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
