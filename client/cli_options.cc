@@ -37,7 +37,7 @@ ABSL_FLAG(double, outlier_sigma, 5, "Mahalanobis gate for IHDST outliers (0 = no
 ABSL_FLAG(double, time_offset_search_s, 1,
           "search the INS clock offset coarsely over +-S s (rate magnitudes) before refining it; without "
           "--estimate-time-offset an offset found is named when the data fit badly (0: no search)");
-// The verdict's thresholds (see README, "The verdict").
+// The verdict's thresholds (docs/method.md, "The verdict").
 ABSL_FLAG(double, max_chi2_per_dof, 4, "verdict: largest chi2 per degree of freedom of the fit");
 ABSL_FLAG(double, max_outlier_fraction, 0.05, "verdict: largest fraction of paired epochs past the outlier gate");
 ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y|, deg");
