@@ -38,17 +38,19 @@ RateMagnitudeTrack::RateMagnitudeTrack(double bin_s, double half_baseline_s)
     : bin_ns_(std::max<int64_t>(1, std::llround(bin_s * 1e9))),
       half_baseline_bins_(std::max<int64_t>(1, std::llround(half_baseline_s / bin_s))) {}
 
-void RateMagnitudeTrack::Keep(std::vector<Kept>& kept, int64_t bin, TaiTime t, const Eigen::Quaterniond& q) {
-  if (!kept.empty() && kept.back().bin >= bin) return;
-  kept.push_back({bin, q.cast<float>(), t.ns});
+int64_t RateMagnitudeTrack::Bin(const Kept& k) const { return FloorDiv(k.t_ns, bin_ns_); }
+
+void RateMagnitudeTrack::Keep(std::vector<Kept>& kept, TaiTime t, const Eigen::Quaterniond& q) const {
+  if (!kept.empty() && Bin(kept.back()) >= FloorDiv(t.ns, bin_ns_)) return;
+  kept.push_back({q.cast<float>(), t.ns});
 }
 
 void RateMagnitudeTrack::AddIhdst(TaiTime t, const Eigen::Quaterniond& q_is) {
-  Keep(ihdst_, FloorDiv(t.ns, bin_ns_), t, q_is);
+  Keep(ihdst_, t, q_is);
 }
 
 void RateMagnitudeTrack::AddIns(TaiTime t, const Eigen::Quaterniond& q_ng) {
-  Keep(ins_, FloorDiv(t.ns, bin_ns_), t, q_ng);
+  Keep(ins_, t, q_ng);
 }
 
 std::vector<std::pair<int64_t, double>> RateMagnitudeTrack::Rates(const std::vector<Kept>& kept) const {
@@ -59,11 +61,11 @@ std::vector<std::pair<int64_t, double>> RateMagnitudeTrack::Rates(const std::vec
   at.reserve(kept.size());
   size_t lo = 0, hi = 0;
   for (size_t k = 0; k < kept.size(); ++k) {
-    const int64_t want_lo = kept[k].bin - half_baseline_bins_, want_hi = kept[k].bin + half_baseline_bins_;
-    while (lo < k && kept[lo].bin < want_lo) ++lo;
+    const int64_t want_lo = Bin(kept[k]) - half_baseline_bins_, want_hi = Bin(kept[k]) + half_baseline_bins_;
+    while (lo < k && Bin(kept[lo]) < want_lo) ++lo;
     if (hi < k) hi = k;
-    while (hi + 1 < kept.size() && kept[hi + 1].bin <= want_hi) ++hi;
-    if (lo == k || hi == k || kept[hi].bin - kept[lo].bin < half_baseline_bins_ * 3 / 2) continue;
+    while (hi + 1 < kept.size() && Bin(kept[hi + 1]) <= want_hi) ++hi;
+    if (lo == k || hi == k || Bin(kept[hi]) - Bin(kept[lo]) < half_baseline_bins_ * 3 / 2) continue;
     const double dt = static_cast<double>(kept[hi].t_ns - kept[lo].t_ns) * 1e-9;
     if (!(dt > 0)) continue;
     const Eigen::Quaternionf d = kept[lo].q.conjugate() * kept[hi].q;
@@ -95,8 +97,8 @@ std::vector<double> RateMagnitudeTrack::OnGrid(const std::vector<std::pair<int64
 
 std::optional<ClockOffsetFound> RateMagnitudeTrack::Search(double range_s) const {
   if (ihdst_.empty() || ins_.empty()) return std::nullopt;
-  const int64_t first = std::min(ihdst_.front().bin, ins_.front().bin);
-  const int64_t last = std::max(ihdst_.back().bin, ins_.back().bin);
+  const int64_t first = std::min(Bin(ihdst_.front()), Bin(ins_.front()));
+  const int64_t last = std::max(Bin(ihdst_.back()), Bin(ins_.back()));
   const size_t bins = static_cast<size_t>(last - first + 1);
   if (bins > (size_t{1} << 28)) return std::nullopt;  // streams days apart: nothing to correlate
   const std::vector<double> tracker = OnGrid(Rates(ihdst_), first, bins), ins = OnGrid(Rates(ins_), first, bins);

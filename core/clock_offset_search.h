@@ -8,8 +8,8 @@
 // shift that best correlates them is the clock offset (as Kalibr seeds its time shift).
 //
 // Both streams are kept at one sample per `bin_s` (the first in each bin: 24 bytes a bin and
-// stream, 3.5 MB for an hour at 0.02 s); |ω| at a kept sample is the rotation between the kept
-// samples `half_baseline_s` before and after it over their time apart, which holds the INS's
+// stream, 8.6 MB for both in an hour at 0.02 s); |ω| at a kept sample is the rotation between the
+// kept samples `half_baseline_s` before and after it over their time apart, which holds the INS's
 // per-sample noise (0.01° at 100 Hz) to 0.07°/s against the degrees per second of manoeuvres.
 // Search() tries every shift of the bins in ±range and refines the best by a parabola through it
 // and its neighbours: to about 15 ms on a 2-minute flight, well inside what the Gauss–Newton
@@ -54,14 +54,14 @@ class RateMagnitudeTrack {
 
  private:
   struct Kept {
-    int64_t bin;
     Eigen::Quaternionf q;  // float: 1e-7 of a radian is far below what the search resolves
     int64_t t_ns;
   };
   // |ω| at the kept samples' instants, and on the bin centres from first_bin on (NaN where none).
   std::vector<std::pair<int64_t, double>> Rates(const std::vector<Kept>& kept) const;
   std::vector<double> OnGrid(const std::vector<std::pair<int64_t, double>>& at, int64_t first_bin, size_t bins) const;
-  static void Keep(std::vector<Kept>& kept, int64_t bin, TaiTime t, const Eigen::Quaterniond& q);
+  void Keep(std::vector<Kept>& kept, TaiTime t, const Eigen::Quaterniond& q) const;
+  int64_t Bin(const Kept& k) const;
 
   int64_t bin_ns_;
   int64_t half_baseline_bins_;

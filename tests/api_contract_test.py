@@ -371,9 +371,9 @@ class HealthAndIdempotency(unittest.TestCase):
         self.assertEqual(sorted(s.session_id for s in listed), sorted({first, ids[0]} | plain))
         server.stop()
 
-    def test_the_client_creates_one_session_however_often_it_retries(self):
-        # The CLI's client (StarrefClient) sends a request id of its own: one submit, one session,
-        # even across a server restart during the create's retries.
+    def test_the_command_line_client_sends_a_request_id(self):
+        # The CLI's client (StarrefClient) sends a request id of its own, kept across its retries:
+        # its session's id is the one derived from it.
         server = Server()
         ihdst, ins = flight("figure8")
         r = cli("submit", "--server", server.address, "--ihdst", ihdst, "--ins", ins, "--eop", EOP)
