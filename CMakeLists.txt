@@ -20,23 +20,28 @@ if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
 endif()
 
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(StarrefDependencies)
+include(StarrefTargets)
 
-# Designated initializers leave members to their defaults on purpose.
-add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wno-missing-field-initializers)
-if(STARREF_WERROR)
-  add_compile_options(-Werror)
-endif()
+# The two programs sit side by side in the build tree, as they do once installed.
+set(STARREF_PROGRAM_DIR "${PROJECT_BINARY_DIR}/bin")
+
 if(STARREF_SANITIZE)
   # Any undefined behaviour stops the program, so a test that meets it fails.
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Layers, each depending only on those before it: core → formats → proto (API + translation) →
+# client (the gRPC client) and server, side by side; the command line on formats and client.
 add_subdirectory(core)
+add_subdirectory(formats)
 add_subdirectory(proto)
 add_subdirectory(client)
+add_subdirectory(client/cli)
 add_subdirectory(server)
 if(STARREF_BUILD_TESTS)
   enable_testing()
@@ -48,3 +53,5 @@ endif()
 if(STARREF_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+include(StarrefInstall)

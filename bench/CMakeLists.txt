@@ -32,4 +32,11 @@ foreach(driver ingest_load session_soak durable_ingest recovery_time secure_inge
   add_executable(${driver} ${driver}.cc)
   target_link_libraries(${driver} PRIVATE starref_load_common starref_server_lib starref_core)
 endforeach()
-target_link_libraries(secure_ingest PRIVATE starref_client_lib)
+target_link_libraries(secure_ingest PRIVATE starref_formats)
+
+# Ours: the project's warnings, and the source tree on the include path.
+foreach(target conversion_bench interpolation_error starref_load_flight estimator_bench clock_search_bench
+               accuracy_table starref_load_common ingest_load session_soak durable_ingest recovery_time
+               secure_ingest replica_ingest)
+  target_link_libraries(${target} PRIVATE starref_warnings)
+endforeach()

@@ -21,7 +21,7 @@
 #include <vector>
 
 #include "bench/load_common.h"
-#include "client/file_util.h"
+#include "formats/file_util.h"
 #include "grpcpp/grpcpp.h"
 #include "server/access.h"
 #include "server/commit_queue.h"

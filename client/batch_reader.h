@@ -9,7 +9,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "client/sample_readers.h"
+#include "formats/sample_readers.h"
 #include "starref/v1/starref.pb.h"
 
 namespace starref {

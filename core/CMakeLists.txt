@@ -1,5 +1,8 @@
-# starref_core: rotations, time, Earth orientation and frames. No gRPC, no storage, no file I/O.
-add_library(starref_core
+# starref_core: rotations, time, Earth orientation, frames and the estimation. No gRPC, no
+# storage, no file I/O.
+configure_file(version.h.in ${PROJECT_BINARY_DIR}/include/core/version.h @ONLY)
+
+starref_library(starref_core core
   aberration.cc
   align.cc
   assessment.cc
@@ -16,7 +19,6 @@ add_library(starref_core
   verdict.cc
   warnings.cc
 )
-target_include_directories(starref_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_core
   PUBLIC
     Eigen3::Eigen

@@ -34,6 +34,7 @@ COPY CMakeLists.txt ./
 COPY cmake/ cmake/
 COPY core/ core/
 COPY proto/ proto/
+COPY formats/ formats/
 COPY client/ client/
 COPY server/ server/
 
@@ -42,7 +43,7 @@ ENV CCACHE_DIR=/root/.cache/ccache CCACHE_MAXSIZE=2G
 RUN --mount=type=cache,target=/root/.cache/ccache \
     cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DSTARREF_BUILD_TESTS=OFF -DSTARREF_BUILD_BENCH=OFF \
  && cmake --build build -j"${JOBS}" --target starref-server starref \
- && strip --strip-unneeded build/server/starref-server build/client/starref \
+ && cmake --install build --prefix /opt/starref --strip \
  && ccache --show-stats | sed -n '1,6p'
 
 ######################################################################################## runtime
@@ -63,7 +64,7 @@ RUN apt-get update -qq \
       libsqlite3-0 libssl3 libpq5 zlib1g \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log
 
-COPY --from=build /src/build/server/starref-server /src/build/client/starref /usr/local/bin/
+COPY --from=build /opt/starref/bin/starref-server /opt/starref/bin/starref /usr/local/bin/
 # Fail the build, not the first start, if a shared library is missing.
 RUN if ldd /usr/local/bin/starref-server /usr/local/bin/starref | grep 'not found'; then exit 1; fi
 

@@ -1,7 +1,11 @@
 # starref_proto: the generated protobuf and gRPC code, built once and linked by server and client
 # (never by the core).
 add_library(starref_proto starref/v1/starref.proto starref/store/snapshot.proto grpc/health/v1/health.proto)
-target_include_directories(starref_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+add_library(starref::proto ALIAS starref_proto)
+set_target_properties(starref_proto PROPERTIES EXPORT_NAME proto)
+target_include_directories(starref_proto PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(starref_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_compile_options(starref_proto PRIVATE -w)  # generated code is not ours to warn about
 protobuf_generate(TARGET starref_proto LANGUAGE cpp
@@ -14,7 +18,6 @@ protobuf_generate(TARGET starref_proto LANGUAGE grpc
                   PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 
 # starref_translation: the one place that knows both the proto and the core types.
-add_library(starref_translation translation.cc)
-target_include_directories(starref_translation PUBLIC ${PROJECT_SOURCE_DIR})
+starref_library(starref_translation translation translation.cc)
 target_link_libraries(starref_translation PUBLIC starref_proto starref_core absl::status absl::statusor
                       PRIVATE absl::str_format)

@@ -28,11 +28,13 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/status_macros.h"
-#include "client/file_util.h"
+#include "core/version.h"
+#include "formats/file_util.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
@@ -140,6 +142,7 @@ int main(int argc, char** argv) {
   std::vector<char*> cargs;
   for (std::string& a : args) cargs.push_back(a.data());
   absl::SetProgramUsageMessage("starref-server --listen ADDR --data-dir DIR [--eop FILE]");
+  absl::SetFlagsUsageConfig({.version_string = [] { return std::string(starref::kVersionLine) + "\n"; }});
   absl::ParseCommandLine(static_cast<int>(cargs.size()), cargs.data());
 
   // Signals are taken synchronously by sigwait below; block them before gRPC starts threads.

@@ -3,23 +3,35 @@ include(GoogleTest)
 # The test data directory, read by tests through STARREF_TEST_DATA_DIR.
 set(STARREF_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
+# Labels: `unit` (in-process, seconds, no root), `integration` (the real programs on loopback, a
+# private PostgreSQL), `container` (images, needs root); the sanitizer build adds `sanitize` to
+# all of them and `fuzz` to the fuzz targets. `ctest -L unit` is the quick loop.
+if(STARREF_SANITIZE)
+  set_property(DIRECTORY APPEND PROPERTY LABELS sanitize)
+endif()
+
+# starref_test(NAME [LABEL unit|integration] [PROPERTIES ...]): a GoogleTest executable.
 function(starref_test name)
-  cmake_parse_arguments(PARSE_ARGV 1 T "" "" "PROPERTIES")
+  cmake_parse_arguments(PARSE_ARGV 1 T "" "LABEL" "PROPERTIES")
+  if(NOT T_LABEL)
+    set(T_LABEL unit)
+  endif()
   add_executable(${name} ${name}.cc ${T_UNPARSED_ARGUMENTS})
-  target_link_libraries(${name} PRIVATE starref_core GTest::gmock_main absl::strings
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE starref_warnings starref_core GTest::gmock_main absl::strings
                         absl::str_format PkgConfig::ERFA)
   target_compile_definitions(${name} PRIVATE
     STARREF_TEST_DATA_DIR="${STARREF_TEST_DATA_DIR}"
     STARREF_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${T_PROPERTIES})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${T_LABEL} ${T_PROPERTIES})
 endfunction()
 
 # A private PostgreSQL, started once for the tests that need one (tests/postgres_fixture).
 set(STARREF_TEST_POSTGRES_DIR ${PROJECT_BINARY_DIR}/test-scratch/postgres)
 add_test(NAME postgres_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/postgres_fixture start ${STARREF_TEST_POSTGRES_DIR})
 add_test(NAME postgres_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/postgres_fixture stop ${STARREF_TEST_POSTGRES_DIR})
-set_tests_properties(postgres_start PROPERTIES FIXTURES_SETUP postgres)
-set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres)
+set_tests_properties(postgres_start PROPERTIES FIXTURES_SETUP postgres LABELS integration)
+set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres LABELS integration)
 
 starref_test(rotation_test)
 starref_test(warnings_test)
@@ -36,53 +48,54 @@ starref_test(commit_queue_test)
 target_link_libraries(commit_queue_test PRIVATE starref_server_lib)
 starref_test(service_inprocess_test)
 target_link_libraries(service_inprocess_test PRIVATE starref_server_lib)
-starref_test(session_store_test PROPERTIES FIXTURES_REQUIRED postgres
+starref_test(session_store_test LABEL integration PROPERTIES FIXTURES_REQUIRED postgres
              ENVIRONMENT STARREF_TEST_POSTGRES=${STARREF_TEST_POSTGRES_DIR}/uri)
 target_link_libraries(session_store_test PRIVATE starref_server_lib SQLite::SQLite3 PostgreSQL::PostgreSQL)
-target_link_libraries(frames_test PRIVATE starref_client_lib)
-target_link_libraries(eop_test PRIVATE starref_client_lib)
+target_link_libraries(frames_test PRIVATE starref_formats)
+target_link_libraries(eop_test PRIVATE starref_formats)
 starref_test(csv_reader_test)
-target_link_libraries(csv_reader_test PRIVATE starref_client_lib)
-starref_test(convert_cli_test)
-target_link_libraries(convert_cli_test PRIVATE starref_client_lib)
+target_link_libraries(csv_reader_test PRIVATE starref_formats)
+starref_test(convert_cli_test LABEL integration)
+target_link_libraries(convert_cli_test PRIVATE starref_formats)
 add_dependencies(convert_cli_test starref)
+target_compile_definitions(convert_cli_test PRIVATE STARREF_PROGRAM="$<TARGET_FILE:starref>")
 
 # End-to-end tests of estimate/simulate through the real binary, with Debian's Python.
 add_test(NAME estimate_cli
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/estimate_cli_test.py
                  $<TARGET_FILE:starref> ${STARREF_TEST_DATA_DIR} ${PROJECT_BINARY_DIR}/test-scratch/estimate_cli)
-set_tests_properties(estimate_cli PROPERTIES TIMEOUT 600)
+set_tests_properties(estimate_cli PROPERTIES TIMEOUT 600 LABELS integration)
 
 # The real server on loopback, driven by the real client and by Python stubs from the proto.
 add_test(NAME service_integration
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/service_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
-set_tests_properties(service_integration PROPERTIES TIMEOUT 600)
+set_tests_properties(service_integration PROPERTIES TIMEOUT 600 LABELS integration)
 
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.
 add_test(NAME verdict
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/verdict_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/verdict)
-set_tests_properties(verdict PROPERTIES TIMEOUT 600)
+set_tests_properties(verdict PROPERTIES TIMEOUT 600 LABELS integration)
 
 # Durability: kill -9 during a live stream, restarts, a full disk, refused data directories.
 add_test(NAME durability
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/durability_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/durability)
-set_tests_properties(durability PROPERTIES TIMEOUT 900)
+set_tests_properties(durability PROPERTIES TIMEOUT 900 LABELS integration)
 
 # Security: TLS, mTLS, bearer tokens, per-session authorisation, listen-address rules.
 add_test(NAME security
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/security_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/security)
-set_tests_properties(security PROPERTIES TIMEOUT 600)
+set_tests_properties(security PROPERTIES TIMEOUT 600 LABELS integration)
 
 # Scale-out: two replicas on a private PostgreSQL behind nginx; kill -9 and SIGSTOP of the writer.
 add_test(NAME scaleout
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scaleout_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/scaleout)
-set_tests_properties(scaleout PROPERTIES TIMEOUT 600)
+set_tests_properties(scaleout PROPERTIES TIMEOUT 600 LABELS integration)
 
 # Containers: `make container`, the image run with podman, and the compose deployment. Once, in
 # the main build (the image builds its own binaries; a sanitizer pass adds nothing); started
@@ -91,7 +104,7 @@ if(NOT STARREF_SANITIZE)
   add_test(NAME container
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/container_test.py
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/container)
-  set_tests_properties(container PROPERTIES TIMEOUT 1800 COST 100000)
+  set_tests_properties(container PROPERTIES TIMEOUT 1800 COST 100000 LABELS container)
 endif()
 
 # The API's promises to third-party clients: acks and sequence gaps on every store engine, 4 MiB
@@ -99,4 +112,13 @@ endif()
 add_test(NAME api_contract
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api_contract_test.py
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/api_contract)
-set_tests_properties(api_contract PROPERTIES TIMEOUT 900)
+set_tests_properties(api_contract PROPERTIES TIMEOUT 900 LABELS integration)
+
+# The installed package: `cmake --install` into a temporary prefix, and an outside CMake project
+# built on it. Not under the sanitizers (the outside project is an ordinary build).
+if(NOT STARREF_SANITIZE)
+  add_test(NAME package
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/package_test.py
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/package)
+  set_tests_properties(package PROPERTIES TIMEOUT 600 LABELS integration)
+endif()

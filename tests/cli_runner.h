@@ -59,7 +59,7 @@ inline CliResult RunCli(const std::string& scratch, const std::string& binary,
   return r;
 }
 
-inline std::string StarrefBinary() { return std::string(STARREF_BINARY_DIR) + "/client/starref"; }
+inline std::string StarrefBinary() { return STARREF_PROGRAM; }
 
 }  // namespace starref::testing
 

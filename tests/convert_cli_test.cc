@@ -2,7 +2,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "client/csv_reader.h"
+#include "formats/csv_reader.h"
 #include "core/rotation.h"
 #include "core/units.h"
 #include "gtest/gtest.h"

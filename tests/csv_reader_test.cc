@@ -1,5 +1,5 @@
 // Tests of client/csv_reader: header, comments, any column order, located errors.
-#include "client/csv_reader.h"
+#include "formats/csv_reader.h"
 
 #include <sstream>
 

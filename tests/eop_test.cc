@@ -4,8 +4,8 @@
 
 #include <fstream>
 
-#include "client/csv_reader.h"
-#include "client/file_util.h"
+#include "formats/csv_reader.h"
+#include "formats/file_util.h"
 #include "core/units.h"
 #include "gtest/gtest.h"
 #include "tests/matchers.h"

@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "client/csv_reader.h"
+#include "formats/csv_reader.h"
 #include "core/rotation.h"
 #include "core/units.h"
 #include "gtest/gtest.h"

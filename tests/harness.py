@@ -17,8 +17,8 @@ import threading
 import unittest
 
 BUILD, SOURCE, SCRATCH = sys.argv[1:4]
-STARREF = os.path.join(BUILD, "client", "starref")
-SERVER = os.path.join(BUILD, "server", "starref-server")
+STARREF = os.path.join(BUILD, "bin", "starref")
+SERVER = os.path.join(BUILD, "bin", "starref-server")
 DATA = os.path.join(SOURCE, "tests", "data")
 EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
 

@@ -4,7 +4,7 @@
 set(STARREF_FUZZ_SECONDS 15 CACHE STRING "seconds each fuzz target runs under ctest")
 function(starref_fuzzer name)
   add_executable(${name}_fuzz ${name}_fuzz.cc)
-  target_link_libraries(${name}_fuzz PRIVATE ${ARGN})
+  target_link_libraries(${name}_fuzz PRIVATE starref_warnings ${ARGN})
   target_compile_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
   target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
   set(found ${PROJECT_BINARY_DIR}/fuzz-found/${name})
@@ -12,10 +12,10 @@ function(starref_fuzzer name)
   add_test(NAME fuzz_${name}
            COMMAND ${name}_fuzz -max_total_time=${STARREF_FUZZ_SECONDS} -timeout=10 -rss_limit_mb=2048
                    -print_final_stats=1 ${found} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
-  set_tests_properties(fuzz_${name} PROPERTIES TIMEOUT 300)
+  set_tests_properties(fuzz_${name} PROPERTIES TIMEOUT 300 LABELS "fuzz;sanitize")
 endfunction()
 
-starref_fuzzer(samples_csv starref_client_lib)
+starref_fuzzer(samples_csv starref_formats)
 starref_fuzzer(time_text starref_core)
 starref_fuzzer(eop_table starref_core)
 starref_fuzzer(sample_batch starref_server_lib)

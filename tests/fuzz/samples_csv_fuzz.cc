@@ -8,7 +8,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "client/sample_readers.h"
+#include "formats/sample_readers.h"
 
 namespace {
 

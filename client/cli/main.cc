@@ -19,17 +19,19 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
-#include "client/cli_options.h"
-#include "client/convert_command.h"
-#include "client/estimate_command.h"
-#include "client/file_util.h"
-#include "client/remote_commands.h"
+#include "client/cli/cli_options.h"
+#include "core/version.h"
+#include "client/cli/convert_command.h"
+#include "client/cli/estimate_command.h"
+#include "formats/file_util.h"
+#include "client/cli/remote_commands.h"
 #include "client/starref_client.h"
-#include "client/simulate_command.h"
-#include "client/time_scale_header.h"
+#include "client/cli/simulate_command.h"
+#include "formats/time_scale_header.h"
 #include "proto/translation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
@@ -268,6 +270,7 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
 
 int Main(int argc, char** argv) {
   absl::SetProgramUsageMessage(kUsage);
+  absl::SetFlagsUsageConfig({.version_string = [] { return std::string(kVersionLine) + "\n"; }});
   std::vector<std::string> normalized = NormalizeFlagSpelling(argc, argv);
   std::vector<char*> args;
   for (std::string& a : normalized) args.push_back(a.data());

@@ -1,7 +1,7 @@
 // cli_options.h — the command-line options shared by the commands (DESIGN §9), read from Abseil
 // flags into the core's option structs. Every error names the flag and its value.
-#ifndef STARREF_CLIENT_CLI_OPTIONS_H_
-#define STARREF_CLIENT_CLI_OPTIONS_H_
+#ifndef STARREF_CLIENT_CLI_CLI_OPTIONS_H_
+#define STARREF_CLIENT_CLI_CLI_OPTIONS_H_
 
 #include <optional>
 #include <string>
@@ -48,4 +48,4 @@ absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_CLI_OPTIONS_H_
+#endif  // STARREF_CLIENT_CLI_CLI_OPTIONS_H_

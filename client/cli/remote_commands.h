@@ -1,8 +1,8 @@
 // remote_commands.h — the commands that talk to a starref server (DESIGN §9): submit, stream,
 // sessions, summary, errors. Each prints JSON lines on stdout; failures return a status whose
 // message names the file, line, column, field or server status at fault.
-#ifndef STARREF_CLIENT_REMOTE_COMMANDS_H_
-#define STARREF_CLIENT_REMOTE_COMMANDS_H_
+#ifndef STARREF_CLIENT_CLI_REMOTE_COMMANDS_H_
+#define STARREF_CLIENT_CLI_REMOTE_COMMANDS_H_
 
 #include <memory>
 #include <optional>
@@ -10,8 +10,8 @@
 
 #include "absl/status/status.h"
 #include "absl/time/time.h"
-#include "client/cli_options.h"
-#include "client/convert_command.h"
+#include "client/cli/cli_options.h"
+#include "client/cli/convert_command.h"
 #include "client/starref_client.h"
 #include "starref/v1/starref.pb.h"
 
@@ -55,4 +55,4 @@ absl::Status ErrorsCommand(const std::string& server, const ClientOptions& conne
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_REMOTE_COMMANDS_H_
+#endif  // STARREF_CLIENT_CLI_REMOTE_COMMANDS_H_

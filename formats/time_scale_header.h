@@ -2,8 +2,8 @@
 // before its header: "# time_scale: gps" (or utc, tai, tt). Every CSV starref writes carries
 // one; a file that declares its scale is read in it, and a command-line scale that contradicts it
 // is refused (a POSIX UTC log read as GPS lands ten years later and fits nothing).
-#ifndef STARREF_CLIENT_TIME_SCALE_HEADER_H_
-#define STARREF_CLIENT_TIME_SCALE_HEADER_H_
+#ifndef STARREF_FORMATS_TIME_SCALE_HEADER_H_
+#define STARREF_FORMATS_TIME_SCALE_HEADER_H_
 
 #include <optional>
 #include <string>
@@ -28,4 +28,4 @@ absl::StatusOr<TimeScale> FileTimeScale(const std::string& path, std::optional<T
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_TIME_SCALE_HEADER_H_
+#endif  // STARREF_FORMATS_TIME_SCALE_HEADER_H_

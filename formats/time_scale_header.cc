@@ -1,4 +1,4 @@
-#include "client/time_scale_header.h"
+#include "formats/time_scale_header.h"
 
 #include <fstream>
 

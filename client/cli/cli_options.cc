@@ -1,4 +1,4 @@
-#include "client/cli_options.h"
+#include "client/cli/cli_options.h"
 
 #include <cmath>
 
@@ -6,8 +6,8 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
-#include "client/file_util.h"
-#include "client/time_scale_header.h"
+#include "formats/file_util.h"
+#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 

@@ -5,8 +5,8 @@
 // IHDST file: time, qw, qx, qy, qz (q_is); optional valid (1/0).
 // INS file: time, lat_deg, lon_deg, alt_m and either roll_deg, pitch_deg, yaw_deg (Z-Y-X) or
 // qw, qx, qy, qz (q_n'g, any sign).
-#ifndef STARREF_CLIENT_SAMPLE_READERS_H_
-#define STARREF_CLIENT_SAMPLE_READERS_H_
+#ifndef STARREF_FORMATS_SAMPLE_READERS_H_
+#define STARREF_FORMATS_SAMPLE_READERS_H_
 
 #include <fstream>
 #include <memory>
@@ -14,7 +14,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "client/csv_reader.h"
+#include "formats/csv_reader.h"
 #include "core/align.h"
 #include "core/time.h"
 #include "core/warnings.h"
@@ -73,4 +73,4 @@ class InsReader {
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_SAMPLE_READERS_H_
+#endif  // STARREF_FORMATS_SAMPLE_READERS_H_

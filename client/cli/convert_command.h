@@ -7,8 +7,8 @@
 // With an aberration correction selected, q_ns uses the corrected q_is and a last column,
 // aberration_arcsec, gives the size of the correction; the vehicle term reads the velocity over
 // the ground from vel_n_mps, vel_e_mps, vel_d_mps.
-#ifndef STARREF_CLIENT_CONVERT_COMMAND_H_
-#define STARREF_CLIENT_CONVERT_COMMAND_H_
+#ifndef STARREF_CLIENT_CLI_CONVERT_COMMAND_H_
+#define STARREF_CLIENT_CLI_CONVERT_COMMAND_H_
 
 #include <istream>
 #include <ostream>
@@ -58,4 +58,4 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_CONVERT_COMMAND_H_
+#endif  // STARREF_CLIENT_CLI_CONVERT_COMMAND_H_

@@ -1,4 +1,4 @@
-#include "client/csv_reader.h"
+#include "formats/csv_reader.h"
 
 #include <cmath>
 #include <string>

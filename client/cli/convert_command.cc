@@ -1,5 +1,5 @@
-#include "client/time_scale_header.h"
-#include "client/convert_command.h"
+#include "formats/time_scale_header.h"
+#include "client/cli/convert_command.h"
 
 #include <array>
 #include <charconv>
@@ -7,8 +7,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/csv_reader.h"
-#include "client/sample_readers.h"
+#include "formats/csv_reader.h"
+#include "formats/sample_readers.h"
 #include "core/checks.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"

@@ -1,4 +1,4 @@
-#include "client/file_util.h"
+#include "formats/file_util.h"
 
 #include <cerrno>
 #include <cstring>

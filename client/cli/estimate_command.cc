@@ -1,11 +1,11 @@
-#include "client/estimate_command.h"
+#include "client/cli/estimate_command.h"
 
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/sample_readers.h"
-#include "client/time_scale_header.h"
+#include "formats/sample_readers.h"
+#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 

@@ -1,6 +1,6 @@
 // file_util.h — whole-file reads for the command line and the server (the core does no I/O).
-#ifndef STARREF_CLIENT_FILE_UTIL_H_
-#define STARREF_CLIENT_FILE_UTIL_H_
+#ifndef STARREF_FORMATS_FILE_UTIL_H_
+#define STARREF_FORMATS_FILE_UTIL_H_
 
 #include <string>
 
@@ -18,4 +18,4 @@ absl::StatusOr<EopTable> LoadEopTable(const std::string& path);
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_FILE_UTIL_H_
+#endif  // STARREF_FORMATS_FILE_UTIL_H_

@@ -1,4 +1,4 @@
-#include "client/remote_commands.h"
+#include "client/cli/remote_commands.h"
 
 #include <chrono>
 #include <cstdio>
@@ -10,9 +10,9 @@
 #include "google/protobuf/wrappers.pb.h"
 #include "absl/strings/str_format.h"
 #include "client/batch_reader.h"
-#include "client/estimate_command.h"
+#include "client/cli/estimate_command.h"
 #include "client/starref_client.h"
-#include "client/time_scale_header.h"
+#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "proto/translation.h"

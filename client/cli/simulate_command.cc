@@ -1,4 +1,4 @@
-#include "client/simulate_command.h"
+#include "client/cli/simulate_command.h"
 
 #include <filesystem>
 #include <fstream>
@@ -6,7 +6,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/time_scale_header.h"
+#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 

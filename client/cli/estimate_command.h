@@ -1,13 +1,13 @@
 // estimate_command.h — `starref estimate --ihdst F --ins F [--errors-out F]` (DESIGN §9): the
 // whole assessment offline, printing the summary JSON on one line.
-#ifndef STARREF_CLIENT_ESTIMATE_COMMAND_H_
-#define STARREF_CLIENT_ESTIMATE_COMMAND_H_
+#ifndef STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
+#define STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 
 #include <ostream>
 #include <string>
 
 #include "absl/status/status.h"
-#include "client/cli_options.h"
+#include "client/cli/cli_options.h"
 #include "core/flight_assessment.h"
 
 namespace starref {
@@ -33,4 +33,4 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const A
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_ESTIMATE_COMMAND_H_
+#endif  // STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_

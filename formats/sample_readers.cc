@@ -1,4 +1,4 @@
-#include "client/sample_readers.h"
+#include "formats/sample_readers.h"
 
 #include "absl/strings/str_format.h"
 #include "core/checks.h"

@@ -3,8 +3,8 @@
 // A header row names the columns (any order; unknown columns are kept for callers that echo them);
 // lines starting with '#' and blank lines are skipped; fields are trimmed of spaces; no quoting.
 // Errors name the file, the line and the column: "ins.csv:17:3 (lat_deg): ...".
-#ifndef STARREF_CLIENT_CSV_READER_H_
-#define STARREF_CLIENT_CSV_READER_H_
+#ifndef STARREF_FORMATS_CSV_READER_H_
+#define STARREF_FORMATS_CSV_READER_H_
 
 #include <istream>
 #include <optional>
@@ -60,4 +60,4 @@ class CsvReader {
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_CSV_READER_H_
+#endif  // STARREF_FORMATS_CSV_READER_H_

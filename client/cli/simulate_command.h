@@ -1,7 +1,7 @@
 // simulate_command.h — `starref simulate --out DIR …`: writes ihdst.csv, ins.csv and truth.json
 // (DESIGN §9) from core/sim.
-#ifndef STARREF_CLIENT_SIMULATE_COMMAND_H_
-#define STARREF_CLIENT_SIMULATE_COMMAND_H_
+#ifndef STARREF_CLIENT_CLI_SIMULATE_COMMAND_H_
+#define STARREF_CLIENT_CLI_SIMULATE_COMMAND_H_
 
 #include <string>
 
@@ -23,4 +23,4 @@ absl::Status RunSimulate(const SimulationConfig& config, const SimulateOutput& o
 
 }  // namespace starref
 
-#endif  // STARREF_CLIENT_SIMULATE_COMMAND_H_
+#endif  // STARREF_CLIENT_CLI_SIMULATE_COMMAND_H_

@@ -1,0 +1,71 @@
+#!/usr/bin/python3
+"""The installed package as an outside project meets it: `cmake --install` into a temporary
+prefix, then a project of its own (tests/package/) does find_package(starref CONFIG), links
+starref::core and starref::formats, includes <starref/core/rotation.h>, and runs. The installed
+programs answer --version.
+
+usage: package_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
+"""
+import os
+import shutil
+import subprocess
+import sys
+import unittest
+
+BUILD, SOURCE, SCRATCH = sys.argv[1:4]
+del sys.argv[1:4]
+
+
+def run(*args, **kw):
+    r = subprocess.run(list(args), capture_output=True, text=True, **kw)
+    if r.returncode != 0:
+        raise AssertionError(f"{' '.join(args)} exited {r.returncode}\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}")
+    return r.stdout
+
+
+class InstalledPackageTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        shutil.rmtree(SCRATCH, ignore_errors=True)
+        os.makedirs(SCRATCH)
+        cls.prefix = os.path.join(SCRATCH, "prefix")
+        run("cmake", "--install", BUILD, "--prefix", cls.prefix)
+
+    def test_programs_print_their_version(self):
+        for program in ("starref", "starref-server"):
+            out = run(os.path.join(self.prefix, "bin", program), "--version")
+            self.assertEqual(out.strip(), "starref 0.1.0", program)
+
+    def test_headers_keep_their_folders(self):
+        include = os.path.join(self.prefix, "include", "starref")
+        for header in ("core/rotation.h", "core/version.h", "formats/csv_reader.h", "client/starref_client.h",
+                       "proto/translation.h", "v1/starref.pb.h"):
+            self.assertTrue(os.path.isfile(os.path.join(include, header)), header)
+        # The command line is a program, not a library: its headers are not installed.
+        self.assertFalse(os.path.exists(os.path.join(include, "client", "cli")))
+
+    def test_an_outside_project_builds_and_runs(self):
+        build = os.path.join(SCRATCH, "consumer")
+        run("cmake", "-S", os.path.join(SOURCE, "tests", "package"), "-B", build,
+            f"-DCMAKE_PREFIX_PATH={self.prefix}", "-DCMAKE_BUILD_TYPE=Release")
+        run("cmake", "--build", build, "-j2")
+        lines = dict(line.split(" ", 1) for line in run(os.path.join(build, "consumer")).splitlines())
+        # 30° about z, against the identity.
+        self.assertAlmostEqual(float(lines["angle_deg"]), 30.0, delta=1e-9)
+        self.assertEqual(lines["version"], "0.1.0")
+        self.assertEqual(lines["has_qw"], "1")
+
+    def test_a_newer_version_request_is_refused(self):
+        project = os.path.join(SCRATCH, "wants-9")
+        os.makedirs(project, exist_ok=True)
+        with open(os.path.join(project, "CMakeLists.txt"), "w") as f:
+            f.write("cmake_minimum_required(VERSION 3.25)\nproject(p LANGUAGES CXX)\n"
+                    "find_package(starref 9.0 CONFIG REQUIRED)\n")
+        r = subprocess.run(["cmake", "-S", project, "-B", os.path.join(project, "build"),
+                            f"-DCMAKE_PREFIX_PATH={self.prefix}"], capture_output=True, text=True)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("0.1.0", r.stdout + r.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
