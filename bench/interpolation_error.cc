@@ -1,5 +1,5 @@
 // interpolation_error — the largest angle between the interpolated chain (ReferenceConverter) and
-// ERFA's direct chain (QeiDirect) over 24 h of 25 Hz samples, for both models (DESIGN §4: ≤ 1 µas).
+// ERFA's direct chain (QeiDirect) over 24 h of 25 Hz samples, for both models (design §4: ≤ 1 µas).
 //
 //   interpolation_error [STRIDE]   # every STRIDE-th sample (default 1: all 2,160,000 a model)
 #include <cstdio>

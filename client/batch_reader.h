@@ -1,4 +1,4 @@
-// batch_reader.h — reads an IHDST and an INS CSV file (DESIGN §9) into the service's sample
+// batch_reader.h — reads an IHDST and an INS CSV file (design §9) into the service's sample
 // batches, merged in time order and numbered from 1. Values go out as written in the files
 // (degrees, raw quaternions), so the server computes exactly what `starref estimate` computes.
 #ifndef STARREF_CLIENT_BATCH_READER_H_

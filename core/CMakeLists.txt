@@ -14,6 +14,7 @@ starref_library(starref_core core
   eop.cc
   frames.cc
   rotation.cc
+  samples.cc
   sim.cc
   time.cc
   verdict.cc

@@ -1,4 +1,4 @@
-// align.h — pairing IHDST epochs with the INS attitude at the same instant (DESIGN §5).
+// align.h — pairing IHDST epochs with the INS attitude at the same instant (design §5).
 //
 // The INS usually runs faster than the tracker (100–400 Hz against 25 Hz). Each IHDST epoch t is
 // paired with the INS attitude at t by slerp between the two bracketing INS samples (any input
@@ -43,7 +43,7 @@ struct PairedEpoch {
 };
 
 struct AlignmentOptions {
-  double time_offset_s = 0;  // τ of DESIGN §5
+  double time_offset_s = 0;  // τ of design §5
   double max_gap_s = 0.05;
   // The INS body rate at an epoch (the regressor of the time offset) is the mean rate over
   // ±rate_window_s, not the difference of two neighbouring samples: with 0.01° of INS noise at

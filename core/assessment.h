@@ -1,4 +1,4 @@
-// assessment.h — the INS attitude errors before and after compensation (DESIGN §7).
+// assessment.h — the INS attitude errors before and after compensation (design §7).
 //
 // Reference INS attitude after compensation: C_g^n = A_i X̂; compensated INS attitude: Ŷ B_i.
 // Before compensation the INS's own report B_i is compared with the tracker's A_i directly.

@@ -1,4 +1,4 @@
-// eop.h — Earth orientation parameters: UT1 − UTC and polar motion (DESIGN §3).
+// eop.h — Earth orientation parameters: UT1 − UTC and polar motion (design §3).
 //
 // An EopTable holds daily IERS values, read from an IERS 14 C04 file (eopc04_IAU2000.62-now) or an
 // IERS finals2000A file, or built from rows carried in a session's configuration. It interpolates

@@ -1,5 +1,5 @@
 // estimation.h — the decoupling estimator of the installation error X = C_g^s and the INS
-// misalignment Y = C_n'^n from A_i X = Y B_i, A_i = C_s^n(t_i), B_i = C_g^n'(t_i) (DESIGN §6).
+// misalignment Y = C_n'^n from A_i X = Y B_i, A_i = C_s^n(t_i), B_i = C_g^n'(t_i) (design §6).
 //
 // Methods:
 //  - CLS, the paper's constrained least squares: max xᵀ K y over unit quaternions, with

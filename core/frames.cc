@@ -7,8 +7,10 @@
 
 #include "GeographicLib/Geocentric.hpp"
 #include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
+#include "core/samples.h"
 #include "core/checks.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
@@ -55,15 +57,9 @@ absl::string_view FrameModelName(FrameModel model) {
 
 absl::StatusOr<GeodeticPosition> GeodeticFromDegrees(double lat_deg, double lon_deg, double alt_m,
                                                      absl::string_view field) {
-  // The field names are formatted only for an error: this runs for every INS sample.
-  const bool ok = lat_deg >= -90 && lat_deg <= 90 && lon_deg >= kMinLongitudeDeg && lon_deg <= kMaxLongitudeDeg &&
-                  alt_m >= kMinAltitudeM && alt_m <= kMaxAltitudeM;  // false for NaN too
-  if (!ok) {
-    RETURN_IF_ERROR(CheckInRange(lat_deg, -90, 90, absl::StrFormat("%s.lat_deg", field)));
-    RETURN_IF_ERROR(CheckInRange(lon_deg, kMinLongitudeDeg, kMaxLongitudeDeg, absl::StrFormat("%s.lon_deg", field)));
-    RETURN_IF_ERROR(CheckInRange(alt_m, kMinAltitudeM, kMaxAltitudeM, absl::StrFormat("%s.alt_m", field)));
-  }
-  return GeodeticPosition{lat_deg * kDegToRad, lon_deg * kDegToRad, alt_m};
+  absl::StatusOr<GeodeticPosition> p = PositionFromDegrees(lat_deg, lon_deg, alt_m);
+  if (!p.ok()) return absl::Status(p.status().code(), absl::StrCat(field, ".", p.status().message()));
+  return p;
 }
 
 Eigen::Quaterniond Qne(const GeodeticPosition& position) {

@@ -1,4 +1,4 @@
-// frames.h — the inertial → navigation frame chain (DESIGN §1, §4):
+// frames.h — the inertial → navigation frame chain (design §1, §4):
 //
 //   q_ns(t) = q_ne(φ, λ) ⊗ q_ei(t) ⊗ q_is(t)
 //
@@ -45,8 +45,7 @@ inline constexpr double kMaxLongitudeDeg = 360;
 inline constexpr double kMinAltitudeM = -11000;
 inline constexpr double kMaxAltitudeM = 100000;
 
-// Validates degrees at the edge: latitude in [−90, 90], longitude and height in the ranges above,
-// all finite. `field` prefixes messages ("InsSample[3]").
+// PositionFromDegrees (core/samples.h) with `field` prefixing its messages ("InsSample[3].lat_deg").
 absl::StatusOr<GeodeticPosition> GeodeticFromDegrees(double lat_deg, double lon_deg, double alt_m,
                                                      absl::string_view field);
 

@@ -1,4 +1,4 @@
-// instant.h — TaiTime, the one internal instant (DESIGN §3): what every sample time becomes.
+// instant.h — TaiTime, the one internal instant (design §3): what every sample time becomes.
 // Its own header so that what only names instants (warnings) needs none of the time scales.
 #ifndef STARREF_CORE_INSTANT_H_
 #define STARREF_CORE_INSTANT_H_

@@ -1,4 +1,4 @@
-// noise_model.h — the measurement noise of the two sensors (DESIGN §6).
+// noise_model.h — the measurement noise of the two sensors (design §6).
 //
 // IHDST: rotation-vector noise in the star-tracker frame s, anisotropic: σ_cross about x and y,
 // σ_about about the boresight z (the paper's tracker: < 1″ and < 10″, 1σ).
@@ -19,7 +19,7 @@ struct NoiseModel {
   double ihdst_about_rad;       // 1σ about the boresight (z)
   Eigen::Vector3d ins_euler_rad;  // 1σ of roll, pitch, yaw
 
-  // The defaults of DESIGN §9: IHDST 1″, 10″; INS 0.01° on each angle.
+  // The defaults of design §9: IHDST 1″, 10″; INS 0.01° on each angle.
   static NoiseModel Default();
 
   // InvalidArgument unless every σ is finite and positive.

@@ -1,6 +1,6 @@
 // rotation.h — unit quaternions, Z-Y-X Euler angles and the SO(3) exponential map.
 //
-// Conventions (DESIGN §2): Hamilton quaternions, scalar first, `Eigen::Quaterniond`. `q_ab` is the
+// Conventions (design §2): Hamilton quaternions, scalar first, `Eigen::Quaterniond`. `q_ab` is the
 // attitude of frame b relative to frame a; its rotation matrix is C_b^a, so v_a = C_b^a v_b, and
 // q_ac = q_ab ⊗ q_bc. q and −q are the same attitude: nothing here depends on the sign of an input.
 // Euler angles are Z-Y-X: C_b^n = Rz(yaw) · Ry(pitch) · Rx(roll), right-handed active rotations.

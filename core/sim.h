@@ -1,7 +1,7 @@
 // sim.h — a flight simulator for tests, benchmarks and `starref simulate`.
 //
 // A true INS-body attitude C_g^n(t) follows a profile; the tracker sees A = C_g^n Xᵀ, the INS
-// reports B = Yᵀ C_g^n (DESIGN §6). The tracker's q_is is made through the full frame chain,
+// reports B = Yᵀ C_g^n (design §6). The tracker's q_is is made through the full frame chain,
 // q_is = q_ni(t)* ⊗ q_A, with rotation-vector noise in the s frame (σ_cross, σ_cross, σ_about);
 // the INS reports Euler angles with white noise on each, stamped on its own clock (a sample
 // stamped u describes the instant u + τ). Optional random quaternion signs and gross tracker

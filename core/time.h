@@ -1,4 +1,4 @@
-// time.h — time scales, exact instants and two-part Julian dates (DESIGN §3).
+// time.h — time scales, exact instants and two-part Julian dates (design §3).
 //
 // Every sample time enters as int64 nanoseconds since the epoch of its session's scale and is
 // converted, exactly, to one internal instant: TaiTime, nanoseconds since 1958-01-01T00:00:00 TAI.

@@ -1,4 +1,4 @@
-// csv_reader.h — reads the CSV files of DESIGN §9 one row at a time.
+// csv_reader.h — reads the CSV files of design §9 one row at a time.
 //
 // A header row names the columns (any order; unknown columns are kept for callers that echo them);
 // lines starting with '#' and blank lines are skipped; fields are trimmed of spaces; no quoting.

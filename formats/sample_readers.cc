@@ -1,8 +1,7 @@
 #include "formats/sample_readers.h"
 
 #include "absl/strings/str_format.h"
-#include "core/checks.h"
-#include "core/rotation.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -39,15 +38,12 @@ absl::StatusOr<InsColumnSet> FindInsColumns(const CsvReader& csv) {
 
 namespace {
 
-absl::StatusOr<Eigen::Quaterniond> ReadQuaternion(const CsvReader& csv, const std::array<int, 4>& c,
-                                                  const char* name) {
-  std::array<double, 4> v;
-  for (int k = 0; k < 4; ++k) {
-    ASSIGN_OR_RETURN(v[k], csv.Number(c[k]));
+absl::StatusOr<std::array<double, 4>> ReadNumbers(const CsvReader& csv, const std::array<int, 4>& columns, int n) {
+  std::array<double, 4> v{};
+  for (int k = 0; k < n; ++k) {
+    ASSIGN_OR_RETURN(v[k], csv.Number(columns[k]));
   }
-  absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(v[0], v[1], v[2], v[3], name);
-  if (!q.ok()) return csv.Locate(c[0], q.status());
-  return q;
+  return v;
 }
 
 }  // namespace
@@ -109,12 +105,17 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings)
   if (!file_->Next(&status, &s.t, warnings)) return std::optional<IhdstSample>();
   RETURN_IF_ERROR(status);
   const CsvReader& csv = file_->csv();
-  ASSIGN_OR_RETURN(s.q_is, ReadQuaternion(csv, q_, "q_is"));
+  absl::StatusOr<std::array<double, 4>> q = ReadNumbers(csv, q_, 4);
+  RETURN_IF_ERROR(q.status());
+  bool valid = true;
   if (valid_ && !csv.Field(*valid_).empty()) {
     const absl::string_view v = csv.Field(*valid_);
     if (v != "0" && v != "1") return csv.ErrorAt(*valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
-    s.valid = v == "1";
+    valid = v == "1";
   }
+  absl::StatusOr<IhdstSample> sample = IhdstSampleFromValues(s.t, *q, valid);
+  if (!sample.ok()) return csv.Locate(q_[0], sample.status());
+  s = *sample;
   return std::optional<IhdstSample>(s);
 }
 
@@ -131,24 +132,27 @@ absl::StatusOr<std::optional<InsSample>> InsReader::Next(Warnings* warnings) {
   if (!file_->Next(&status, &s.t, warnings)) return std::optional<InsSample>();
   RETURN_IF_ERROR(status);
   const CsvReader& csv = file_->csv();
-  ASSIGN_OR_RETURN(const double lat, csv.Number(cols_.lat));
-  ASSIGN_OR_RETURN(const double lon, csv.Number(cols_.lon));
-  ASSIGN_OR_RETURN(const double alt, csv.Number(cols_.alt));
-  const auto located = [&](int column, const absl::Status& st) { return st.ok() ? st : csv.Locate(column, st); };
-  RETURN_IF_ERROR(located(cols_.lat, CheckInRange(lat, -90, 90, "lat_deg")));
-  RETURN_IF_ERROR(located(cols_.lon, CheckInRange(lon, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
-  RETURN_IF_ERROR(located(cols_.alt, CheckInRange(alt, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
-  ASSIGN_OR_RETURN(s.position, GeodeticFromDegrees(lat, lon, alt, "ins"));
-  if (cols_.euler) {
-    std::array<double, 3> e;
-    for (int k = 0; k < 3; ++k) {
-      ASSIGN_OR_RETURN(e[k], csv.Number((*cols_.euler)[k]));
-    }
-    RETURN_IF_ERROR(located((*cols_.euler)[1], CheckInRange(e[1], -90, 90, "pitch_deg")));
-    s.q_ng = QuaternionFromEuler({e[0] * kDegToRad, e[1] * kDegToRad, e[2] * kDegToRad});
-  } else {
-    ASSIGN_OR_RETURN(s.q_ng, ReadQuaternion(csv, *cols_.q, "q_ng"));
+  InsValues v;
+  v.t = s.t;
+  ASSIGN_OR_RETURN(v.lat_deg, csv.Number(cols_.lat));
+  ASSIGN_OR_RETURN(v.lon_deg, csv.Number(cols_.lon));
+  ASSIGN_OR_RETURN(v.alt_m, csv.Number(cols_.alt));
+  v.euler = cols_.euler.has_value();
+  const std::array<int, 4> attitude_columns =
+      v.euler ? std::array<int, 4>{(*cols_.euler)[0], (*cols_.euler)[1], (*cols_.euler)[2], -1} : *cols_.q;
+  ASSIGN_OR_RETURN(v.attitude, ReadNumbers(csv, attitude_columns, v.euler ? 3 : 4));
+  SampleValue bad = SampleValue::kNone;
+  absl::StatusOr<InsSample> sample = InsSampleFromValues(v, &bad);
+  if (!sample.ok()) {
+    const int column = bad == SampleValue::kLatitude    ? cols_.lat
+                       : bad == SampleValue::kLongitude ? cols_.lon
+                       : bad == SampleValue::kAltitude  ? cols_.alt
+                       : bad == SampleValue::kPitch     ? attitude_columns[1]
+                       : bad == SampleValue::kYaw       ? attitude_columns[2]
+                                                        : attitude_columns[0];
+    return csv.Locate(column, sample.status());
   }
+  s = *sample;
   return std::optional<InsSample>(s);
 }
 

@@ -1,4 +1,4 @@
-// sample_readers.h — reads the IHDST and INS CSV files of DESIGN §9 into core samples, one row at
+// sample_readers.h — reads the IHDST and INS CSV files of design §9 into core samples, one row at
 // a time, checking every field (finite numbers, unit quaternions, positions, strictly increasing
 // times, no UTC stream across a leap second). Errors name file:line:column (field).
 //

@@ -7,6 +7,7 @@
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
 #include "core/rotation.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "google/protobuf/util/json_util.h"
@@ -162,17 +163,14 @@ absl::StatusOr<std::vector<IhdstSample>> IhdstFromProto(const v1::IhdstColumns& 
   std::vector<IhdstSample> out;
   out.reserve(n);
   for (int i = 0; i < n; ++i) {
-    IhdstSample s;
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
     if (!t.ok()) {
       return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
     }
-    s.t = *t;
-    absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i), "q_is");
-    RETURN_IF_ERROR(AtSample(field, i, q.status()));
-    s.q_is = *q;
-    s.valid = c.valid_size() == 0 || c.valid(i);
-    out.push_back(s);
+    absl::StatusOr<IhdstSample> s = IhdstSampleFromValues(
+        *t, {c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i)}, c.valid_size() == 0 || c.valid(i));
+    RETURN_IF_ERROR(AtSample(field, i, s.status()));
+    out.push_back(*s);
   }
   return out;
 }
@@ -205,27 +203,21 @@ absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, Tim
   std::vector<InsSample> out;
   out.reserve(n);
   for (int i = 0; i < n; ++i) {
-    InsSample s;
+    InsValues v;
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
     if (!t.ok()) {
       return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
     }
-    s.t = *t;
-    absl::StatusOr<GeodeticPosition> p = GeodeticFromDegrees(c.lat_deg(i), c.lon_deg(i), c.alt_m(i), "");
-    RETURN_IF_ERROR(AtSample(field, i, p.status()));
-    s.position = *p;
-    if (euler) {
-      for (const auto& [v, name] : {std::pair{c.roll_deg(i), "roll_deg"}, {c.pitch_deg(i), "pitch_deg"}, {c.yaw_deg(i), "yaw_deg"}}) {
-        RETURN_IF_ERROR(AtSample(field, i, CheckFinite(v, name)));
-      }
-      RETURN_IF_ERROR(AtSample(field, i, CheckInRange(c.pitch_deg(i), -90, 90, "pitch_deg")));
-      s.q_ng = QuaternionFromEuler({c.roll_deg(i) * kDegToRad, c.pitch_deg(i) * kDegToRad, c.yaw_deg(i) * kDegToRad});
-    } else {
-      absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c.q_ng_w(i), c.q_ng_x(i), c.q_ng_y(i), c.q_ng_z(i), "q_ng");
-      RETURN_IF_ERROR(AtSample(field, i, q.status()));
-      s.q_ng = *q;
-    }
-    out.push_back(s);
+    v.t = *t;
+    v.lat_deg = c.lat_deg(i);
+    v.lon_deg = c.lon_deg(i);
+    v.alt_m = c.alt_m(i);
+    v.euler = euler;
+    v.attitude = euler ? std::array<double, 4>{c.roll_deg(i), c.pitch_deg(i), c.yaw_deg(i), 0}
+                       : std::array<double, 4>{c.q_ng_w(i), c.q_ng_x(i), c.q_ng_y(i), c.q_ng_z(i)};
+    absl::StatusOr<InsSample> s = InsSampleFromValues(v);
+    RETURN_IF_ERROR(AtSample(field, i, s.status()));
+    out.push_back(*s);
   }
   return out;
 }

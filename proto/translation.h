@@ -64,7 +64,7 @@ void EstimateToProto(const Estimate& estimate, v1::RunningEstimate* out);
 void VerdictToProto(const VerdictReport& report, const Estimate& estimate, v1::RunningEstimate* out);
 void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out);
 
-// The summary JSON of DESIGN §9: proto3 JSON, proto field names, every field printed, one line.
+// The summary JSON of design §9: proto3 JSON, proto field names, every field printed, one line.
 std::string SummaryJson(const v1::AssessmentSummary& summary);
 // Any message as one line of proto3 JSON with the proto field names.
 std::string MessageJson(const google::protobuf::Message& message);

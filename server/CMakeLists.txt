@@ -1,14 +1,17 @@
 # starref_server_lib: sessions and the gRPC service; starref-server: the executable.
 starref_library(starref_server_lib server
   access.cc
+  attitude_errors_reactor.cc
   commit_queue.cc
   flight_session.cc
   memory_store.cc
   postgres_store.cc
   request_bounds.cc
   service.cc
+  stream_samples_reactor.cc
   session_registry.cc
   sqlite_store.cc
+  watch_reactor.cc
 )
 target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++
                       PRIVATE absl::str_format SQLite::SQLite3 OpenSSL::Crypto PostgreSQL::PostgreSQL)

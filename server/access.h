@@ -1,4 +1,4 @@
-// access.h — who is calling and what they may do (DESIGN §9). A bearer token names a
+// access.h — who is calling and what they may do (design §9). A bearer token names a
 // principal with a role, through the --tokens file, which holds only SHA-256 hashes of the
 // tokens. A session belongs to the principal that created it: `writer`s create and feed their
 // own sessions, `reader`s read and watch the sessions that list them, `admin`s read and delete

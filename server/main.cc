@@ -1,4 +1,4 @@
-// starref-server — the starref service (DESIGN §8–9).
+// starref-server — the starref service (design §8–9).
 //
 //   starref-server --listen ADDR --data-dir DIR [--eop FILE] [--store sqlite|memory|postgres://…]
 //                  [--replica-id NAME] [--lease-s S]
@@ -129,7 +129,7 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentials() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Flag spelling as in DESIGN §9 (--data-dir) as well as Abseil's (--data_dir).
+  // Flag spelling as in design §9 (--data-dir) as well as Abseil's (--data_dir).
   std::vector<std::string> args(argv, argv + argc);
   for (size_t i = 1; i < args.size(); ++i) {
     std::string& a = args[i];

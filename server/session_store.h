@@ -1,4 +1,4 @@
-// session_store.h — where the server keeps its sessions (DESIGN §8: an acknowledged sample is
+// session_store.h — where the server keeps its sessions (design §8: an acknowledged sample is
 // never lost). An engine holds, per session, its configuration, its sample batches keyed by
 // (stream, sequence) in the order they were committed, the latest running-estimate snapshot and,
 // once finalised, the summary. Everything is opaque bytes (serialised protobuf messages chosen by

@@ -1,4 +1,4 @@
-// End-to-end tests of `starref convert` (DESIGN §9): the real binary on real files.
+// End-to-end tests of `starref convert` (design §9): the real binary on real files.
 #include <fstream>
 #include <sstream>
 

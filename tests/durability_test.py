@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Durability of starref-server's sessions (DESIGN §8): what was acknowledged survives kill -9,
+"""Durability of starref-server's sessions (design §8): what was acknowledged survives kill -9,
 restarts and a full disk, and is applied exactly once.
 
   durability_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""End-to-end tests of `starref estimate` and `starref simulate` (DESIGN §9), run by ctest with
+"""End-to-end tests of `starref estimate` and `starref simulate` (design §9), run by ctest with
 Debian's /usr/bin/python3 (standard library only).
 
   estimate_cli_test.py STARREF_BINARY TEST_DATA_DIR SCRATCH_DIR

@@ -18,7 +18,7 @@ namespace starref::testing {
 // The reference vectors state that a faithful model reproduces them "to well under 0.01 mas";
 // the issue asks for 0.01 mas in every row.
 inline constexpr double kReferenceToleranceMas = 0.01;
-// Grid interpolation against ERFA's direct chain: DESIGN §4 allows 1 µas.
+// Grid interpolation against ERFA's direct chain: design §4 allows 1 µas.
 inline constexpr double kInterpolationToleranceMicroarcsec = 1.0;
 // Pure double-precision algebra on unit quaternions (a few dozen operations): ~1e-15 rad.
 inline constexpr double kAlgebraToleranceRad = 1e-13;

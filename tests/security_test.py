@@ -510,9 +510,9 @@ class Deadlines(unittest.TestCase):
         self.assertEqual(e.exception.code(), grpc.StatusCode.CANCELLED)
 
     def test_a_long_conversion_ends_at_the_servers_default_deadline(self):
-        """40,000 conversions, the most a request may carry (about 0.2 s here), against
-        --default-deadline-s 0.02."""
-        server = Server("--default-deadline-s", "0.02")
+        """40,000 conversions, the most a request may carry (20 to 200 ms here, by the load), against
+        --default-deadline-s 0.001: at least twenty times shorter than the fastest run."""
+        server = Server("--default-deadline-s", "0.001")
         try:
             n = 40000
             req = pb.ConvertReferenceRequest(time_scale=pb.TIME_SCALE_TAI, frame_model=pb.FRAME_MODEL_IAU2006,

@@ -1,4 +1,4 @@
-// cli_options.h — the command-line options shared by the commands (DESIGN §9), read from Abseil
+// cli_options.h — the command-line options shared by the commands (design §9), read from Abseil
 // flags into the core's option structs. Every error names the flag and its value.
 #ifndef STARREF_CLIENT_CLI_CLI_OPTIONS_H_
 #define STARREF_CLIENT_CLI_CLI_OPTIONS_H_

@@ -1,4 +1,3 @@
-#include "formats/time_scale_header.h"
 #include "client/cli/convert_command.h"
 
 #include <array>
@@ -9,8 +8,9 @@
 #include "absl/strings/str_format.h"
 #include "formats/csv_reader.h"
 #include "formats/sample_readers.h"
-#include "core/checks.h"
+#include "formats/time_scale_header.h"
 #include "core/rotation.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -83,14 +83,10 @@ absl::StatusOr<std::optional<double>> OptionalNumber(const CsvReader& csv,
 // One validated input row.
 struct ParsedRow {
   std::string text;  // the input fields as given, joined by commas
-  TaiTime t;
+  ReferenceSample sample;
   int64_t time_ns = 0;  // in the file's scale (for the remote path)
   double lat_deg = 0, lon_deg = 0, alt_m = 0;
-  GeodeticPosition position;
-  std::optional<Eigen::Quaterniond> q_is;
-  Eigen::Quaterniond q_is_as_given;  // before normalisation: what a server is sent
-  EopConstants per_row;
-  Eigen::Vector3d velocity_ned = Eigen::Vector3d::Zero();
+  std::optional<std::array<double, 4>> q_is_as_given;  // before normalisation: what a server is sent
 };
 
 class RowParser {
@@ -110,34 +106,37 @@ class RowParser {
     ParsedRow r;
     absl::StatusOr<TaiTime> t = ParseTimeText(options_.time_scale, csv_.Field(cols_.time), warnings);
     RETURN_IF_ERROR(at(cols_.time, t.status()));
-    r.t = *t;
     if (options_.time_scale == TimeScale::kUtc && !LooksLikeIsoDate(csv_.Field(cols_.time))) {
-      if (!first_posix_utc_) first_posix_utc_ = r.t;
-      RETURN_IF_ERROR(at(cols_.time, CheckNoLeapSecondBetween(*first_posix_utc_, r.t)));
+      if (!first_posix_utc_) first_posix_utc_ = *t;
+      RETURN_IF_ERROR(at(cols_.time, CheckNoLeapSecondBetween(*first_posix_utc_, *t)));
     }
     ASSIGN_OR_RETURN(r.lat_deg, csv_.Number(cols_.lat));
     ASSIGN_OR_RETURN(r.lon_deg, csv_.Number(cols_.lon));
     ASSIGN_OR_RETURN(r.alt_m, csv_.Number(cols_.alt));
-    RETURN_IF_ERROR(at(cols_.lat, CheckInRange(r.lat_deg, -90, 90, "lat_deg")));
-    RETURN_IF_ERROR(at(cols_.lon, CheckInRange(r.lon_deg, kMinLongitudeDeg, kMaxLongitudeDeg, "lon_deg")));
-    RETURN_IF_ERROR(at(cols_.alt, CheckInRange(r.alt_m, kMinAltitudeM, kMaxAltitudeM, "alt_m")));
-    ASSIGN_OR_RETURN(r.position, GeodeticFromDegrees(r.lat_deg, r.lon_deg, r.alt_m, "row"));
-    ASSIGN_OR_RETURN(r.per_row.dut1_s, OptionalNumber(csv_, cols_.dut1));
-    ASSIGN_OR_RETURN(r.per_row.xp_arcsec, OptionalNumber(csv_, cols_.xp));
-    ASSIGN_OR_RETURN(r.per_row.yp_arcsec, OptionalNumber(csv_, cols_.yp));
     if (cols_.q_is) {
       std::array<double, 4> c;
       for (int k = 0; k < 4; ++k) {
         ASSIGN_OR_RETURN(c[k], csv_.Number((*cols_.q_is)[k]));
       }
-      absl::StatusOr<Eigen::Quaterniond> q = NormalizedUnitQuaternion(c[0], c[1], c[2], c[3], "q_is");
-      RETURN_IF_ERROR(at((*cols_.q_is)[0], q.status()));
-      r.q_is = *q;
-      r.q_is_as_given = Eigen::Quaterniond(c[0], c[1], c[2], c[3]);
+      r.q_is_as_given = c;
     }
+    SampleValue bad = SampleValue::kNone;
+    absl::StatusOr<ReferenceSample> sample =
+        ReferenceSampleFromValues(*t, r.lat_deg, r.lon_deg, r.alt_m, r.q_is_as_given, &bad);
+    if (!sample.ok()) {
+      const int column = bad == SampleValue::kLatitude    ? cols_.lat
+                         : bad == SampleValue::kLongitude ? cols_.lon
+                         : bad == SampleValue::kAltitude  ? cols_.alt
+                                                          : (*cols_.q_is)[0];
+      return csv_.Locate(column, sample.status());
+    }
+    r.sample = std::move(*sample);
+    ASSIGN_OR_RETURN(r.sample.per_sample_eop.dut1_s, OptionalNumber(csv_, cols_.dut1));
+    ASSIGN_OR_RETURN(r.sample.per_sample_eop.xp_arcsec, OptionalNumber(csv_, cols_.xp));
+    ASSIGN_OR_RETURN(r.sample.per_sample_eop.yp_arcsec, OptionalNumber(csv_, cols_.yp));
     if (cols_.velocity_ned) {
       for (int k = 0; k < 3; ++k) {
-        ASSIGN_OR_RETURN(r.velocity_ned[k], csv_.Number((*cols_.velocity_ned)[k]));
+        ASSIGN_OR_RETURN(r.sample.velocity_ned_mps[k], csv_.Number((*cols_.velocity_ned)[k]));
       }
     }
     for (size_t i = 0; i < csv_.field_count(); ++i) {
@@ -210,7 +209,7 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
           more = false;
           break;
         }
-        absl::StatusOr<int64_t> ns = FromTai(options.time_scale, r->t, nullptr);
+        absl::StatusOr<int64_t> ns = FromTai(options.time_scale, r->sample.t, nullptr);
         if (!ns.ok()) return csv.Locate(parser.time_column(), ns.status());
         r->time_ns = *ns;
         chunk.push_back(std::move(*r));
@@ -218,12 +217,14 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
       if (chunk.empty()) break;
       ASSIGN_OR_RETURN(const RemoteConversion converted, options.remote(chunk.size(), [&](size_t i) {
         const ParsedRow& r = chunk[i];
+        const std::optional<std::array<double, 4>>& q = r.q_is_as_given;
         return RemoteRow{r.time_ns, r.lat_deg, r.lon_deg, r.alt_m,
-                         r.q_is ? std::optional(r.q_is_as_given) : std::nullopt};
+                         q ? std::optional(Eigen::Quaterniond((*q)[0], (*q)[1], (*q)[2], (*q)[3])) : std::nullopt};
       }));
       for (size_t i = 0; i < chunk.size(); ++i) {
         WriteRow(chunk[i], converted.q_ni[i],
-                 chunk[i].q_is ? std::optional<Eigen::Quaterniond>(converted.q_ns[i]) : std::nullopt, std::nullopt,
+                 chunk[i].sample.q_is ? std::optional<Eigen::Quaterniond>(converted.q_ns[i]) : std::nullopt,
+                 std::nullopt,
                  &row, out);
       }
       for (const std::string& w : converted.warnings) warnings->Add(w);
@@ -234,21 +235,9 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
     while (true) {
       ASSIGN_OR_RETURN(std::optional<ParsedRow> r, parser.Next(warnings));
       if (!r) break;
-      absl::StatusOr<EarthOrientation> eo = eop.At(r->t, r->per_row, warnings);
-      if (!eo.ok()) return csv.Locate(parser.time_column(), eo.status());
-      const Eigen::Quaterniond q_ni = converter.Qni(r->t, r->position, *eo);
-      std::optional<Eigen::Quaterniond> q_ns;
-      std::optional<double> aberration_rad;
-      if (r->q_is) {
-        if (options.aberration.any()) {
-          double size = 0;
-          q_ns = converter.Qns(r->t, r->position, *eo, *r->q_is, r->velocity_ned, &size, warnings);
-          aberration_rad = size;
-        } else {
-          q_ns = q_ni * *r->q_is;
-        }
-      }
-      WriteRow(*r, q_ni, q_ns, aberration_rad, &row, out);
+      absl::StatusOr<ReferenceAttitudes> a = ConvertReferenceSample(converter, eop, r->sample, warnings);
+      if (!a.ok()) return csv.Locate(parser.time_column(), a.status());
+      WriteRow(*r, a->q_ni, a->q_ns, a->aberration_rad, &row, out);
     }
   }
   if (!out) return absl::DataLossError("writing the output failed");

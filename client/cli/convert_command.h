@@ -1,4 +1,4 @@
-// convert_command.h — `starref convert` (DESIGN §9): inertial → NED conversion of a CSV file.
+// convert_command.h — `starref convert` (design §9): inertial → NED conversion of a CSV file.
 //
 // Input columns: time, lat_deg, lon_deg, alt_m; optionally qw, qx, qy, qz (q_is) and per-row
 // dut1_s, xp_arcsec, yp_arcsec (override the table and the constants for that row).

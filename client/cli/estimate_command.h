@@ -1,4 +1,4 @@
-// estimate_command.h — `starref estimate --ihdst F --ins F [--errors-out F]` (DESIGN §9): the
+// estimate_command.h — `starref estimate --ihdst F --ins F [--errors-out F]` (design §9): the
 // whole assessment offline, printing the summary JSON on one line.
 #ifndef STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 #define STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_

@@ -1,10 +1,10 @@
-// starref — the command line (DESIGN §9). Offline commands use the core directly.
+// starref — the command line (design §9). Offline commands use the core directly.
 //
 //   starref convert  --in F --out F                 inertial → NED conversion of a CSV file
 //   starref estimate --ihdst F --ins F [--errors-out F]   the assessment, summary JSON on stdout
 //   starref simulate --out DIR [...]                ihdst.csv, ins.csv, truth.json
 //
-// Flags are spelled with hyphens as in DESIGN §9 (--time-scale); Abseil's underscore spelling
+// Flags are spelled with hyphens as in design §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
 // field at fault to stderr and exits 1; bad usage exits 2.
 #include <cctype>

@@ -1,4 +1,4 @@
-// remote_commands.h — the commands that talk to a starref server (DESIGN §9): submit, stream,
+// remote_commands.h — the commands that talk to a starref server (design §9): submit, stream,
 // sessions, summary, errors. Each prints JSON lines on stdout; failures return a status whose
 // message names the file, line, column, field or server status at fault.
 #ifndef STARREF_CLIENT_CLI_REMOTE_COMMANDS_H_

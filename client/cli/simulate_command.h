@@ -1,5 +1,5 @@
 // simulate_command.h — `starref simulate --out DIR …`: writes ihdst.csv, ins.csv and truth.json
-// (DESIGN §9) from core/sim.
+// (design §9) from core/sim.
 #ifndef STARREF_CLIENT_CLI_SIMULATE_COMMAND_H_
 #define STARREF_CLIENT_CLI_SIMULATE_COMMAND_H_
 
