@@ -1,4 +1,4 @@
-# starref-server image (issue 7). Multi-stage: the build stage has the -dev packages and the
+# starref-server image. Multi-stage: the build stage has the -dev packages and the
 # compiler, the runtime stage only the shared libraries the two executables load.
 #
 #   scripts/container-base          # the local base image debian:bookworm-slim (no registry here)
@@ -10,7 +10,7 @@
 # the ccache cache mount below (buildah >= 1.24 supports RUN --mount=type=cache; the cache lives
 # on the build host under /var/tmp/buildah-cache*, never in the image).
 #
-# Run (see deploy/README.md for every setting):
+# Run (see docs/operations.md for every setting):
 #   podman run --network=host starref-server:0.1.0 --listen 127.0.0.1:50051 --data-dir /data
 #   podman run -p 50051:50051 -v starref-data:/data -v ./tokens:/run/secrets/tokens:ro \
 #     starref-server:0.1.0 --insecure --tokens /run/secrets/tokens

@@ -48,7 +48,7 @@ services:
   starref-a:
     <<: *starref
     environment: &starref-env
-      # The image's ENTRYPOINT reads these FLAGS_* variables (--tryfromenv); see deploy/README.md.
+      # The image's ENTRYPOINT reads these FLAGS_* variables (--tryfromenv); see docs/operations.md.
       # FLAGS_listen is the image's default, 0.0.0.0:50051: not loopback, so TLS and tokens.
       FLAGS_replica_id: a
       FLAGS_store: postgres://starref@postgres:5432/starref
@@ -88,7 +88,7 @@ secrets:
   # The server's certificate and key (PEM; SANs: localhost, 127.0.0.1 and starref, the name nginx
   # verifies), the CA that signed it, the tokens file (PRINCIPAL ROLE SHA256HEX), the database
   # password, and the same password as a libpq password file. The replicas run as uid 10001:
-  # tls.key and pgpass must be readable by it (chgrp 10001, chmod 0640); see deploy/README.md.
+  # tls.key and pgpass must be readable by it (chgrp 10001, chmod 0640); see docs/operations.md.
   tls_crt: {file: "${STARREF_SECRETS:-./secrets}/tls.crt"}
   tls_key: {file: "${STARREF_SECRETS:-./secrets}/tls.key"}
   ca_crt: {file: "${STARREF_SECRETS:-./secrets}/ca.crt"}

@@ -94,7 +94,7 @@ constexpr char kUsage[] =
     "  summary --session ID --server ADDR\n"
     "  health --server ADDR [--service NAME]  grpc.health.v1: prints SERVING (exit 0) or the status (exit 1)\n"
     "  errors --session ID --server ADDR --out F\n\n"
-    "Flags use hyphens (--time-scale) or underscores (--time_scale); see docs/commands.md.";
+    "Flags use hyphens (--time-scale) or underscores (--time_scale); see docs/cli.md.";
 
 // Abseil flag names cannot contain '-': rewrite "--time-scale=x" to "--time_scale=x".
 std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
