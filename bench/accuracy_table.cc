@@ -18,9 +18,8 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 Vector6d Errors(const Estimate& e, const SimulationConfig& c) {
   const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
   Vector6d v;
-  v << WrapPi(x.roll - c.installation.roll), WrapPi(x.pitch - c.installation.pitch),
-      WrapPi(x.yaw - c.installation.yaw), WrapPi(y.roll - c.misalignment.roll),
-      WrapPi(y.pitch - c.misalignment.pitch), WrapPi(y.yaw - c.misalignment.yaw);
+  v << WrapPi(x.roll - c.installation.roll), WrapPi(x.pitch - c.installation.pitch), WrapPi(x.yaw - c.installation.yaw),
+      WrapPi(y.roll - c.misalignment.roll), WrapPi(y.pitch - c.misalignment.pitch), WrapPi(y.yaw - c.misalignment.yaw);
   return v;
 }
 
@@ -35,8 +34,8 @@ void Row(const char* label, SimulationConfig c, int trials, int paper_repeats) {
   SimulationConfig noise_free = c;
   noise_free.noise_free = true;
   SimulateEpochs(noise_free, &exact);
-  const CramerRaoBound crlb = ComputeCramerRaoBound(exact, QuaternionFromEuler(c.installation),
-                                                    QuaternionFromEuler(c.misalignment), c.noise);
+  const CramerRaoBound crlb =
+      ComputeCramerRaoBound(exact, QuaternionFromEuler(c.installation), QuaternionFromEuler(c.misalignment), c.noise);
   Vector6d bound;
   bound << crlb.x_euler_sigma, crlb.y_euler_sigma;
   std::printf("| %s | %.2f–%.2f |", label, bound.minCoeff() * kRadToArcsec, bound.maxCoeff() * kRadToArcsec);
@@ -65,12 +64,18 @@ void Row(const char* label, SimulationConfig c, int trials, int paper_repeats) {
 int main(int argc, char** argv) {
   using namespace starref;
   const int trials = argc > 1 ? std::max(2, std::atoi(argv[1])) : 100;
-  std::printf("Aircraft-like figure-8, 25 Hz, 300 s; %d Monte Carlo trials a row; \"paper\" = max |mean of 5 repeats| over the six angles (the paper's claim: < 2e-3°).\n\n", trials);
-  std::printf("| noise | CRLB 1σ (″) | CLS paper-style max \\|error\\| (°) | CLS RMS (″) | CLS RMS / CRLB | MLE paper-style max \\|error\\| (°) | MLE RMS (″) | MLE RMS / CRLB |\n");
+  std::printf(
+      "Aircraft-like figure-8, 25 Hz, 300 s; %d Monte Carlo trials a row; \"paper\" = max |mean of 5 repeats| over the "
+      "six angles (the paper's claim: < 2e-3°).\n\n",
+      trials);
+  std::printf(
+      "| noise | CRLB 1σ (″) | CLS paper-style max \\|error\\| (°) | CLS RMS (″) | CLS RMS / CRLB | MLE paper-style "
+      "max \\|error\\| (°) | MLE RMS (″) | MLE RMS / CRLB |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (int n = 1; n <= 5; ++n) {
-    Row(("paper N = " + std::to_string(n) + " (IHDST " + std::to_string(5 * n) + "″, INS " +
-         std::to_string(n) + "×0.01°)").c_str(),
+    Row(("paper N = " + std::to_string(n) + " (IHDST " + std::to_string(5 * n) + "″, INS " + std::to_string(n) +
+         "×0.01°)")
+            .c_str(),
         PaperExperiment(n, 0), trials, 5);
   }
   SimulationConfig real = PaperExperiment(1, 0);

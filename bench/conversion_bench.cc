@@ -71,9 +71,10 @@ void PrintRatios(const TimingReporter& t) {
     const double direct = t.ns(std::string("BM_Direct/") + model);
     const double interp = t.ns(std::string("BM_Converter/") + model);
     if (direct > 0 && interp > 0 && c2t06a > 0) {
-      std::printf("  %-8s interpolated %6.1f ns: %6.1fx faster than eraC2t06a per sample "
-                  "(target >= 100x), %6.1fx faster than its own direct chain (%.1f ns)\n",
-                  model, interp, c2t06a / interp, direct / interp, direct);
+      std::printf(
+          "  %-8s interpolated %6.1f ns: %6.1fx faster than eraC2t06a per sample "
+          "(target >= 100x), %6.1fx faster than its own direct chain (%.1f ns)\n",
+          model, interp, c2t06a / interp, direct / interp, direct);
     }
   }
   if (const double era = t.ns("BM_EraOnly"); era > 0) std::printf("  eraEra00 alone: %.1f ns\n", era);

@@ -48,7 +48,8 @@ class TimedStore final : public SessionStore {
     return s;
   }
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override { return inner_->LoadSessions(); }
-  absl::Status ReadBatches(const std::string& id, const std::function<absl::Status(const StoredBatch&)>& visit) override {
+  absl::Status ReadBatches(const std::string& id,
+                           const std::function<absl::Status(const StoredBatch&)>& visit) override {
     return inner_->ReadBatches(id, visit);
   }
   std::string Describe() const override { return inner_->Describe(); }
@@ -121,8 +122,8 @@ double Parallel(Target& t, const std::vector<v1::SampleBatch>& batches, int stre
     threads.emplace_back([&] {
       grpc::ChannelArguments a;
       a.SetInt("grpc.use_local_subchannel_pool", 1);  // a connection of its own
-      auto own = v1::StarrefService::NewStub(grpc::CreateCustomChannel(
-          "127.0.0.1:" + std::to_string(t.port), grpc::InsecureChannelCredentials(), a));
+      auto own = v1::StarrefService::NewStub(
+          grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(t.port), grpc::InsecureChannelCredentials(), a));
       Stream(own.get(), NewSession(own.get(), 10), batches);
     });
   }
@@ -152,13 +153,14 @@ int main(int argc, char** argv) {
   std::vector<std::unique_ptr<Target>> targets;
   targets.push_back(Start("memory (baseline)", std::make_unique<MemorySessionStore>()));
   for (const auto& [name, sync] : {std::pair{"full", StoreSync::kFull}, std::pair{"normal", StoreSync::kNormal}}) {
-    absl::StatusOr<std::unique_ptr<SqliteSessionStore>> s = SqliteSessionStore::Open((dir / name).string(), {.sync = sync});
+    absl::StatusOr<std::unique_ptr<SqliteSessionStore>> s =
+        SqliteSessionStore::Open((dir / name).string(), {.sync = sync});
     if (!s.ok()) {
       std::fprintf(stderr, "%s\n", s.status().ToString().c_str());
       return 1;
     }
-    targets.push_back(Start(std::string("sqlite synchronous=") + (sync == StoreSync::kFull ? "FULL" : "NORMAL"),
-                            std::move(*s)));
+    targets.push_back(
+        Start(std::string("sqlite synchronous=") + (sync == StoreSync::kFull ? "FULL" : "NORMAL"), std::move(*s)));
   }
   if (argc > 4) {
     absl::StatusOr<std::unique_ptr<PostgresSessionStore>> pg =

@@ -5,8 +5,8 @@
 #include <cstdio>
 #include <optional>
 #include <span>
-#include <vector>
 #include <string>
+#include <vector>
 
 #include "bench/load_flight.h"
 #include "bench/timing_reporter.h"
@@ -146,11 +146,15 @@ void PrintRatios(const TimingReporter& t) {
   const double iteration = t.ns("BM_MleIteration") / static_cast<double>(Epochs().size());
   if (copy == 0 || product == 0 || accumulate == 0 || iteration == 0) return;  // a filtered run
   std::printf("\nper epoch, with baselines from this run:\n");
-  std::printf("  accumulate into the running sums: %6.1f ns (target <= 20 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
-              accumulate, accumulate / copy, accumulate / product);
+  std::printf(
+      "  accumulate into the running sums: %6.1f ns (target <= 20 ns) = %5.1fx copying the epoch, %5.1fx a quaternion "
+      "product\n",
+      accumulate, accumulate / copy, accumulate / product);
   std::printf("  ... and storing it (AddEpochs):   %6.1f ns\n", stored);
-  std::printf("  one MLE Gauss-Newton iteration:   %6.1f ns (target <= 300 ns) = %5.1fx copying the epoch, %5.1fx a quaternion product\n",
-              iteration, iteration / copy, iteration / product);
+  std::printf(
+      "  one MLE Gauss-Newton iteration:   %6.1f ns (target <= 300 ns) = %5.1fx copying the epoch, %5.1fx a quaternion "
+      "product\n",
+      iteration, iteration / copy, iteration / product);
   std::printf("  baselines: copy %.1f ns, quaternion product %.1f ns; sizeof(EstimationEpoch) = %zu bytes\n", copy,
               product, sizeof(EstimationEpoch));
   if (const double apply = t.ns("BM_ApplyBatch"), copy_batch = t.ns("BM_CopyBatch"); apply > 0 && copy_batch > 0) {

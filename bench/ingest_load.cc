@@ -133,8 +133,10 @@ int main(int argc, char** argv) {
   b2.RegisterService(&bare);
   auto server = b1.BuildAndStart();
   auto bare_server = b2.BuildAndStart();
-  auto stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
-  auto bare_stub = v1::StarrefService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(bare_port), grpc::InsecureChannelCredentials()));
+  auto stub = v1::StarrefService::NewStub(
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+  auto bare_stub = v1::StarrefService::NewStub(
+      grpc::CreateChannel("127.0.0.1:" + std::to_string(bare_port), grpc::InsecureChannelCredentials()));
 
   const SimulatedFlight flight = *SimulateFlight(LoadFlightConfig(passes), nullptr);
   const std::vector<v1::SampleBatch> batches = Batches(flight, 100);
@@ -171,8 +173,10 @@ int main(int argc, char** argv) {
     queue.Flush();
     const double s = std::chrono::duration<double>(Clock::now() - start).count();
     const double cpu_s = CpuSeconds() - cpu0;
-    std::printf("session pipeline alone (Submit -> commit -> apply, memory store): %.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n",
-                Samples(batches) / s, 1e6 * cpu_s / static_cast<double>(batches.size()), cpu_s / s);
+    std::printf(
+        "session pipeline alone (Submit -> commit -> apply, memory store): %.0f samples/s  (CPU %.0f us a batch, %.2f "
+        "cores busy)\n",
+        Samples(batches) / s, 1e6 * cpu_s / static_cast<double>(batches.size()), cpu_s / s);
     PrintThreadCpu(before, ThreadCpuSeconds(), static_cast<double>(batches.size()));
   }
   // Rounds of the bare stream and starref's in turn: the ratio is taken within a round (this
@@ -194,11 +198,13 @@ int main(int argc, char** argv) {
     const double starref_s = Stream(stub.get(), id, batches);
     const double starref_cpu = CpuSeconds() - cpu;
     one_stream.push_back(bare_s / starref_s);
-    std::printf(" round %d\n  bare gRPC stream (ceiling): %10.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n", r,
-                samples / bare_s, 1e6 * bare_cpu / n_batches, bare_cpu / bare_s);
+    std::printf(" round %d\n  bare gRPC stream (ceiling): %10.0f samples/s  (CPU %.0f us a batch, %.2f cores busy)\n",
+                r, samples / bare_s, 1e6 * bare_cpu / n_batches, bare_cpu / bare_s);
     PrintThreadCpu(threads, bare_threads, n_batches);
-    std::printf("  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling  (CPU %.0f us a batch, %.2f cores busy)\n",
-                samples / starref_s, 100.0 * bare_s / starref_s, 1e6 * starref_cpu / n_batches, starref_cpu / starref_s);
+    std::printf(
+        "  starref StreamSamples:      %10.0f samples/s  = %.0f%% of the ceiling  (CPU %.0f us a batch, %.2f cores "
+        "busy)\n",
+        samples / starref_s, 100.0 * bare_s / starref_s, 1e6 * starref_cpu / n_batches, starref_cpu / starref_s);
     PrintThreadCpu(starref_threads, ThreadCpuSeconds(), n_batches);
     drop(id);
   }
@@ -213,8 +219,7 @@ int main(int argc, char** argv) {
     for (int s = 0; s < kStreams; ++s) {
       threads.emplace_back([&, bare_target] {
         auto channel = grpc::CreateCustomChannel(
-            "127.0.0.1:" + std::to_string(bare_target ? bare_port : port), grpc::InsecureChannelCredentials(),
-            [] {
+            "127.0.0.1:" + std::to_string(bare_target ? bare_port : port), grpc::InsecureChannelCredentials(), [] {
               grpc::ChannelArguments a;
               a.SetInt("grpc.use_local_subchannel_pool", 1);  // a connection of its own
               return a;
@@ -271,7 +276,8 @@ int main(int argc, char** argv) {
         highest_ack = r.ack().highest_sequence();
         acked.notify_all();
       } else if (r.has_estimate()) {
-        latency_us.push_back(std::chrono::duration<double, std::micro>(now - sent[r.estimate().highest_sequence()]).count());
+        latency_us.push_back(
+            std::chrono::duration<double, std::micro>(now - sent[r.estimate().highest_sequence()]).count());
       }
     }
   });
@@ -290,8 +296,10 @@ int main(int argc, char** argv) {
   stream->Finish();
   std::sort(latency_us.begin(), latency_us.end());
   if (!latency_us.empty()) {
-    std::printf("batch -> running estimate latency over %zu batches (1 IHDST + 8 INS each): p50 %.0f us, p99 %.0f us (target p99 <= 5 ms)\n",
-                latency_us.size(), latency_us[latency_us.size() / 2], latency_us[latency_us.size() * 99 / 100]);
+    std::printf(
+        "batch -> running estimate latency over %zu batches (1 IHDST + 8 INS each): p50 %.0f us, p99 %.0f us (target "
+        "p99 <= 5 ms)\n",
+        latency_us.size(), latency_us[latency_us.size() / 2], latency_us[latency_us.size() * 99 / 100]);
   }
   server->Shutdown();
   bare_server->Shutdown();

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <condition_variable>
-#include <mutex>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 #include "grpcpp/grpcpp.h"

@@ -29,18 +29,20 @@ namespace {
 double Seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
 
 absl::Status Write(const std::string& dir, int flights, const std::vector<std::string>& batches) {
-  ASSIGN_OR_RETURN(std::unique_ptr<SqliteSessionStore> store, SqliteSessionStore::Open(dir, {.sync = StoreSync::kNormal}));
+  ASSIGN_OR_RETURN(std::unique_ptr<SqliteSessionStore> store,
+                   SqliteSessionStore::Open(dir, {.sync = StoreSync::kNormal}));
   v1::SessionConfig config;
   config.set_time_scale(v1::TIME_SCALE_TAI);
   config.mutable_earth_orientation()->set_dut1_s(0);
   for (int f = 0; f < flights; ++f) {
     const std::string id = absl::StrFormat("s%010d-%016x", f + 1, 0x5eed0000 + f);
     config.set_flight_id(absl::StrFormat("flight-%d", f + 1));
-    RETURN_IF_ERROR(store->Commit({{.kind = StoreWrite::Kind::kCreateSession, .session_id = id,
-                                    .bytes = config.SerializeAsString()}}));
+    RETURN_IF_ERROR(store->Commit(
+        {{.kind = StoreWrite::Kind::kCreateSession, .session_id = id, .bytes = config.SerializeAsString()}}));
     std::vector<StoreWrite> group;
     for (size_t b = 0; b < batches.size(); ++b) {
-      group.push_back({.kind = StoreWrite::Kind::kAppendBatch, .session_id = id, .sequence = b + 1, .bytes = batches[b]});
+      group.push_back(
+          {.kind = StoreWrite::Kind::kAppendBatch, .session_id = id, .sequence = b + 1, .bytes = batches[b]});
       if (group.size() == 500 || b + 1 == batches.size()) {
         RETURN_IF_ERROR(store->Commit(group));
         group.clear();
@@ -132,12 +134,14 @@ int main(int argc, char** argv) {
   }
   const double rss_mib = static_cast<double>(RssKb() - rss_before) / 1024;
 
-  std::printf("store: %d active flights of %.2f h (%zu samples each, %zu batches of 250), %.0f MiB, written in %.1f s\n",
-              flights, hours, per_flight, batches.size(), db_mib, write_s);
+  std::printf(
+      "store: %d active flights of %.2f h (%zu samples each, %zu batches of 250), %.0f MiB, written in %.1f s\n",
+      flights, hours, per_flight, batches.size(), db_mib, write_s);
   std::printf("baseline, reading and decoding every batch (%d threads): %.2f s, %zu samples\n", threads, read_s, *read);
-  std::printf("recovery (open + Recover, %d threads): %.2f s = %.1fx the baseline; %zu sessions, %zu samples replayed "
-              "(%.0f samples/s)\n",
-              threads, recover_s, recover_s / read_s, report->sessions, report->samples, report->samples / recover_s);
+  std::printf(
+      "recovery (open + Recover, %d threads): %.2f s = %.1fx the baseline; %zu sessions, %zu samples replayed "
+      "(%.0f samples/s)\n",
+      threads, recover_s, recover_s / read_s, report->sessions, report->samples, report->samples / recover_s);
   std::printf("resident memory the recovered sessions hold: %.0f MiB (%.1f MiB a session)\n", rss_mib,
               rss_mib / flights);
   std::filesystem::remove_all(dir);

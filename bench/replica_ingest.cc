@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
     threads.emplace_back([&, f] {
       grpc::ChannelArguments a;
       a.SetInt("grpc.use_local_subchannel_pool", 1);  // a connection of its own
-      auto stub = v1::StarrefService::NewStub(grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), a));
+      auto stub =
+          v1::StarrefService::NewStub(grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), a));
       seconds[f] = Stream(stub.get(), NewSession(stub.get(), 10), load.batches);
     });
   }

@@ -24,10 +24,7 @@
 #include "server/session_registry.h"
 
 namespace starref {
-namespace {
-
-
-}  // namespace
+namespace {}  // namespace
 }  // namespace starref
 
 int main(int argc, char** argv) {
@@ -44,8 +41,10 @@ int main(int argc, char** argv) {
     v1::SampleBatch b;
     b.set_sequence(batches.size() + 1);
     const int64_t end = c.start.ns + static_cast<int64_t>(t * 1e9);
-    while (k < flight.ins.size() && flight.ins[k].t.ns < end) (void)InsToProto(flight.ins[k++], TimeScale::kTai, b.mutable_ins());
-    while (i < flight.ihdst.size() && flight.ihdst[i].t.ns < end) (void)IhdstToProto(flight.ihdst[i++], TimeScale::kTai, b.mutable_ihdst());
+    while (k < flight.ins.size() && flight.ins[k].t.ns < end)
+      (void)InsToProto(flight.ins[k++], TimeScale::kTai, b.mutable_ins());
+    while (i < flight.ihdst.size() && flight.ihdst[i].t.ns < end)
+      (void)IhdstToProto(flight.ihdst[i++], TimeScale::kTai, b.mutable_ihdst());
     batches.push_back(std::move(b));
   }
 
@@ -92,7 +91,8 @@ int main(int argc, char** argv) {
         while (stream->Read(&r)) {
           if (!r.has_estimate()) continue;
           std::lock_guard<std::mutex> lock(sent_mu);
-          mine.push_back(std::chrono::duration<double, std::milli>(Clock::now() - sent[r.estimate().highest_sequence()]).count());
+          mine.push_back(
+              std::chrono::duration<double, std::milli>(Clock::now() - sent[r.estimate().highest_sequence()]).count());
         }
         std::lock_guard<std::mutex> lock(mu);
         latency_ms.insert(latency_ms.end(), mine.begin(), mine.end());
@@ -116,13 +116,16 @@ int main(int argc, char** argv) {
   for (std::thread& t : stations) t.join();
   const long rss_after = RssKb();
   std::sort(latency_ms.begin(), latency_ms.end());
-  const auto pct = [&](double p) { return latency_ms.empty() ? 0.0 : latency_ms[static_cast<size_t>(p * (latency_ms.size() - 1))]; };
-  std::printf("%d live sessions for %.0f s (25 Hz IHDST + 100 Hz INS each, a batch every 200 ms): %d errors\n", sessions,
-              seconds, errors.load());
+  const auto pct = [&](double p) {
+    return latency_ms.empty() ? 0.0 : latency_ms[static_cast<size_t>(p * (latency_ms.size() - 1))];
+  };
+  std::printf("%d live sessions for %.0f s (25 Hz IHDST + 100 Hz INS each, a batch every 200 ms): %d errors\n",
+              sessions, seconds, errors.load());
   std::printf("update latency over %zu running estimates: p50 %.2f ms, p99 %.2f ms (target p99 <= 50 ms)\n",
               latency_ms.size(), pct(0.5), pct(0.99));
-  std::printf("process memory: %.1f MiB before, %.1f MiB after = %.0f KiB per session (server and clients in one process)\n",
-              rss_before / 1024.0, rss_after / 1024.0, static_cast<double>(rss_after - rss_before) / sessions);
+  std::printf(
+      "process memory: %.1f MiB before, %.1f MiB after = %.0f KiB per session (server and clients in one process)\n",
+      rss_before / 1024.0, rss_after / 1024.0, static_cast<double>(rss_after - rss_before) / sessions);
   server->Shutdown();
   return errors.load() == 0 ? 0 : 1;
 }

@@ -4,8 +4,9 @@
 #include "core/status_macros.h"
 
 namespace starref {
-absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path, const std::string& ins_path,
-                                                               TimeScale scale, TimeScale ins_scale, size_t max_samples,
+absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path,
+                                                               const std::string& ins_path, TimeScale scale,
+                                                               TimeScale ins_scale, size_t max_samples,
                                                                double max_span_s) {
   auto r = std::unique_ptr<BatchReader>(new BatchReader());
   r->scale_ = scale;
@@ -45,7 +46,8 @@ absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
   out->add_q_is_z(q[3]);
   if (ihdst_valid_) {
     const absl::string_view v = csv.Field(*ihdst_valid_);
-    if (!v.empty() && v != "0" && v != "1") return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
+    if (!v.empty() && v != "0" && v != "1")
+      return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
     while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
     out->add_valid(v != "0");
   } else if (out->valid_size() > 0) {

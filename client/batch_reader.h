@@ -17,9 +17,8 @@ namespace starref {
 class BatchReader {
  public:
   // A batch closes at `max_samples` samples or when it spans more than `max_span_s` seconds.
-  static absl::StatusOr<std::unique_ptr<BatchReader>> Open(const std::string& ihdst_path,
-                                                           const std::string& ins_path, TimeScale scale,
-                                                           TimeScale ins_scale, size_t max_samples,
+  static absl::StatusOr<std::unique_ptr<BatchReader>> Open(const std::string& ihdst_path, const std::string& ins_path,
+                                                           TimeScale scale, TimeScale ins_scale, size_t max_samples,
                                                            double max_span_s);
   // The next batch, nullopt at the end; errors name file:line:column.
   absl::StatusOr<std::optional<v1::SampleBatch>> Next(Warnings* warnings);

@@ -12,8 +12,8 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "grpc/health/v1/health.grpc.pb.h"
 #include "core/status_macros.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 
 namespace starref {
 namespace {
@@ -123,9 +123,8 @@ absl::StatusOr<v1::Session> StarrefClient::CreateSession(const v1::SessionConfig
   // the first attempt made, not a second one.
   req.set_request_id(RandomRequestId());
   v1::CreateSessionResponse resp;
-  RETURN_IF_ERROR(WithRetry("CreateSession", [&](grpc::ClientContext& ctx) {
-    return stub_->CreateSession(&ctx, req, &resp);
-  }));
+  RETURN_IF_ERROR(
+      WithRetry("CreateSession", [&](grpc::ClientContext& ctx) { return stub_->CreateSession(&ctx, req, &resp); }));
   return resp.session();
 }
 
@@ -133,11 +132,13 @@ absl::StatusOr<v1::Session> StarrefClient::GetSession(const std::string& id) {
   v1::GetSessionRequest req;
   req.set_session_id(id);
   v1::GetSessionResponse resp;
-  RETURN_IF_ERROR(WithRetry("GetSession", [&](grpc::ClientContext& ctx) { return stub_->GetSession(&ctx, req, &resp); }));
+  RETURN_IF_ERROR(
+      WithRetry("GetSession", [&](grpc::ClientContext& ctx) { return stub_->GetSession(&ctx, req, &resp); }));
   return resp.session();
 }
 
-absl::StatusOr<v1::ListSessionsResponse> StarrefClient::ListSessions(const std::string& page_token, uint32_t page_size) {
+absl::StatusOr<v1::ListSessionsResponse> StarrefClient::ListSessions(const std::string& page_token,
+                                                                     uint32_t page_size) {
   v1::ListSessionsRequest req;
   req.set_page_token(page_token);
   req.set_page_size(page_size);
@@ -174,15 +175,16 @@ absl::StatusOr<v1::AssessmentSummary> StarrefClient::GetSummary(const std::strin
   v1::GetSummaryRequest req;
   req.set_session_id(id);
   v1::GetSummaryResponse resp;
-  RETURN_IF_ERROR(WithRetry("GetSummary", [&](grpc::ClientContext& ctx) { return stub_->GetSummary(&ctx, req, &resp); }));
+  RETURN_IF_ERROR(
+      WithRetry("GetSummary", [&](grpc::ClientContext& ctx) { return stub_->GetSummary(&ctx, req, &resp); }));
   return resp.summary();
 }
 
-absl::StatusOr<v1::ConvertReferenceResponse> StarrefClient::ConvertReference(const v1::ConvertReferenceRequest& request) {
+absl::StatusOr<v1::ConvertReferenceResponse> StarrefClient::ConvertReference(
+    const v1::ConvertReferenceRequest& request) {
   v1::ConvertReferenceResponse resp;
-  RETURN_IF_ERROR(WithRetry("ConvertReference", [&](grpc::ClientContext& ctx) {
-    return stub_->ConvertReference(&ctx, request, &resp);
-  }));
+  RETURN_IF_ERROR(WithRetry("ConvertReference",
+                            [&](grpc::ClientContext& ctx) { return stub_->ConvertReference(&ctx, request, &resp); }));
   return resp;
 }
 

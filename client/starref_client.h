@@ -60,7 +60,8 @@ class StarrefClient {
   // NOT_SERVING, SERVICE_UNKNOWN, UNKNOWN). One attempt, never retried: it is a probe.
   absl::StatusOr<std::string> CheckHealth(const std::string& service);
   // Calls `page` for every page of the per-epoch errors.
-  absl::Status ListAttitudeErrors(const std::string& id, const std::function<void(const v1::AttitudeErrorColumns&)>& page);
+  absl::Status ListAttitudeErrors(const std::string& id,
+                                  const std::function<void(const v1::AttitudeErrorColumns&)>& page);
 
   // Streams the batches that `next_batch` returns (nullopt at the end) into stream `stream_id` of
   // session `id`. Sequences must increase; batches the server already holds are skipped. Returns

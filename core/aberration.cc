@@ -3,9 +3,9 @@
 #include <cmath>
 #include <vector>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
-#include "absl/strings/ascii.h"
 #include "erfa.h"
 #include "erfam.h"
 
@@ -33,10 +33,10 @@ absl::StatusOr<AberrationTerms> ParseAberrationTerms(absl::string_view text) {
     } else if (part == "vehicle") {
       terms.vehicle = true;
     } else {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "aberration = \"%s\"; must be none, all, or a comma-separated list of annual, diurnal, "
-          "vehicle",
-          text));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("aberration = \"%s\"; must be none, all, or a comma-separated list of annual, diurnal, "
+                          "vehicle",
+                          text));
     }
   }
   return terms;
@@ -67,8 +67,7 @@ void AddEarthFixedVelocity(const Eigen::Vector3d& velocity_ecef_mps, const Eigen
   motion->velocity_gcrs_mps += q_ei.conjugate() * velocity_ecef_mps;
 }
 
-Eigen::Quaterniond CorrectStellarAberration(const Eigen::Quaterniond& q_is_reported,
-                                            const ObserverMotion& motion) {
+Eigen::Quaterniond CorrectStellarAberration(const Eigen::Quaterniond& q_is_reported, const ObserverMotion& motion) {
   const Eigen::Vector3d v = motion.velocity_gcrs_mps / kSpeedOfLightMps;
   if (v.squaredNorm() == 0) return q_is_reported;
   const Eigen::Vector3d boresight = q_is_reported * Eigen::Vector3d::UnitZ();

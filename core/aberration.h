@@ -55,8 +55,7 @@ void AddEarthFixedVelocity(const Eigen::Vector3d& velocity_ecef_mps, const Eigen
 Eigen::Vector3d DiurnalVelocityEcef(const Eigen::Vector3d& ecef_m);
 
 // The true q_is of a tracker that reported `q_is_reported` without correcting aberration.
-Eigen::Quaterniond CorrectStellarAberration(const Eigen::Quaterniond& q_is_reported,
-                                            const ObserverMotion& motion);
+Eigen::Quaterniond CorrectStellarAberration(const Eigen::Quaterniond& q_is_reported, const ObserverMotion& motion);
 
 }  // namespace starref
 

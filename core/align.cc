@@ -31,9 +31,9 @@ absl::Status CheckAfterEachOther(std::span<const Sample> samples, bool have_last
                                  absl::string_view stream) {
   for (size_t i = 0; i < samples.size(); ++i) {
     if ((have_last || i > 0) && samples[i].t <= last) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "%s sample %d at %s is not after the previous one at %s; times must be strictly increasing", stream,
-          count + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s sample %d at %s is not after the previous one at %s; times must be strictly increasing",
+                          stream, count + static_cast<int64_t>(i), FormatIsoUtc(samples[i].t), FormatIsoUtc(last)));
     }
     last = samples[i].t;
   }
@@ -44,8 +44,7 @@ absl::Status CheckAfterEachOther(std::span<const Sample> samples, bool have_last
 
 GeodeticPosition InterpolatePosition(const GeodeticPosition& a, const GeodeticPosition& b, double f) {
   const double dlon = WrapPi(b.lon_rad - a.lon_rad);
-  return {a.lat_rad + f * (b.lat_rad - a.lat_rad), WrapPi(a.lon_rad + f * dlon),
-          a.alt_m + f * (b.alt_m - a.alt_m)};
+  return {a.lat_rad + f * (b.lat_rad - a.lat_rad), WrapPi(a.lon_rad + f * dlon), a.alt_m + f * (b.alt_m - a.alt_m)};
 }
 
 EpochAligner::EpochAligner(AlignmentOptions options)
@@ -111,8 +110,7 @@ void EpochAligner::Process() {
   while (!pending_.empty()) {
     const IhdstSample& e = pending_.front();
     const int64_t u = e.t.ns - offset_ns_;  // the INS clock's reading for this epoch
-    const auto after = std::lower_bound(first, last, u,
-                                        [](const InsSample& s, int64_t v) { return s.t.ns < v; });
+    const auto after = std::lower_bound(first, last, u, [](const InsSample& s, int64_t v) { return s.t.ns < v; });
     if (after == last) {
       if (!finished_) break;  // a later INS sample may still bracket it
       ++unpaired_;
@@ -146,10 +144,10 @@ void EpochAligner::Process() {
       p.position = InterpolatePosition(a.position, b.position, f);
     }
     // The samples nearest to u ∓ rate window, within what is buffered.
-    const auto lo = std::lower_bound(first, last, u - rate_window_ns_,
-                                     [](const InsSample& s, int64_t v) { return s.t.ns < v; });
-    auto hi = std::upper_bound(first, last, u + rate_window_ns_,
-                               [](int64_t v, const InsSample& s) { return v < s.t.ns; });
+    const auto lo =
+        std::lower_bound(first, last, u - rate_window_ns_, [](const InsSample& s, int64_t v) { return s.t.ns < v; });
+    auto hi =
+        std::upper_bound(first, last, u + rate_window_ns_, [](int64_t v, const InsSample& s) { return v < s.t.ns; });
     if (hi != first) --hi;
     p.rate_g = hi > lo ? MeanBodyRate(*lo, *hi, p.q_ng) : Eigen::Vector3d::Zero();
     ready_.push_back(p);
@@ -162,8 +160,7 @@ void EpochAligner::Prune() {
   // Later epochs read the INS at u > (oldest pending, or last IHDST epoch) − τ: keep the last
   // sample at or before that and everything after.
   if (have_ihdst_) {
-    const int64_t horizon =
-        (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
+    const int64_t horizon = (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
     while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
   }
   // The samples let go of are erased in bulk, once they are as many as those kept (and at least

@@ -34,12 +34,12 @@ struct InsSample {
 };
 
 struct PairedEpoch {
-  TaiTime t;                 // the IHDST epoch
+  TaiTime t;  // the IHDST epoch
   Eigen::Quaterniond q_is;
-  Eigen::Quaterniond q_ng;   // INS attitude interpolated to t
+  Eigen::Quaterniond q_ng;  // INS attitude interpolated to t
   GeodeticPosition position;
-  Eigen::Vector3d rate_g;    // INS body angular rate at t, g frame, rad/s (for the time offset)
-  double ins_fraction = 0;   // where between its two INS samples q_ng was interpolated (0: at one)
+  Eigen::Vector3d rate_g;   // INS body angular rate at t, g frame, rad/s (for the time offset)
+  double ins_fraction = 0;  // where between its two INS samples q_ng was interpolated (0: at one)
 };
 
 struct AlignmentOptions {

@@ -27,9 +27,8 @@ EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quat
   return Difference(q_y * q_b, q_a * q_x);
 }
 
-EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
-                             const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
-                             const Eigen::Quaterniond& q_y) {
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                             const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
   const Eigen::Quaterniond reference = q_a * q_x;  // A X̂
   const Eigen::Quaterniond measured = q_y * q_b;   // Ŷ B
   EpochError e;

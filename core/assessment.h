@@ -20,16 +20,15 @@ namespace starref {
 
 struct EpochError {
   int64_t t_ns = 0;
-  EulerZyx before;          // Euler(B) − Euler(A), rad
-  EulerZyx after;           // Euler(Ŷ B) − Euler(A X̂), rad
+  EulerZyx before;                  // Euler(B) − Euler(A), rad
+  EulerZyx after;                   // Euler(Ŷ B) − Euler(A X̂), rad
   Eigen::Vector3d rotation_before;  // Log(Aᵀ B), rad
   Eigen::Vector3d rotation_after;   // Log((A X̂)ᵀ Ŷ B), rad
   bool outlier = false;
 };
 
-EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a,
-                             const Eigen::Quaterniond& q_b, const Eigen::Quaterniond& q_x,
-                             const Eigen::Quaterniond& q_y);
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                             const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
 
 // Only the after-compensation Euler difference of ComputeEpochError (half its cost).
 EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,

@@ -8,15 +8,13 @@ namespace starref {
 
 absl::Status CheckFinite(double value, absl::string_view field) {
   if (std::isfinite(value)) return absl::OkStatus();
-  return absl::InvalidArgumentError(
-      absl::StrFormat("%s = %g; must be a finite number", field, value));
+  return absl::InvalidArgumentError(absl::StrFormat("%s = %g; must be a finite number", field, value));
 }
 
 absl::Status CheckInRange(double value, double lo, double hi, absl::string_view field) {
   if (!std::isfinite(value)) return CheckFinite(value, field);
   if (value >= lo && value <= hi) return absl::OkStatus();
-  return absl::InvalidArgumentError(
-      absl::StrFormat("%s = %.10g; must be within [%g, %g]", field, value, lo, hi));
+  return absl::InvalidArgumentError(absl::StrFormat("%s = %.10g; must be within [%g, %g]", field, value, lo, hi));
 }
 
 }  // namespace starref

@@ -45,13 +45,9 @@ void RateMagnitudeTrack::Keep(std::vector<Kept>& kept, TaiTime t, const Eigen::Q
   kept.push_back({q.cast<float>(), t.ns});
 }
 
-void RateMagnitudeTrack::AddIhdst(TaiTime t, const Eigen::Quaterniond& q_is) {
-  Keep(ihdst_, t, q_is);
-}
+void RateMagnitudeTrack::AddIhdst(TaiTime t, const Eigen::Quaterniond& q_is) { Keep(ihdst_, t, q_is); }
 
-void RateMagnitudeTrack::AddIns(TaiTime t, const Eigen::Quaterniond& q_ng) {
-  Keep(ins_, t, q_ng);
-}
+void RateMagnitudeTrack::AddIns(TaiTime t, const Eigen::Quaterniond& q_ng) { Keep(ins_, t, q_ng); }
 
 std::vector<std::pair<int64_t, double>> RateMagnitudeTrack::Rates(const std::vector<Kept>& kept) const {
   // |ω| at each kept sample's own instant: the rotation between the earliest kept sample within

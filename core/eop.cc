@@ -24,8 +24,7 @@ absl::Status LineError(absl::string_view source, int line, absl::string_view wha
 }
 
 // A fixed-width field of a finals2000A line (1-based first column, width), blank → nullopt.
-std::optional<double> FixedField(absl::string_view line, size_t first_col, size_t width,
-                                 bool* malformed) {
+std::optional<double> FixedField(absl::string_view line, size_t first_col, size_t width, bool* malformed) {
   if (line.size() < first_col) return std::nullopt;
   absl::string_view f = absl::StripAsciiWhitespace(line.substr(first_col - 1, width));
   if (f.empty()) return std::nullopt;
@@ -42,8 +41,7 @@ std::optional<double> FixedField(absl::string_view line, size_t first_col, size_
 absl::StatusOr<EopOutsidePolicy> ParseEopOutsidePolicy(absl::string_view name) {
   if (name == "nearest") return EopOutsidePolicy::kNearestWithWarning;
   if (name == "error") return EopOutsidePolicy::kError;
-  return absl::InvalidArgumentError(
-      absl::StrFormat("eop outside policy = \"%s\"; must be nearest or error", name));
+  return absl::InvalidArgumentError(absl::StrFormat("eop outside policy = \"%s\"; must be nearest or error", name));
 }
 
 absl::StatusOr<EopTable> EopTable::Parse(absl::string_view text, absl::string_view source) {
@@ -64,30 +62,26 @@ absl::StatusOr<EopTable> EopTable::ParseC04(absl::string_view text, absl::string
     int month = 0, day = 0;
     int64_t mjd = 0;
     double x = 0, y = 0, dut1 = 0;
-    if (!absl::SimpleAtoi(f[1], &month) || !absl::SimpleAtoi(f[2], &day) ||
-        !absl::SimpleAtoi(f[3], &mjd) || !absl::SimpleAtod(f[4], &x) ||
-        !absl::SimpleAtod(f[5], &y) || !absl::SimpleAtod(f[6], &dut1) || !std::isfinite(x) ||
-        !std::isfinite(y) || !std::isfinite(dut1)) {
+    if (!absl::SimpleAtoi(f[1], &month) || !absl::SimpleAtoi(f[2], &day) || !absl::SimpleAtoi(f[3], &mjd) ||
+        !absl::SimpleAtod(f[4], &x) || !absl::SimpleAtod(f[5], &y) || !absl::SimpleAtod(f[6], &dut1) ||
+        !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(dut1)) {
       return LineError(source, line_number, "cannot read an IERS C04 row (year month day MJD x y UT1-UTC ...)");
     }
     double djm0 = 0, djm = 0;
     if (eraCal2jd(year, month, day, &djm0, &djm) != 0 || static_cast<int64_t>(djm) != mjd) {
       return LineError(source, line_number,
-                       absl::StrFormat("date %04d-%02d-%02d does not match MJD %d", year, month,
-                                       day, mjd));
+                       absl::StrFormat("date %04d-%02d-%02d does not match MJD %d", year, month, day, mjd));
     }
     if (mjd < kMjdFirstIntegerUtc) continue;
     rows.push_back({mjd, dut1, x, y, false});
   }
   if (rows.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("%s: no IERS C04 rows from 1972 on found", source));
+    return absl::InvalidArgumentError(absl::StrFormat("%s: no IERS C04 rows from 1972 on found", source));
   }
   return FromRows(std::move(rows), source);
 }
 
-absl::StatusOr<EopTable> EopTable::ParseFinals2000A(absl::string_view text,
-                                                    absl::string_view source) {
+absl::StatusOr<EopTable> EopTable::ParseFinals2000A(absl::string_view text, absl::string_view source) {
   // Columns (1-based) from the IERS readme.finals2000A: MJD 8-15, PM flag 17, PM-x 19-27,
   // PM-y 38-46, UT1 flag 58, UT1-UTC 59-68; Bulletin B PM-x 135-144, PM-y 145-154,
   // UT1-UTC 155-165, used when present (final values).
@@ -118,13 +112,12 @@ absl::StatusOr<EopTable> EopTable::ParseFinals2000A(absl::string_view text,
     row.xp_arcsec = have_b ? *xb : *xa;
     row.yp_arcsec = have_b ? *yb : *ya;
     row.ut1_minus_utc_s = have_b ? *ub : *ua;
-    row.predicted = !have_b && ((line.size() >= 17 && line[16] == 'P') ||
-                                (line.size() >= 58 && line[57] == 'P'));
+    row.predicted = !have_b && ((line.size() >= 17 && line[16] == 'P') || (line.size() >= 58 && line[57] == 'P'));
     rows.push_back(row);
   }
   if (rows.empty()) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: no Earth orientation rows found (expected IERS 14 C04 or finals2000A)", source));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s: no Earth orientation rows found (expected IERS 14 C04 or finals2000A)", source));
   }
   return FromRows(std::move(rows), source);
 }
@@ -140,34 +133,29 @@ absl::StatusOr<EopTable> EopTable::FromRows(std::vector<EopRow> rows, absl::stri
     const EopRow& r = rows[i];
     const std::string field = absl::StrFormat("%s row %d (MJD %d)", source, i, r.mjd);
     if (i > 0 && r.mjd <= rows[i - 1].mjd) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("%s: MJD %d follows MJD %d; rows must be in increasing order", field,
-                          r.mjd, rows[i - 1].mjd));
+      return absl::InvalidArgumentError(absl::StrFormat("%s: MJD %d follows MJD %d; rows must be in increasing order",
+                                                        field, r.mjd, rows[i - 1].mjd));
     }
     if (!std::isfinite(r.ut1_minus_utc_s) || std::abs(r.ut1_minus_utc_s) > 1.0) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "%s: UT1-UTC = %g s; must be finite and within ±1 s", field, r.ut1_minus_utc_s));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s: UT1-UTC = %g s; must be finite and within ±1 s", field, r.ut1_minus_utc_s));
     }
-    if (!std::isfinite(r.xp_arcsec) || !std::isfinite(r.yp_arcsec) ||
-        std::abs(r.xp_arcsec) > 2.0 || std::abs(r.yp_arcsec) > 2.0) {
+    if (!std::isfinite(r.xp_arcsec) || !std::isfinite(r.yp_arcsec) || std::abs(r.xp_arcsec) > 2.0 ||
+        std::abs(r.yp_arcsec) > 2.0) {
       return absl::InvalidArgumentError(absl::StrFormat(
-          "%s: polar motion (%g, %g) arcsec; must be finite and within ±2 arcsec", field,
-          r.xp_arcsec, r.yp_arcsec));
+          "%s: polar motion (%g, %g) arcsec; must be finite and within ±2 arcsec", field, r.xp_arcsec, r.yp_arcsec));
     }
     ASSIGN_OR_RETURN(const TaiTime t, TaiFromUtc({r.mjd, 0}, nullptr));
     ASSIGN_OR_RETURN(const double dat, TaiMinusUtcSeconds(r.mjd, nullptr));
-    table.nodes_.push_back({t.ns, r.ut1_minus_utc_s - dat, r.xp_arcsec * kArcsecToRad,
-                            r.yp_arcsec * kArcsecToRad, r.predicted});
+    table.nodes_.push_back(
+        {t.ns, r.ut1_minus_utc_s - dat, r.xp_arcsec * kArcsecToRad, r.yp_arcsec * kArcsecToRad, r.predicted});
   }
   table.rows_ = std::move(rows);
   return table;
 }
 
-absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy,
-                                              Warnings* warnings) const {
-  const auto node_value = [](const Node& n) {
-    return EarthOrientation{n.ut1_minus_tai_s, n.xp_rad, n.yp_rad};
-  };
+absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy, Warnings* warnings) const {
+  const auto node_value = [](const Node& n) { return EarthOrientation{n.ut1_minus_tai_s, n.xp_rad, n.yp_rad}; };
   const Node& first = nodes_.front();
   const Node& last = nodes_.back();
   if (t.ns < first.tai_ns || t.ns > last.tai_ns) {
@@ -183,8 +171,8 @@ absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy
     }
     return node_value(t.ns < first.tai_ns ? first : last);
   }
-  auto upper = std::upper_bound(nodes_.begin(), nodes_.end(), t.ns,
-                                [](int64_t v, const Node& n) { return v < n.tai_ns; });
+  auto upper =
+      std::upper_bound(nodes_.begin(), nodes_.end(), t.ns, [](int64_t v, const Node& n) { return v < n.tai_ns; });
   if (upper == nodes_.end()) return node_value(last);  // exactly at the last node
   const Node& b = *upper;
   const Node& a = *(upper - 1);
@@ -193,8 +181,7 @@ absl::StatusOr<EarthOrientation> EopTable::At(TaiTime t, EopOutsidePolicy policy
     warnings->Add(absl::StrFormat("Earth orientation comes from predicted rows of %s", source_), t);
   }
   return EarthOrientation{a.ut1_minus_tai_s + f * (b.ut1_minus_tai_s - a.ut1_minus_tai_s),
-                          a.xp_rad + f * (b.xp_rad - a.xp_rad),
-                          a.yp_rad + f * (b.yp_rad - a.yp_rad)};
+                          a.xp_rad + f * (b.xp_rad - a.xp_rad), a.yp_rad + f * (b.yp_rad - a.yp_rad)};
 }
 
 std::vector<EopRow> EopTable::RowsCovering(TaiTime begin, TaiTime end) const {
@@ -219,13 +206,11 @@ EarthOrientationProvider::EarthOrientationProvider(const EopTable* table, EopCon
                                                    EopOutsidePolicy policy)
     : table_(table), constants_(constants), policy_(policy) {}
 
-absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t,
-                                                              Warnings* warnings) const {
+absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t, Warnings* warnings) const {
   return At(t, EopConstants{}, warnings);
 }
 
-absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t,
-                                                              const EopConstants& per_sample,
+absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t, const EopConstants& per_sample,
                                                               Warnings* warnings) const {
   const auto pick = [](const std::optional<double>& a, const std::optional<double>& b) {
     return a.has_value() ? a : b;

@@ -15,8 +15,8 @@
 #include <cstdint>
 #include <optional>
 #include <string>
-#include "absl/strings/string_view.h"
 #include <vector>
+#include "absl/strings/string_view.h"
 
 #include "absl/status/statusor.h"
 #include "core/time.h"
@@ -59,8 +59,7 @@ class EopTable {
   static absl::StatusOr<EopTable> FromRows(std::vector<EopRow> rows, absl::string_view source);
 
   // Interpolated values at `t`. Warns (once) when predicted rows are used.
-  absl::StatusOr<EarthOrientation> At(TaiTime t, EopOutsidePolicy policy,
-                                      Warnings* warnings) const;
+  absl::StatusOr<EarthOrientation> At(TaiTime t, EopOutsidePolicy policy, Warnings* warnings) const;
 
   // The rows needed to interpolate anywhere in [begin, end]: one before and one after.
   std::vector<EopRow> RowsCovering(TaiTime begin, TaiTime end) const;
@@ -103,8 +102,7 @@ class EarthOrientationProvider {
   absl::StatusOr<EarthOrientation> At(TaiTime t, Warnings* warnings) const;
 
   // The same, with per-sample values (NaN = absent) taking precedence over everything.
-  absl::StatusOr<EarthOrientation> At(TaiTime t, const EopConstants& per_sample,
-                                      Warnings* warnings) const;
+  absl::StatusOr<EarthOrientation> At(TaiTime t, const EopConstants& per_sample, Warnings* warnings) const;
 
   const EopTable* table() const { return table_; }  // may be null
   const EopConstants& constants() const { return constants_; }

@@ -37,8 +37,7 @@ Eigen::Matrix3d ProjectToRotation(const Eigen::Matrix3d& m) {
 }
 
 // The sign s_i that puts q_A ⊗ q_X and q_Y ⊗ q_B on the same side.
-double EpochSign(const EstimationEpoch& e, const Eigen::Quaterniond& q_x,
-                 const Eigen::Quaterniond& q_y) {
+double EpochSign(const EstimationEpoch& e, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
   return (e.q_a * q_x).coeffs().dot((q_y * e.q_b).coeffs()) < 0 ? -1.0 : 1.0;
 }
 
@@ -48,8 +47,7 @@ struct EpochTerms {
   Eigen::Matrix3d r_yb;  // C of q_y ⊗ q_b(τ)
 };
 
-EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x,
-                 const Eigen::Quaterniond& q_y, double dtau) {
+EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau) {
   Eigen::Quaterniond q_b = ep.q_b;
   if (dtau != 0) q_b = q_b * ExpSo3(-ep.rate_g.cast<double>() * dtau);
   const Eigen::Quaterniond yb = q_y * q_b;
@@ -74,18 +72,16 @@ struct NormalSums {
   double htt = 0, gt = 0, cost = 0;
   int64_t gated = 0;  // epochs whose eᵀ W e exceeds gate2 (with residuals)
   double gate2 = std::numeric_limits<double>::infinity();
-  bool fit = false;    // also the fit statistic (with residuals)
+  bool fit = false;  // also the fit statistic (with residuals)
   double fit_cost = 0;
 };
 
 // One epoch's terms into the sums; s_in_g is the IHDST covariance in g at q_x.
-void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-                   double dtau, const Eigen::Matrix3d& s_in_g, bool with_tau, bool unit_weights, bool residuals,
-                   NormalSums* sums) {
+void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
+                   const Eigen::Matrix3d& s_in_g, bool with_tau, bool unit_weights, bool residuals, NormalSums* sums) {
   NormalSums& n = *sums;
   const EpochTerms t = Terms(ep, q_x, q_y, dtau);
-  const Eigen::Matrix3d w =
-      unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
+  const Eigen::Matrix3d w = unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
   // J = [−I, R_ybᵀ, −ω]
   const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
   n.hxx += w;
@@ -131,10 +127,9 @@ void AddSums(const NormalSums& n, Eigen::MatrixXd* h, Eigen::VectorXd* g) {
 
 // Over a span or the estimator's EpochLog.
 template <typename Epochs>
-NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip,
-                           const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
-                           const NoiseModel& noise, bool with_tau, bool unit_weights,
-                           bool residuals, double gate2 = std::numeric_limits<double>::infinity(),
+NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip, const Eigen::Quaterniond& q_x,
+                           const Eigen::Quaterniond& q_y, double dtau, const NoiseModel& noise, bool with_tau,
+                           bool unit_weights, bool residuals, double gate2 = std::numeric_limits<double>::infinity(),
                            bool fit = false) {
   const int n = with_tau ? 7 : 6;
   NormalEquations ne{Eigen::MatrixXd::Zero(n, n), Eigen::VectorXd::Zero(n), 0};
@@ -191,8 +186,7 @@ Eigen::Vector3d EulerSigma(const Eigen::Quaterniond& q, const Eigen::Matrix3d& c
     const Eigen::Quaterniond plus = right ? q * ExpSo3(d) : ExpSo3(d) * q;
     const Eigen::Quaterniond minus = right ? q * ExpSo3(-d) : ExpSo3(-d) * q;
     const EulerZyx a = EulerFromQuaternion(plus), b = EulerFromQuaternion(minus);
-    j.col(k) = Eigen::Vector3d(WrapPi(a.roll - b.roll), WrapPi(a.pitch - b.pitch),
-                               WrapPi(a.yaw - b.yaw)) / (2 * h);
+    j.col(k) = Eigen::Vector3d(WrapPi(a.roll - b.roll), WrapPi(a.pitch - b.pitch), WrapPi(a.yaw - b.yaw)) / (2 * h);
   }
   const Eigen::Matrix3d c = j * cov * j.transpose();
   return c.diagonal().cwiseMax(0).cwiseSqrt().cwiseMin(kPi);
@@ -202,8 +196,7 @@ void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
   est->covariance = covariance;
   est->x_euler_sigma = EulerSigma(est->q_x, covariance.block<3, 3>(0, 0), /*right=*/true);
   est->y_euler_sigma = EulerSigma(est->q_y, covariance.block<3, 3>(3, 3), /*right=*/false);
-  est->time_offset_sigma_s =
-      covariance.rows() > 6 ? std::sqrt(std::max(covariance(6, 6), 0.0)) : 0.0;
+  est->time_offset_sigma_s = covariance.rows() > 6 ? std::sqrt(std::max(covariance(6, 6), 0.0)) : 0.0;
   const Matrix6d p6 = covariance.block<6, 6>(0, 0);
   est->observability = ClassifyObservability(p6, &est->sigma_ratio, &est->sigma_worst_rad);
 }
@@ -218,20 +211,25 @@ absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name) {
 
 absl::string_view ObservabilityName(Observability o) {
   switch (o) {
-    case Observability::kOk: return "OBSERVABILITY_OK";
-    case Observability::kWeak: return "OBSERVABILITY_WEAK";
-    case Observability::kNotObservable: return "OBSERVABILITY_NOT_OBSERVABLE";
+    case Observability::kOk:
+      return "OBSERVABILITY_OK";
+    case Observability::kWeak:
+      return "OBSERVABILITY_WEAK";
+    case Observability::kNotObservable:
+      return "OBSERVABILITY_NOT_OBSERVABLE";
   }
   return "OBSERVABILITY_UNSPECIFIED";
 }
 
-EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
-                                    const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
-                                    const NoiseModel& noise, double ins_fraction) {
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                                    const Eigen::Vector3d& rate_g, const NoiseModel& noise, double ins_fraction) {
   const EulerZyx e = EulerFromQuaternion(q_b);
   const Eigen::Matrix3d c = noise.InsCovariance(e.roll, e.pitch);
   const auto f = [](double v) { return static_cast<float>(v); };
-  return {q_a, q_b, t_ns, rate_g.cast<float>(),
+  return {q_a,
+          q_b,
+          t_ns,
+          rate_g.cast<float>(),
           {f(c(0, 0)), f(c(1, 1)), f(c(2, 2)), f(c(0, 1)), f(c(0, 2)), f(c(1, 2))},
           f((1 - ins_fraction) * (1 - ins_fraction) + ins_fraction * ins_fraction)};
 }
@@ -303,23 +301,20 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen
   return {FromCoeffs(x), FromCoeffs(y)};
 }
 
-Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs,
-                                  const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-                                  const NoiseModel& noise, bool with_time_offset) {
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
+                                  const Eigen::Quaterniond& q_y, const NoiseModel& noise, bool with_time_offset) {
   return Accumulate(epochs, nullptr, q_x, q_y, 0, noise, with_time_offset, false, false).h;
 }
 
-CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
-                                     const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-                                     const NoiseModel& noise) {
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
+                                     const Eigen::Quaterniond& q_y, const NoiseModel& noise) {
   const Eigen::MatrixXd p = FlooredInverse(InformationMatrix(epochs, q_x, q_y, noise, false));
   return {EulerSigma(q_x, p.block<3, 3>(0, 0), true), EulerSigma(q_y, p.block<3, 3>(3, 3), false)};
 }
 
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
                                                                const Eigen::Quaterniond& q_x,
-                                                               const Eigen::Quaterniond& q_y,
-                                                               const NoiseModel& noise) {
+                                                               const Eigen::Quaterniond& q_y, const NoiseModel& noise) {
   Eigen::MatrixXd unused;
   return MleIterationWithInformation(epochs, q_x, q_y, noise, &unused);
 }
@@ -338,14 +333,15 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleStep(const Epochs& epochs, 
 
 }  // namespace
 
-std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
-    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-    const NoiseModel& noise, Eigen::MatrixXd* information) {
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(std::span<const EstimationEpoch> epochs,
+                                                                              const Eigen::Quaterniond& q_x,
+                                                                              const Eigen::Quaterniond& q_y,
+                                                                              const NoiseModel& noise,
+                                                                              Eigen::MatrixXd* information) {
   return MleStep(epochs, q_x, q_y, noise, information);
 }
 
-Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio,
-                                    double* sigma_worst_rad) {
+Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio, double* sigma_worst_rad) {
   Eigen::SelfAdjointEigenSolver<Matrix6d> eig(covariance);
   const double worst = std::sqrt(std::max(eig.eigenvalues().maxCoeff(), 0.0));
   const double best = std::sqrt(std::max(eig.eigenvalues().minCoeff(), 1e-300));
@@ -542,8 +538,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   for (int round = 0; round < 10; ++round) {
     if (options_.method == EstimationMethod::kMle) {
       for (int it = 0; it < options_.max_iterations; ++it, ++total_iterations) {
-        const NormalEquations ne =
-            Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true);
+        const NormalEquations ne = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true);
         const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
         est.q_x = (est.q_x * ExpSo3(step.segment<3>(0))).normalized();
         est.q_y = (ExpSo3(step.segment<3>(3)) * est.q_y).normalized();
@@ -583,9 +578,8 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   est.epochs_used = static_cast<int64_t>(epochs_.size()) - est.outliers;
   est.time_offset_s = options_.pairing_time_offset_s + dtau;
   est.time_offset_estimated = with_tau;
-  const NormalEquations ne =
-      Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true,
-                 std::numeric_limits<double>::infinity(), /*fit=*/true);
+  const NormalEquations ne = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true,
+                                        std::numeric_limits<double>::infinity(), /*fit=*/true);
   est.chi2 = ne.fit_cost;
   est.dof = 3 * est.epochs_used - (with_tau ? 7 : 6);
   est.past_gate = est.outliers;
@@ -593,8 +587,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   if (options_.method == EstimationMethod::kCls) {
     // Unweighted least squares is not efficient: its covariance is the sandwich
     // (JᵀJ)⁻¹ (Jᵀ Σ J) (JᵀJ)⁻¹, not the inverse information.
-    const Eigen::MatrixXd hu =
-        Accumulate(epochs_, &outlier_, est.q_x, est.q_y, 0, noise, false, true, false).h;
+    const Eigen::MatrixXd hu = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, 0, noise, false, true, false).h;
     Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(6, 6);
     const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
     const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;

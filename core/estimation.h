@@ -65,10 +65,10 @@ absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name); 
 
 // One paired epoch as the estimator keeps it (112 bytes).
 struct EstimationEpoch {
-  Eigen::Quaterniond q_a;    // q_ns (A = C_s^n)
-  Eigen::Quaterniond q_b;    // q_n'g (B = C_g^n'), paired with time offset tau0
-  int64_t t_ns = 0;          // TaiTime
-  Eigen::Vector3f rate_g;    // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
+  Eigen::Quaterniond q_a;  // q_ns (A = C_s^n)
+  Eigen::Quaterniond q_b;  // q_n'g (B = C_g^n'), paired with time offset tau0
+  int64_t t_ns = 0;        // TaiTime
+  Eigen::Vector3f rate_g;  // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
   // INS noise covariance in g (xx, yy, zz, xy, xz, yz), rad²: NoiseModel::InsCovariance.
   std::array<float, 6> ins_cov;
   // (1 − f)² + f²: the share of one sample's INS noise variance left in an attitude interpolated at
@@ -96,9 +96,8 @@ class EpochLog {
 
 // Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
 // `ins_fraction`: where between two INS samples q_b was interpolated.
-EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a,
-                                    const Eigen::Quaterniond& q_b, const Eigen::Vector3d& rate_g,
-                                    const NoiseModel& noise, double ins_fraction = 0);
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+                                    const Eigen::Vector3d& rate_g, const NoiseModel& noise, double ins_fraction = 0);
 
 struct EstimatorOptions {
   EstimationMethod method = EstimationMethod::kMle;
@@ -107,8 +106,8 @@ struct EstimatorOptions {
   // Refine the running estimate on the geometric schedule below (for live sessions; an offline
   // assessment only needs Solve()).
   bool refine_running = true;
-  double pairing_time_offset_s = 0;   // τ0 the epochs were paired with
-  double outlier_sigma = 5;           // Mahalanobis gate; 0 disables rejection
+  double pairing_time_offset_s = 0;  // τ0 the epochs were paired with
+  double outlier_sigma = 5;          // Mahalanobis gate; 0 disables rejection
   int max_iterations = 30;
 };
 
@@ -124,8 +123,8 @@ struct Estimate {
   Eigen::Vector3d y_euler_sigma = Eigen::Vector3d::Zero();
   double time_offset_sigma_s = 0;
   Observability observability = Observability::kNotObservable;
-  double sigma_ratio = 0;       // r above
-  double sigma_worst_rad = 0;   // σ_worst above
+  double sigma_ratio = 0;      // r above
+  double sigma_worst_rad = 0;  // σ_worst above
   int64_t epochs_used = 0;
   int64_t outliers = 0;
   int iterations = 0;
@@ -214,8 +213,7 @@ Eigen::Matrix4d LeftMultiplication(const Eigen::Quaterniond& p);
 Eigen::Matrix4d RightMultiplication(const Eigen::Quaterniond& q);
 
 // Sign-free estimate from Σ vec(A_i) vec(B_i)ᵀ (column-major vec of the rotation matrices).
-std::pair<Eigen::Quaterniond, Eigen::Quaterniond> SignFreeEstimate(
-    const Eigen::Matrix<double, 9, 9>& kron_sum);
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> SignFreeEstimate(const Eigen::Matrix<double, 9, 9>& kron_sum);
 
 // K = Σ s_i L(q_A)ᵀ R(q_B) from Σ s_i q_A q_Bᵀ (K is linear in that sum).
 Eigen::Matrix4d KFromSignedSum(const Eigen::Matrix4d& sign_sum);
@@ -227,9 +225,8 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen
 
 // The Fisher information of (δx, δy[, δτ]) for these epochs at (q_x, q_y) under `noise`;
 // its inverse is the Cramér–Rao bound.
-Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs,
-                                  const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-                                  const NoiseModel& noise, bool with_time_offset);
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
+                                  const Eigen::Quaterniond& q_y, const NoiseModel& noise, bool with_time_offset);
 
 // The Cramér–Rao bound as σ of the Euler angles of X and Y (rad), for these epochs at the true
 // (q_x, q_y): what any unbiased estimator can at best achieve.
@@ -237,25 +234,25 @@ struct CramerRaoBound {
   Eigen::Vector3d x_euler_sigma;
   Eigen::Vector3d y_euler_sigma;
 };
-CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs,
-                                     const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-                                     const NoiseModel& noise);
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
+                                     const Eigen::Quaterniond& q_y, const NoiseModel& noise);
 
 // One Gauss–Newton iteration of the MLE (without the time offset) over all `epochs` from
 // (q_x, q_y); returns the updated pair. Solve() iterates this; exposed for benchmarks.
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
                                                                const Eigen::Quaterniond& q_x,
-                                                               const Eigen::Quaterniond& q_y,
-                                                               const NoiseModel& noise);
+                                                               const Eigen::Quaterniond& q_y, const NoiseModel& noise);
 
 // The same, also returning the information matrix of that pass (at the starting point).
-std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(
-    std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y,
-    const NoiseModel& noise, Eigen::MatrixXd* information);
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(std::span<const EstimationEpoch> epochs,
+                                                                              const Eigen::Quaterniond& q_x,
+                                                                              const Eigen::Quaterniond& q_y,
+                                                                              const NoiseModel& noise,
+                                                                              Eigen::MatrixXd* information);
 
 // Classifies the 6×6 covariance of the error angles (see the file comment).
-Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance,
-                                    double* sigma_ratio, double* sigma_worst_rad);
+Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance, double* sigma_ratio,
+                                    double* sigma_worst_rad);
 
 absl::string_view ObservabilityName(Observability o);  // "OBSERVABILITY_OK", ...
 

@@ -15,19 +15,18 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
         absl::StrFormat("time_offset_s = %g; must be finite and within ±10 s", o.time_offset_s));
   }
   if (!std::isfinite(o.max_gap_s) || o.max_gap_s <= 0 || o.max_gap_s > 10) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", o.max_gap_s));
+    return absl::InvalidArgumentError(absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", o.max_gap_s));
   }
   if (!std::isfinite(o.outlier_sigma) || o.outlier_sigma < 0 || (o.outlier_sigma > 0 && o.outlier_sigma < 2)) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "outlier_sigma = %g; must be 0 (no rejection) or at least 2", o.outlier_sigma));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("outlier_sigma = %g; must be 0 (no rejection) or at least 2", o.outlier_sigma));
   }
   if (o.estimate_time_offset && o.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
   }
   if (!std::isfinite(o.time_offset_search_s) || o.time_offset_search_s < 0 || o.time_offset_search_s > 10) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "time_offset_search_s = %g; must be within [0, 10] s (0: no search)", o.time_offset_search_s));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("time_offset_search_s = %g; must be within [0, 10] s (0: no search)", o.time_offset_search_s));
   }
   RETURN_IF_ERROR(ValidateVerdictThresholds(o.thresholds));
   if (o.aberration.vehicle) {
@@ -37,9 +36,8 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   return absl::OkStatus();
 }
 
-FlightAssessment::FlightAssessment(const AssessmentOptions& options,
-                                   const EarthOrientationProvider& eop, double pairing_offset_s,
-                                   Warnings* warnings, bool track_rates)
+FlightAssessment::FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                                   double pairing_offset_s, Warnings* warnings, bool track_rates)
     : options_(options),
       aligner_({.time_offset_s = pairing_offset_s, .max_gap_s = options.max_gap_s}),
       converter_(options.frame_model, options.aberration),
@@ -105,11 +103,10 @@ absl::Status FlightAssessment::Finish() {
     const auto span = [](const std::optional<TaiTime>& a, const std::optional<TaiTime>& b) {
       return a ? absl::StrFormat("%s to %s", FormatIsoUtc(*a), FormatIsoUtc(*b)) : std::string("no samples");
     };
-    return absl::FailedPreconditionError(absl::StrFormat(
-        "no IHDST epoch could be paired with INS samples on both sides within the maximum gap: "
-        "IHDST %s, INS %s (time offset %.6f s)",
-        span(ihdst_first_, ihdst_last_),
-        span(ins_first_, ins_last_), pairing_offset_s_));
+    return absl::FailedPreconditionError(
+        absl::StrFormat("no IHDST epoch could be paired with INS samples on both sides within the maximum gap: "
+                        "IHDST %s, INS %s (time offset %.6f s)",
+                        span(ihdst_first_, ihdst_last_), span(ins_first_, ins_last_), pairing_offset_s_));
   }
   return absl::OkStatus();
 }
@@ -132,9 +129,9 @@ VerdictReport FlightAssessment::Judge(const Estimate& estimate,
   return JudgeAssessment(in, options_.thresholds);
 }
 
-absl::StatusOr<AssessmentResult> AssessFlight(
-    const AssessmentOptions& options, const EarthOrientationProvider& eop, const FlightFeed& feed,
-    const std::function<void(const EpochError&)>& on_epoch) {
+absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                                              const FlightFeed& feed,
+                                              const std::function<void(const EpochError&)>& on_epoch) {
   RETURN_IF_ERROR(ValidateAssessmentOptions(options));
   Warnings warnings;  // the last pass's: every pass meets the same samples
   double pairing_offset = options.time_offset_s;
@@ -214,9 +211,10 @@ absl::StatusOr<AssessmentResult> AssessFlight(
   result.verdict = pass->Judge(estimate, clock_search);
   for (const std::string& note : result.verdict.notes) warnings.Add(note);
   if (pass->unpaired() > 0) {
-    warnings.Add(absl::StrFormat("%d IHDST epochs were not paired (no INS sample within %.3f s on "
-                                 "both sides, or marked invalid)",
-                                 pass->unpaired(), options.max_gap_s));
+    warnings.Add(
+        absl::StrFormat("%d IHDST epochs were not paired (no INS sample within %.3f s on "
+                        "both sides, or marked invalid)",
+                        pass->unpaired(), options.max_gap_s));
   }
   result.warnings = std::move(warnings);
   return result;

@@ -51,8 +51,8 @@ struct AssessmentResult {
   FrameModel frame_model = FrameModel::kIau2006;
   Warnings warnings;
   VerdictReport verdict;
-  TimeScale time_scale = TimeScale::kGps;  // of the input times
-  std::optional<ClockOffsetFound> clock_search;  // the coarse search's result, if it ran and found one
+  TimeScale time_scale = TimeScale::kGps;          // of the input times
+  std::optional<ClockOffsetFound> clock_search;    // the coarse search's result, if it ran and found one
   std::optional<TaiTime> first_epoch, last_epoch;  // paired
 };
 
@@ -60,8 +60,8 @@ struct AssessmentResult {
 class FlightAssessment {
  public:
   // `track_rates`: keep what the clock-offset search needs (RateMagnitudeTrack).
-  FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
-                   double pairing_offset_s, Warnings* warnings, bool track_rates = false);
+  FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop, double pairing_offset_s,
+                   Warnings* warnings, bool track_rates = false);
 
   absl::Status AddIhdst(const IhdstSample& sample);
   absl::Status AddIns(const InsSample& sample);
@@ -106,9 +106,9 @@ using FlightFeed = std::function<absl::Status(FlightAssessment&)>;
 // whenever it moved by more than 20 µs from the offset used for pairing (at most 3 passes), so
 // the interpolation happens at the right instants. `on_epoch`, if set, receives every epoch's
 // errors in time order.
-absl::StatusOr<AssessmentResult> AssessFlight(
-    const AssessmentOptions& options, const EarthOrientationProvider& eop, const FlightFeed& feed,
-    const std::function<void(const EpochError&)>& on_epoch = nullptr);
+absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                                              const FlightFeed& feed,
+                                              const std::function<void(const EpochError&)>& on_epoch = nullptr);
 
 }  // namespace starref
 

@@ -7,12 +7,12 @@
 
 #include "GeographicLib/Geocentric.hpp"
 #include "absl/container/flat_hash_map.h"
-#include "absl/strings/str_cat.h"
 #include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/samples.h"
 #include "core/checks.h"
 #include "core/rotation.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "erfa.h"
@@ -35,9 +35,7 @@ Eigen::Quaterniond ErfaRy(double a) { return {std::cos(a / 2), 0, -std::sin(a / 
 Eigen::Quaterniond ErfaRx(double a) { return {std::cos(a / 2), -std::sin(a / 2), 0, 0}; }
 
 // eraPom00(xp, yp, sp) = Rx(−yp) · Ry(−xp) · Rz(sp) in ERFA's sense, as a quaternion.
-Eigen::Quaterniond PolarMotion(double xp, double yp, double sp) {
-  return ErfaRx(-yp) * ErfaRy(-xp) * ErfaRz(sp);
-}
+Eigen::Quaterniond PolarMotion(double xp, double yp, double sp) { return ErfaRx(-yp) * ErfaRy(-xp) * ErfaRz(sp); }
 
 double DaysSinceJ2000(const JulianDate& jd) { return (jd.jd1 - kJ2000) + jd.jd2; }
 
@@ -47,13 +45,10 @@ absl::StatusOr<FrameModel> ParseFrameModel(absl::string_view name) {
   const std::string lower = absl::AsciiStrToLower(name);
   if (lower == "paper") return FrameModel::kPaper;
   if (lower == "iau2006") return FrameModel::kIau2006;
-  return absl::InvalidArgumentError(
-      absl::StrFormat("frame model = \"%s\"; must be iau2006 or paper", name));
+  return absl::InvalidArgumentError(absl::StrFormat("frame model = \"%s\"; must be iau2006 or paper", name));
 }
 
-absl::string_view FrameModelName(FrameModel model) {
-  return model == FrameModel::kPaper ? "paper" : "iau2006";
-}
+absl::string_view FrameModelName(FrameModel model) { return model == FrameModel::kPaper ? "paper" : "iau2006"; }
 
 absl::StatusOr<GeodeticPosition> GeodeticFromDegrees(double lat_deg, double lon_deg, double alt_m,
                                                      absl::string_view field) {
@@ -67,8 +62,8 @@ Eigen::Quaterniond Qne(const GeodeticPosition& position) {
   // are E, N, U in Earth coordinates; C_n^e has columns N, E, D = M₁, M₀, −M₂.
   thread_local std::vector<double> m(9);
   double x, y, z;
-  GeographicLib::Geocentric::WGS84().Forward(position.lat_rad * kRadToDeg,
-                                             position.lon_rad * kRadToDeg, 0.0, x, y, z, m);
+  GeographicLib::Geocentric::WGS84().Forward(position.lat_rad * kRadToDeg, position.lon_rad * kRadToDeg, 0.0, x, y, z,
+                                             m);
   Eigen::Matrix3d c_en;  // C_e^n: rows are N, E, D in Earth coordinates
   for (int j = 0; j < 3; ++j) {
     c_en(0, j) = m[3 * j + 1];
@@ -80,8 +75,8 @@ Eigen::Quaterniond Qne(const GeodeticPosition& position) {
 
 Eigen::Vector3d EcefPosition(const GeodeticPosition& position) {
   double x, y, z;
-  GeographicLib::Geocentric::WGS84().Forward(position.lat_rad * kRadToDeg,
-                                             position.lon_rad * kRadToDeg, position.alt_m, x, y, z);
+  GeographicLib::Geocentric::WGS84().Forward(position.lat_rad * kRadToDeg, position.lon_rad * kRadToDeg, position.alt_m,
+                                             x, y, z);
   return {x, y, z};
 }
 
@@ -144,8 +139,7 @@ CelestialNode SharedCelestialNode(FrameModel model, double step_days, int64_t in
 
 }  // namespace
 
-ReferenceConverter::ReferenceConverter(FrameModel model, AberrationTerms aberration,
-                                       double grid_step_s)
+ReferenceConverter::ReferenceConverter(FrameModel model, AberrationTerms aberration, double grid_step_s)
     : model_(model), aberration_(aberration), grid_step_days_(grid_step_s / kSecondsPerDay) {}
 
 const ReferenceConverter::Node& ReferenceConverter::NodeAt(int64_t index) {
@@ -200,15 +194,12 @@ Eigen::Quaterniond ReferenceConverter::Qei(TaiTime t, const EarthOrientation& eo
   return ErfaRz(era + GastMinusEraAt(ut1)) * celestial;
 }
 
-Eigen::Quaterniond ReferenceConverter::Qni(TaiTime t, const GeodeticPosition& position,
-                                           const EarthOrientation& eo) {
+Eigen::Quaterniond ReferenceConverter::Qni(TaiTime t, const GeodeticPosition& position, const EarthOrientation& eo) {
   return Qne(position) * Qei(t, eo);
 }
 
-Eigen::Quaterniond ReferenceConverter::Qns(TaiTime t, const GeodeticPosition& position,
-                                           const EarthOrientation& eo,
-                                           const Eigen::Quaterniond& q_is,
-                                           const Eigen::Vector3d& velocity_ned_mps,
+Eigen::Quaterniond ReferenceConverter::Qns(TaiTime t, const GeodeticPosition& position, const EarthOrientation& eo,
+                                           const Eigen::Quaterniond& q_is, const Eigen::Vector3d& velocity_ned_mps,
                                            double* aberration_rad, Warnings* warnings) {
   const Eigen::Quaterniond q_ei = Qei(t, eo);
   const Eigen::Quaterniond q_ne = Qne(position);

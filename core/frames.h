@@ -30,7 +30,7 @@ enum class FrameModel {
 };
 
 absl::StatusOr<FrameModel> ParseFrameModel(absl::string_view name);  // "paper" | "iau2006"
-absl::string_view FrameModelName(FrameModel model);                   // lower case
+absl::string_view FrameModelName(FrameModel model);                  // lower case
 
 // A geodetic WGS84 position; radians and metres.
 struct GeodeticPosition {

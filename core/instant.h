@@ -12,9 +12,7 @@ namespace starref {
 struct TaiTime {
   int64_t ns = 0;
   auto operator<=>(const TaiTime&) const = default;
-  double SecondsSince(TaiTime earlier) const {
-    return static_cast<double>(ns - earlier.ns) * 1e-9;
-  }
+  double SecondsSince(TaiTime earlier) const { return static_cast<double>(ns - earlier.ns) * 1e-9; }
 };
 
 }  // namespace starref

@@ -8,8 +8,7 @@
 namespace starref {
 
 NoiseModel NoiseModel::Default() {
-  return {1.0 * kArcsecToRad, 10.0 * kArcsecToRad,
-          Eigen::Vector3d::Constant(0.01 * kDegToRad)};
+  return {1.0 * kArcsecToRad, 10.0 * kArcsecToRad, Eigen::Vector3d::Constant(0.01 * kDegToRad)};
 }
 
 absl::Status NoiseModel::Validate() const {
@@ -36,7 +35,7 @@ Eigen::Matrix3d EulerRatesToBodyRate(double roll_rad, double pitch_rad) {
   const double sr = std::sin(roll_rad), cr = std::cos(roll_rad);
   const double sp = std::sin(pitch_rad), cp = std::cos(pitch_rad);
   Eigen::Matrix3d e;
-  e << 1, 0, -sp,  //
+  e << 1, 0, -sp,      //
       0, cr, sr * cp,  //
       0, -sr, cr * cp;
   return e;

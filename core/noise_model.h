@@ -15,8 +15,8 @@
 namespace starref {
 
 struct NoiseModel {
-  double ihdst_cross_rad;       // 1σ about the tracker's x and y axes
-  double ihdst_about_rad;       // 1σ about the boresight (z)
+  double ihdst_cross_rad;         // 1σ about the tracker's x and y axes
+  double ihdst_about_rad;         // 1σ about the boresight (z)
   Eigen::Vector3d ins_euler_rad;  // 1σ of roll, pitch, yaw
 
   // The defaults of design §9: IHDST 1″, 10″; INS 0.01° on each angle.

@@ -8,8 +8,7 @@
 namespace starref {
 
 absl::StatusOr<Eigen::Quaterniond> NormalizedUnitQuaternion(double w, double x, double y, double z,
-                                                            absl::string_view field,
-                                                            double tolerance) {
+                                                            absl::string_view field, double tolerance) {
   static constexpr const char* kComponent[] = {"w", "x", "y", "z"};
   const double c[] = {w, x, y, z};
   for (int i = 0; i < 4; ++i) {
@@ -20,8 +19,8 @@ absl::StatusOr<Eigen::Quaterniond> NormalizedUnitQuaternion(double w, double x, 
   }
   const double norm = std::sqrt(w * w + x * x + y * y + z * z);
   if (!(std::abs(norm - 1.0) <= tolerance)) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s norm = %.9g; must be within %g of 1", field, norm, tolerance));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s norm = %.9g; must be within %g of 1", field, norm, tolerance));
   }
   return Eigen::Quaterniond(w / norm, x / norm, y / norm, z / norm);
 }

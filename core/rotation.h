@@ -23,9 +23,9 @@ inline constexpr double kUnitNormTolerance = 1e-6;
 
 // Checks that [w, x, y, z] are finite with |q| within `tolerance` of 1 and returns q / |q|.
 // Errors name `field`, e.g. "IhdstSample[17].q norm = 0.93; must be within 1e-06 of 1".
-absl::StatusOr<Eigen::Quaterniond> NormalizedUnitQuaternion(
-    double w, double x, double y, double z, absl::string_view field,
-    double tolerance = kUnitNormTolerance);
+absl::StatusOr<Eigen::Quaterniond> NormalizedUnitQuaternion(double w, double x, double y, double z,
+                                                            absl::string_view field,
+                                                            double tolerance = kUnitNormTolerance);
 
 // The same quaternion with w ≥ 0 (the representative printed in files).
 Eigen::Quaterniond Canonical(const Eigen::Quaterniond& q);

@@ -50,7 +50,7 @@ struct ReferenceSample {
   GeodeticPosition position;
   std::optional<Eigen::Quaterniond> q_is;
   Eigen::Vector3d velocity_ned_mps = Eigen::Vector3d::Zero();  // read by the aberration's vehicle term
-  EopConstants per_sample_eop;  // overrides the table and the constants for this sample
+  EopConstants per_sample_eop;                                 // overrides the table and the constants for this sample
 };
 absl::StatusOr<ReferenceSample> ReferenceSampleFromValues(TaiTime t, double lat_deg, double lon_deg, double alt_m,
                                                           const std::optional<std::array<double, 4>>& q_is_wxyz,

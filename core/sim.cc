@@ -18,7 +18,9 @@ constexpr double kWgs84E2 = 6.69437999014e-3;
 
 // Yaw of the figure-8: alternate turns of up to 5°/s, period 80 s.
 double AircraftYawRate(double t) { return 5.0 * kDegToRad * std::sin(2 * kPi * t / 80.0); }
-double AircraftYaw(double t) { return 40 * kDegToRad + 5.0 * kDegToRad * 80.0 / (2 * kPi) * (1 - std::cos(2 * kPi * t / 80.0)); }
+double AircraftYaw(double t) {
+  return 40 * kDegToRad + 5.0 * kDegToRad * 80.0 / (2 * kPi) * (1 - std::cos(2 * kPi * t / 80.0));
+}
 
 // 0 outside [begin, end], 1 inside, with smooth (C¹) ramps of `ramp` seconds at both ends.
 double SmoothWindow(double t, double begin, double end, double ramp) {
@@ -57,8 +59,7 @@ EulerZyx ProfileEuler(SimProfile profile, double t, double speed) {
 // Position along the track, integrated at `step` seconds with the heading = the profile's yaw.
 class Track {
  public:
-  Track(SimProfile profile, const GeodeticPosition& start, double speed, double duration, double step)
-      : step_(step) {
+  Track(SimProfile profile, const GeodeticPosition& start, double speed, double duration, double step) : step_(step) {
     GeodeticPosition p = start;
     const int n = static_cast<int>(std::ceil(duration / step)) + 3;
     points_.reserve(n);
@@ -113,16 +114,20 @@ absl::StatusOr<SimProfile> ParseSimProfile(absl::string_view name) {
   if (name == "yaw-only") return SimProfile::kYawOnly;
   if (name == "constant") return SimProfile::kConstant;
   if (name == "dither") return SimProfile::kDither;
-  return absl::InvalidArgumentError(absl::StrFormat(
-      "profile = \"%s\"; must be aircraft, yaw-only, constant or dither", name));
+  return absl::InvalidArgumentError(
+      absl::StrFormat("profile = \"%s\"; must be aircraft, yaw-only, constant or dither", name));
 }
 
 absl::string_view SimProfileName(SimProfile p) {
   switch (p) {
-    case SimProfile::kAircraft: return "aircraft";
-    case SimProfile::kYawOnly: return "yaw-only";
-    case SimProfile::kConstant: return "constant";
-    case SimProfile::kDither: return "dither";
+    case SimProfile::kAircraft:
+      return "aircraft";
+    case SimProfile::kYawOnly:
+      return "yaw-only";
+    case SimProfile::kConstant:
+      return "constant";
+    case SimProfile::kDither:
+      return "dither";
   }
   return "unknown";
 }
@@ -141,8 +146,7 @@ Eigen::Quaterniond ProfileAttitude(SimProfile profile, double t_s, double speed_
   return QuaternionFromEuler(ProfileEuler(profile, t_s, speed_mps));
 }
 
-absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c,
-                                               const EarthOrientationProvider* eop) {
+absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c, const EarthOrientationProvider* eop) {
   if (!(c.duration_s > 0) || !(c.ihdst_rate_hz > 0) || !(c.ins_rate_hz > 0)) {
     return absl::InvalidArgumentError("simulation: duration and rates must be positive");
   }
@@ -201,7 +205,8 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
     const Eigen::Quaterniond truth = ProfileAttitude(c.profile, t, c.speed_mps);
     const double h = 1e-3;
     const Eigen::Vector3d rate = LogSo3(ProfileAttitude(c.profile, t - h, c.speed_mps).conjugate() *
-                                        ProfileAttitude(c.profile, t + h, c.speed_mps)) / (2 * h);
+                                        ProfileAttitude(c.profile, t + h, c.speed_mps)) /
+                                 (2 * h);
     const Eigen::Quaterniond q_a = truth * q_x.conjugate();
     const Eigen::Quaterniond q_b_true =
         q_y.conjugate() * ProfileAttitude(c.profile, t + c.ins_time_offset_s, c.speed_mps);

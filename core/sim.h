@@ -65,8 +65,7 @@ struct SimulatedFlight {
 };
 
 // Simulates a whole flight through the frame chain with `eop` (may be null: zero UT1−UTC).
-absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& config,
-                                               const EarthOrientationProvider* eop);
+absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& config, const EarthOrientationProvider* eop);
 
 // Simulates estimator epochs directly in the navigation frame: A and B at each IHDST epoch with
 // the configured noise and no interpolation (so that the INS noise at an epoch is exactly the

@@ -11,18 +11,16 @@
 #define STARREF_CONCAT_(a, b) STARREF_CONCAT_INNER_(a, b)
 
 // RETURN_IF_ERROR(expr): evaluates `expr` (an absl::Status) and returns it if it is not OK.
-#define RETURN_IF_ERROR(expr)                        \
-  do {                                               \
-    if (absl::Status starref_status_ = (expr);       \
-        !starref_status_.ok()) {                     \
-      return starref_status_;                        \
-    }                                                \
+#define RETURN_IF_ERROR(expr)                                           \
+  do {                                                                  \
+    if (absl::Status starref_status_ = (expr); !starref_status_.ok()) { \
+      return starref_status_;                                           \
+    }                                                                   \
   } while (false)
 
 // ASSIGN_OR_RETURN(lhs, expr): evaluates `expr` (an absl::StatusOr<T>); on error returns its
 // status, otherwise moves the value into `lhs` (which may be a declaration, `auto x`).
-#define ASSIGN_OR_RETURN(lhs, expr) \
-  ASSIGN_OR_RETURN_IMPL_(STARREF_CONCAT_(starref_statusor_, __LINE__), lhs, expr)
+#define ASSIGN_OR_RETURN(lhs, expr) ASSIGN_OR_RETURN_IMPL_(STARREF_CONCAT_(starref_statusor_, __LINE__), lhs, expr)
 
 #define ASSIGN_OR_RETURN_IMPL_(statusor, lhs, expr) \
   auto statusor = (expr);                           \

@@ -117,16 +117,19 @@ absl::StatusOr<TimeScale> ParseTimeScale(absl::string_view name) {
   if (lower == "tai") return TimeScale::kTai;
   if (lower == "utc") return TimeScale::kUtc;
   if (lower == "tt") return TimeScale::kTt;
-  return absl::InvalidArgumentError(
-      absl::StrFormat("time scale = \"%s\"; must be one of gps, tai, utc, tt", name));
+  return absl::InvalidArgumentError(absl::StrFormat("time scale = \"%s\"; must be one of gps, tai, utc, tt", name));
 }
 
 absl::string_view TimeScaleName(TimeScale scale) {
   switch (scale) {
-    case TimeScale::kGps: return "gps";
-    case TimeScale::kTai: return "tai";
-    case TimeScale::kUtc: return "utc";
-    case TimeScale::kTt: return "tt";
+    case TimeScale::kGps:
+      return "gps";
+    case TimeScale::kTai:
+      return "tai";
+    case TimeScale::kUtc:
+      return "utc";
+    case TimeScale::kTt:
+      return "tt";
   }
   return "unknown";
 }
@@ -134,10 +137,10 @@ absl::string_view TimeScaleName(TimeScale scale) {
 absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
   if (mjd < kMjdFirstIntegerUtc) {
     const CalendarDate c = CalendarFromMjd(mjd);
-    return absl::OutOfRangeError(absl::StrFormat(
-        "UTC date %04d-%02d-%02d is before 1972-01-01, when UTC seconds were not SI seconds; "
-        "give times in TAI or GPS",
-        c.year, c.month, c.day));
+    return absl::OutOfRangeError(
+        absl::StrFormat("UTC date %04d-%02d-%02d is before 1972-01-01, when UTC seconds were not SI seconds; "
+                        "give times in TAI or GPS",
+                        c.year, c.month, c.day));
   }
   // Samples come in time order and most lookups are for the same day and the next (a day's
   // length): remember the last few days.
@@ -153,17 +156,17 @@ absl::StatusOr<double> TaiMinusUtcSeconds(int64_t mjd, Warnings* warnings) {
     double dat = 0;
     const int status = eraDat(c.year, c.month, c.day, 0.0, &dat);
     if (status < 0) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "eraDat(%04d-%02d-%02d) failed with status %d", c.year, c.month, c.day, status));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("eraDat(%04d-%02d-%02d) failed with status %d", c.year, c.month, c.day, status));
     }
     cache = {mjd, dat, status};
   }
   if (cache.status == 1 && warnings != nullptr) {
-    warnings->Add(absl::StrFormat(
-        "ERFA's leap-second table is not known to be valid from %d on (eraDat: dubious year); "
-        "TAI-UTC = %.0f s assumed there, so a leap second announced after this ERFA release "
-        "would be missing from UTC conversions",
-        FirstDubiousYear(), cache.dat));
+    warnings->Add(
+        absl::StrFormat("ERFA's leap-second table is not known to be valid from %d on (eraDat: dubious year); "
+                        "TAI-UTC = %.0f s assumed there, so a leap second announced after this ERFA release "
+                        "would be missing from UTC conversions",
+                        FirstDubiousYear(), cache.dat));
   }
   return cache.dat;
 }
@@ -172,16 +175,16 @@ absl::StatusOr<TaiTime> TaiFromUtc(const UtcDayTime& utc, Warnings* warnings) {
   if (utc.mjd - kMjdTaiEpoch > kMaxDaysFromEpoch || kMjdTaiEpoch - utc.mjd > kMaxDaysFromEpoch) {
     const CalendarDate c = CalendarFromMjd(utc.mjd);
     return absl::OutOfRangeError(absl::StrFormat(
-        "UTC date %04d-%02d-%02d is more than %d days from 1958-01-01, outside the instants starref represents",
-        c.year, c.month, c.day, kMaxDaysFromEpoch));
+        "UTC date %04d-%02d-%02d is more than %d days from 1958-01-01, outside the instants starref represents", c.year,
+        c.month, c.day, kMaxDaysFromEpoch));
   }
   ASSIGN_OR_RETURN(const double dat, TaiMinusUtcSeconds(utc.mjd, warnings));
   ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(utc.mjd, warnings));
   if (utc.ns_of_day < 0 || utc.ns_of_day >= day_length) {
     const CalendarDate c = CalendarFromMjd(utc.mjd);
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "UTC time of day %.9f s on %04d-%02d-%02d; that day has %d seconds", utc.ns_of_day * 1e-9,
-        c.year, c.month, c.day, static_cast<int>(day_length / kNanosPerSecond)));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("UTC time of day %.9f s on %04d-%02d-%02d; that day has %d seconds", utc.ns_of_day * 1e-9,
+                        c.year, c.month, c.day, static_cast<int>(day_length / kNanosPerSecond)));
   }
   return TaiTime{TaiNsAtUtcDayStart(utc.mjd, dat) + utc.ns_of_day};
 }
@@ -233,9 +236,8 @@ absl::StatusOr<int64_t> FromTai(TimeScale scale, TaiTime t, Warnings* warnings) 
     case TimeScale::kUtc: {
       ASSIGN_OR_RETURN(const UtcDayTime utc, UtcFromTai(t, warnings));
       if (utc.ns_of_day >= kNanosPerDay) {
-        return absl::OutOfRangeError(absl::StrFormat(
-            "%s is inside a leap second and has no POSIX time; use GPS or TAI time",
-            FormatIsoUtc(t)));
+        return absl::OutOfRangeError(
+            absl::StrFormat("%s is inside a leap second and has no POSIX time; use GPS or TAI time", FormatIsoUtc(t)));
       }
       return (utc.mjd - kMjdPosixEpoch) * kNanosPerDay + utc.ns_of_day;
     }
@@ -247,26 +249,24 @@ JulianDate TaiJulianDate(TaiTime t) { return JulianDateFromNs(t.ns, 0.0); }
 
 JulianDate TtJulianDate(TaiTime t) { return JulianDateFromNs(t.ns + kTtMinusTaiNs, 0.0); }
 
-JulianDate Ut1JulianDate(TaiTime t, double ut1_minus_tai_s) {
-  return JulianDateFromNs(t.ns, ut1_minus_tai_s);
-}
+JulianDate Ut1JulianDate(TaiTime t, double ut1_minus_tai_s) { return JulianDateFromNs(t.ns, ut1_minus_tai_s); }
 
 absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) {
   const auto bad = [&](absl::string_view why) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "time = \"%s\"; %s (expected ISO 8601 UTC, YYYY-MM-DDThh:mm:ss[.fff][Z])", text, why));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("time = \"%s\"; %s (expected ISO 8601 UTC, YYYY-MM-DDThh:mm:ss[.fff][Z])", text, why));
   };
   absl::string_view s = absl::StripAsciiWhitespace(text);
   int year, month, day, hour, minute, second;
-  if (!ConsumeDigits(s, 4, &year) || !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &month) ||
-      !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &day)) {
+  if (!ConsumeDigits(s, 4, &year) || !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &month) || !ConsumeChar(s, '-') ||
+      !ConsumeDigits(s, 2, &day)) {
     return bad("cannot read the date");
   }
   if (!(ConsumeChar(s, 'T') || ConsumeChar(s, 't') || ConsumeChar(s, ' '))) {
     return bad("no 'T' between date and time");
   }
-  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) ||
-      !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &second)) {
+  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) || !ConsumeChar(s, ':') ||
+      !ConsumeDigits(s, 2, &second)) {
     return bad("cannot read the time of day");
   }
   int64_t fraction_ns = 0;
@@ -288,8 +288,7 @@ absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) 
   if (second == 60 && !(hour == 23 && minute == 59 && day_length > kNanosPerDay)) {
     return bad("second 60 exists only in the last minute of a day that ends in a leap second");
   }
-  const int64_t ns_of_day =
-      ((hour * 60 + minute) * 60 + second) * kNanosPerSecond + fraction_ns;
+  const int64_t ns_of_day = ((hour * 60 + minute) * 60 + second) * kNanosPerSecond + fraction_ns;
   if (ns_of_day >= day_length) return bad("time of day past the end of the day");
   return TaiFromUtc({mjd, ns_of_day}, warnings);
 }
@@ -305,8 +304,7 @@ std::string FormatIsoUtc(TaiTime t) {
   rest -= minute * 60 * kNanosPerSecond;
   const int64_t second = rest / kNanosPerSecond;  // 60 inside a leap second
   const int64_t nanos = rest % kNanosPerSecond;
-  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%09dZ", c.year, c.month, c.day, hour,
-                         minute, second, nanos);
+  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%09dZ", c.year, c.month, c.day, hour, minute, second, nanos);
 }
 
 absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {
@@ -346,8 +344,7 @@ absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {
 std::string FormatDecimalSeconds(int64_t ns) {
   const bool negative = ns < 0;
   const uint64_t magnitude = negative ? -static_cast<uint64_t>(ns) : static_cast<uint64_t>(ns);
-  return absl::StrFormat("%s%d.%09d", negative ? "-" : "", magnitude / kNanosPerSecond,
-                         magnitude % kNanosPerSecond);
+  return absl::StrFormat("%s%d.%09d", negative ? "-" : "", magnitude / kNanosPerSecond, magnitude % kNanosPerSecond);
 }
 
 bool LooksLikeIsoDate(absl::string_view text) {
@@ -360,10 +357,10 @@ absl::StatusOr<TaiTime> ParseTimeText(TimeScale scale, absl::string_view text, W
   const absl::string_view s = absl::StripAsciiWhitespace(text);
   if (LooksLikeIsoDate(s)) {
     if (scale != TimeScale::kUtc) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "time = \"%s\"; ISO 8601 strings are UTC, but the time scale is %s: give decimal "
-          "seconds since the %s epoch",
-          text, TimeScaleName(scale), TimeScaleName(scale)));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("time = \"%s\"; ISO 8601 strings are UTC, but the time scale is %s: give decimal "
+                          "seconds since the %s epoch",
+                          text, TimeScaleName(scale), TimeScaleName(scale)));
     }
     return ParseIsoUtc(s, warnings);
   }
@@ -379,10 +376,10 @@ absl::Status CheckNoLeapSecondBetween(TaiTime a, TaiTime b) {
   const bool a_inside = ua.ns_of_day >= kNanosPerDay;
   const bool b_inside = ub.ns_of_day >= kNanosPerDay;
   if (dat_a == dat_b && !a_inside && !b_inside) return absl::OkStatus();
-  return absl::FailedPreconditionError(absl::StrFormat(
-      "UTC times %s and %s lie on two sides of a leap second, which POSIX UTC time cannot "
-      "represent; give the stream's times in GPS or TAI",
-      FormatIsoUtc(a), FormatIsoUtc(b)));
+  return absl::FailedPreconditionError(
+      absl::StrFormat("UTC times %s and %s lie on two sides of a leap second, which POSIX UTC time cannot "
+                      "represent; give the stream's times in GPS or TAI",
+                      FormatIsoUtc(a), FormatIsoUtc(b)));
 }
 
 }  // namespace starref

@@ -83,9 +83,10 @@ std::optional<double> FoundClockOffset(const VerdictInputs& in) {
 }
 
 std::string DescribeClockOffset(double tau_s) {
-  return absl::StrFormat("the INS clock appears %.3f s %s the tracker's (its sample stamped t is the instant "
-                         "t %s %.3f s)",
-                         std::abs(tau_s), tau_s > 0 ? "behind" : "ahead of", tau_s > 0 ? "+" : "-", std::abs(tau_s));
+  return absl::StrFormat(
+      "the INS clock appears %.3f s %s the tracker's (its sample stamped t is the instant "
+      "t %s %.3f s)",
+      std::abs(tau_s), tau_s > 0 ? "behind" : "ahead of", tau_s > 0 ? "+" : "-", std::abs(tau_s));
 }
 
 }  // namespace
@@ -111,7 +112,8 @@ absl::Status ValidateVerdictThresholds(const VerdictThresholds& t) {
   RETURN_IF_ERROR(positive(t.max_misalignment_deg, "max_misalignment_deg"));
   RETURN_IF_ERROR(positive(t.max_eop_days_outside, "max_eop_days_outside"));
   RETURN_IF_ERROR(positive(t.max_time_offset_sigma_s, "max_time_offset_sigma_s"));
-  if (t.min_epochs < 1) return absl::InvalidArgumentError(absl::StrFormat("min_epochs = %d; must be at least 1", t.min_epochs));
+  if (t.min_epochs < 1)
+    return absl::InvalidArgumentError(absl::StrFormat("min_epochs = %d; must be at least 1", t.min_epochs));
   if (!(t.max_outlier_fraction > 0 && t.max_outlier_fraction < 1)) {
     return absl::InvalidArgumentError(
         absl::StrFormat("max_outlier_fraction = %g; must be within (0, 1)", t.max_outlier_fraction));
@@ -164,16 +166,18 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
             : ""));
   }
   if (in.paired < th.min_epochs) {
-    fail(absl::StrFormat("epochs: %d paired, fewer than --min-epochs %d: too few to test the fit against the noise "
-                         "model or to trust sigma; give the whole flight (the tracker at 25 Hz gives 100 epochs in "
-                         "4 s)",
-                         in.paired, th.min_epochs));
+    fail(
+        absl::StrFormat("epochs: %d paired, fewer than --min-epochs %d: too few to test the fit against the noise "
+                        "model or to trust sigma; give the whole flight (the tracker at 25 Hz gives 100 epochs in "
+                        "4 s)",
+                        in.paired, th.min_epochs));
   }
   if (misfit) {
-    fail(absl::StrFormat("fit: chi2/dof = %.3g over %d degrees of freedom exceeds --max-chi2-per-dof %g: the "
-                         "residuals are %.3g times the declared noise, so sigma is too optimistic (scaled sigma "
-                         "given beside it); likely causes, in order: %s",
-                         chi2_dof, e.dof, th.max_chi2_per_dof, std::sqrt(chi2_dof), absl::StrJoin(causes, ", ")));
+    fail(
+        absl::StrFormat("fit: chi2/dof = %.3g over %d degrees of freedom exceeds --max-chi2-per-dof %g: the "
+                        "residuals are %.3g times the declared noise, so sigma is too optimistic (scaled sigma "
+                        "given beside it); likely causes, in order: %s",
+                        chi2_dof, e.dof, th.max_chi2_per_dof, std::sqrt(chi2_dof), absl::StrJoin(causes, ", ")));
     r.sigma_scale = std::sqrt(chi2_dof);
   } else if (e.dof > 0 && chi2_dof < kConservativeChi2PerDof) {
     r.notes.push_back(absl::StrFormat(
@@ -181,49 +185,55 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
         std::sqrt(chi2_dof)));
   }
   if (e.gate_rejected_all) {
-    fail(absl::StrFormat("outliers: every one of the %d epochs fails the %g-sigma gate, so none was rejected; "
-                         "likely causes, in order: %s",
-                         in.paired, in.outlier_sigma, absl::StrJoin(causes, ", ")));
+    fail(
+        absl::StrFormat("outliers: every one of the %d epochs fails the %g-sigma gate, so none was rejected; "
+                        "likely causes, in order: %s",
+                        in.paired, in.outlier_sigma, absl::StrJoin(causes, ", ")));
   } else if (outlier_fraction > th.max_outlier_fraction) {
-    fail(absl::StrFormat("outliers: %d of %d paired epochs (%.1f%%) fail the %g-sigma gate, more than "
-                         "--max-outlier-fraction %g; likely causes, in order: %s",
-                         e.past_gate, in.paired, 100 * outlier_fraction, in.outlier_sigma, th.max_outlier_fraction,
-                         absl::StrJoin(causes, ", ")));
+    fail(
+        absl::StrFormat("outliers: %d of %d paired epochs (%.1f%%) fail the %g-sigma gate, more than "
+                        "--max-outlier-fraction %g; likely causes, in order: %s",
+                        e.past_gate, in.paired, 100 * outlier_fraction, in.outlier_sigma, th.max_outlier_fraction,
+                        absl::StrJoin(causes, ", ")));
   }
   const double y_deg = 2 * std::atan2(e.q_y.vec().norm(), std::abs(e.q_y.w())) * kRadToDeg;
   // Where the motion does not determine X and Y, the size of Y is not known either.
   if (e.observability == Observability::kOk && y_deg > th.max_misalignment_deg) {
-    fail(absl::StrFormat("misalignment: %.3g deg exceeds --max-misalignment-deg %g, far more than a working INS "
-                         "shows%s; check the time scale (--time-scale), the Earth orientation (--eop), the frame "
-                         "model and the INS position",
-                         y_deg, th.max_misalignment_deg, scale_hint));
+    fail(
+        absl::StrFormat("misalignment: %.3g deg exceeds --max-misalignment-deg %g, far more than a working INS "
+                        "shows%s; check the time scale (--time-scale), the Earth orientation (--eop), the frame "
+                        "model and the INS position",
+                        y_deg, th.max_misalignment_deg, scale_hint));
   }
   const EarthOrientationProvider* eop = in.eop;
   const bool dut1_given = eop != nullptr && eop->constants().dut1_s.has_value();
   const std::optional<std::pair<TaiTime, TaiTime>> table = TableSpan(eop ? eop->table() : nullptr);
   if (!dut1_given && !table) {
-    fail("Earth orientation: none given, so UT1-UTC = 0 was assumed (it reaches 0.9 s: 13.5 arcsec of yaw); give "
-         "--eop with an IERS table (14 C04 or finals2000A) covering the flight, or --dut1");
+    fail(
+        "Earth orientation: none given, so UT1-UTC = 0 was assumed (it reaches 0.9 s: 13.5 arcsec of yaw); give "
+        "--eop with an IERS table (14 C04 or finals2000A) covering the flight, or --dut1");
   } else if (!dut1_given && table && in.first_epoch && in.last_epoch) {
     const double days = DaysOutside(*in.first_epoch, *in.last_epoch, *table);
     if (days > th.max_eop_days_outside) {
-      fail(absl::StrFormat("Earth orientation: the flight (%s to %s) reaches %.0f days outside the table %s (%s to "
-                           "%s), more than --max-eop-days-outside %g; give a table covering the flight%s",
-                           DateOf(*in.first_epoch), DateOf(*in.last_epoch), days, eop->table()->source(),
-                           DateOf(table->first), DateOf(table->second), th.max_eop_days_outside,
-                           scale_hint.empty() ? "" : ", or" + scale_hint));
+      fail(absl::StrFormat(
+          "Earth orientation: the flight (%s to %s) reaches %.0f days outside the table %s (%s to "
+          "%s), more than --max-eop-days-outside %g; give a table covering the flight%s",
+          DateOf(*in.first_epoch), DateOf(*in.last_epoch), days, eop->table()->source(), DateOf(table->first),
+          DateOf(table->second), th.max_eop_days_outside, scale_hint.empty() ? "" : ", or" + scale_hint));
     }
   }
   if (in.estimate_time_offset && e.time_offset_estimated) {
     if (in.time_offset_search_s > 0 && std::abs(e.time_offset_s) > in.time_offset_search_s) {
-      fail(absl::StrFormat("time offset: %.4f s lies outside the search range of +-%g s (--time-offset-search-s); "
-                           "widen it, or check that both files cover the same flight",
-                           e.time_offset_s, in.time_offset_search_s));
+      fail(
+          absl::StrFormat("time offset: %.4f s lies outside the search range of +-%g s (--time-offset-search-s); "
+                          "widen it, or check that both files cover the same flight",
+                          e.time_offset_s, in.time_offset_search_s));
     }
     if (e.time_offset_sigma_s > th.max_time_offset_sigma_s) {
-      fail(absl::StrFormat("time offset: its sigma %.3g ms exceeds --max-time-offset-sigma-s %g (%g ms): the motion "
-                           "does not pin the clocks together; fly faster attitude changes, or measure the offset",
-                           e.time_offset_sigma_s * 1e3, th.max_time_offset_sigma_s, th.max_time_offset_sigma_s * 1e3));
+      fail(
+          absl::StrFormat("time offset: its sigma %.3g ms exceeds --max-time-offset-sigma-s %g (%g ms): the motion "
+                          "does not pin the clocks together; fly faster attitude changes, or measure the offset",
+                          e.time_offset_sigma_s * 1e3, th.max_time_offset_sigma_s, th.max_time_offset_sigma_s * 1e3));
     }
   }
   if (e.observability != Observability::kOk) {

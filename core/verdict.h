@@ -34,12 +34,12 @@ absl::string_view VerdictName(Verdict v);  // "VERDICT_OK", ...
 
 // The thresholds, each with the command-line option that sets it.
 struct VerdictThresholds {
-  double max_chi2_per_dof = 4;          // --max-chi2-per-dof
-  double max_outlier_fraction = 0.05;   // --max-outlier-fraction
-  double max_misalignment_deg = 2;      // --max-misalignment-deg
-  double max_eop_days_outside = 30;     // --max-eop-days-outside
+  double max_chi2_per_dof = 4;            // --max-chi2-per-dof
+  double max_outlier_fraction = 0.05;     // --max-outlier-fraction
+  double max_misalignment_deg = 2;        // --max-misalignment-deg
+  double max_eop_days_outside = 30;       // --max-eop-days-outside
   double max_time_offset_sigma_s = 1e-3;  // --max-time-offset-sigma-s
-  int64_t min_epochs = 100;             // --min-epochs
+  int64_t min_epochs = 100;               // --min-epochs
 };
 absl::Status ValidateVerdictThresholds(const VerdictThresholds& t);
 

@@ -43,7 +43,7 @@ class Warnings {
   static void Widen(Entry& e, std::optional<TaiTime> first, std::optional<TaiTime> last);
   std::vector<Entry> entries_;
   absl::flat_hash_map<std::string, size_t> seen_;  // → its index in entries_
-  size_t last_ = 0;  // index in entries_ of the message added or repeated last
+  size_t last_ = 0;                                // index in entries_ of the message added or repeated last
 };
 
 }  // namespace starref

@@ -14,20 +14,18 @@ absl::StatusOr<CsvReader> CsvReader::Open(std::istream* in, std::string name) {
   CsvReader reader(in, std::move(name));
   if (!reader.ReadLine()) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("%s: the file is empty (expected a header row naming the columns)",
-                        reader.name_));
+        absl::StrFormat("%s: the file is empty (expected a header row naming the columns)", reader.name_));
   }
   for (absl::string_view f : reader.fields_) {
     std::string column(f);
     if (column.empty()) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "%s:%d: the header has an empty column name", reader.name_, reader.line_number_));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s:%d: the header has an empty column name", reader.name_, reader.line_number_));
     }
     for (const std::string& seen : reader.header_) {
       if (seen == column) {
-        return absl::InvalidArgumentError(absl::StrFormat(
-            "%s:%d: column \"%s\" appears twice in the header", reader.name_, reader.line_number_,
-            column));
+        return absl::InvalidArgumentError(absl::StrFormat("%s:%d: column \"%s\" appears twice in the header",
+                                                          reader.name_, reader.line_number_, column));
       }
     }
     reader.header_.push_back(std::move(column));
@@ -62,8 +60,7 @@ std::optional<int> CsvReader::Column(absl::string_view column_name) const {
 
 absl::StatusOr<int> CsvReader::RequiredColumn(absl::string_view column_name) const {
   if (std::optional<int> c = Column(column_name)) return *c;
-  return absl::InvalidArgumentError(
-      absl::StrFormat("%s:1: missing column \"%s\"", name_, column_name));
+  return absl::InvalidArgumentError(absl::StrFormat("%s:1: missing column \"%s\"", name_, column_name));
 }
 
 absl::string_view CsvReader::Field(int column) const {
@@ -90,10 +87,9 @@ absl::Status CsvReader::ErrorAt(int column, absl::string_view message) const {
 }
 
 absl::Status CsvReader::Locate(int column, const absl::Status& status) const {
-  const std::string column_name =
-      column >= 0 && static_cast<size_t>(column) < header_.size() ? header_[column] : "?";
-  return absl::Status(status.code(), absl::StrFormat("%s:%d:%d (%s): %s", name_, line_number_,
-                                                     column + 1, column_name, status.message()));
+  const std::string column_name = column >= 0 && static_cast<size_t>(column) < header_.size() ? header_[column] : "?";
+  return absl::Status(status.code(), absl::StrFormat("%s:%d:%d (%s): %s", name_, line_number_, column + 1, column_name,
+                                                     status.message()));
 }
 
 }  // namespace starref

@@ -66,19 +66,19 @@ bool TimedCsv::Next(absl::Status* status, TaiTime* t, Warnings* warnings) {
     return true;
   };
   if (csv_->field_count() != csv_->header().size()) {
-    *status = csv_->ErrorAt(static_cast<int>(csv_->field_count()) - 1,
-                            absl::StrFormat("the row has %d fields; the header has %d",
-                                            csv_->field_count(), csv_->header().size()));
+    *status = csv_->ErrorAt(
+        static_cast<int>(csv_->field_count()) - 1,
+        absl::StrFormat("the row has %d fields; the header has %d", csv_->field_count(), csv_->header().size()));
     return true;
   }
   const absl::string_view text = csv_->Field(time_column_);
   absl::StatusOr<TaiTime> parsed = ParseTimeText(scale_, text, warnings);
   if (!parsed.ok()) return fail(parsed.status());
   if (last_ && *parsed <= *last_) {
-    return fail(absl::InvalidArgumentError(absl::StrFormat(
-        "time %s is not after that of line %d; rows must be in strictly increasing time "
-        "(no duplicates)",
-        text, last_line_)));
+    return fail(absl::InvalidArgumentError(
+        absl::StrFormat("time %s is not after that of line %d; rows must be in strictly increasing time "
+                        "(no duplicates)",
+                        text, last_line_)));
   }
   if (scale_ == TimeScale::kUtc && !LooksLikeIsoDate(text)) {
     if (!first_posix_) first_posix_ = *parsed;

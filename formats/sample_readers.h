@@ -14,10 +14,10 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "formats/csv_reader.h"
 #include "core/align.h"
 #include "core/time.h"
 #include "core/warnings.h"
+#include "formats/csv_reader.h"
 
 namespace starref {
 

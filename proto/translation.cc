@@ -19,14 +19,14 @@ namespace {
 // Prefixes an error from a sample's check with the sample's place, built only on failure.
 absl::Status AtSample(absl::string_view field, int i, const absl::Status& s) {
   if (s.ok()) return s;
-  return absl::Status(s.code(), absl::StrFormat("%s[%d]%s%s", field, i, absl::StartsWith(s.message(), ".") ? "" : ".",
-                                                s.message()));
+  return absl::Status(
+      s.code(), absl::StrFormat("%s[%d]%s%s", field, i, absl::StartsWith(s.message(), ".") ? "" : ".", s.message()));
 }
 
 absl::Status SizeMismatch(absl::string_view field, absl::string_view column, int got, int want) {
-  return absl::InvalidArgumentError(absl::StrFormat(
-      "%s.%s has %d values; %s.time_ns has %d: every column must have one value per sample", field,
-      column, got, field, want));
+  return absl::InvalidArgumentError(
+      absl::StrFormat("%s.%s has %d values; %s.time_ns has %d: every column must have one value per sample", field,
+                      column, got, field, want));
 }
 
 }  // namespace
@@ -34,20 +34,28 @@ absl::Status SizeMismatch(absl::string_view field, absl::string_view column, int
 absl::StatusOr<TimeScale> TimeScaleFromProto(int value, absl::string_view field) {
   switch (value) {
     case v1::TIME_SCALE_UNSPECIFIED:
-    case v1::TIME_SCALE_GPS: return TimeScale::kGps;
-    case v1::TIME_SCALE_TAI: return TimeScale::kTai;
-    case v1::TIME_SCALE_UTC: return TimeScale::kUtc;
-    case v1::TIME_SCALE_TT: return TimeScale::kTt;
+    case v1::TIME_SCALE_GPS:
+      return TimeScale::kGps;
+    case v1::TIME_SCALE_TAI:
+      return TimeScale::kTai;
+    case v1::TIME_SCALE_UTC:
+      return TimeScale::kUtc;
+    case v1::TIME_SCALE_TT:
+      return TimeScale::kTt;
   }
   return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a TimeScale value", field, value));
 }
 
 v1::TimeScale TimeScaleToProto(TimeScale scale) {
   switch (scale) {
-    case TimeScale::kGps: return v1::TIME_SCALE_GPS;
-    case TimeScale::kTai: return v1::TIME_SCALE_TAI;
-    case TimeScale::kUtc: return v1::TIME_SCALE_UTC;
-    case TimeScale::kTt: return v1::TIME_SCALE_TT;
+    case TimeScale::kGps:
+      return v1::TIME_SCALE_GPS;
+    case TimeScale::kTai:
+      return v1::TIME_SCALE_TAI;
+    case TimeScale::kUtc:
+      return v1::TIME_SCALE_UTC;
+    case TimeScale::kTt:
+      return v1::TIME_SCALE_TT;
   }
   return v1::TIME_SCALE_UNSPECIFIED;
 }
@@ -55,8 +63,10 @@ v1::TimeScale TimeScaleToProto(TimeScale scale) {
 absl::StatusOr<FrameModel> FrameModelFromProto(int value, absl::string_view field) {
   switch (value) {
     case v1::FRAME_MODEL_UNSPECIFIED:
-    case v1::FRAME_MODEL_IAU2006: return FrameModel::kIau2006;
-    case v1::FRAME_MODEL_PAPER: return FrameModel::kPaper;
+    case v1::FRAME_MODEL_IAU2006:
+      return FrameModel::kIau2006;
+    case v1::FRAME_MODEL_PAPER:
+      return FrameModel::kPaper;
   }
   return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a FrameModel value", field, value));
 }
@@ -67,9 +77,12 @@ v1::FrameModel FrameModelToProto(FrameModel model) {
 
 v1::Observability ObservabilityToProto(Observability o) {
   switch (o) {
-    case Observability::kOk: return v1::OBSERVABILITY_OK;
-    case Observability::kWeak: return v1::OBSERVABILITY_WEAK;
-    case Observability::kNotObservable: return v1::OBSERVABILITY_NOT_OBSERVABLE;
+    case Observability::kOk:
+      return v1::OBSERVABILITY_OK;
+    case Observability::kWeak:
+      return v1::OBSERVABILITY_WEAK;
+    case Observability::kNotObservable:
+      return v1::OBSERVABILITY_NOT_OBSERVABLE;
   }
   return v1::OBSERVABILITY_UNSPECIFIED;
 }
@@ -88,8 +101,12 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
   const v1::EstimatorOptions& e = c.estimator();
   switch (e.method()) {
     case v1::ESTIMATION_METHOD_UNSPECIFIED:
-    case v1::ESTIMATION_METHOD_MLE: o.method = EstimationMethod::kMle; break;
-    case v1::ESTIMATION_METHOD_CLS: o.method = EstimationMethod::kCls; break;
+    case v1::ESTIMATION_METHOD_MLE:
+      o.method = EstimationMethod::kMle;
+      break;
+    case v1::ESTIMATION_METHOD_CLS:
+      o.method = EstimationMethod::kCls;
+      break;
     default:
       return absl::InvalidArgumentError(
           absl::StrFormat("config.estimator.method = %d; not an EstimationMethod value", e.method()));
@@ -123,7 +140,8 @@ absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::Eart
   if (c.has_dut1_s()) eo.constants.dut1_s = c.dut1_s();
   if (c.has_xp_arcsec()) eo.constants.xp_arcsec = c.xp_arcsec();
   if (c.has_yp_arcsec()) eo.constants.yp_arcsec = c.yp_arcsec();
-  for (const auto& [value, name] : {std::pair{eo.constants.dut1_s, "dut1_s"}, {eo.constants.xp_arcsec, "xp_arcsec"},
+  for (const auto& [value, name] : {std::pair{eo.constants.dut1_s, "dut1_s"},
+                                    {eo.constants.xp_arcsec, "xp_arcsec"},
                                     {eo.constants.yp_arcsec, "yp_arcsec"}}) {
     if (value) RETURN_IF_ERROR(CheckFinite(*value, absl::StrFormat("%s.%s", field, name)));
   }
@@ -155,8 +173,10 @@ void EarthOrientationToProto(const std::vector<EopRow>& rows, const EopConstants
 absl::StatusOr<std::vector<IhdstSample>> IhdstFromProto(const v1::IhdstColumns& c, TimeScale scale,
                                                         absl::string_view field, Warnings* warnings) {
   const int n = c.time_ns_size();
-  for (const auto& [size, name] : {std::pair{c.q_is_w_size(), "q_is_w"}, {c.q_is_x_size(), "q_is_x"},
-                                   {c.q_is_y_size(), "q_is_y"}, {c.q_is_z_size(), "q_is_z"}}) {
+  for (const auto& [size, name] : {std::pair{c.q_is_w_size(), "q_is_w"},
+                                   {c.q_is_x_size(), "q_is_x"},
+                                   {c.q_is_y_size(), "q_is_y"},
+                                   {c.q_is_z_size(), "q_is_z"}}) {
     if (size != n) return SizeMismatch(field, name, size, n);
   }
   if (c.valid_size() != 0 && c.valid_size() != n) return SizeMismatch(field, "valid", c.valid_size(), n);
@@ -165,38 +185,42 @@ absl::StatusOr<std::vector<IhdstSample>> IhdstFromProto(const v1::IhdstColumns& 
   for (int i = 0; i < n; ++i) {
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
     if (!t.ok()) {
-      return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
+      return AtSample(
+          field, i,
+          absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
     }
-    absl::StatusOr<IhdstSample> s = IhdstSampleFromValues(
-        *t, {c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i)}, c.valid_size() == 0 || c.valid(i));
+    absl::StatusOr<IhdstSample> s = IhdstSampleFromValues(*t, {c.q_is_w(i), c.q_is_x(i), c.q_is_y(i), c.q_is_z(i)},
+                                                          c.valid_size() == 0 || c.valid(i));
     RETURN_IF_ERROR(AtSample(field, i, s.status()));
     out.push_back(*s);
   }
   return out;
 }
 
-absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, TimeScale scale,
-                                                    absl::string_view field, Warnings* warnings) {
+absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, TimeScale scale, absl::string_view field,
+                                                    Warnings* warnings) {
   const int n = c.time_ns_size();
-  for (const auto& [size, name] : {std::pair{c.lat_deg_size(), "lat_deg"}, {c.lon_deg_size(), "lon_deg"},
-                                   {c.alt_m_size(), "alt_m"}}) {
+  for (const auto& [size, name] :
+       {std::pair{c.lat_deg_size(), "lat_deg"}, {c.lon_deg_size(), "lon_deg"}, {c.alt_m_size(), "alt_m"}}) {
     if (size != n) return SizeMismatch(field, name, size, n);
   }
   const bool euler = c.roll_deg_size() > 0 || c.pitch_deg_size() > 0 || c.yaw_deg_size() > 0;
   const bool quaternion = c.q_ng_w_size() > 0 || c.q_ng_x_size() > 0 || c.q_ng_y_size() > 0 || c.q_ng_z_size() > 0;
   if (n > 0 && euler == quaternion) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: give the attitude as either roll_deg, pitch_deg, yaw_deg or q_ng_w..q_ng_z, not %s", field,
-        euler ? "both" : "neither"));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s: give the attitude as either roll_deg, pitch_deg, yaw_deg or q_ng_w..q_ng_z, not %s", field,
+                        euler ? "both" : "neither"));
   }
   if (euler) {
-    for (const auto& [size, name] : {std::pair{c.roll_deg_size(), "roll_deg"}, {c.pitch_deg_size(), "pitch_deg"},
-                                     {c.yaw_deg_size(), "yaw_deg"}}) {
+    for (const auto& [size, name] :
+         {std::pair{c.roll_deg_size(), "roll_deg"}, {c.pitch_deg_size(), "pitch_deg"}, {c.yaw_deg_size(), "yaw_deg"}}) {
       if (size != n) return SizeMismatch(field, name, size, n);
     }
   } else {
-    for (const auto& [size, name] : {std::pair{c.q_ng_w_size(), "q_ng_w"}, {c.q_ng_x_size(), "q_ng_x"},
-                                     {c.q_ng_y_size(), "q_ng_y"}, {c.q_ng_z_size(), "q_ng_z"}}) {
+    for (const auto& [size, name] : {std::pair{c.q_ng_w_size(), "q_ng_w"},
+                                     {c.q_ng_x_size(), "q_ng_x"},
+                                     {c.q_ng_y_size(), "q_ng_y"},
+                                     {c.q_ng_z_size(), "q_ng_z"}}) {
       if (size != n) return SizeMismatch(field, name, size, n);
     }
   }
@@ -206,7 +230,9 @@ absl::StatusOr<std::vector<InsSample>> InsFromProto(const v1::InsColumns& c, Tim
     InsValues v;
     absl::StatusOr<TaiTime> t = ToTai(scale, c.time_ns(i), warnings);
     if (!t.ok()) {
-      return AtSample(field, i, absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
+      return AtSample(
+          field, i,
+          absl::InvalidArgumentError(absl::StrFormat("time_ns = %d: %s", c.time_ns(i), t.status().message())));
     }
     v.t = *t;
     v.lat_deg = c.lat_deg(i);
@@ -335,17 +361,19 @@ void VerdictToProto(const VerdictReport& report, const Estimate& e, v1::RunningE
 void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::RepeatedPtrField<std::string>* out) {
   for (size_t i = 0; i < warnings.size() && i < kMaxWarningsListed; ++i) out->Add(std::string(warnings[i]));
   if (warnings.size() > kMaxWarningsListed) {
-    out->Add(absl::StrFormat("%d more warnings not listed (only the first %d are)", warnings.size() - kMaxWarningsListed,
-                             kMaxWarningsListed));
+    out->Add(absl::StrFormat("%d more warnings not listed (only the first %d are)",
+                             warnings.size() - kMaxWarningsListed, kMaxWarningsListed));
   }
 }
 
 void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {
   const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
   *out->mutable_installation_error_deg() = AnglesToProto(x.roll, x.pitch, x.yaw);
-  *out->mutable_installation_error_sigma_deg() = AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
+  *out->mutable_installation_error_sigma_deg() =
+      AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
   *out->mutable_misalignment_error_deg() = AnglesToProto(y.roll, y.pitch, y.yaw);
-  *out->mutable_misalignment_error_sigma_deg() = AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
+  *out->mutable_misalignment_error_sigma_deg() =
+      AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
   out->set_time_offset_s(e.time_offset_s);
   out->set_observability(ObservabilityToProto(e.observability));
 }

@@ -39,8 +39,9 @@ struct SessionEarthOrientation {
     return EarthOrientationProvider(own_table ? &*own_table : server_table, constants, outside);
   }
 };
-absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(
-    const v1::EarthOrientationConfig& config, const EopTable* server_table, absl::string_view field);
+absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::EarthOrientationConfig& config,
+                                                                  const EopTable* server_table,
+                                                                  absl::string_view field);
 void EarthOrientationToProto(const std::vector<EopRow>& rows, const EopConstants& constants,
                              v1::EarthOrientationConfig* out);
 

@@ -94,7 +94,8 @@ size_t Authenticator::tokens() const {
 
 absl::StatusOr<Principal> Authenticator::Authenticate(std::optional<absl::string_view> authorization) const {
   if (open()) return Principal{.name = "anonymous", .role = Role::kAdmin};
-  if (!authorization) return absl::UnauthenticatedError("no authorization metadata; send \"authorization: Bearer TOKEN\"");
+  if (!authorization)
+    return absl::UnauthenticatedError("no authorization metadata; send \"authorization: Bearer TOKEN\"");
   constexpr absl::string_view kBearer = "Bearer ";
   if (!absl::StartsWithIgnoreCase(*authorization, kBearer)) {
     return absl::UnauthenticatedError("authorization metadata is not \"Bearer TOKEN\"");

@@ -9,8 +9,8 @@
 
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
-#include "proto/translation.h"
 #include "grpcpp/alarm.h"
+#include "proto/translation.h"
 
 namespace starref {
 namespace {
@@ -22,7 +22,11 @@ class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErro
  public:
   ErrorsReactor(grpc::CallbackServerContext* ctx, std::vector<EpochError> errors, TimeScale scale, size_t page,
                 std::optional<std::chrono::steady_clock::time_point> deadline, double deadline_s)
-      : errors_(std::move(errors)), scale_(scale), page_(page), deadline_(deadline), deadline_s_(deadline_s),
+      : errors_(std::move(errors)),
+        scale_(scale),
+        page_(page),
+        deadline_(deadline),
+        deadline_s_(deadline_s),
         watch_(std::make_shared<Watch>()) {
     if (deadline_) {
       watch_->ctx = ctx;
@@ -30,8 +34,9 @@ class ErrorsReactor final : public grpc::ServerWriteReactor<v1::ListAttitudeErro
                  [watch = watch_](bool fired) {
                    std::lock_guard<std::mutex> lock(watch->mu);
                    if (!fired || watch->ctx == nullptr) return;
-                   std::fprintf(stderr, "starref-server: ListAttitudeErrors: client not reading past "
-                                        "--default-deadline-s; cancelled\n");
+                   std::fprintf(stderr,
+                                "starref-server: ListAttitudeErrors: client not reading past "
+                                "--default-deadline-s; cancelled\n");
                    watch->ctx->TryCancel();
                  });
     }

@@ -79,8 +79,8 @@ class CommitQueue {
   std::deque<Outcome> outcomes_;
   uint64_t submitted_ = 0, completed_ = 0;
   bool stopping_ = false, writer_done_ = false;
-  bool committing_ = false;       // a thread (the writer or a caller) is in CommitGroup
-  bool completer_busy_ = false;   // the completion thread runs outcomes it took
+  bool committing_ = false;      // a thread (the writer or a caller) is in CommitGroup
+  bool completer_busy_ = false;  // the completion thread runs outcomes it took
   std::thread writer_, completer_;
 };
 

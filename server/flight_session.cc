@@ -46,8 +46,8 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string
   ASSIGN_OR_RETURN(s->options_, AssessmentOptionsFromProto(config));
   s->options_.refine_running = true;
   ASSIGN_OR_RETURN(s->time_scale_, TimeScaleFromProto(config.time_scale(), "config.time_scale"));
-  ASSIGN_OR_RETURN(s->eop_, EarthOrientationFromProto(config.earth_orientation(), server_table,
-                                                      "config.earth_orientation"));
+  ASSIGN_OR_RETURN(s->eop_,
+                   EarthOrientationFromProto(config.earth_orientation(), server_table, "config.earth_orientation"));
   s->provider_.emplace(s->eop_.Provider());
   s->estimate_every_ = std::max<uint32_t>(1, config.estimate_every_batches());
   s->StartLivePass();
@@ -55,14 +55,15 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string
 }
 
 absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Restore(const StoredSession& stored,
-                                                                      const EopTable* server_table,
-                                                                      CommitQueue* queue, size_t max_samples,
-                                                                      bool follow) {
+                                                                      const EopTable* server_table, CommitQueue* queue,
+                                                                      size_t max_samples, bool follow) {
   v1::SessionConfig config;
   if (!config.ParseFromString(stored.config)) {
-    return absl::DataLossError(absl::StrFormat("session %s: its stored configuration does not parse", stored.session_id));
+    return absl::DataLossError(
+        absl::StrFormat("session %s: its stored configuration does not parse", stored.session_id));
   }
-  absl::StatusOr<std::unique_ptr<FlightSession>> created = Create(stored.session_id, config, server_table, queue, max_samples);
+  absl::StatusOr<std::unique_ptr<FlightSession>> created =
+      Create(stored.session_id, config, server_table, queue, max_samples);
   if (!created.ok()) {
     return absl::Status(created.status().code(),
                         absl::StrFormat("session %s: %s", stored.session_id, created.status().message()));
@@ -188,8 +189,8 @@ absl::StatusOr<FlightSession::Decoded> FlightSession::CheckLocked(const v1::Samp
   // Earth orientation is there for a stretch of time (the table's, or always for constants), and
   // the times increase: the first and last samples stand for the batch. If either fails, every
   // sample is tried, so that the error names the first one without it.
-  if (!d.ihdst.empty() && (!provider_->At(d.ihdst.front().t, &d.warnings).ok() ||
-                           !provider_->At(d.ihdst.back().t, &d.warnings).ok())) {
+  if (!d.ihdst.empty() &&
+      (!provider_->At(d.ihdst.front().t, &d.warnings).ok() || !provider_->At(d.ihdst.back().t, &d.warnings).ok())) {
     for (size_t i = 0; i < d.ihdst.size(); ++i) {
       absl::StatusOr<EarthOrientation> eo = provider_->At(d.ihdst[i].t, nullptr);
       if (!eo.ok()) {
@@ -220,9 +221,9 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
     }
     if (generation != generation_) return StaleStreamLocked(stream_id);
     if (follower_ || lease_lost_) {
-      return absl::UnavailableError(absl::StrFormat(
-          "session %s is written by another server now; reconnect and resume after sequence %d", id_,
-          stored_.Highest(stream_id)));
+      return absl::UnavailableError(
+          absl::StrFormat("session %s is written by another server now; reconnect and resume after sequence %d", id_,
+                          stored_.Highest(stream_id)));
     }
     const uint64_t seq = batch.sequence();
     const uint64_t highest = accepted_.Highest(stream_id);
@@ -259,8 +260,12 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
       after.highest[stream_id] = seq;
       accepted_ = after;
       ++in_flight_;
-      request.write = {.kind = StoreWrite::Kind::kAppendBatch, .session_id = id_, .stream_id = stream_id,
-                       .sequence = seq, .bytes = batch.SerializeAsString(), .lease_epoch = lease_epoch_};
+      request.write = {.kind = StoreWrite::Kind::kAppendBatch,
+                       .session_id = id_,
+                       .stream_id = stream_id,
+                       .sequence = seq,
+                       .bytes = batch.SerializeAsString(),
+                       .lease_epoch = lease_epoch_};
       request.precheck = [this, generation, stream_id]() -> absl::Status {
         std::lock_guard<std::mutex> lock(mu_);
         if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
@@ -401,8 +406,10 @@ void FlightSession::MaybeSnapshotLocked() {
   last_snapshot_ = now;
   // Nothing waits for this write: it holds the session only weakly (a copy the registry let go of
   // may be gone by the time the writer reaches it).
-  queue_->Submit({.write = {.kind = StoreWrite::Kind::kSaveSnapshot, .session_id = id_,
-                            .bytes = SnapshotLocked().SerializeAsString(), .lease_epoch = lease_epoch_},
+  queue_->Submit({.write = {.kind = StoreWrite::Kind::kSaveSnapshot,
+                            .session_id = id_,
+                            .bytes = SnapshotLocked().SerializeAsString(),
+                            .lease_epoch = lease_epoch_},
                   // A session deleted meanwhile: dropped here rather than failing its whole group.
                   .precheck = [self = weak_from_this(), id = id_]() -> absl::Status {
                     std::shared_ptr<FlightSession> s = self.lock();
@@ -411,9 +418,10 @@ void FlightSession::MaybeSnapshotLocked() {
                     if (s->deleted_) return absl::NotFoundError(absl::StrFormat("session %s is deleted", id));
                     return absl::OkStatus();
                   },
-                  .committed = [self = weak_from_this()](const absl::Status& status) {
-                    if (std::shared_ptr<FlightSession> s = self.lock()) s->NoteCommit(status);
-                  }});
+                  .committed =
+                      [self = weak_from_this()](const absl::Status& status) {
+                        if (std::shared_ptr<FlightSession> s = self.lock()) s->NoteCommit(status);
+                      }});
 }
 
 void FlightSession::NoteCommit(const absl::Status& status) {
@@ -694,10 +702,14 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
     snapshot = SnapshotLocked();
   }
   // The snapshot first (counts for the restarted server), then the summary, which finalises.
-  for (StoreWrite w : {StoreWrite{.kind = StoreWrite::Kind::kSaveSnapshot, .session_id = id_,
-                                 .bytes = snapshot.SerializeAsString(), .lease_epoch = lease_epoch_},
-                      StoreWrite{.kind = StoreWrite::Kind::kSaveSummary, .session_id = id_,
-                                 .bytes = summary.SerializeAsString(), .lease_epoch = lease_epoch_}}) {
+  for (StoreWrite w : {StoreWrite{.kind = StoreWrite::Kind::kSaveSnapshot,
+                      .session_id = id_,
+                      .bytes = snapshot.SerializeAsString(),
+                      .lease_epoch = lease_epoch_},
+                       StoreWrite{.kind = StoreWrite::Kind::kSaveSummary,
+                       .session_id = id_,
+                       .bytes = summary.SerializeAsString(),
+                       .lease_epoch = lease_epoch_}}) {
     if (absl::Status s = queue_->CommitAndWait(std::move(w)); !s.ok()) {
       NoteCommit(s);
       return fail(s);

@@ -31,9 +31,9 @@
 namespace starref {
 
 struct BatchOutcome {
-  uint64_t highest_sequence = 0;                 // the stream's highest stored batch
-  bool duplicate = false;                        // already held: acknowledged, not applied again
-  std::optional<v1::RunningEstimate> estimate;   // when the cadence says so
+  uint64_t highest_sequence = 0;                // the stream's highest stored batch
+  bool duplicate = false;                       // already held: acknowledged, not applied again
+  std::optional<v1::RunningEstimate> estimate;  // when the cadence says so
   // On request: the batch's epochs, in parts of at most kMaxReferencesPerResponse (none: no epoch).
   std::vector<v1::ReferenceColumns> references;
 };

@@ -100,8 +100,7 @@ int Fail(const std::string& message) {
 
 bool IsLoopback(const std::string& listen) {
   const std::string host = listen.substr(0, listen.rfind(':'));
-  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" ||
-         host.rfind("127.", 0) == 0;
+  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 
 // TLS from --tls-cert/--tls-key (and --client-ca), or plaintext.
@@ -195,16 +194,18 @@ int main(int argc, char** argv) {
   starref::CommitQueue queue(store.get());
   starref::SessionRegistry registry(&queue, absl::GetFlag(FLAGS_max_sessions), table ? &*table : nullptr,
                                     absl::GetFlag(FLAGS_max_session_samples));
-  absl::StatusOr<starref::RecoveryReport> recovered = registry.Recover(std::max(1, absl::GetFlag(FLAGS_recovery_threads)));
+  absl::StatusOr<starref::RecoveryReport> recovered =
+      registry.Recover(std::max(1, absl::GetFlag(FLAGS_recovery_threads)));
   if (!recovered.ok()) return Fail(absl::StrFormat("recovery failed: %s", recovered.status().message()));
   if (store->shared()) {
     std::fprintf(stderr, "starref-server: store %s; sessions are loaded when asked for\n", store->Describe().c_str());
   } else {
-    std::fprintf(stderr, "%s", absl::StrFormat("starref-server: store %s; recovered %d sessions (%d active, %d "
-                                               "finalised, %d samples replayed) in %.3f s\n",
-                                               store->Describe(), recovered->sessions, recovered->active,
-                                               recovered->finalized, recovered->samples, recovered->seconds)
-                                   .c_str());
+    std::fprintf(stderr, "%s",
+                 absl::StrFormat("starref-server: store %s; recovered %d sessions (%d active, %d "
+                                 "finalised, %d samples replayed) in %.3f s\n",
+                                 store->Describe(), recovered->sessions, recovered->active, recovered->finalized,
+                                 recovered->samples, recovered->seconds)
+                     .c_str());
   }
   const std::string listen = absl::GetFlag(FLAGS_listen);
   const bool loopback = IsLoopback(listen);
@@ -216,13 +217,15 @@ int main(int argc, char** argv) {
   }
   const std::string tokens = absl::GetFlag(FLAGS_tokens);
   if (tokens.empty() && !loopback) {
-    return Fail(absl::StrFormat("--listen %s is not loopback: give --tokens (open access is for loopback only)", listen));
+    return Fail(
+        absl::StrFormat("--listen %s is not loopback: give --tokens (open access is for loopback only)", listen));
   }
   absl::StatusOr<std::unique_ptr<starref::Authenticator>> auth =
       starref::Authenticator::Create(tokens.empty() ? std::nullopt : std::optional<std::string>(tokens));
   if (!auth.ok()) return Fail(std::string(auth.status().message()));
   if ((*auth)->open()) {
-    std::fprintf(stderr, "starref-server: no --tokens: OPEN ACCESS, every caller is an anonymous admin (loopback only)\n");
+    std::fprintf(stderr,
+                 "starref-server: no --tokens: OPEN ACCESS, every caller is an anonymous admin (loopback only)\n");
   } else {
     std::fprintf(stderr, "starref-server: %zu tokens from %s\n", (*auth)->tokens(), tokens.c_str());
   }
@@ -284,7 +287,8 @@ int main(int argc, char** argv) {
   health->SetServingStatus(false);
   const size_t drained = service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
-  const auto grace_ends = std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(grace * 1000));
+  const auto grace_ends =
+      std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(grace * 1000));
   // Until the drained calls have ended the server still answers — health with NOT_SERVING, so that
   // a balancer polling it moves on; new streams and watches with UNAVAILABLE — within half the grace.
   (void)service.WaitDrained(std::chrono::milliseconds(static_cast<int64_t>(grace * 500)));

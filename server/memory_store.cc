@@ -75,9 +75,8 @@ MemorySessionStore::~MemorySessionStore() {
 void MemorySessionStore::ProvisionLoop() {
   std::unique_lock<std::mutex> lock(ready_mu_);
   while (true) {
-    wake_provisioner_.wait(lock, [&] {
-      return stopping_ || (wanted_ && !provision_failed_ && ready_.size() < kReadyBlocks / 2);
-    });
+    wake_provisioner_.wait(
+        lock, [&] { return stopping_ || (wanted_ && !provision_failed_ && ready_.size() < kReadyBlocks / 2); });
     if (stopping_) return;
     while (ready_.size() < kReadyBlocks && !stopping_) {
       lock.unlock();
@@ -117,9 +116,8 @@ absl::StatusOr<absl::string_view> MemorySessionStore::Keep(Entry& e, absl::strin
     std::shared_ptr<Block> block = size == kHugePage ? TakeReadyBlock() : nullptr;
     if (block == nullptr) block = std::make_shared<Block>(size, /*populate=*/false);
     if (block->data == nullptr) {
-      return absl::ResourceExhaustedError(
-          absl::StrFormat("session %s: no memory for a batch of %d bytes (a block of %d)", e.session.session_id,
-                          bytes.size(), size));
+      return absl::ResourceExhaustedError(absl::StrFormat(
+          "session %s: no memory for a batch of %d bytes (a block of %d)", e.session.session_id, bytes.size(), size));
     }
     e.blocks.push_back(std::move(block));
   }
@@ -151,7 +149,8 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
         exists[w.session_id] = true;
         break;
       case StoreWrite::Kind::kAppendBatch: {
-        if (!present(w.session_id)) return absl::NotFoundError(absl::StrFormat("session %s is not stored", w.session_id));
+        if (!present(w.session_id))
+          return absl::NotFoundError(absl::StrFormat("session %s is not stored", w.session_id));
         std::optional<absl::string_view> held;
         if (auto it = sessions_.find(w.session_id); it != sessions_.end() && exists.count(w.session_id) == 0) {
           if (auto k = it->second.keys.find({w.stream_id, w.sequence}); k != it->second.keys.end()) {
@@ -164,8 +163,8 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
           break;
         }
         if (held) {
-          return absl::AlreadyExistsError(
-              absl::StrFormat("session %s holds another batch %d of stream \"%s\"", w.session_id, w.sequence, w.stream_id));
+          return absl::AlreadyExistsError(absl::StrFormat("session %s holds another batch %d of stream \"%s\"",
+                                                          w.session_id, w.sequence, w.stream_id));
         }
         added[{w.session_id, w.stream_id, w.sequence}] = w.bytes;
         break;
@@ -173,7 +172,8 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
       case StoreWrite::Kind::kSaveSnapshot:
       case StoreWrite::Kind::kSaveSummary:
       case StoreWrite::Kind::kDeleteSession:
-        if (!present(w.session_id)) return absl::NotFoundError(absl::StrFormat("session %s is not stored", w.session_id));
+        if (!present(w.session_id))
+          return absl::NotFoundError(absl::StrFormat("session %s is not stored", w.session_id));
         if (w.kind == StoreWrite::Kind::kDeleteSession) exists[w.session_id] = false;
         break;
     }

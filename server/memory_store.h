@@ -57,7 +57,7 @@ class MemorySessionStore final : public SessionStore {
   struct Entry {
     StoredSession session;
     std::vector<HeldBatch> batches;
-    std::vector<std::shared_ptr<Block>> blocks;  // shared with reads in progress
+    std::vector<std::shared_ptr<Block>> blocks;               // shared with reads in progress
     std::map<std::pair<std::string, uint64_t>, size_t> keys;  // (stream, sequence) → index in batches
   };
   // A copy of `bytes` in the entry's blocks; ResourceExhausted if no memory can be mapped.

@@ -111,7 +111,8 @@ class PostgresSessionStore::Connection {
                       const std::function<absl::Status(PGresult*)>& visit) {
     RETURN_IF_ERROR(Connect());
     const Marshalled m(params);
-    if (PQsendQueryParams(conn_, sql, m.count(), nullptr, m.values.data(), m.lengths.data(), m.formats.data(), 1) == 0 ||
+    if (PQsendQueryParams(conn_, sql, m.count(), nullptr, m.values.data(), m.lengths.data(), m.formats.data(), 1) ==
+            0 ||
         PQsetSingleRowMode(conn_) == 0) {
       return absl::UnavailableError(absl::StrFormat("postgres %s: %s", where_, Trim(PQerrorMessage(conn_))));
     }
@@ -145,8 +146,8 @@ class PostgresSessionStore::Connection {
     const std::string sqlstate = state == nullptr ? "" : state;
     std::string message = r == nullptr ? PQerrorMessage(conn_) : PQresultErrorMessage(r);
     if (message.empty()) message = PQerrorMessage(conn_);
-    const std::string text =
-        absl::StrFormat("postgres %s: %s%s", where_, Trim(message), sqlstate.empty() ? "" : " (SQLSTATE " + sqlstate + ")");
+    const std::string text = absl::StrFormat("postgres %s: %s%s", where_, Trim(message),
+                                             sqlstate.empty() ? "" : " (SQLSTATE " + sqlstate + ")");
     last_sqlstate_ = sqlstate;
     if (PQstatus(conn_) != CONNECTION_OK || sqlstate.empty() || sqlstate.rfind("08", 0) == 0 ||
         sqlstate.rfind("53", 0) == 0 || sqlstate.rfind("57", 0) == 0 || sqlstate == "55P03" || sqlstate == "40001" ||
@@ -191,9 +192,9 @@ absl::StatusOr<std::unique_ptr<PostgresSessionStore>> PostgresSessionStore::Open
     if (o->val != nullptr) fields[o->keyword] = o->val;
   }
   PQconninfoFree(parsed);
-  store->where_ = absl::StrFormat("%s:%s/%s", fields.count("host") ? fields["host"] : "localhost",
-                                  fields.count("port") ? fields["port"] : "5432",
-                                  fields.count("dbname") ? fields["dbname"] : (fields.count("user") ? fields["user"] : ""));
+  store->where_ = absl::StrFormat(
+      "%s:%s/%s", fields.count("host") ? fields["host"] : "localhost", fields.count("port") ? fields["port"] : "5432",
+      fields.count("dbname") ? fields["dbname"] : (fields.count("user") ? fields["user"] : ""));
   // A server stopped (SIGSTOP, a stalled VM) inside a transaction would hold the lease row's lock;
   // PostgreSQL ends such a session after one lease, and a lease waits no longer than that for a lock.
   const int lease_ms = static_cast<int>(std::ceil(options.lease_s * 1000));
@@ -220,8 +221,8 @@ absl::StatusOr<std::unique_ptr<PostgresSessionStore>> PostgresSessionStore::Open
   } else if (schema.ok()) {
     const uint64_t found = BigEndian64(PQgetvalue(version->get(), 0, 0));
     if (found != kSchemaVersion) {
-      schema = absl::FailedPreconditionError(absl::StrFormat(
-          "postgres %s: schema version %d, this server knows %d", store->where_, found, kSchemaVersion));
+      schema = absl::FailedPreconditionError(absl::StrFormat("postgres %s: schema version %d, this server knows %d",
+                                                             store->where_, found, kSchemaVersion));
     }
   }
   if (!schema.ok()) {
@@ -234,11 +235,12 @@ absl::StatusOr<std::unique_ptr<PostgresSessionStore>> PostgresSessionStore::Open
 
 absl::Status PostgresSessionStore::CheckLease(Connection& c, const std::string& session_id, uint64_t epoch) {
   // Also the renewal: the lease runs for another lease_s from this write.
-  ASSIGN_OR_RETURN(Connection::Result r,
-                   c.Exec("UPDATE starref_leases SET expires_at = now() + make_interval(secs => $4) "
-                          "WHERE session_id = $1 AND holder = $2 AND epoch = $3",
-                          {{session_id}, {options_.replica_id}, {std::to_string(epoch)},
-                           {absl::StrFormat("%.3f", options_.lease_s)}}));
+  ASSIGN_OR_RETURN(
+      Connection::Result r,
+      c.Exec(
+          "UPDATE starref_leases SET expires_at = now() + make_interval(secs => $4) "
+          "WHERE session_id = $1 AND holder = $2 AND epoch = $3",
+          {{session_id}, {options_.replica_id}, {std::to_string(epoch)}, {absl::StrFormat("%.3f", options_.lease_s)}}));
   if (std::strcmp(PQcmdTuples(r.get()), "1") == 0) return absl::OkStatus();
   ASSIGN_OR_RETURN(Connection::Result now,
                    c.Exec("SELECT holder, epoch FROM starref_leases WHERE session_id = $1", {{session_id}}, true));
@@ -258,8 +260,8 @@ absl::Status PostgresSessionStore::Apply(Connection& c, const StoreWrite& w) {
     case StoreWrite::Kind::kNone:
       return absl::OkStatus();
     case StoreWrite::Kind::kCreateSession: {
-      absl::StatusOr<Connection::Result> r = c.Exec(
-          "INSERT INTO starref_sessions (session_id, config) VALUES ($1, $2)", {{id}, {w.bytes, true}});
+      absl::StatusOr<Connection::Result> r =
+          c.Exec("INSERT INTO starref_sessions (session_id, config) VALUES ($1, $2)", {{id}, {w.bytes, true}});
       if (!r.ok() && c.last_sqlstate() == "23505") {
         return absl::AlreadyExistsError(absl::StrFormat("session %s exists already", id));
       }
@@ -270,10 +272,10 @@ absl::Status PostgresSessionStore::Apply(Connection& c, const StoreWrite& w) {
     }
     case StoreWrite::Kind::kAppendBatch: {
       const std::string seq = std::to_string(w.sequence);
-      absl::StatusOr<Connection::Result> r =
-          c.Exec("INSERT INTO starref_batches (session_id, stream_id, sequence, payload) VALUES ($1, $2, $3, $4) "
-                 "ON CONFLICT (session_id, stream_id, sequence) DO NOTHING",
-                 {{id}, {w.stream_id}, {seq}, {w.bytes, true}});
+      absl::StatusOr<Connection::Result> r = c.Exec(
+          "INSERT INTO starref_batches (session_id, stream_id, sequence, payload) VALUES ($1, $2, $3, $4) "
+          "ON CONFLICT (session_id, stream_id, sequence) DO NOTHING",
+          {{id}, {w.stream_id}, {seq}, {w.bytes, true}});
       if (!r.ok() && c.last_sqlstate() == "23503") {
         return absl::NotFoundError(absl::StrFormat("session %s does not exist", id));
       }
@@ -284,8 +286,8 @@ absl::Status PostgresSessionStore::Apply(Connection& c, const StoreWrite& w) {
                               "AND sequence = $3",
                               {{id}, {w.stream_id}, {seq}, {w.bytes, true}}, true));
       if (PQntuples(held.get()) == 1 && PQgetvalue(held.get(), 0, 0)[0] == 1) return absl::OkStatus();
-      return absl::AlreadyExistsError(absl::StrFormat(
-          "session %s, stream \"%s\": another batch %d is stored already", id, w.stream_id, w.sequence));
+      return absl::AlreadyExistsError(absl::StrFormat("session %s, stream \"%s\": another batch %d is stored already",
+                                                      id, w.stream_id, w.sequence));
     }
     case StoreWrite::Kind::kSaveSnapshot:
     case StoreWrite::Kind::kSaveSummary: {
@@ -301,8 +303,9 @@ absl::Status PostgresSessionStore::Apply(Connection& c, const StoreWrite& w) {
     case StoreWrite::Kind::kDeleteSession:
       return c.Exec("DELETE FROM starref_sessions WHERE session_id = $1", {{id}}).status();
     case StoreWrite::Kind::kReleaseLease:  // if it is still ours
-      return c.Exec("UPDATE starref_leases SET expires_at = now() WHERE session_id = $1 AND holder = $2 AND epoch = $3",
-                    {{id}, {options_.replica_id}, {std::to_string(w.lease_epoch)}})
+      return c
+          .Exec("UPDATE starref_leases SET expires_at = now() WHERE session_id = $1 AND holder = $2 AND epoch = $3",
+                {{id}, {options_.replica_id}, {std::to_string(w.lease_epoch)}})
           .status();
   }
   return absl::InternalError("unknown store write");
@@ -341,10 +344,10 @@ absl::Status PostgresSessionStore::Commit(absl::Span<const StoreWrite> writes) {
 }
 
 absl::StatusOr<std::vector<StoredSession>> PostgresSessionStore::Sessions(const char* where, const std::string& id) {
-  const std::string sql =
-      absl::StrCat("SELECT s.session_id, s.config, s.snapshot, s.summary, COALESCE(l.epoch, 0) FROM starref_sessions s "
-                   "LEFT JOIN starref_leases l USING (session_id) ",
-                   where, " ORDER BY s.session_id");
+  const std::string sql = absl::StrCat(
+      "SELECT s.session_id, s.config, s.snapshot, s.summary, COALESCE(l.epoch, 0) FROM starref_sessions s "
+      "LEFT JOIN starref_leases l USING (session_id) ",
+      where, " ORDER BY s.session_id");
   std::lock_guard<std::mutex> lock(read_mu_);
   std::vector<Param> params;
   if (!id.empty()) params.push_back({id});
@@ -417,10 +420,10 @@ absl::StatusOr<uint64_t> PostgresSessionStore::TakeLease(const std::string& sess
   double wait = 0;
   const uint64_t bits = BigEndian64(PQgetvalue(holder.get(), 0, 2));
   std::memcpy(&wait, &bits, sizeof wait);
-  return absl::UnavailableError(absl::StrFormat(
-      "session %s is written by server %s (lease epoch %d) for up to %.3f s more; retry in %.3f s", session_id,
-      std::string(PQgetvalue(holder.get(), 0, 0), PQgetlength(holder.get(), 0, 0)),
-      BigEndian64(PQgetvalue(holder.get(), 0, 1)), wait, std::max(wait, 0.05)));
+  return absl::UnavailableError(
+      absl::StrFormat("session %s is written by server %s (lease epoch %d) for up to %.3f s more; retry in %.3f s",
+                      session_id, std::string(PQgetvalue(holder.get(), 0, 0), PQgetlength(holder.get(), 0, 0)),
+                      BigEndian64(PQgetvalue(holder.get(), 0, 1)), wait, std::max(wait, 0.05)));
 }
 
 absl::StatusOr<std::map<std::string, uint64_t>> PostgresSessionStore::LeaseEpochs() {
@@ -428,7 +431,8 @@ absl::StatusOr<std::map<std::string, uint64_t>> PostgresSessionStore::LeaseEpoch
   ASSIGN_OR_RETURN(Connection::Result r, reader_->Exec("SELECT session_id, epoch FROM starref_leases", {}, true));
   std::map<std::string, uint64_t> out;
   for (int row = 0; row < PQntuples(r.get()); ++row) {
-    out[std::string(PQgetvalue(r.get(), row, 0), PQgetlength(r.get(), row, 0))] = BigEndian64(PQgetvalue(r.get(), row, 1));
+    out[std::string(PQgetvalue(r.get(), row, 0), PQgetlength(r.get(), row, 0))] =
+        BigEndian64(PQgetvalue(r.get(), row, 1));
   }
   return out;
 }

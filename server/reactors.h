@@ -39,8 +39,7 @@ grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* Ne
 
 // A watch of `session` by `who`, who holds one of its watches (OpenCall) until the call ends.
 grpc::ServerWriteReactor<v1::RunningEstimate>* NewWatchReactor(StarrefServiceImpl* service,
-                                                               std::shared_ptr<FlightSession> session,
-                                                               std::string who);
+                                                               std::shared_ptr<FlightSession> session, std::string who);
 
 // `errors` in pages of `page` epochs, times in `scale`; cut off past `deadline` (nullopt: none),
 // which is --default-deadline-s = `deadline_s` from the start.

@@ -22,9 +22,9 @@ absl::Status CheckName(absl::string_view field, const std::string& value) {
 
 absl::Status CheckBounds(const v1::EarthOrientationConfig& config, absl::string_view field) {
   if (static_cast<size_t>(config.rows_size()) > kMaxEopRows) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s.rows has %d rows; the limit is %d (daily rows for %d years): send the span of the flight", field,
-        config.rows_size(), kMaxEopRows, kMaxEopRows / 366));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s.rows has %d rows; the limit is %d (daily rows for %d years): send the span of the flight",
+                        field, config.rows_size(), kMaxEopRows, kMaxEopRows / 366));
   }
   return absl::OkStatus();
 }
@@ -32,8 +32,8 @@ absl::Status CheckBounds(const v1::EarthOrientationConfig& config, absl::string_
 absl::Status CheckBounds(const v1::SessionConfig& config, absl::string_view field) {
   RETURN_IF_ERROR(CheckBytes(absl::StrCat(field, ".flight_id"), config.flight_id(), kMaxFlightIdBytes));
   if (static_cast<size_t>(config.readers_size()) > kMaxReaders) {
-    return absl::InvalidArgumentError(absl::StrFormat("%s.readers has %d names; the limit is %d", field,
-                                                      config.readers_size(), kMaxReaders));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s.readers has %d names; the limit is %d", field, config.readers_size(), kMaxReaders));
   }
   for (int i = 0; i < config.readers_size(); ++i) {
     RETURN_IF_ERROR(CheckName(absl::StrFormat("%s.readers[%d]", field, i), config.readers(i)));

@@ -9,8 +9,8 @@
 
 #include "absl/strings/str_format.h"
 #include "core/frames.h"
-#include "core/samples.h"
 #include "core/rotation.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "proto/api_limits.h"
@@ -58,14 +58,15 @@ bool StarrefServiceImpl::WaitDrained(std::chrono::milliseconds timeout) {
 }
 
 absl::Status StarrefServiceImpl::OpenCall(CallKind kind, const std::string& who) {
-  const size_t limit = kind == CallKind::kStream ? limits_.max_streams_per_principal : limits_.max_watches_per_principal;
+  const size_t limit =
+      kind == CallKind::kStream ? limits_.max_streams_per_principal : limits_.max_watches_per_principal;
   std::lock_guard<std::mutex> lock(calls_mu_);
   size_t& open = calls_of_[{kind, who}];
   if (limit > 0 && open >= limit) {
-    return absl::ResourceExhaustedError(absl::StrFormat(
-        "principal %s has %d %s open, its limit (%s)", who, open,
-        kind == CallKind::kStream ? "sample streams" : "watches",
-        kind == CallKind::kStream ? "--max-streams-per-principal" : "--max-watches-per-principal"));
+    return absl::ResourceExhaustedError(
+        absl::StrFormat("principal %s has %d %s open, its limit (%s)", who, open,
+                        kind == CallKind::kStream ? "sample streams" : "watches",
+                        kind == CallKind::kStream ? "--max-streams-per-principal" : "--max-watches-per-principal"));
   }
   ++open;
   return absl::OkStatus();
@@ -81,19 +82,18 @@ absl::Status StarrefServiceImpl::TakeSamples(const std::string& who, size_t samp
   if (!wait) return absl::OkStatus();
   if (std::isinf(*wait)) {
     return absl::ResourceExhaustedError(absl::StrFormat(
-        "a batch of %d samples is more than principal %s may send in a second (--max-samples-per-second %.0f)",
-        samples, who, rate_.rate()));
+        "a batch of %d samples is more than principal %s may send in a second (--max-samples-per-second %.0f)", samples,
+        who, rate_.rate()));
   }
-  return absl::ResourceExhaustedError(absl::StrFormat(
-      "principal %s is over its rate of %.0f samples/s (--max-samples-per-second); retry in %.3f s", who,
-      rate_.rate(), *wait));
+  return absl::ResourceExhaustedError(
+      absl::StrFormat("principal %s is over its rate of %.0f samples/s (--max-samples-per-second); retry in %.3f s",
+                      who, rate_.rate(), *wait));
 }
 
 std::optional<std::chrono::steady_clock::time_point> StarrefServiceImpl::DefaultDeadline() const {
   if (limits_.default_deadline_s <= 0) return std::nullopt;
-  return std::chrono::steady_clock::now() +
-         std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-             std::chrono::duration<double>(limits_.default_deadline_s));
+  return std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                std::chrono::duration<double>(limits_.default_deadline_s));
 }
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
@@ -138,7 +138,8 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServer
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
-                                                         const v1::GetSessionRequest* req, v1::GetSessionResponse* resp) {
+                                                         const v1::GetSessionRequest* req,
+                                                         v1::GetSessionResponse* resp) {
   const absl::StatusOr<Principal> who = Caller(ctx);
   if (!who.ok()) return Done(ctx, who.status());
   absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
@@ -223,7 +224,8 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServ
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerContext* ctx,
-                                                         const v1::GetSummaryRequest* req, v1::GetSummaryResponse* resp) {
+                                                         const v1::GetSummaryRequest* req,
+                                                         v1::GetSummaryResponse* resp) {
   const absl::StatusOr<Principal> who = Caller(ctx);
   if (!who.ok()) return Done(ctx, who.status());
   absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
@@ -264,14 +266,14 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
     if (static_cast<size_t>(n) > max_samples) {
       return absl::ResourceExhaustedError(absl::StrFormat(
           "time_ns has %d samples; the limit is %d a request (%s): split the conversion into several requests", n,
-          max_samples,
-          max_samples == kMaxConvertSamples ? "so that the answer fits in 4 MiB" : "--max-batch-samples"));
+          max_samples, max_samples == kMaxConvertSamples ? "so that the answer fits in 4 MiB" : "--max-batch-samples"));
     }
     if (req->lat_deg_size() != n || req->lon_deg_size() != n || req->alt_m_size() != n) {
       return absl::InvalidArgumentError("lat_deg, lon_deg and alt_m need one value per time_ns");
     }
     const bool with_q = req->q_is_w_size() > 0;
-    if (with_q && (req->q_is_w_size() != n || req->q_is_x_size() != n || req->q_is_y_size() != n || req->q_is_z_size() != n)) {
+    if (with_q &&
+        (req->q_is_w_size() != n || req->q_is_x_size() != n || req->q_is_y_size() != n || req->q_is_z_size() != n)) {
       return absl::InvalidArgumentError("q_is_w..q_is_z need one value per time_ns, or none");
     }
     ReferenceConverter converter(model);
@@ -287,7 +289,8 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
         return absl::Status(e.code(), absl::StrFormat("sample[%d].%s", i, e.message()));
       };
       absl::StatusOr<TaiTime> t = ToTai(scale, req->time_ns(i), &warnings);
-      if (!t.ok()) return absl::InvalidArgumentError(absl::StrFormat("sample[%d].time_ns: %s", i, t.status().message()));
+      if (!t.ok())
+        return absl::InvalidArgumentError(absl::StrFormat("sample[%d].time_ns: %s", i, t.status().message()));
       const std::optional<std::array<double, 4>> q_is =
           with_q ? std::optional(std::array<double, 4>{req->q_is_w(i), req->q_is_x(i), req->q_is_y(i), req->q_is_z(i)})
                  : std::nullopt;

@@ -49,7 +49,10 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   // `auth` null: open (every caller is an anonymous admin), as for in-process tests.
   StarrefServiceImpl(SessionRegistry* registry, ServiceLimits limits, const EopTable* server_table,
                      const Authenticator* auth = nullptr)
-      : registry_(registry), limits_(limits), server_table_(server_table), auth_(auth),
+      : registry_(registry),
+        limits_(limits),
+        server_table_(server_table),
+        auth_(auth),
         rate_(limits.max_samples_per_second) {}
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
@@ -63,7 +66,7 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StreamSamples(
       grpc::CallbackServerContext* ctx) override;
   grpc::ServerWriteReactor<v1::RunningEstimate>* WatchSession(grpc::CallbackServerContext* ctx,
-                                                               const v1::WatchSessionRequest* req) override;
+                                                              const v1::WatchSessionRequest* req) override;
   grpc::ServerUnaryReactor* FinalizeSession(grpc::CallbackServerContext* ctx, const v1::FinalizeSessionRequest* req,
                                             v1::FinalizeSessionResponse* resp) override;
   grpc::ServerUnaryReactor* GetSummary(grpc::CallbackServerContext* ctx, const v1::GetSummaryRequest* req,

@@ -10,9 +10,9 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/status_macros.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "server/access.h"
-#include "core/status_macros.h"
 
 namespace starref {
 
@@ -51,7 +51,10 @@ bool Held(const FlightSession& s) { return !s.follower() && s.lease_epoch() > 0 
 
 SessionRegistry::SessionRegistry(CommitQueue* queue, size_t max_sessions, const EopTable* server_table,
                                  size_t max_session_samples)
-    : queue_(queue), shared_(queue->store()->shared()), max_sessions_(max_sessions), server_table_(server_table),
+    : queue_(queue),
+      shared_(queue->store()->shared()),
+      max_sessions_(max_sessions),
+      server_table_(server_table),
       max_session_samples_(max_session_samples) {
   if (shared_) sync_thread_ = std::thread([this] { SyncLoop(); });
 }
@@ -171,10 +174,11 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Lease(const std:
     if (!still.ok() || *still != *epoch) continue;
     std::shared_ptr<FlightSession> s(std::move(restored));
     const v1::Session d = s->Describe();
-    std::fprintf(stderr, "%s", absl::StrFormat("starref-server: took over session %s (lease epoch %d; %d IHDST and "
-                                               "%d INS samples replayed)\n",
-                                               id, *epoch, d.ihdst_samples(), d.ins_samples())
-                                   .c_str());
+    std::fprintf(stderr, "%s",
+                 absl::StrFormat("starref-server: took over session %s (lease epoch %d; %d IHDST and "
+                                 "%d INS samples replayed)\n",
+                                 id, *epoch, d.ihdst_samples(), d.ins_samples())
+                     .c_str());
     std::lock_guard<std::mutex> lock(mu_);
     sessions_[id] = s;
     return s;
@@ -238,8 +242,8 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1:
                                                                     [](const auto& e) { return Held(*e.second); }))
                                 : sessions_.size();
     if (held + creating_ >= max_sessions_) {
-      return absl::ResourceExhaustedError(absl::StrFormat(
-          "the server holds %d sessions, its limit (--max-sessions); finalise and delete some", held));
+      return absl::ResourceExhaustedError(
+          absl::StrFormat("the server holds %d sessions, its limit (--max-sessions); finalise and delete some", held));
     }
     if (max_owned > 0) {
       size_t owned = 0;
@@ -247,9 +251,9 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Create(const v1:
         owned += s->config().owner() == config.owner() && (!shared_ || Held(*s)) ? 1 : 0;
       }
       if (owned >= max_owned) {
-        return absl::ResourceExhaustedError(absl::StrFormat(
-            "principal %s holds %d sessions, its limit (--max-sessions-per-principal); delete some", config.owner(),
-            owned));
+        return absl::ResourceExhaustedError(
+            absl::StrFormat("principal %s holds %d sessions, its limit (--max-sessions-per-principal); delete some",
+                            config.owner(), owned));
       }
     }
     // Ids sort by creation (for paging) and are not guessable.
@@ -328,7 +332,7 @@ absl::Status SessionRegistry::Delete(const std::string& id) {
 }
 
 absl::StatusOr<std::vector<std::shared_ptr<FlightSession>>> SessionRegistry::List(const std::string& after,
-                                                                                   size_t limit) {
+                                                                                  size_t limit) {
   std::vector<std::shared_ptr<FlightSession>> out;
   if (shared_) {
     ASSIGN_OR_RETURN(const std::vector<StoredSession> stored, queue_->store()->LoadSessions());

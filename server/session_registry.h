@@ -4,9 +4,9 @@
 #ifndef STARREF_SERVER_SESSION_REGISTRY_H_
 #define STARREF_SERVER_SESSION_REGISTRY_H_
 
+#include <condition_variable>
 #include <map>
 #include <memory>
-#include <condition_variable>
 #include <mutex>
 #include <set>
 #include <string>
@@ -81,7 +81,7 @@ class SessionRegistry {
   const EopTable* server_table_;
   size_t max_session_samples_;
   std::map<std::string, std::shared_ptr<FlightSession>> sessions_;
-  size_t creating_ = 0;  // created, not yet committed
+  size_t creating_ = 0;                   // created, not yet committed
   std::set<std::string> creating_keyed_;  // ids from a request_id among them
   std::condition_variable keyed_created_;
   uint64_t counter_ = 0;

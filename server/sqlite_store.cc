@@ -160,15 +160,16 @@ absl::StatusOr<std::unique_ptr<SqliteSessionStore>> SqliteSessionStore::Open(con
     return absl::InternalError(absl::StrFormat("store %s: cannot read its schema version", store->path_));
   }
   if (version > kSchemaVersion) {
-    return absl::FailedPreconditionError(absl::StrFormat(
-        "store %s: schema version %d was written by a newer starref-server (this one knows %d)", store->path_, version,
-        kSchemaVersion));
+    return absl::FailedPreconditionError(
+        absl::StrFormat("store %s: schema version %d was written by a newer starref-server (this one knows %d)",
+                        store->path_, version, kSchemaVersion));
   }
   RETURN_IF_ERROR(Exec(w, store->path_, kSchema));
   RETURN_IF_ERROR(Exec(w, store->path_, absl::StrFormat("PRAGMA user_version=%d", kSchemaVersion)));
   if (options.max_bytes > 0) {
     int64_t page = 4096;
-    if (const std::optional<std::string> text = PragmaValue(w, "PRAGMA page_size"); text) (void)absl::SimpleAtoi(*text, &page);
+    if (const std::optional<std::string> text = PragmaValue(w, "PRAGMA page_size"); text)
+      (void)absl::SimpleAtoi(*text, &page);
     RETURN_IF_ERROR(Exec(w, store->path_,
                          absl::StrFormat("PRAGMA max_page_count=%d", std::max<int64_t>(1, options.max_bytes / page))));
   }
@@ -186,10 +187,10 @@ absl::Status SqliteSessionStore::Prepare() {
   RETURN_IF_ERROR(prepare("COMMIT", &commit_));
   RETURN_IF_ERROR(prepare("ROLLBACK", &rollback_));
   RETURN_IF_ERROR(prepare("INSERT INTO sessions (id, config) VALUES (?1, ?2)", &insert_session_));
-  RETURN_IF_ERROR(prepare(
-      "INSERT INTO batches (session_id, stream_id, sequence, payload) SELECT ?1, ?2, ?3, ?4 "
-      "WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ?1) ON CONFLICT DO NOTHING",
-      &insert_batch_));
+  RETURN_IF_ERROR(
+      prepare("INSERT INTO batches (session_id, stream_id, sequence, payload) SELECT ?1, ?2, ?3, ?4 "
+              "WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ?1) ON CONFLICT DO NOTHING",
+              &insert_batch_));
   RETURN_IF_ERROR(prepare("SELECT payload FROM batches WHERE session_id = ?1 AND stream_id = ?2 AND sequence = ?3",
                           &select_batch_));
   RETURN_IF_ERROR(prepare("UPDATE sessions SET snapshot = ?2 WHERE id = ?1", &update_snapshot_));
@@ -200,8 +201,8 @@ absl::Status SqliteSessionStore::Prepare() {
 }
 
 SqliteSessionStore::~SqliteSessionStore() {
-  for (sqlite3_stmt** s : {&begin_, &commit_, &rollback_, &insert_session_, &insert_batch_, &select_batch_, &update_snapshot_,
-                           &update_summary_, &delete_session_, &delete_batches_}) {
+  for (sqlite3_stmt** s : {&begin_, &commit_, &rollback_, &insert_session_, &insert_batch_, &select_batch_,
+                           &update_snapshot_, &update_summary_, &delete_session_, &delete_batches_}) {
     Finalize(*s);
   }
   sqlite3_close(writer_);
@@ -232,8 +233,11 @@ absl::Status SqliteSessionStore::Apply(const StoreWrite& w) {
     case StoreWrite::Kind::kAppendBatch: {
       {
         Bound b(insert_batch_);
-        const int rc =
-            b.Text(1, w.session_id).Text(2, w.stream_id).Int(3, static_cast<int64_t>(w.sequence)).Blob(4, w.bytes).Step();
+        const int rc = b.Text(1, w.session_id)
+                           .Text(2, w.stream_id)
+                           .Int(3, static_cast<int64_t>(w.sequence))
+                           .Blob(4, w.bytes)
+                           .Step();
         if (rc != SQLITE_DONE) return StoreError(rc, writer_, path_, "appending a batch");
         if (sqlite3_changes(writer_) == 1) return absl::OkStatus();
       }
@@ -283,8 +287,10 @@ absl::Status SqliteSessionStore::Commit(absl::Span<const StoreWrite> writes) {
   }
   if (status.ok()) {
     Bound b(commit_);
-    if (const int rc = b.Step(); rc == SQLITE_DONE) return absl::OkStatus();
-    else status = StoreError(rc, writer_, path_, "committing");
+    if (const int rc = b.Step(); rc == SQLITE_DONE)
+      return absl::OkStatus();
+    else
+      status = StoreError(rc, writer_, path_, "committing");
   }
   if (sqlite3_get_autocommit(writer_) == 0) {
     Bound b(rollback_);
@@ -294,10 +300,11 @@ absl::Status SqliteSessionStore::Commit(absl::Span<const StoreWrite> writes) {
 }
 
 absl::StatusOr<std::vector<StoredSession>> SqliteSessionStore::LoadSessions() {
-  ASSIGN_OR_RETURN(sqlite3* reader, OpenConnection(path_, SQLITE_OPEN_READONLY));
+  ASSIGN_OR_RETURN(sqlite3 * reader, OpenConnection(path_, SQLITE_OPEN_READONLY));
   const std::unique_ptr<sqlite3, int (*)(sqlite3*)> closer(reader, sqlite3_close);
   sqlite3_stmt* s = nullptr;
-  int rc = sqlite3_prepare_v2(reader, "SELECT id, config, snapshot, summary FROM sessions ORDER BY id", -1, &s, nullptr);
+  int rc =
+      sqlite3_prepare_v2(reader, "SELECT id, config, snapshot, summary FROM sessions ORDER BY id", -1, &s, nullptr);
   if (rc != SQLITE_OK) return StoreError(rc, reader, path_, "reading sessions");
   std::vector<StoredSession> out;
   while ((rc = sqlite3_step(s)) == SQLITE_ROW) {
@@ -316,7 +323,7 @@ absl::StatusOr<std::vector<StoredSession>> SqliteSessionStore::LoadSessions() {
 absl::Status SqliteSessionStore::ReadBatches(const std::string& session_id,
                                              const std::function<absl::Status(const StoredBatch&)>& visit) {
   // A connection of its own: readers (recovery runs several) do not wait for one another.
-  ASSIGN_OR_RETURN(sqlite3* reader, OpenConnection(path_, SQLITE_OPEN_READONLY));
+  ASSIGN_OR_RETURN(sqlite3 * reader, OpenConnection(path_, SQLITE_OPEN_READONLY));
   const std::unique_ptr<sqlite3, int (*)(sqlite3*)> closer(reader, sqlite3_close);
   sqlite3_stmt* s = nullptr;
   int rc = sqlite3_prepare_v2(
@@ -334,7 +341,8 @@ absl::Status SqliteSessionStore::ReadBatches(const std::string& session_id,
   }
   sqlite3_finalize(s);
   if (!status.ok()) return status;
-  if (rc != SQLITE_DONE) return StoreError(rc, reader, path_, absl::StrFormat("reading batches of session %s", session_id));
+  if (rc != SQLITE_DONE)
+    return StoreError(rc, reader, path_, absl::StrFormat("reading batches of session %s", session_id));
   return absl::OkStatus();
 }
 

@@ -126,7 +126,8 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     if (request.has_open()) {
       if (session_) return absl::FailedPreconditionError("StreamOpen sent twice on one stream");
       RETURN_IF_ERROR(CheckBounds(request.open()));
-      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, service_->Visible(*caller_, request.open().session_id()));
+      ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session,
+                       service_->Visible(*caller_, request.open().session_id()));
       RETURN_IF_ERROR(CheckCanWrite(*caller_, session->config()));
       ASSIGN_OR_RETURN(session_, service_->registry()->Lease(session->id()));
       session_->StreamOpened();
@@ -145,18 +146,18 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     const v1::SampleBatch& batch = request.batch();
     const size_t n = std::max(batch.ihdst().time_ns_size(), batch.ins().time_ns_size());
     if (n > service_->limits().max_batch_samples) {
-      return absl::ResourceExhaustedError(absl::StrFormat(
-          "batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)", batch.sequence(), n,
-          service_->limits().max_batch_samples));
+      return absl::ResourceExhaustedError(
+          absl::StrFormat("batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)",
+                          batch.sequence(), n, service_->limits().max_batch_samples));
     }
     RETURN_IF_ERROR(service_->TakeSamples(caller_->name, batch.ihdst().time_ns_size() + batch.ins().time_ns_size()));
     {
       std::lock_guard<std::mutex> lock(mu_);
       ++in_flight_;
     }
-    const absl::Status submitted = session_->Submit(
-        stream_id_, generation_, batch, send_references_,
-        [this](absl::StatusOr<BatchOutcome> outcome) { OnBatchDone(std::move(outcome)); });
+    const absl::Status submitted =
+        session_->Submit(stream_id_, generation_, batch, send_references_,
+                         [this](absl::StatusOr<BatchOutcome> outcome) { OnBatchDone(std::move(outcome)); });
     if (!submitted.ok()) {
       std::lock_guard<std::mutex> lock(mu_);
       --in_flight_;

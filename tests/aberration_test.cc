@@ -69,8 +69,7 @@ TEST(CorrectStellarAberration, IsTheIdentityWithNoVelocityAndIgnoresTheSignOfQ) 
   EXPECT_THAT(CorrectStellarAberration(q_is, ObserverMotion{}), RotationNear(q_is, 0.0));
   const ObserverMotion motion = EarthMotion(kFlightTime, true, nullptr);
   const Eigen::Quaterniond flipped(-q_is.w(), -q_is.x(), -q_is.y(), -q_is.z());
-  EXPECT_THAT(CorrectStellarAberration(flipped, motion),
-              RotationNear(CorrectStellarAberration(q_is, motion), 1e-15));
+  EXPECT_THAT(CorrectStellarAberration(flipped, motion), RotationNear(CorrectStellarAberration(q_is, motion), 1e-15));
 }
 
 TEST(ReferenceConverter, AppliesOnlyTheSelectedAberrationTerms) {

@@ -144,7 +144,9 @@ TEST(EpochAligner, SamplesInBatchesPairAsOneAtATime) {
     }
   }
   for (size_t b = 0; b < 10; ++b) {
-    ASSERT_THAT(batched.AddIns(std::span(ins).subspan(b * ins.size() / 10, (b + 1) * ins.size() / 10 - b * ins.size() / 10)), IsOk());
+    ASSERT_THAT(
+        batched.AddIns(std::span(ins).subspan(b * ins.size() / 10, (b + 1) * ins.size() / 10 - b * ins.size() / 10)),
+        IsOk());
     ASSERT_THAT(batched.AddIhdst(std::span(ihdst).subspan(b * 10, 10)), IsOk());
   }
   one.Finish();

@@ -58,8 +58,8 @@ TEST(ComputeEpochError, IsZeroAfterCompensationForExactDataAndTheErrorsBefore) {
   EXPECT_NEAR(e.after.yaw, m.yaw - r.yaw, 1e-13);
   // Before compensation: the rotation Aᵀ B = X Tᵀ Yᵀ T E, here with rotation matrices.
   const Eigen::Matrix3d chain = q_x.toRotationMatrix() * truth.toRotationMatrix().transpose() *
-                            q_y.toRotationMatrix().transpose() * truth.toRotationMatrix() *
-                            ExpSo3({0.01 * kDegToRad, 0, 0}).toRotationMatrix();
+                                q_y.toRotationMatrix().transpose() * truth.toRotationMatrix() *
+                                ExpSo3({0.01 * kDegToRad, 0, 0}).toRotationMatrix();
   const Eigen::AngleAxisd aa(chain);
   EXPECT_NEAR((e.rotation_before - aa.angle() * aa.axis()).norm(), 0, 1e-13);
   EXPECT_EQ(e.t_ns, 7);
@@ -81,7 +81,9 @@ TEST(NoiseModel, EulerRateMatrixMatchesNumericalDifferentiation) {
   }
   // At zero attitude the INS covariance is diag(σ²).
   const NoiseModel n = NoiseModel::Default();
-  EXPECT_NEAR((n.InsCovariance(0, 0) - Eigen::Vector3d(n.ins_euler_rad.cwiseAbs2()).asDiagonal().toDenseMatrix()).norm(), 0, 1e-20);
+  EXPECT_NEAR(
+      (n.InsCovariance(0, 0) - Eigen::Vector3d(n.ins_euler_rad.cwiseAbs2()).asDiagonal().toDenseMatrix()).norm(), 0,
+      1e-20);
   EXPECT_TRUE(n.Validate().ok());
   NoiseModel bad = n;
   bad.ihdst_about_rad = 0;

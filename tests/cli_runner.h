@@ -20,9 +20,7 @@ struct CliResult {
   int exit_code = -1;
   std::string out;
   std::string err;
-  std::vector<std::string> ErrLines() const {
-    return absl::StrSplit(err, '\n', absl::SkipEmpty());
-  }
+  std::vector<std::string> ErrLines() const { return absl::StrSplit(err, '\n', absl::SkipEmpty()); }
 };
 
 inline std::string ReadWholeFile(const std::string& path) {
@@ -32,9 +30,7 @@ inline std::string ReadWholeFile(const std::string& path) {
   return s.str();
 }
 
-inline void WriteWholeFile(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-}
+inline void WriteWholeFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 // A scratch directory under the build tree, fresh for each test.
 inline std::string ScratchDir(const std::string& name) {
@@ -45,8 +41,7 @@ inline std::string ScratchDir(const std::string& name) {
 }
 
 // Runs `binary args...` (arguments are single-quoted for the shell; none may contain a quote).
-inline CliResult RunCli(const std::string& scratch, const std::string& binary,
-                        const std::vector<std::string>& args) {
+inline CliResult RunCli(const std::string& scratch, const std::string& binary, const std::vector<std::string>& args) {
   std::string command = "'" + binary + "'";
   for (const std::string& a : args) command += " '" + a + "'";
   const std::string out = scratch + "/stdout.txt", err = scratch + "/stderr.txt";

@@ -25,7 +25,8 @@ class BlockingStore final : public SessionStore {
  public:
   absl::Status Commit(absl::Span<const StoreWrite> writes) override { return inner_.Commit(writes); }
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override { return inner_.LoadSessions(); }
-  absl::Status ReadBatches(const std::string& id, const std::function<absl::Status(const StoredBatch&)>& visit) override {
+  absl::Status ReadBatches(const std::string& id,
+                           const std::function<absl::Status(const StoredBatch&)>& visit) override {
     return inner_.ReadBatches(id, visit);
   }
   std::string Describe() const override { return "blocking"; }
@@ -40,10 +41,13 @@ StoreWrite Append(const std::string& id, uint64_t seq) {
 
 size_t StoredBatches(SessionStore& store, const std::string& id) {
   size_t n = 0;
-  EXPECT_TRUE(store.ReadBatches(id, [&](const StoredBatch&) {
-                     ++n;
-                     return absl::OkStatus();
-                   }).ok());
+  EXPECT_TRUE(store
+                  .ReadBatches(id,
+                               [&](const StoredBatch&) {
+                                 ++n;
+                                 return absl::OkStatus();
+                               })
+                  .ok());
   return n;
 }
 
@@ -55,15 +59,17 @@ TEST(CommitQueue, ANonBlockingStoreIsCommittedAndCompletedOnTheSubmittingThread)
   std::thread::id committed_on, done_on;
   bool done = false;
   queue.SubmitDeferred({.write = Append("s", 1),
-                        .committed = [&](const absl::Status& s) {
-                          EXPECT_TRUE(s.ok()) << s;
-                          committed_on = std::this_thread::get_id();
-                        },
-                        .done = [&](const absl::Status& s) {
-                          EXPECT_TRUE(s.ok()) << s;
-                          done_on = std::this_thread::get_id();
-                          done = true;
-                        }});
+                        .committed =
+                            [&](const absl::Status& s) {
+                              EXPECT_TRUE(s.ok()) << s;
+                              committed_on = std::this_thread::get_id();
+                            },
+                        .done =
+                            [&](const absl::Status& s) {
+                              EXPECT_TRUE(s.ok()) << s;
+                              done_on = std::this_thread::get_id();
+                              done = true;
+                            }});
   queue.RunPending();
   EXPECT_TRUE(done) << "RunPending returned before the write was completed";
   EXPECT_EQ(committed_on, std::this_thread::get_id());
@@ -116,20 +122,21 @@ void SubmittersKeepTheirOrder(SessionStore& store) {
   for (int t = 0; t < kThreads; ++t) {
     threads.emplace_back([&, t] {
       for (uint64_t seq = 1; seq <= kWrites; ++seq) {
-        queue.SubmitDeferred(
-            {.write = Append(absl::StrCat("s", t), seq),
-             .committed = [&, t, seq](const absl::Status& s) {
-               if (!s.ok()) ++failures;
-               std::lock_guard<std::mutex> lock(mu);
-               if (last_committed[t] + 1 != seq) ++out_of_order_commits;
-               last_committed[t] = seq;
-             },
-             .done = [&, t, seq](const absl::Status& s) {
-               if (!s.ok()) ++failures;
-               std::lock_guard<std::mutex> lock(mu);
-               if (last_committed[t] < seq) ++done_before_commit;
-               completed[t].push_back(seq);
-             }});
+        queue.SubmitDeferred({.write = Append(absl::StrCat("s", t), seq),
+                              .committed =
+                                  [&, t, seq](const absl::Status& s) {
+                                    if (!s.ok()) ++failures;
+                                    std::lock_guard<std::mutex> lock(mu);
+                                    if (last_committed[t] + 1 != seq) ++out_of_order_commits;
+                                    last_committed[t] = seq;
+                                  },
+                              .done =
+                                  [&, t, seq](const absl::Status& s) {
+                                    if (!s.ok()) ++failures;
+                                    std::lock_guard<std::mutex> lock(mu);
+                                    if (last_committed[t] < seq) ++done_before_commit;
+                                    completed[t].push_back(seq);
+                                  }});
         queue.RunPending();
       }
     });

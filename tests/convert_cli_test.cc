@@ -2,9 +2,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "formats/csv_reader.h"
 #include "core/rotation.h"
 #include "core/units.h"
+#include "formats/csv_reader.h"
 #include "gtest/gtest.h"
 #include "tests/cli_runner.h"
 #include "tests/matchers.h"
@@ -59,15 +59,15 @@ std::string VectorsAsConvertInput(Table* reference) {
   std::stringstream s;
   s << in.rdbuf();
   *reference = ParseCsv(s.str());
-  std::string out = "# from tests/data/frames/vectors.csv\ntime,lat_deg,lon_deg,alt_m,dut1_s,xp_arcsec,yp_arcsec,qw,qx,qy,qz\n";
+  std::string out =
+      "# from tests/data/frames/vectors.csv\ntime,lat_deg,lon_deg,alt_m,dut1_s,xp_arcsec,yp_arcsec,qw,qx,qy,qz\n";
   const Eigen::Quaterniond q_is = Eigen::Quaterniond(0.3, -0.5, 0.7, 0.4).normalized();
   for (size_t i = 0; i < reference->rows.size(); ++i) {
     const double sign = i % 2 ? -1 : 1;
     const auto& r = reference->rows[i];
     out += absl::StrFormat("%s,%s,%s,%s,%s,%s,%s,%.17g,%.17g,%.17g,%.17g\n", r[reference->Col("utc_iso")],
-                           r[reference->Col("lat_deg")], r[reference->Col("lon_deg")],
-                           r[reference->Col("alt_m")], r[reference->Col("dut1_s")],
-                           r[reference->Col("xp_arcsec")], r[reference->Col("yp_arcsec")],
+                           r[reference->Col("lat_deg")], r[reference->Col("lon_deg")], r[reference->Col("alt_m")],
+                           r[reference->Col("dut1_s")], r[reference->Col("xp_arcsec")], r[reference->Col("yp_arcsec")],
                            sign * q_is.w(), sign * q_is.x(), sign * q_is.y(), sign * q_is.z());
   }
   return out;
@@ -80,19 +80,18 @@ TEST(ConvertCli, ReproducesTheReferenceVectorsThroughFiles) {
   const Eigen::Quaterniond q_is = Eigen::Quaterniond(0.3, -0.5, 0.7, 0.4).normalized();
   for (const auto& [model, column] : {std::pair{"iau2006", "qb_"}, {"paper", "qa_"}}) {
     SCOPED_TRACE(model);
-    const CliResult r = RunCli(dir, StarrefBinary(),
-                               {"convert", "--in", dir + "/in.csv", "--out", dir + "/out.csv",
-                                "--time-scale", "utc", "--frame-model", model});
+    const CliResult r = RunCli(
+        dir, StarrefBinary(),
+        {"convert", "--in", dir + "/in.csv", "--out", dir + "/out.csv", "--time-scale", "utc", "--frame-model", model});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     // Per-row EOP everywhere; the only warning is ERFA's for the rows from 2027 to 2030.
     ASSERT_EQ(r.ErrLines().size(), 1u) << r.err;
     EXPECT_THAT(r.ErrLines()[0], HasSubstr("warning: ERFA's leap-second table is not known to be valid"));
     const Table out = ParseCsv(testing::ReadWholeFile(dir + "/out.csv"));
     ASSERT_EQ(out.rows.size(), reference.rows.size());
-    EXPECT_THAT(out.header, ElementsAre("time", "lat_deg", "lon_deg", "alt_m", "dut1_s", "xp_arcsec",
-                                        "yp_arcsec", "qw", "qx", "qy", "qz", "ni_qw", "ni_qx", "ni_qy",
-                                        "ni_qz", "ns_qw", "ns_qx", "ns_qy", "ns_qz", "roll_deg",
-                                        "pitch_deg", "yaw_deg"));
+    EXPECT_THAT(out.header, ElementsAre("time", "lat_deg", "lon_deg", "alt_m", "dut1_s", "xp_arcsec", "yp_arcsec", "qw",
+                                        "qx", "qy", "qz", "ni_qw", "ni_qx", "ni_qy", "ni_qz", "ns_qw", "ns_qx", "ns_qy",
+                                        "ns_qz", "roll_deg", "pitch_deg", "yaw_deg"));
     for (size_t i = 0; i < out.rows.size(); ++i) {
       const Eigen::Quaterniond q_ni = out.Quat(i, "ni_q");
       const Eigen::Quaterniond q_ns = out.Quat(i, "ns_q");
@@ -113,9 +112,8 @@ TEST(ConvertCli, UsesTheEopTableAndWarnsWithoutOne) {
   const std::string dir = ScratchDir("convert_eop");
   // GPS 1250366418.5 s = 2019-08-20T20:00:00.5 UTC, inside the shipped C04 excerpt.
   WriteWholeFile(dir + "/in.csv", "time,lat_deg,lon_deg,alt_m\n1250366418.5,34.2,108.9,4000\n");
-  const CliResult with_table =
-      RunCli(dir, StarrefBinary(),
-             {"convert", "--in", dir + "/in.csv", "--eop", kDataDir + "/eop/eopc04_IAU2000.2015-2022"});
+  const CliResult with_table = RunCli(
+      dir, StarrefBinary(), {"convert", "--in", dir + "/in.csv", "--eop", kDataDir + "/eop/eopc04_IAU2000.2015-2022"});
   ASSERT_EQ(with_table.exit_code, 0) << with_table.err;
   EXPECT_EQ(with_table.err, "");
   const CliResult without = RunCli(dir, StarrefBinary(), {"convert", "--in", dir + "/in.csv"});
@@ -129,16 +127,15 @@ TEST(ConvertCli, UsesTheEopTableAndWarnsWithoutOne) {
   // Constants override the table: --dut1 0 --xp 0 --yp 0 gives the same as no table at all.
   const CliResult constants =
       RunCli(dir, StarrefBinary(),
-             {"convert", "--in", dir + "/in.csv", "--eop", kDataDir + "/eop/eopc04_IAU2000.2015-2022",
-              "--dut1", "0", "--xp", "0", "--yp", "0"});
+             {"convert", "--in", dir + "/in.csv", "--eop", kDataDir + "/eop/eopc04_IAU2000.2015-2022", "--dut1", "0",
+              "--xp", "0", "--yp", "0"});
   ASSERT_EQ(constants.exit_code, 0) << constants.err;
   EXPECT_THAT(ParseCsv(constants.out).Quat(0, "ni_q"), RotationNear(b.Quat(0, "ni_q"), 1e-15));
   // Outside the table with --eop-outside error: refused, naming the time.
   WriteWholeFile(dir + "/late.csv", "time,lat_deg,lon_deg,alt_m\n1420000000,34.2,108.9,4000\n");
-  const CliResult late =
-      RunCli(dir, StarrefBinary(),
-             {"convert", "--in", dir + "/late.csv", "--eop", kDataDir + "/eop/eopc04_IAU2000.2015-2022",
-              "--eop-outside", "error"});
+  const CliResult late = RunCli(dir, StarrefBinary(),
+                                {"convert", "--in", dir + "/late.csv", "--eop",
+                                 kDataDir + "/eop/eopc04_IAU2000.2015-2022", "--eop-outside", "error"});
   EXPECT_EQ(late.exit_code, 1);
   EXPECT_THAT(late.err, HasSubstr("late.csv:2:1 (time): 2025-01-04T04:26:22"));
 }
@@ -155,9 +152,9 @@ TEST_P(ConvertCliBadInput, FailsWithOneLineNamingFileLineAndColumn) {
   const BadInput& c = GetParam();
   const std::string dir = ScratchDir(std::string("convert_bad_") + c.name);
   WriteWholeFile(dir + "/in.csv", c.text);
-  const CliResult r = RunCli(dir, StarrefBinary(),
-                             {"convert", "--in", dir + "/in.csv", "--out", dir + "/out.csv",
-                              "--dut1", "0", "--xp", "0", "--yp", "0"});
+  const CliResult r =
+      RunCli(dir, StarrefBinary(),
+             {"convert", "--in", dir + "/in.csv", "--out", dir + "/out.csv", "--dut1", "0", "--xp", "0", "--yp", "0"});
   EXPECT_NE(r.exit_code, 0);
   ASSERT_EQ(r.ErrLines().size(), 1u) << r.err;
   EXPECT_THAT(r.ErrLines()[0], MatchesRegex(std::string(".*") + c.message + ".*"));
@@ -167,42 +164,41 @@ void PrintTo(const BadInput& b, std::ostream* os) { *os << b.name; }
 
 INSTANTIATE_TEST_SUITE_P(
     Cases, ConvertCliBadInput,
-    ::testing::Values(
-        BadInput{"latitude", "time,lat_deg,lon_deg,alt_m\n1250366418,91,0,0\n",
-                 "in.csv:2:2 \\(lat_deg\\): lat_deg = 91; must be within \\[-90, 90\\]"},
-        BadInput{"nan", "time,lat_deg,lon_deg,alt_m\n1250366418,10,nan,0\n",
-                 "in.csv:2:3 \\(lon_deg\\): \"nan\" is not a finite number"},
-        BadInput{"infinite", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0,inf\n",
-                 "in.csv:2:4 \\(alt_m\\): \"inf\" is not a finite number"},
-        BadInput{"norm", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418,10,0,0,0.9,0,0,0\n",
-                 "in.csv:2:5 \\(qw\\): q_is norm = 0.9; must be within 1e-06 of 1"},
-        BadInput{"time", "time,lat_deg,lon_deg,alt_m\nnoon,10,0,0\n",
-                 "in.csv:2:1 \\(time\\): time = \"noon\"; not a plain decimal number"},
-        BadInput{"missing_column", "time,lat_deg,alt_m\n1250366418,10,0\n",
-                 "in.csv:1: missing column \"lon_deg\""},
-        BadInput{"missing_quaternion_part", "time,lat_deg,lon_deg,alt_m,qw,qx,qy\n1,1,1,1,1,0,0\n",
-                 "missing column \"qz\""},
-        BadInput{"empty", "", "in.csv: the file is empty"},
-        BadInput{"short_row", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0\n",
-                 "in.csv:2:3 \\(lon_deg\\): the row has 3 fields; the header has 4"},
-        BadInput{"bad_iso_in_gps", "time,lat_deg,lon_deg,alt_m\n2019-08-20T20:00:00,10,0,0\n",
-                 "ISO 8601 strings are UTC"}),
+    ::testing::Values(BadInput{"latitude", "time,lat_deg,lon_deg,alt_m\n1250366418,91,0,0\n",
+                               "in.csv:2:2 \\(lat_deg\\): lat_deg = 91; must be within \\[-90, 90\\]"},
+                      BadInput{"nan", "time,lat_deg,lon_deg,alt_m\n1250366418,10,nan,0\n",
+                               "in.csv:2:3 \\(lon_deg\\): \"nan\" is not a finite number"},
+                      BadInput{"infinite", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0,inf\n",
+                               "in.csv:2:4 \\(alt_m\\): \"inf\" is not a finite number"},
+                      BadInput{"norm", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418,10,0,0,0.9,0,0,0\n",
+                               "in.csv:2:5 \\(qw\\): q_is norm = 0.9; must be within 1e-06 of 1"},
+                      BadInput{"time", "time,lat_deg,lon_deg,alt_m\nnoon,10,0,0\n",
+                               "in.csv:2:1 \\(time\\): time = \"noon\"; not a plain decimal number"},
+                      BadInput{"missing_column", "time,lat_deg,alt_m\n1250366418,10,0\n",
+                               "in.csv:1: missing column \"lon_deg\""},
+                      BadInput{"missing_quaternion_part", "time,lat_deg,lon_deg,alt_m,qw,qx,qy\n1,1,1,1,1,0,0\n",
+                               "missing column \"qz\""},
+                      BadInput{"empty", "", "in.csv: the file is empty"},
+                      BadInput{"short_row", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0\n",
+                               "in.csv:2:3 \\(lon_deg\\): the row has 3 fields; the header has 4"},
+                      BadInput{"bad_iso_in_gps", "time,lat_deg,lon_deg,alt_m\n2019-08-20T20:00:00,10,0,0\n",
+                               "ISO 8601 strings are UTC"}),
     [](const ::testing::TestParamInfo<BadInput>& param_info) { return std::string(param_info.param.name); });
 
 TEST(ConvertCli, RefusesANumericUtcStreamAcrossALeapSecondButAcceptsIsoStrings) {
   const std::string dir = ScratchDir("convert_leap");
   // POSIX 1483228799 = 2016-12-31T23:59:59, 1483228801 = 2017-01-01T00:00:01.
   WriteWholeFile(dir + "/posix.csv", "time,lat_deg,lon_deg,alt_m\n1483228799,0,0,0\n1483228801,0,0,0\n");
-  const CliResult posix = RunCli(dir, StarrefBinary(),
-                                 {"convert", "--in", dir + "/posix.csv", "--time-scale", "utc", "--dut1", "0"});
+  const CliResult posix =
+      RunCli(dir, StarrefBinary(), {"convert", "--in", dir + "/posix.csv", "--time-scale", "utc", "--dut1", "0"});
   EXPECT_EQ(posix.exit_code, 1);
   EXPECT_THAT(posix.err, HasSubstr("posix.csv:3:1 (time)"));
   EXPECT_THAT(posix.err, HasSubstr("GPS or TAI"));
   WriteWholeFile(dir + "/iso.csv",
                  "time,lat_deg,lon_deg,alt_m\n2016-12-31T23:59:59Z,0,0,0\n2016-12-31T23:59:60.5Z,0,0,0\n"
                  "2017-01-01T00:00:01Z,0,0,0\n");
-  const CliResult iso = RunCli(dir, StarrefBinary(),
-                               {"convert", "--in", dir + "/iso.csv", "--time_scale", "utc", "--dut1", "0"});
+  const CliResult iso =
+      RunCli(dir, StarrefBinary(), {"convert", "--in", dir + "/iso.csv", "--time_scale", "utc", "--dut1", "0"});
   EXPECT_EQ(iso.exit_code, 0) << iso.err;
   EXPECT_EQ(ParseCsv(iso.out).rows.size(), 3u);
 }
@@ -228,8 +224,8 @@ TEST(ConvertCli, AberrationCorrectionAddsItsSizeAndNeedsVelocityForTheVehicleTer
     EXPECT_NEAR(AngleBetween(with.Quat(i, "ns_q"), without.Quat(i, "ns_q")) * kRadToArcsec, size, 1e-6);
   }
   WriteWholeFile(dir + "/novel.csv", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418.5,34.2,108.9,4000,1,0,0,0\n");
-  const CliResult missing = RunCli(dir, StarrefBinary(),
-                                   {"convert", "--in", dir + "/novel.csv", "--aberration", "vehicle", "--dut1", "0"});
+  const CliResult missing =
+      RunCli(dir, StarrefBinary(), {"convert", "--in", dir + "/novel.csv", "--aberration", "vehicle", "--dut1", "0"});
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_THAT(missing.err, HasSubstr("missing column \"vel_n_mps\" (needed by --aberration vehicle)"));
 }

@@ -45,7 +45,8 @@ TEST(CsvReader, ErrorsNameFileLineAndColumn) {
   EXPECT_THAT(csv.Number(1), StatusIs(absl::StatusCode::kInvalidArgument,
                                       HasSubstr("ins.csv:3:2 (lat_deg): \"abc\" is not a number")));
   ASSERT_TRUE(csv.Next());
-  EXPECT_THAT(csv.Number(1), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("ins.csv:4:2 (lat_deg): empty field")));
+  EXPECT_THAT(csv.Number(1),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("ins.csv:4:2 (lat_deg): empty field")));
   EXPECT_THAT(csv.RequiredColumn("alt_m"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("ins.csv:1: missing column \"alt_m\"")));
 }
@@ -55,9 +56,11 @@ TEST(CsvReader, RefusesEmptyFilesAndBadHeaders) {
   EXPECT_THAT(CsvReader::Open(&empty, "e.csv"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("e.csv: the file is empty")));
   std::istringstream twice("time,time\n");
-  EXPECT_THAT(CsvReader::Open(&twice, "t.csv"), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("appears twice")));
+  EXPECT_THAT(CsvReader::Open(&twice, "t.csv"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("appears twice")));
   std::istringstream blank("time,,qw\n");
-  EXPECT_THAT(CsvReader::Open(&blank, "b.csv"), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("empty column name")));
+  EXPECT_THAT(CsvReader::Open(&blank, "b.csv"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("empty column name")));
 }
 
 }  // namespace

@@ -4,9 +4,9 @@
 
 #include <fstream>
 
+#include "core/units.h"
 #include "formats/csv_reader.h"
 #include "formats/file_util.h"
-#include "core/units.h"
 #include "gtest/gtest.h"
 #include "tests/matchers.h"
 
@@ -102,8 +102,7 @@ TEST(EopTable, OutsideTheTableFollowsThePolicy) {
   const EopTable& t = C04();
   const TaiTime late = Iso("2024-03-01T00:00:00");
   EXPECT_THAT(t.At(late, EopOutsidePolicy::kError, nullptr),
-              StatusIs(absl::StatusCode::kOutOfRange,
-                       HasSubstr("outside the Earth orientation table")));
+              StatusIs(absl::StatusCode::kOutOfRange, HasSubstr("outside the Earth orientation table")));
   Warnings warnings;
   absl::StatusOr<EarthOrientation> eo = t.At(late, EopOutsidePolicy::kNearestWithWarning, &warnings);
   ASSERT_THAT(eo, IsOk());
@@ -124,10 +123,8 @@ TEST(EopTable, ReadsFinals2000APreferringBulletinBAndFlagsPredictions) {
     const TaiTime at = *TaiFromUtc({row.mjd, 0}, nullptr);
     // Bulletin B columns hold the C04 values; Bulletin A the C04 values + 1 mas / 0.1 ms.
     EXPECT_NEAR(Ut1MinusUtcAt(*finals, at), Ut1MinusUtcAt(C04(), at), 1e-9) << row.mjd;
-    EXPECT_NEAR(row.xp_arcsec,
-                C04().At(at, EopOutsidePolicy::kError, nullptr)->xp_rad * kRadToArcsec, 1e-9);
-    EXPECT_NEAR(row.yp_arcsec,
-                C04().At(at, EopOutsidePolicy::kError, nullptr)->yp_rad * kRadToArcsec, 1e-9);
+    EXPECT_NEAR(row.xp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->xp_rad * kRadToArcsec, 1e-9);
+    EXPECT_NEAR(row.yp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->yp_rad * kRadToArcsec, 1e-9);
   }
   EXPECT_FALSE(finals->rows().front().predicted);
   EXPECT_TRUE(finals->rows().back().predicted);
@@ -138,8 +135,7 @@ TEST(EopTable, ReadsFinals2000APreferringBulletinBAndFlagsPredictions) {
 }
 
 TEST(EopTable, RefusesMalformedFilesNamingTheLine) {
-  EXPECT_THAT(EopTable::Parse("", "empty.txt"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("empty.txt")));
+  EXPECT_THAT(EopTable::Parse("", "empty.txt"), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("empty.txt")));
   EXPECT_THAT(EopTable::ParseC04("C04\n2016   1   1  57388   0.1 0.2 abc\n", "bad.c04"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("bad.c04:2:")));
   EXPECT_THAT(EopTable::ParseC04("C04\n2016   1   2  57388   0.1 0.2 0.3\n", "bad.c04"),

@@ -56,8 +56,8 @@ TEST(DecouplingEstimator, RecoversXAndYExactlyFromNoiseFreeDataWhateverTheSigns)
     c.duration_s = 120;
     const double big = trial < 4 ? kPi : (trial < 8 ? kPi / 2 : 0.02);
     Eigen::Vector3d x = RandomEuler(rng, big), y = RandomEuler(rng, 0.05);
-    if (trial == 0) x = {kPi, 0, 0};            // exactly 180° about x
-    if (trial == 1) x = {0, 0, kPi};            // exactly 180° about the boresight
+    if (trial == 0) x = {kPi, 0, 0};  // exactly 180° about x
+    if (trial == 1) x = {0, 0, kPi};  // exactly 180° about the boresight
     c.installation = {x[0], x[1], x[2]};
     c.misalignment = {y[0], y[1], y[2]};
     const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
@@ -218,8 +218,8 @@ TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
       }
       const Estimate running = *estimator.RunningEstimate();
       const Eigen::MatrixXd p = information.inverse();
-      worst_arcsec = std::max({worst_arcsec, AngleBetween(running.q_x, x) * kRadToArcsec,
-                               AngleBetween(running.q_y, y) * kRadToArcsec});
+      worst_arcsec = std::max(
+          {worst_arcsec, AngleBetween(running.q_x, x) * kRadToArcsec, AngleBetween(running.q_y, y) * kRadToArcsec});
       for (int i = 0; i < 3; ++i) {
         const double full_sigma = std::sqrt(p(i, i)), kept_sigma = std::sqrt(running.covariance(i, i));
         worst_sigma_ratio = std::max(worst_sigma_ratio, std::abs(kept_sigma / full_sigma - 1));
@@ -295,9 +295,8 @@ MonteCarloResult MonteCarlo(SimulationConfig c, EstimationMethod method, int tri
   }
   r.rms = r.rms.cwiseSqrt();
   for (int i = 0; i < 6; ++i) {
-    std::printf("  angle %d: RMS %.4f\"  CRLB %.4f\"  ratio %.3f  reported sigma %.4f\"\n", i,
-                r.rms[i] * kRadToArcsec, r.crlb[i] * kRadToArcsec, r.rms[i] / r.crlb[i],
-                r.mean_sigma[i] * kRadToArcsec);
+    std::printf("  angle %d: RMS %.4f\"  CRLB %.4f\"  ratio %.3f  reported sigma %.4f\"\n", i, r.rms[i] * kRadToArcsec,
+                r.crlb[i] * kRadToArcsec, r.rms[i] / r.crlb[i], r.mean_sigma[i] * kRadToArcsec);
   }
   return r;
 }

@@ -7,9 +7,9 @@
 #include <random>
 #include <vector>
 
-#include "formats/csv_reader.h"
 #include "core/rotation.h"
 #include "core/units.h"
+#include "formats/csv_reader.h"
 #include "gtest/gtest.h"
 #include "tests/matchers.h"
 
@@ -67,8 +67,7 @@ TEST(ReferenceVectors, BothModelsReproduceTheirColumnInEveryRow) {
   double worst_a_mas = 0, worst_b_mas = 0;
   int leap_second_rows = 0;
   for (const VectorRow& r : rows) {
-    SCOPED_TRACE(absl::StrFormat("case %d, %s, lat %g lon %g", r.case_id, r.utc_iso, r.lat_deg,
-                                 r.lon_deg));
+    SCOPED_TRACE(absl::StrFormat("case %d, %s, lat %g lon %g", r.case_id, r.utc_iso, r.lat_deg, r.lon_deg));
     absl::StatusOr<TaiTime> t = ParseIsoUtc(r.utc_iso, nullptr);
     ASSERT_THAT(t, IsOk());
     if (r.utc_iso.find(":60") != std::string::npos) ++leap_second_rows;
@@ -78,8 +77,7 @@ TEST(ReferenceVectors, BothModelsReproduceTheirColumnInEveryRow) {
 
     absl::StatusOr<double> ut1_minus_tai = Ut1MinusTai(*t, r.dut1_s, nullptr);
     ASSERT_THAT(ut1_minus_tai, IsOk());
-    const EarthOrientation eo{*ut1_minus_tai, r.xp_arcsec * kArcsecToRad,
-                              r.yp_arcsec * kArcsecToRad};
+    const EarthOrientation eo{*ut1_minus_tai, r.xp_arcsec * kArcsecToRad, r.yp_arcsec * kArcsecToRad};
     absl::StatusOr<GeodeticPosition> p = GeodeticFromDegrees(r.lat_deg, r.lon_deg, r.alt_m, "row");
     ASSERT_THAT(p, IsOk());
     const Eigen::Quaterniond qa = paper.Qni(*t, *p, eo);
@@ -90,8 +88,7 @@ TEST(ReferenceVectors, BothModelsReproduceTheirColumnInEveryRow) {
     worst_b_mas = std::max(worst_b_mas, AngleBetween(qb, r.qb) * kRadToMas);
   }
   EXPECT_GE(leap_second_rows, 1);
-  std::printf("worst over %zu rows: paper %.6f mas, iau2006 %.6f mas\n", rows.size(), worst_a_mas,
-              worst_b_mas);
+  std::printf("worst over %zu rows: paper %.6f mas, iau2006 %.6f mas\n", rows.size(), worst_a_mas, worst_b_mas);
 }
 
 TEST(ReferenceConverter, InterpolatedChainMatchesErfaDirectWithinOneMicroarcsecond) {
@@ -167,9 +164,7 @@ TEST(Qne, MatchesTheClosedFormAtTheEquatorPolesAndAntimeridian) {
   }
   // At the north pole, down is −z_e whatever the longitude; at the equator on the prime meridian
   // north is +z_e, east +y_e, down −x_e.
-  const auto c = [](double lat, double lon) {
-    return Qne(*GeodeticFromDegrees(lat, lon, 0, "p")).toRotationMatrix();
-  };
+  const auto c = [](double lat, double lon) { return Qne(*GeodeticFromDegrees(lat, lon, 0, "p")).toRotationMatrix(); };
   EXPECT_NEAR((c(90, 37).row(2) - Eigen::RowVector3d(0, 0, -1)).norm(), 0, 1e-15);
   EXPECT_NEAR((c(0, 0) - (Eigen::Matrix3d() << 0, 0, 1, 0, 1, 0, -1, 0, 0).finished()).norm(), 0, 1e-15);
   // Longitude ±180° is one meridian.
@@ -200,9 +195,9 @@ TEST(ReferenceConverter, QnsComposesAndIgnoresTheSignOfQis) {
 }
 
 TEST(GeodeticFromDegrees, RefusesImpossiblePositionsNamingTheField) {
-  EXPECT_THAT(GeodeticFromDegrees(91, 0, 0, "InsSample[3]"),
-              StatusIs(absl::StatusCode::kInvalidArgument,
-                       HasSubstr("InsSample[3].lat_deg = 91; must be within [-90, 90]")));
+  EXPECT_THAT(
+      GeodeticFromDegrees(91, 0, 0, "InsSample[3]"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("InsSample[3].lat_deg = 91; must be within [-90, 90]")));
   EXPECT_THAT(GeodeticFromDegrees(0, NAN, 0, "p"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("p.lon_deg = nan")));
   EXPECT_THAT(GeodeticFromDegrees(0, 0, INFINITY, "p"),
@@ -213,8 +208,7 @@ TEST(GeodeticFromDegrees, RefusesImpossiblePositionsNamingTheField) {
 TEST(ParseFrameModel, KnowsBothModels) {
   EXPECT_EQ(*ParseFrameModel("paper"), FrameModel::kPaper);
   EXPECT_EQ(*ParseFrameModel("IAU2006"), FrameModel::kIau2006);
-  EXPECT_THAT(ParseFrameModel("iau1980"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("\"iau1980\"")));
+  EXPECT_THAT(ParseFrameModel("iau1980"), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("\"iau1980\"")));
 }
 
 }  // namespace

@@ -36,25 +36,20 @@ MATCHER(IsOk, "is OK") {
 }
 
 // StatusIs(code, message_matcher): the code and a matcher on the message.
-MATCHER_P2(StatusIs, code, message_matcher,
-           absl::StrFormat("has code %s", absl::StatusCodeToString(code))) {
+MATCHER_P2(StatusIs, code, message_matcher, absl::StrFormat("has code %s", absl::StatusCodeToString(code))) {
   const absl::Status& s = GetStatus(arg);
   *result_listener << "status is " << s;
-  return s.code() == code &&
-         ::testing::ExplainMatchResult(message_matcher, std::string(s.message()),
-                                       result_listener);
+  return s.code() == code && ::testing::ExplainMatchResult(message_matcher, std::string(s.message()), result_listener);
 }
 
 // The rotation of `arg` (a quaternion) is within `tol_rad` (geodesic angle) of `expected`,
 // whatever the signs of the two.
 MATCHER_P2(RotationNear, expected, tol_rad,
-           absl::StrFormat("is within %.3g arcsec of the expected rotation",
-                           tol_rad * kRadToArcsec)) {
+           absl::StrFormat("is within %.3g arcsec of the expected rotation", tol_rad* kRadToArcsec)) {
   const double angle = AngleBetween(arg, expected);
   *result_listener << absl::StrFormat(
-      "angle = %.6g arcsec; got [%.17g, %.17g, %.17g, %.17g] want [%.17g, %.17g, %.17g, %.17g]",
-      angle * kRadToArcsec, arg.w(), arg.x(), arg.y(), arg.z(), expected.w(), expected.x(),
-      expected.y(), expected.z());
+      "angle = %.6g arcsec; got [%.17g, %.17g, %.17g, %.17g] want [%.17g, %.17g, %.17g, %.17g]", angle * kRadToArcsec,
+      arg.w(), arg.x(), arg.y(), arg.z(), expected.w(), expected.x(), expected.y(), expected.z());
   return angle <= tol_rad;
 }
 

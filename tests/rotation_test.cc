@@ -24,8 +24,8 @@ Eigen::Quaterniond Flip(const Eigen::Quaterniond& q) { return {-q.w(), -q.x(), -
 
 // Rz(ψ)·Ry(θ)·Rx(φ) written out element by element (independent of Eigen's AngleAxis).
 Eigen::Matrix3d ZyxClosedForm(double roll, double pitch, double yaw) {
-  const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch),
-               sp = std::sin(pitch), cy = std::cos(yaw), sy = std::sin(yaw);
+  const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch), sp = std::sin(pitch), cy = std::cos(yaw),
+               sy = std::sin(yaw);
   Eigen::Matrix3d m;
   m << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,  //
       sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,   //
@@ -130,8 +130,7 @@ TEST(Euler, RoundTripsAwayFromGimbalLockReturnTheSameAngles) {
   std::uniform_real_distribution<double> pitch(-kPi / 2 + 1e-3, kPi / 2 - 1e-3);
   for (int i = 0; i < 2000; ++i) {
     const EulerZyx e{any(rng), pitch(rng), any(rng)};
-    for (const Eigen::Quaterniond& q :
-         {QuaternionFromEuler(e), Flip(QuaternionFromEuler(e))}) {
+    for (const Eigen::Quaterniond& q : {QuaternionFromEuler(e), Flip(QuaternionFromEuler(e))}) {
       const EulerZyx back = EulerFromQuaternion(q);
       EXPECT_NEAR(WrapPi(back.roll - e.roll), 0, 1e-12);
       EXPECT_NEAR(back.pitch - e.pitch, 0, 1e-12);
@@ -199,8 +198,7 @@ TEST(So3, LogOfRandomRotationsRoundTrips) {
   std::mt19937_64 rng(11);
   std::normal_distribution<double> n(0, 1);
   for (int i = 0; i < 1000; ++i) {
-    const Eigen::Quaterniond q =
-        Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized();
+    const Eigen::Quaterniond q = Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized();
     EXPECT_THAT(ExpSo3(LogSo3(q)), RotationNear(q, kAlgebraToleranceRad));
     EXPECT_LE(LogSo3(q).norm(), kPi + 1e-15);
   }

@@ -127,7 +127,7 @@ TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
   options.estimate_time_offset = true;
   const EarthOrientationProvider eop(nullptr, {.dut1_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
   const AssessmentResult direct = *AssessFlight(options, eop, [&](FlightAssessment& pass) {
-    for (const InsSample& s : ins) RETURN_IF_ERROR(pass.AddIns(s));  // all INS first: the order
+    for (const InsSample& s : ins) RETURN_IF_ERROR(pass.AddIns(s));        // all INS first: the order
     for (const IhdstSample& s : ihdst) RETURN_IF_ERROR(pass.AddIhdst(s));  // of arrival is free
     return absl::OkStatus();
   });
@@ -214,8 +214,9 @@ TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
 // Submit, then wait for the commit queue to apply it.
 absl::StatusOr<BatchOutcome> SubmitAndWait(FlightSession& session, const v1::SampleBatch& batch) {
   std::promise<absl::StatusOr<BatchOutcome>> promise;
-  const absl::Status submitted = session.Submit("", session.Attach("").generation, batch, false,
-                                                [&](absl::StatusOr<BatchOutcome> o) { promise.set_value(std::move(o)); });
+  const absl::Status submitted =
+      session.Submit("", session.Attach("").generation, batch, false,
+                     [&](absl::StatusOr<BatchOutcome> o) { promise.set_value(std::move(o)); });
   if (!submitted.ok()) return submitted;
   return promise.get_future().get();
 }
@@ -259,7 +260,8 @@ TEST_F(InProcessService, ASequenceGapIsRefusedAndAnAckOfNMeansBatchesOneToN) {
   for (size_t seq : {5, 4}) {
     const absl::StatusOr<BatchOutcome> o = SubmitAndWait(*session, batches[seq - 1]);
     EXPECT_EQ(o.status().code(), absl::StatusCode::kFailedPrecondition);
-    EXPECT_NE(o.status().message().find(absl::StrCat("batch.sequence = ", seq, ", expected 3")), absl::string_view::npos)
+    EXPECT_NE(o.status().message().find(absl::StrCat("batch.sequence = ", seq, ", expected 3")),
+              absl::string_view::npos)
         << o.status();
   }
   EXPECT_EQ(session->Attach("").highest_sequence, 2u);
@@ -268,8 +270,9 @@ TEST_F(InProcessService, ASequenceGapIsRefusedAndAnAckOfNMeansBatchesOneToN) {
   v1::SampleBatch other = batches[2];
   other.set_sequence(1);
   std::promise<absl::StatusOr<BatchOutcome>> done;
-  ASSERT_TRUE(session->Submit("ins", session->Attach("ins").generation, other, false,
-                              [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
+  ASSERT_TRUE(session
+                  ->Submit("ins", session->Attach("ins").generation, other, false,
+                           [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
                   .ok());
   EXPECT_EQ(done.get_future().get()->highest_sequence, 1u);
   EXPECT_EQ(session->Attach("").highest_sequence, 2u);
@@ -316,8 +319,9 @@ TEST_F(InProcessService, TheReferencesOfABatchFitADefaultClient) {
     all.mutable_ins()->MergeFrom(b.ins());
   }
   std::promise<absl::StatusOr<BatchOutcome>> done;
-  ASSERT_TRUE(session->Submit("", session->Attach("").generation, all, true,
-                              [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
+  ASSERT_TRUE(session
+                  ->Submit("", session->Attach("").generation, all, true,
+                           [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
                   .ok());
   const absl::StatusOr<BatchOutcome> outcome = done.get_future().get();
   ASSERT_TRUE(outcome.ok()) << outcome.status();

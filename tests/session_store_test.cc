@@ -17,10 +17,10 @@
 #include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "libpq-fe.h"
 #include "server/memory_store.h"
 #include "server/postgres_store.h"
 #include "server/sqlite_store.h"
-#include "libpq-fe.h"
 #include "sqlite3.h"
 
 namespace starref {
@@ -43,16 +43,23 @@ StoreWrite Create(const std::string& id, const std::string& config) {
   return {.kind = Kind::kCreateSession, .session_id = id, .bytes = config};
 }
 StoreWrite Append(const std::string& id, const std::string& stream, uint64_t seq, const std::string& payload) {
-  return {.kind = Kind::kAppendBatch, .session_id = id, .stream_id = stream, .sequence = seq, .bytes = payload,
+  return {.kind = Kind::kAppendBatch,
+          .session_id = id,
+          .stream_id = stream,
+          .sequence = seq,
+          .bytes = payload,
           .lease_epoch = kEpoch};
 }
 
 std::vector<StoredBatch> Batches(SessionStore& store, const std::string& id) {
   std::vector<StoredBatch> out;
-  EXPECT_TRUE(store.ReadBatches(id, [&](const StoredBatch& b) {
-                     out.push_back(b);
-                     return absl::OkStatus();
-                   }).ok());
+  EXPECT_TRUE(store
+                  .ReadBatches(id,
+                               [&](const StoredBatch& b) {
+                                 out.push_back(b);
+                                 return absl::OkStatus();
+                               })
+                  .ok());
   return out;
 }
 
@@ -108,9 +115,13 @@ TEST_P(StoreContract, KeepsSessionsAndBatchesInCommitOrder) {
 
 TEST_P(StoreContract, SnapshotIsReplacedAndSummaryFinalises) {
   ASSERT_TRUE(store_->Commit({Create("s", "c")}).ok());
-  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "first", .lease_epoch = kEpoch}}).ok());
-  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "second", .lease_epoch = kEpoch}}).ok());
-  ASSERT_TRUE(store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "s", .bytes = "done", .lease_epoch = kEpoch}}).ok());
+  ASSERT_TRUE(
+      store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "first", .lease_epoch = kEpoch}}).ok());
+  ASSERT_TRUE(
+      store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "second", .lease_epoch = kEpoch}})
+          .ok());
+  ASSERT_TRUE(
+      store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "s", .bytes = "done", .lease_epoch = kEpoch}}).ok());
   absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
   ASSERT_TRUE(sessions.ok());
   ASSERT_EQ(sessions->size(), 1u);
@@ -134,7 +145,8 @@ TEST_P(StoreContract, ACommitIsAllOrNone) {
   EXPECT_EQ(Batches(*store_, "s").size(), 1u);
 
   EXPECT_EQ(store_->Commit({Create("s", "again")}).code(), absl::StatusCode::kAlreadyExists);
-  EXPECT_EQ(store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "nobody", .bytes = "x", .lease_epoch = kEpoch}}).code(),
+  EXPECT_EQ(store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "nobody", .bytes = "x", .lease_epoch = kEpoch}})
+                .code(),
             absl::StatusCode::kNotFound);
   // The same sequence on another stream is another batch.
   EXPECT_TRUE(store_->Commit({Append("s", "other", 1, "o1")}).ok());
@@ -232,26 +244,30 @@ std::unique_ptr<SessionStore> OpenSqlite(const std::string& dir, SqliteStoreOpti
 
 INSTANTIATE_TEST_SUITE_P(
     Engines, StoreContract,
-    ::testing::Values(Engine{"memory", [](const std::string&) { return std::make_unique<MemorySessionStore>(); }},
-                      Engine{"sqlite_full", [](const std::string& dir) { return OpenSqlite(dir, {}); }},
-                      Engine{"sqlite_normal",
-                             [](const std::string& dir) { return OpenSqlite(dir, {.sync = StoreSync::kNormal}); }},
-                      Engine{"postgres",
-                             [](const std::string&) { return OpenPostgres(FreshPostgresDatabase(), "a", 5); }}),
+    ::testing::Values(
+        Engine{"memory", [](const std::string&) { return std::make_unique<MemorySessionStore>(); }},
+        Engine{"sqlite_full", [](const std::string& dir) { return OpenSqlite(dir, {}); }},
+        Engine{"sqlite_normal", [](const std::string& dir) { return OpenSqlite(dir, {.sync = StoreSync::kNormal}); }},
+        Engine{"postgres", [](const std::string&) { return OpenPostgres(FreshPostgresDatabase(), "a", 5); }}),
     [](const ::testing::TestParamInfo<Engine>& param) { return param.param.name; });
 
 TEST(MemoryStore, AReadInProgressKeepsItsBatchesWhenTheSessionIsDeleted) {
   MemorySessionStore store;
-  ASSERT_TRUE(store.Commit({Create("s", "c"), Append("s", "", 1, std::string(70000, 'a')),
-                            Append("s", "", 2, std::string(70000, 'b'))}).ok());
+  ASSERT_TRUE(store
+                  .Commit({Create("s", "c"), Append("s", "", 1, std::string(70000, 'a')),
+                           Append("s", "", 2, std::string(70000, 'b'))})
+                  .ok());
   std::vector<std::string> seen;
-  ASSERT_TRUE(store.ReadBatches("s", [&](const StoredBatch& b) {
-                     if (seen.empty()) {
-                       EXPECT_TRUE(store.Commit({{.kind = Kind::kDeleteSession, .session_id = "s"}}).ok());
-                     }
-                     seen.push_back(b.payload);
-                     return absl::OkStatus();
-                   }).ok());
+  ASSERT_TRUE(store
+                  .ReadBatches("s",
+                               [&](const StoredBatch& b) {
+                                 if (seen.empty()) {
+                                   EXPECT_TRUE(store.Commit({{.kind = Kind::kDeleteSession, .session_id = "s"}}).ok());
+                                 }
+                                 seen.push_back(b.payload);
+                                 return absl::OkStatus();
+                               })
+                  .ok());
   ASSERT_EQ(seen.size(), 2u);
   EXPECT_EQ(seen[1], std::string(70000, 'b'));
   EXPECT_TRUE(Batches(store, "s").empty());
@@ -291,7 +307,8 @@ TEST(SqliteStore, AFullDatabaseFailsLoudlyAndKeepsWhatWasCommitted) {
   EXPECT_LT(committed, 16u);
   // Still readable and still writable in small pieces; everything committed is there.
   EXPECT_EQ(Batches(*store, "s").size(), committed);
-  EXPECT_TRUE(store->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "small", .lease_epoch = kEpoch}}).ok());
+  EXPECT_TRUE(
+      store->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "small", .lease_epoch = kEpoch}}).ok());
   store.reset();
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open_v2((dir + "/starref.db").c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
@@ -407,7 +424,7 @@ TEST_F(PostgresLeases, WritesRenewTheLeaseAndReleaseHandsItOverAtOnce) {
   const absl::StatusOr<uint64_t> other = b_->TakeLease("other");
   ASSERT_TRUE(other.ok()) << other.status();
   EXPECT_EQ(b_->TakeLease("s").status().code(), absl::StatusCode::kUnavailable);  // still a's
-  a_->ReleaseLeases();  // a graceful stop
+  a_->ReleaseLeases();                                                            // a graceful stop
   const absl::StatusOr<uint64_t> taken = b_->TakeLease("s");
   ASSERT_TRUE(taken.ok()) << taken.status();
   EXPECT_EQ(*taken, 2u);

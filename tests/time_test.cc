@@ -22,9 +22,7 @@ JulianDate ErfaTt(int y, int mo, int d, int h, int mi, double s) {
   return {t1, t2};
 }
 
-double DiffSeconds(const JulianDate& a, const JulianDate& b) {
-  return ((a.jd1 - b.jd1) + (a.jd2 - b.jd2)) * 86400.0;
-}
+double DiffSeconds(const JulianDate& a, const JulianDate& b) { return ((a.jd1 - b.jd1) + (a.jd2 - b.jd2)) * 86400.0; }
 
 TEST(ParseIsoUtc, AgreesWithErfaIncludingInsideLeapSeconds) {
   struct Case {
@@ -62,8 +60,7 @@ TEST(ParseIsoUtc, CountsTheLeapSecondExactly) {
 
 TEST(ParseIsoUtc, RefusesMalformedAndImpossibleTimes) {
   const auto code = absl::StatusCode::kInvalidArgument;
-  EXPECT_THAT(ParseIsoUtc("2016-12-30T23:59:60", nullptr),
-              StatusIs(code, HasSubstr("second 60 exists only")));
+  EXPECT_THAT(ParseIsoUtc("2016-12-30T23:59:60", nullptr), StatusIs(code, HasSubstr("second 60 exists only")));
   EXPECT_THAT(ParseIsoUtc("2016-12-31T23:58:60", nullptr), StatusIs(code, HasSubstr("second 60")));
   EXPECT_THAT(ParseIsoUtc("2016-02-30T00:00:00", nullptr), StatusIs(code, HasSubstr("no such calendar date")));
   EXPECT_THAT(ParseIsoUtc("2016-12-31T24:00:00", nullptr), StatusIs(code, HasSubstr("out of range")));
@@ -84,17 +81,15 @@ TEST(ToTai, ScalesAndEpochsAreExact) {
   // POSIX 1483228800 is 2017-01-01T00:00:00Z, just after the leap second.
   EXPECT_EQ(FormatIsoUtc(*ToTai(TimeScale::kUtc, 1483228800 * kNanosPerSecond, nullptr)),
             "2017-01-01T00:00:00.000000000Z");
-  EXPECT_EQ(FormatIsoUtc(*ToTai(TimeScale::kUtc, 1483228799'500'000'000, nullptr)),
-            "2016-12-31T23:59:59.500000000Z");
+  EXPECT_EQ(FormatIsoUtc(*ToTai(TimeScale::kUtc, 1483228799'500'000'000, nullptr)), "2016-12-31T23:59:59.500000000Z");
   // The reference flights: GPS 1250366418.5031 s is 2019-08-20T20:00:00.5031 UTC (GPS − UTC = 18 s).
-  EXPECT_EQ(FormatIsoUtc(*ToTai(TimeScale::kGps, 1250366418'503'100'000, nullptr)),
-            "2019-08-20T20:00:00.503100000Z");
+  EXPECT_EQ(FormatIsoUtc(*ToTai(TimeScale::kGps, 1250366418'503'100'000, nullptr)), "2019-08-20T20:00:00.503100000Z");
 }
 
 TEST(FromTai, InvertsToTaiAndRefusesPosixInsideALeapSecond) {
   for (TimeScale scale : {TimeScale::kGps, TimeScale::kTai, TimeScale::kUtc, TimeScale::kTt}) {
-    for (int64_t ns : {int64_t{1483228799'000'000'000}, int64_t{1483228800'000'000'001},
-                       int64_t{1'250'366'418'503'100'000}}) {
+    for (int64_t ns :
+         {int64_t{1483228799'000'000'000}, int64_t{1483228800'000'000'001}, int64_t{1'250'366'418'503'100'000}}) {
       absl::StatusOr<TaiTime> t = ToTai(scale, ns, nullptr);
       ASSERT_THAT(t, IsOk());
       EXPECT_EQ(*FromTai(scale, *t, nullptr), ns) << TimeScaleName(scale);
@@ -157,8 +152,7 @@ TEST(ParseDecimalSeconds, IsExactToTheNanosecond) {
   EXPECT_EQ(*ParseDecimalSeconds("12.3456789015"), 12'345'678'902);  // rounds at 1 ns
   EXPECT_EQ(*ParseDecimalSeconds(" 7.000000000499 "), 7'000'000'000);
   for (const char* bad : {"", "abc", "1e9", "nan", "inf", "1.2.3", "--1", "12 s"}) {
-    EXPECT_THAT(ParseDecimalSeconds(bad), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("time")))
-        << bad;
+    EXPECT_THAT(ParseDecimalSeconds(bad), StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("time"))) << bad;
   }
   EXPECT_THAT(ParseDecimalSeconds("99999999999999999999"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("out of range")));

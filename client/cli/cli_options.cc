@@ -6,10 +6,10 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
-#include "formats/file_util.h"
-#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/file_util.h"
+#include "formats/time_scale_header.h"
 
 // Empty: not given (gps, unless a file declares its own).
 ABSL_FLAG(std::string, time_scale, "",
@@ -64,7 +64,8 @@ absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n
   for (absl::string_view part : absl::StrSplit(text, ',')) {
     double v = 0;
     if (!absl::SimpleAtod(part, &v) || !std::isfinite(v)) {
-      return absl::InvalidArgumentError(absl::StrFormat("--%s = \"%s\"; \"%s\" is not a finite number", flag, text, part));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("--%s = \"%s\"; \"%s\" is not a finite number", flag, text, part));
     }
     out.push_back(v);
   }
@@ -89,7 +90,8 @@ absl::StatusOr<std::optional<TimeScale>> GivenTimeScaleFromFlags() {
 
 absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_path, const std::string& ins_path) {
   ASSIGN_OR_RETURN(const std::optional<TimeScale> common, GivenTimeScaleFromFlags());
-  const auto one = [&](const std::string& path, const std::string& own, const char* own_flag) -> absl::StatusOr<TimeScale> {
+  const auto one = [&](const std::string& path, const std::string& own,
+                       const char* own_flag) -> absl::StatusOr<TimeScale> {
     if (own.empty()) return FileTimeScale(path, common, "--time-scale");
     absl::StatusOr<TimeScale> scale = ParseTimeScale(own);
     if (!scale.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s: %s", own_flag, scale.status().message()));
@@ -103,9 +105,7 @@ absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_
 
 absl::StatusOr<FrameModel> FrameModelFromFlags() { return ParseFrameModel(absl::GetFlag(FLAGS_frame_model)); }
 
-absl::StatusOr<AberrationTerms> AberrationFromFlags() {
-  return ParseAberrationTerms(absl::GetFlag(FLAGS_aberration));
-}
+absl::StatusOr<AberrationTerms> AberrationFromFlags() { return ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)); }
 
 absl::StatusOr<EopChoice> EopFromFlags() {
   EopChoice c;

@@ -6,13 +6,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "formats/csv_reader.h"
-#include "formats/sample_readers.h"
-#include "formats/time_scale_header.h"
 #include "core/rotation.h"
 #include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/csv_reader.h"
+#include "formats/sample_readers.h"
+#include "formats/time_scale_header.h"
 
 namespace starref {
 namespace {
@@ -50,8 +50,8 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms&
     ASSIGN_OR_RETURN(c.q_is, QuaternionColumns(csv));  // all four, or an error naming the missing one
   }
   if (aberration.any() && !c.q_is) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s:1: --aberration corrects q_is, but the file has no qw, qx, qy, qz columns", csv.name()));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s:1: --aberration corrects q_is, but the file has no qw, qx, qy, qz columns", csv.name()));
   }
   if (aberration.vehicle) {
     std::array<int, 3> v;
@@ -59,8 +59,7 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms&
       const char* name = std::array{"vel_n_mps", "vel_e_mps", "vel_d_mps"}[k];
       absl::StatusOr<int> column = csv.RequiredColumn(name);
       if (!column.ok()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(column.status().message(), " (needed by --aberration vehicle)"));
+        return absl::InvalidArgumentError(absl::StrCat(column.status().message(), " (needed by --aberration vehicle)"));
       }
       v[k] = *column;
     }
@@ -73,8 +72,7 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms&
 }
 
 // An optional per-row number: absent column or empty field → nullopt.
-absl::StatusOr<std::optional<double>> OptionalNumber(const CsvReader& csv,
-                                                     const std::optional<int>& column) {
+absl::StatusOr<std::optional<double>> OptionalNumber(const CsvReader& csv, const std::optional<int>& column) {
   if (!column.has_value() || csv.Field(*column).empty()) return std::optional<double>();
   ASSIGN_OR_RETURN(const double v, csv.Number(*column));
   return std::optional<double>(v);
@@ -98,9 +96,9 @@ class RowParser {
   absl::StatusOr<std::optional<ParsedRow>> Next(Warnings* warnings) {
     if (!csv_.Next()) return std::optional<ParsedRow>();
     if (csv_.field_count() != csv_.header().size()) {
-      return csv_.ErrorAt(static_cast<int>(csv_.field_count()) - 1,
-                          absl::StrFormat("the row has %d fields; the header has %d", csv_.field_count(),
-                                          csv_.header().size()));
+      return csv_.ErrorAt(
+          static_cast<int>(csv_.field_count()) - 1,
+          absl::StrFormat("the row has %d fields; the header has %d", csv_.field_count(), csv_.header().size()));
     }
     const auto at = [&](int column, const absl::Status& s) { return s.ok() ? s : csv_.Locate(column, s); };
     ParsedRow r;
@@ -175,8 +173,8 @@ void WriteRow(const ParsedRow& r, const Eigen::Quaterniond& q_ni, const std::opt
 
 }  // namespace
 
-absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name,
-                        std::ostream& out, Warnings* warnings) {
+absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name, std::ostream& out,
+                        Warnings* warnings) {
   ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&in, in_name));
   ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv, options.aberration));
   const bool remote = options.remote != nullptr;
@@ -224,8 +222,7 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
       for (size_t i = 0; i < chunk.size(); ++i) {
         WriteRow(chunk[i], converted.q_ni[i],
                  chunk[i].sample.q_is ? std::optional<Eigen::Quaterniond>(converted.q_ns[i]) : std::nullopt,
-                 std::nullopt,
-                 &row, out);
+                 std::nullopt, &row, out);
       }
       for (const std::string& w : converted.warnings) warnings->Add(w);
     }

@@ -10,10 +10,10 @@
 #ifndef STARREF_CLIENT_CLI_CONVERT_COMMAND_H_
 #define STARREF_CLIENT_CLI_CONVERT_COMMAND_H_
 
-#include <istream>
-#include <ostream>
 #include <functional>
+#include <istream>
 #include <optional>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -53,8 +53,8 @@ struct ConvertOptions {
 
 // Converts every row of `in` (named `in_name` in messages) to `out`. Stops at the first bad row
 // with a status naming file, line, column and value. Warnings go to `warnings`.
-absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name,
-                        std::ostream& out, Warnings* warnings);
+absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name, std::ostream& out,
+                        Warnings* warnings);
 
 }  // namespace starref
 

@@ -4,10 +4,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "formats/sample_readers.h"
-#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/sample_readers.h"
+#include "formats/time_scale_header.h"
 
 namespace starref {
 namespace {
@@ -39,18 +39,16 @@ absl::Status FeedFiles(const EstimateFiles& files, double pairing_offset_s, Flig
   return absl::OkStatus();
 }
 
-std::string Deg(double rad) {
-  return absl::StrFormat("%.9f", rad * kRadToDeg);
-}
+std::string Deg(double rad) { return absl::StrFormat("%.9f", rad * kRadToDeg); }
 
 }  // namespace
 
 std::string AttitudeErrorCsvRow(const EpochError& e, TimeScale scale) {
   return absl::StrCat(TimeText(e.t_ns, scale), ",", Deg(e.before.roll), ",", Deg(e.before.pitch), ",",
-                      Deg(e.before.yaw), ",", Deg(e.after.roll), ",", Deg(e.after.pitch), ",",
-                      Deg(e.after.yaw), ",", Deg(e.rotation_before.x()), ",", Deg(e.rotation_before.y()), ",",
-                      Deg(e.rotation_before.z()), ",", Deg(e.rotation_after.x()), ",",
-                      Deg(e.rotation_after.y()), ",", Deg(e.rotation_after.z()), ",", e.outlier ? 1 : 0);
+                      Deg(e.before.yaw), ",", Deg(e.after.roll), ",", Deg(e.after.pitch), ",", Deg(e.after.yaw), ",",
+                      Deg(e.rotation_before.x()), ",", Deg(e.rotation_before.y()), ",", Deg(e.rotation_before.z()), ",",
+                      Deg(e.rotation_after.x()), ",", Deg(e.rotation_after.y()), ",", Deg(e.rotation_after.z()), ",",
+                      e.outlier ? 1 : 0);
 }
 
 absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& options,
@@ -64,17 +62,16 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const A
   }
   Warnings reader_warnings;
   const EarthOrientationProvider provider = eop.Provider();
-  ASSIGN_OR_RETURN(
-      AssessmentResult result,
-      AssessFlight(
-          options, provider,
-          [&](FlightAssessment& pass) {
-            reader_warnings = Warnings();  // each pass reads the files again
-            return FeedFiles(files, pass.pairing_offset_s(), pass, &reader_warnings);
-          },
-          [&](const EpochError& e) {
-            if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';
-          }));
+  ASSIGN_OR_RETURN(AssessmentResult result, AssessFlight(
+                                                options, provider,
+                                                [&](FlightAssessment& pass) {
+                                                  reader_warnings = Warnings();  // each pass reads the files again
+                                                  return FeedFiles(files, pass.pairing_offset_s(), pass,
+                                                                   &reader_warnings);
+                                                },
+                                                [&](const EpochError& e) {
+                                                  if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';
+                                                }));
   if (errors.is_open() && !errors) return absl::DataLossError(absl::StrFormat("%s: write failed", files.errors_out));
   reader_warnings.Merge(result.warnings);
   result.warnings = std::move(reader_warnings);

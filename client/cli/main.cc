@@ -24,17 +24,17 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "client/cli/cli_options.h"
-#include "core/version.h"
 #include "client/cli/convert_command.h"
 #include "client/cli/estimate_command.h"
-#include "formats/file_util.h"
 #include "client/cli/remote_commands.h"
-#include "client/starref_client.h"
 #include "client/cli/simulate_command.h"
-#include "formats/time_scale_header.h"
-#include "proto/translation.h"
+#include "client/starref_client.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "core/version.h"
+#include "formats/file_util.h"
+#include "formats/time_scale_header.h"
+#include "proto/translation.h"
 
 ABSL_FLAG(std::string, in, "", "input CSV file (convert)");
 ABSL_FLAG(std::string, out, "", "convert: output CSV ('-' or empty: stdout); simulate: output directory");
@@ -189,8 +189,9 @@ absl::Status Simulate() {
     ASSIGN_OR_RETURN(const std::vector<double> p, NumberList(where, 3, "start-position"));
     ASSIGN_OR_RETURN(c.start_position, GeodeticFromDegrees(p[0], p[1], p[2], "--start-position"));
   }
-  for (const auto& [flag, name, target] : {std::tuple{absl::GetFlag(FLAGS_installation_deg), "installation-deg", &c.installation},
-                                           std::tuple{absl::GetFlag(FLAGS_misalignment_deg), "misalignment-deg", &c.misalignment}}) {
+  for (const auto& [flag, name, target] :
+       {std::tuple{absl::GetFlag(FLAGS_installation_deg), "installation-deg", &c.installation},
+        std::tuple{absl::GetFlag(FLAGS_misalignment_deg), "misalignment-deg", &c.misalignment}}) {
     if (flag.empty()) continue;
     ASSIGN_OR_RETURN(const std::vector<double> v, NumberList(flag, 3, name));
     *target = {v[0] * kDegToRad, v[1] * kDegToRad, v[2] * kDegToRad};
@@ -221,7 +222,8 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
   ClientOptions options;
   const std::string ca = absl::GetFlag(FLAGS_ca), cert = absl::GetFlag(FLAGS_cert), key = absl::GetFlag(FLAGS_key);
   if (cert.empty() != key.empty()) return absl::InvalidArgumentError("--cert and --key go together");
-  if (!cert.empty() && ca.empty()) return absl::InvalidArgumentError("--cert needs --ca (a client certificate is for TLS)");
+  if (!cert.empty() && ca.empty())
+    return absl::InvalidArgumentError("--cert needs --ca (a client certificate is for TLS)");
   if (!ca.empty()) {
     grpc::SslCredentialsOptions ssl;
     ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadFileToString(ca));
@@ -232,13 +234,15 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
     options.credentials = grpc::SslCredentials(ssl);
   }
   const double deadline = absl::GetFlag(FLAGS_call_deadline_s);
-  if (!(deadline > 0) || !std::isfinite(deadline)) return absl::InvalidArgumentError("--call-deadline-s must be positive");
+  if (!(deadline > 0) || !std::isfinite(deadline))
+    return absl::InvalidArgumentError("--call-deadline-s must be positive");
   options.call_deadline = absl::Seconds(deadline);
   options.finalize_deadline = absl::Seconds(10 * deadline);
   if (const std::string token_file = absl::GetFlag(FLAGS_token_file); !token_file.empty()) {
     ASSIGN_OR_RETURN(const std::string token, ReadFileToString(token_file));
     options.bearer_token = std::string(absl::StripAsciiWhitespace(token));
-    if (options.bearer_token.empty()) return absl::InvalidArgumentError(absl::StrFormat("--token-file %s is empty", token_file));
+    if (options.bearer_token.empty())
+      return absl::InvalidArgumentError(absl::StrFormat("--token-file %s is empty", token_file));
   }
   return options;
 }
@@ -262,7 +266,8 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
   f.print_estimates = stream;
   f.session_id = absl::GetFlag(FLAGS_session);
   const double retry_for = absl::GetFlag(FLAGS_retry_for);
-  if (!(retry_for >= 0) || !std::isfinite(retry_for)) return absl::InvalidArgumentError("--retry-for must be 0 or positive");
+  if (!(retry_for >= 0) || !std::isfinite(retry_for))
+    return absl::InvalidArgumentError("--retry-for must be 0 or positive");
   ASSIGN_OR_RETURN(f.connection, ConnectionFromFlags());
   f.connection.retry_for = absl::Seconds(retry_for);
   return SubmitOrStream(f);

@@ -7,14 +7,14 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "google/protobuf/wrappers.pb.h"
 #include "absl/strings/str_format.h"
 #include "client/batch_reader.h"
 #include "client/cli/estimate_command.h"
 #include "client/starref_client.h"
-#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/time_scale_header.h"
+#include "google/protobuf/wrappers.pb.h"
 #include "proto/translation.h"
 
 namespace starref {
@@ -33,8 +33,9 @@ std::string JsonString(const std::string& text) {
 }
 
 std::string SessionLine(const v1::Session& s) {
-  return absl::StrCat("{\"session_id\":", JsonString(s.session_id()), ",\"flight_id\":", JsonString(s.config().flight_id()),
-                      ",\"state\":\"", v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
+  return absl::StrCat("{\"session_id\":", JsonString(s.session_id()),
+                      ",\"flight_id\":", JsonString(s.config().flight_id()), ",\"state\":\"",
+                      v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
                       ",\"ihdst_samples\":", s.ihdst_samples(), ",\"ins_samples\":", s.ins_samples(), "}");
 }
 
@@ -53,8 +54,9 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
   }
   config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
-  ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
-                   BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
+  ASSIGN_OR_RETURN(
+      std::unique_ptr<BatchReader> reader,
+      BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
   ClientOptions options = f.connection;
   options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
     std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),
@@ -64,8 +66,8 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
   StarrefClient client(f.server, options);
   absl::StatusOr<v1::Session> session =
       f.session_id.empty() ? client.CreateSession(config) : client.GetSession(f.session_id);
-  RETURN_IF_ERROR(Remote(absl::StrCat(f.session_id.empty() ? "CreateSession on " : "GetSession on ", f.server),
-                         session.status()));
+  RETURN_IF_ERROR(
+      Remote(absl::StrCat(f.session_id.empty() ? "CreateSession on " : "GetSession on ", f.server), session.status()));
   const std::string id = session->session_id();
   Warnings warnings;
   std::optional<TaiTime> first;
@@ -97,8 +99,8 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
 
 RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
                                       const EopChoice* eop) {
-  return [client, scale, model, eop](size_t n, const std::function<RemoteRow(size_t)>& row)
-             -> absl::StatusOr<RemoteConversion> {
+  return [client, scale, model, eop](size_t n,
+                                     const std::function<RemoteRow(size_t)>& row) -> absl::StatusOr<RemoteConversion> {
     v1::ConvertReferenceRequest req;
     req.set_time_scale(TimeScaleToProto(scale));
     req.set_frame_model(FrameModelToProto(model));

@@ -23,13 +23,13 @@ struct RemoteFlight {
   std::string flight_id;
   TimeScale scale = TimeScale::kGps;  // the IHDST file's, and the session's
   TimeScale ins_scale = TimeScale::kGps;
-  v1::SessionConfig config;   // without Earth orientation
-  EopChoice eop;              // --eop rows covering the flight are sent with the session
-  double rate = 0;            // × real time; 0: as fast as possible
-  size_t batch_samples = 0;   // 0: 2000 for submit, 250 for stream
+  v1::SessionConfig config;  // without Earth orientation
+  EopChoice eop;             // --eop rows covering the flight are sent with the session
+  double rate = 0;           // × real time; 0: as fast as possible
+  size_t batch_samples = 0;  // 0: 2000 for submit, 250 for stream
   bool print_estimates = false;
-  std::string session_id;     // resume this session instead of creating one
-  ClientOptions connection;   // TLS, token and retry window (--retry-for)
+  std::string session_id;    // resume this session instead of creating one
+  ClientOptions connection;  // TLS, token and retry window (--retry-for)
 };
 
 // Creates a session (or resumes `session_id`), streams both files into it, finalises it, prints

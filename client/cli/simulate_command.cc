@@ -6,9 +6,9 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "formats/time_scale_header.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/time_scale_header.h"
 
 namespace starref {
 namespace {
@@ -28,8 +28,7 @@ std::string AnglesJson(const Eigen::Vector3d& rad) {
 
 }  // namespace
 
-absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output,
-                         const EarthOrientationProvider& eop) {
+absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output, const EarthOrientationProvider& eop) {
   std::error_code ec;
   std::filesystem::create_directories(output.dir, ec);
   if (ec) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot create: %s", output.dir, ec.message()));
@@ -43,7 +42,8 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     std::ofstream f(output.dir + "/ihdst.csv");
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ihdst.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: IHDST q_is (Hamilton, scalar first), time = " << scale_name
-      << " seconds since the scale's epoch\n" << TimeScaleComment(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
+      << " seconds since the scale's epoch\n"
+      << TimeScaleComment(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
     for (const IhdstSample& s : flight.ihdst) {
       ASSIGN_OR_RETURN(const std::string t, time_text(s.t));
       f << t << ',' << Q(s.q_is) << '\n';
@@ -53,7 +53,8 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     std::ofstream f(output.dir + "/ins.csv");
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ins.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: INS attitude of g relative to n', time = " << scale_name
-      << " seconds since the scale's epoch\n" << TimeScaleComment(output.time_scale) << "\n";
+      << " seconds since the scale's epoch\n"
+      << TimeScaleComment(output.time_scale) << "\n";
     f << (output.ins_quaternion ? "time,qw,qx,qy,qz,lat_deg,lon_deg,alt_m\n"
                                 : "time,roll_deg,pitch_deg,yaw_deg,lat_deg,lon_deg,alt_m\n");
     for (const InsSample& s : flight.ins) {
@@ -66,8 +67,8 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
         attitude = absl::StrFormat("%.10f,%.10f,%.10f", e.roll * kRadToDeg, e.pitch * kRadToDeg, e.yaw * kRadToDeg);
       }
       f << t << ',' << attitude
-        << absl::StrFormat(",%.10f,%.10f,%.3f\n", s.position.lat_rad * kRadToDeg,
-                           s.position.lon_rad * kRadToDeg, s.position.alt_m);
+        << absl::StrFormat(",%.10f,%.10f,%.3f\n", s.position.lat_rad * kRadToDeg, s.position.lon_rad * kRadToDeg,
+                           s.position.alt_m);
     }
   }
   std::vector<EstimationEpoch> noise_free;
@@ -83,17 +84,15 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
   f << "{\n \"time_scale\": " << JsonString(absl::AsciiStrToUpper(scale_name))
     << ",\n \"model\": " << JsonString(FrameModelName(c.frame_model)) << ",\n \"seed\": " << c.seed
     << ",\n \"profile\": " << JsonString(SimProfileName(c.profile))
-    << ",\n \"start_utc\": " << JsonString(FormatIsoUtc(c.start))
-    << ",\n \"duration_s\": " << JsonNumber(c.duration_s)
+    << ",\n \"start_utc\": " << JsonString(FormatIsoUtc(c.start)) << ",\n \"duration_s\": " << JsonNumber(c.duration_s)
     << ",\n \"installation_error_deg\": " << AnglesJson({x.roll, x.pitch, x.yaw})
     << ",\n \"misalignment_error_deg\": " << AnglesJson({y.roll, y.pitch, y.yaw})
     << ",\n \"crlb_installation_deg\": " << AnglesJson(crlb.x_euler_sigma)
-    << ",\n \"crlb_misalignment_deg\": " << AnglesJson(crlb.y_euler_sigma)
-    << ",\n \"st_noise_arcsec\": [" << JsonNumber(c.noise.ihdst_cross_rad * kRadToArcsec) << ", "
-    << JsonNumber(c.noise.ihdst_about_rad * kRadToArcsec) << "],\n \"ins_noise_deg\": ["
-    << JsonNumber(c.noise.ins_euler_rad[0] * kRadToDeg) << ", " << JsonNumber(c.noise.ins_euler_rad[1] * kRadToDeg)
-    << ", " << JsonNumber(c.noise.ins_euler_rad[2] * kRadToDeg) << "],\n \"ins_time_offset_s\": "
-    << JsonNumber(c.ins_time_offset_s) << ",\n \"st_outliers\": " << outliers
+    << ",\n \"crlb_misalignment_deg\": " << AnglesJson(crlb.y_euler_sigma) << ",\n \"st_noise_arcsec\": ["
+    << JsonNumber(c.noise.ihdst_cross_rad * kRadToArcsec) << ", " << JsonNumber(c.noise.ihdst_about_rad * kRadToArcsec)
+    << "],\n \"ins_noise_deg\": [" << JsonNumber(c.noise.ins_euler_rad[0] * kRadToDeg) << ", "
+    << JsonNumber(c.noise.ins_euler_rad[1] * kRadToDeg) << ", " << JsonNumber(c.noise.ins_euler_rad[2] * kRadToDeg)
+    << "],\n \"ins_time_offset_s\": " << JsonNumber(c.ins_time_offset_s) << ",\n \"st_outliers\": " << outliers
     << ",\n \"st_epochs\": " << flight.ihdst.size() << ",\n \"ins_samples\": " << flight.ins.size() << "\n}\n";
   if (!f) return absl::DataLossError(absl::StrFormat("%s/truth.json: write failed", output.dir));
   return absl::OkStatus();

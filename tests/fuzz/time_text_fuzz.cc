@@ -10,8 +10,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   starref::Warnings warnings;
   (void)starref::ParseIsoUtc(text, &warnings);
   (void)starref::ParseDecimalSeconds(text);
-  for (starref::TimeScale scale : {starref::TimeScale::kGps, starref::TimeScale::kTai, starref::TimeScale::kUtc,
-                                   starref::TimeScale::kTt}) {
+  for (starref::TimeScale scale :
+       {starref::TimeScale::kGps, starref::TimeScale::kTai, starref::TimeScale::kUtc, starref::TimeScale::kTt}) {
     absl::StatusOr<starref::TaiTime> t = starref::ParseTimeText(scale, text, &warnings);
     if (t.ok()) (void)starref::FromTai(scale, *t, &warnings);
   }
