@@ -16,7 +16,7 @@ namespace {
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
 Vector6d Errors(const Estimate& e, const SimulationConfig& c) {
-  const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
+  const EulerZyx x = EulerFromQuaternion(e.q_sg), y = EulerFromQuaternion(e.q_nnp);
   Vector6d v;
   v << WrapPi(x.roll - c.installation.roll), WrapPi(x.pitch - c.installation.pitch), WrapPi(x.yaw - c.installation.yaw),
       WrapPi(y.roll - c.misalignment.roll), WrapPi(y.pitch - c.misalignment.pitch), WrapPi(y.yaw - c.misalignment.yaw);
@@ -37,7 +37,7 @@ void Row(const char* label, SimulationConfig c, int trials, int paper_repeats) {
   const CramerRaoBound crlb =
       ComputeCramerRaoBound(exact, QuaternionFromEuler(c.installation), QuaternionFromEuler(c.misalignment), c.noise);
   Vector6d bound;
-  bound << crlb.x_euler_sigma, crlb.y_euler_sigma;
+  bound << crlb.x_euler_sigma_rad, crlb.y_euler_sigma_rad;
   std::printf("| %s | %.2f–%.2f |", label, bound.minCoeff() * kRadToArcsec, bound.maxCoeff() * kRadToArcsec);
   for (EstimationMethod m : {EstimationMethod::kCls, EstimationMethod::kMle}) {
     Vector6d paper_mean = Vector6d::Zero(), rms = Vector6d::Zero();

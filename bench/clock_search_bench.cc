@@ -24,7 +24,7 @@ const SimulatedFlight& Flight() {
 
 void Assess(benchmark::State& state, double search_s) {
   const SimulatedFlight& f = Flight();
-  const EarthOrientationProvider eop(nullptr, {.dut1_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
+  const EarthOrientationProvider eop(nullptr, {.ut1_minus_utc_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
   AssessmentOptions options;
   options.time_offset_search_s = search_s;
   for (auto _ : state) {

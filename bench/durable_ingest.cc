@@ -131,18 +131,13 @@ double Parallel(Target& t, const std::vector<v1::SampleBatch>& batches, int stre
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
-
 }  // namespace
 }  // namespace starref
 
 int main(int argc, char** argv) {
   using namespace starref;
-  const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 4;
-  const int rounds = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
+  const int passes = IntArg(argc, argv, 1, 4);
+  const int rounds = IntArg(argc, argv, 2, 3);
   const std::filesystem::path dir =
       argc > 3 ? std::filesystem::path(argv[3])
                : std::filesystem::temp_directory_path() / ("starref-durable-ingest-" + std::to_string(::getpid()));

@@ -41,7 +41,7 @@ void BM_QuaternionProduct(benchmark::State& state) {
   Eigen::Quaterniond acc = Eigen::Quaterniond::Identity();
   size_t i = 0;
   for (auto _ : state) {
-    acc = (acc * epochs[i++ % epochs.size()].q_a).normalized();
+    acc = (acc * epochs[i++ % epochs.size()].q_ns).normalized();
     benchmark::DoNotOptimize(acc);
   }
 }
@@ -102,9 +102,9 @@ const std::vector<FlightBatch>& LoadBatches() {
 // frame chain, the running estimate and each epoch's errors. Baseline: copying the batch.
 void BM_ApplyBatch(benchmark::State& state) {
   const std::vector<FlightBatch>& batches = LoadBatches();
-  const EarthOrientationProvider eop(nullptr, EopConstants{.dut1_s = 0.0});
+  const EarthOrientationProvider eop(nullptr, EopConstants{.ut1_minus_utc_s = 0.0});
   AssessmentOptions options;
-  options.refine_running = true;
+  options.estimator.refine_running = true;
   Warnings warnings;
   std::optional<FlightAssessment> pass;
   size_t next = batches.size();

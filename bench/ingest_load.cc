@@ -117,9 +117,9 @@ void PrintThreadCpu(const std::map<std::string, double>& before, const std::map<
 
 int main(int argc, char** argv) {
   using namespace starref;
-  const int passes = argc > 1 ? std::max(1, std::atoi(argv[1])) : 8;
-  const int rounds = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
-  const std::string only = argc > 3 ? argv[3] : "";
+  const int passes = IntArg(argc, argv, 1, 8);
+  const int rounds = IntArg(argc, argv, 2, 3);
+  const std::string only = TextArg(argc, argv, 3);
   MemorySessionStore store;
   CommitQueue queue(&store);
   SessionRegistry registry(&queue, 100000, nullptr);
@@ -248,58 +248,18 @@ int main(int argc, char** argv) {
                 kStreams * samples / bare_parallel, kStreams * samples / starref_parallel,
                 100.0 * bare_parallel / starref_parallel);
   }
-  std::sort(one_stream.begin(), one_stream.end());
-  std::sort(eight_streams.begin(), eight_streams.end());
   std::printf("starref / bare ceiling, median of %d rounds: one stream %.0f%% (target >= 50%%), 8 streams %.0f%%\n",
-              rounds, 100 * one_stream[one_stream.size() / 2], 100 * eight_streams[eight_streams.size() / 2]);
+              rounds, 100 * Median(one_stream), 100 * Median(eight_streams));
 
   // Latency: 25 Hz IHDST + 200 Hz INS = 1 + 8 samples a batch, one batch in flight at a time.
   std::vector<v1::SampleBatch> small = Batches(flight, 9);
   small.resize(std::min<size_t>(small.size(), 7500));  // the first 300 s
-  const std::string session = NewSession(stub.get(), 1);
-  grpc::ClientContext ctx;
-  auto stream = stub->StreamSamples(&ctx);
-  v1::StreamSamplesRequest req;
-  req.mutable_open()->set_session_id(session);
-  stream->Write(req);
-  std::mutex mu;
-  std::condition_variable acked;
-  uint64_t highest_ack = 0;
-  std::vector<Clock::time_point> sent(small.size() + 2);
-  std::vector<double> latency_us;
-  std::thread reader([&] {
-    v1::StreamSamplesResponse r;
-    while (stream->Read(&r)) {
-      const auto now = Clock::now();
-      std::lock_guard<std::mutex> lock(mu);
-      if (r.has_ack()) {
-        highest_ack = r.ack().highest_sequence();
-        acked.notify_all();
-      } else if (r.has_estimate()) {
-        latency_us.push_back(
-            std::chrono::duration<double, std::micro>(now - sent[r.estimate().highest_sequence()]).count());
-      }
-    }
-  });
-  for (const v1::SampleBatch& batch : small) {  // one batch in flight at a time
-    *req.mutable_batch() = batch;
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      sent[batch.sequence()] = Clock::now();
-    }
-    stream->Write(req);
-    std::unique_lock<std::mutex> lock(mu);
-    acked.wait(lock, [&] { return highest_ack >= batch.sequence(); });
-  }
-  stream->WritesDone();
-  reader.join();
-  stream->Finish();
-  std::sort(latency_us.begin(), latency_us.end());
+  const std::vector<double> latency_us = LatenciesUs(stub.get(), small, 1, Latency::kEstimate);
   if (!latency_us.empty()) {
     std::printf(
         "batch -> running estimate latency over %zu batches (1 IHDST + 8 INS each): p50 %.0f us, p99 %.0f us (target "
         "p99 <= 5 ms)\n",
-        latency_us.size(), latency_us[latency_us.size() / 2], latency_us[latency_us.size() * 99 / 100]);
+        latency_us.size(), Percentile(latency_us, 0.5), Percentile(latency_us, 0.99));
   }
   server->Shutdown();
   bare_server->Shutdown();

@@ -79,9 +79,9 @@ std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every, const Pre
   return resp.session().session_id();
 }
 
-std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
-                                       const PrepareCall& prepare) {
-  const std::string session = NewSession(stub, 1000000, prepare);
+std::vector<double> LatenciesUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
+                                uint32_t every, Latency what, const PrepareCall& prepare) {
+  const std::string session = NewSession(stub, every, prepare);
   grpc::ClientContext ctx;
   if (prepare) prepare(ctx);
   auto stream = stub->StreamSamples(&ctx);
@@ -92,40 +92,50 @@ std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std
   std::condition_variable acked;
   uint64_t highest = 0;
   bool opened = false;
+  std::vector<Clock::time_point> sent(batches.size() + 2);
+  std::vector<double> us;
+  const auto since = [](Clock::time_point then) {
+    return std::chrono::duration<double, std::micro>(Clock::now() - then).count();
+  };
   std::thread reader([&] {
     v1::StreamSamplesResponse r;
     while (stream->Read(&r)) {
-      if (!r.has_ack()) continue;
       std::lock_guard<std::mutex> lock(mu);
-      highest = r.ack().highest_sequence();
-      opened = true;
-      acked.notify_all();
+      if (r.has_ack()) {
+        highest = r.ack().highest_sequence();
+        if (what == Latency::kAck && opened && highest < sent.size()) us.push_back(since(sent[highest]));
+        opened = true;
+        acked.notify_all();
+      } else if (r.has_estimate() && what == Latency::kEstimate && r.estimate().highest_sequence() < sent.size()) {
+        us.push_back(since(sent[r.estimate().highest_sequence()]));
+      }
     }
   });
   {  // the open's own acknowledgement first
     std::unique_lock<std::mutex> lock(mu);
     acked.wait(lock, [&] { return opened; });
   }
-  std::vector<double> us;
-  for (const v1::SampleBatch& batch : batches) {
+  for (const v1::SampleBatch& batch : batches) {  // one batch in flight at a time
     *req.mutable_batch() = batch;
-    const auto sent = Clock::now();
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      sent[batch.sequence()] = Clock::now();
+    }
     stream->Write(req);
     std::unique_lock<std::mutex> lock(mu);
     acked.wait(lock, [&] { return highest >= batch.sequence(); });
-    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - sent).count());
   }
   stream->WritesDone();
   reader.join();
   stream->Finish();
   std::sort(us.begin(), us.end());
-  return {Percentile(us, 0.5), Percentile(us, 0.99)};
+  return us;
 }
 
-double Percentile(const std::vector<double>& sorted, double q) {
-  if (sorted.empty()) return 0;
-  const size_t i = std::min(sorted.size() - 1, static_cast<size_t>(q * static_cast<double>(sorted.size())));
-  return sorted[i];
+std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
+                                       const PrepareCall& prepare) {
+  const std::vector<double> us = LatenciesUs(stub, batches, 1000000, Latency::kAck, prepare);
+  return {Percentile(us, 0.5), Percentile(us, 0.99)};
 }
 
 long RssKb() {

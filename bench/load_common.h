@@ -11,6 +11,7 @@
 
 #include "grpcpp/grpcpp.h"
 
+#include "bench/bench_args.h"
 #include "bench/load_flight.h"
 #include "core/sim.h"
 #include "starref/v1/starref.grpc.pb.h"
@@ -41,13 +42,15 @@ std::string NewSession(v1::StarrefService::Stub* stub, uint32_t every, const Pre
 double Stream(v1::StarrefService::Stub* stub, const std::string& session, const std::vector<v1::SampleBatch>& batches,
               const PrepareCall& prepare = {});
 
-// One batch in flight at a time into a new session: the time from Write to the acknowledgement
-// (sent once the batch is committed), p50 and p99 in microseconds.
+// One batch in flight at a time into a new session with a running estimate every `every` batches:
+// the time from each Write to its acknowledgement (sent once the batch is committed) or to the
+// running estimate it brings, sorted, microseconds.
+enum class Latency { kAck, kEstimate };
+std::vector<double> LatenciesUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
+                                uint32_t every, Latency what, const PrepareCall& prepare = {});
+// The acknowledgement's, p50 and p99 in microseconds.
 std::pair<double, double> AckLatencyUs(v1::StarrefService::Stub* stub, const std::vector<v1::SampleBatch>& batches,
                                        const PrepareCall& prepare = {});
-
-// The value below which `q` (0..1) of the sorted `values` lie.
-double Percentile(const std::vector<double>& sorted, double q);
 
 long RssKb();
 

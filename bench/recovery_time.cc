@@ -79,9 +79,9 @@ absl::StatusOr<size_t> ReadAll(const std::string& dir, int threads) {
 
 int main(int argc, char** argv) {
   using namespace starref;
-  const int flights = argc > 1 ? std::max(1, std::atoi(argv[1])) : 100;
-  const double hours = argc > 2 ? std::max(0.01, std::atof(argv[2])) : 1;
-  const int threads = argc > 3 ? std::max(1, std::atoi(argv[3])) : 2;
+  const int flights = IntArg(argc, argv, 1, 100);
+  const double hours = DoubleArg(argc, argv, 2, 1, 0.01);
+  const int threads = IntArg(argc, argv, 3, 2);
   const std::filesystem::path dir =
       argc > 4 ? std::filesystem::path(argv[4])
                : std::filesystem::temp_directory_path() / ("starref-recovery-" + std::to_string(::getpid()));

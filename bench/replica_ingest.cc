@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   }
   const std::string address = argv[1];
   const int flights = std::max(1, std::atoi(argv[2]));
-  const int passes = argc > 3 ? std::max(1, std::atoi(argv[3])) : 1;
+  const int passes = IntArg(argc, argv, 3, 1);
   const IngestLoad load = MakeIngestLoad(passes);
   std::vector<double> seconds(flights);
   std::vector<std::thread> threads;

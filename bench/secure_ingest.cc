@@ -62,8 +62,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: secure_ingest CERT KEY CA [PASSES] [ROUNDS]\n");
     return 2;
   }
-  const int passes = argc > 4 ? std::max(1, std::atoi(argv[4])) : 4;
-  const int rounds = argc > 5 ? std::max(1, std::atoi(argv[5])) : 3;
+  const int passes = IntArg(argc, argv, 4, 4);
+  const int rounds = IntArg(argc, argv, 5, 3);
   const absl::StatusOr<std::string> cert = ReadFileToString(argv[1]), key = ReadFileToString(argv[2]),
                                     ca = ReadFileToString(argv[3]);
   if (!cert.ok() || !key.ok() || !ca.ok()) {

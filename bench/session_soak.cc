@@ -29,8 +29,8 @@ namespace {}  // namespace
 
 int main(int argc, char** argv) {
   using namespace starref;
-  const int sessions = argc > 1 ? std::max(1, std::atoi(argv[1])) : 500;
-  const double seconds = argc > 2 ? std::max(1.0, std::atof(argv[2])) : 20;
+  const int sessions = IntArg(argc, argv, 1, 500);
+  const double seconds = DoubleArg(argc, argv, 2, 20, 1);
   SimulationConfig c = PaperExperiment(1, 2);
   c.duration_s = seconds + 2;
   const SimulatedFlight flight = *SimulateFlight(c, nullptr);

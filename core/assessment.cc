@@ -22,20 +22,20 @@ double Percentile(const std::vector<double>& sorted, double p) {
 
 }  // namespace
 
-EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
-                                const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
-  return Difference(q_y * q_b, q_a * q_x);
+EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
+                                const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp) {
+  return Difference(q_nnp * q_npg, q_ns * q_sg);
 }
 
-EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
-                             const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
-  const Eigen::Quaterniond reference = q_a * q_x;  // A X̂
-  const Eigen::Quaterniond measured = q_y * q_b;   // Ŷ B
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
+                             const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp) {
+  const Eigen::Quaterniond reference = q_ns * q_sg;   // A X̂
+  const Eigen::Quaterniond measured = q_nnp * q_npg;  // Ŷ B
   EpochError e;
   e.t_ns = t_ns;
-  e.before = Difference(q_b, q_a);
-  e.after = AfterCompensationError(q_a, q_b, q_x, q_y);
-  e.rotation_before = LogSo3(q_a.conjugate() * q_b);
+  e.before = Difference(q_npg, q_ns);
+  e.after = AfterCompensationError(q_ns, q_npg, q_sg, q_nnp);
+  e.rotation_before = LogSo3(q_ns.conjugate() * q_npg);
   e.rotation_after = LogSo3(reference.conjugate() * measured);
   return e;
 }

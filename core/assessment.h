@@ -27,12 +27,12 @@ struct EpochError {
   bool outlier = false;
 };
 
-EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
-                             const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
+                             const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
 
 // Only the after-compensation Euler difference of ComputeEpochError (half its cost).
-EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
-                                const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
+                                const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
 
 struct AxisStatistics {
   int64_t count = 0;

@@ -215,7 +215,7 @@ absl::StatusOr<EarthOrientation> EarthOrientationProvider::At(TaiTime t, const E
   const auto pick = [](const std::optional<double>& a, const std::optional<double>& b) {
     return a.has_value() ? a : b;
   };
-  const std::optional<double> dut1 = pick(per_sample.dut1_s, constants_.dut1_s);
+  const std::optional<double> dut1 = pick(per_sample.ut1_minus_utc_s, constants_.ut1_minus_utc_s);
   const std::optional<double> xp = pick(per_sample.xp_arcsec, constants_.xp_arcsec);
   const std::optional<double> yp = pick(per_sample.yp_arcsec, constants_.yp_arcsec);
   EarthOrientation eo;

@@ -84,7 +84,7 @@ class EopTable {
 
 // Constant Earth orientation given for a session; each parameter may be absent.
 struct EopConstants {
-  std::optional<double> dut1_s;  // UT1 − UTC
+  std::optional<double> ut1_minus_utc_s;  // UT1 − UTC
   std::optional<double> xp_arcsec;
   std::optional<double> yp_arcsec;
 };

@@ -37,21 +37,22 @@ Eigen::Matrix3d ProjectToRotation(const Eigen::Matrix3d& m) {
 }
 
 // The sign s_i that puts q_A ⊗ q_X and q_Y ⊗ q_B on the same side.
-double EpochSign(const EstimationEpoch& e, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
-  return (e.q_a * q_x).coeffs().dot((q_y * e.q_b).coeffs()) < 0 ? -1.0 : 1.0;
+double EpochSign(const EstimationEpoch& e, const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp) {
+  return (e.q_ns * q_sg).coeffs().dot((q_nnp * e.q_npg).coeffs()) < 0 ? -1.0 : 1.0;
 }
 
 // The residual rotation vector of one epoch, g frame, and the quantities its Jacobian needs.
 struct EpochTerms {
   Eigen::Vector3d e;
-  Eigen::Matrix3d r_yb;  // C of q_y ⊗ q_b(τ)
+  Eigen::Matrix3d r_yb;  // C of q_nnp ⊗ q_npg(τ)
 };
 
-EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau) {
-  Eigen::Quaterniond q_b = ep.q_b;
-  if (dtau != 0) q_b = q_b * ExpSo3(-ep.rate_g.cast<double>() * dtau);
-  const Eigen::Quaterniond yb = q_y * q_b;
-  return {LogSo3((ep.q_a * q_x).conjugate() * yb), yb.toRotationMatrix()};
+EpochTerms Terms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp,
+                 double dtau) {
+  Eigen::Quaterniond q_npg = ep.q_npg;
+  if (dtau != 0) q_npg = q_npg * ExpSo3(-ep.rate_g.cast<double>() * dtau);
+  const Eigen::Quaterniond yb = q_nnp * q_npg;
+  return {LogSo3((ep.q_ns * q_sg).conjugate() * yb), yb.toRotationMatrix()};
 }
 
 // Accumulates H = Σ Jᵀ W J and g = Σ Jᵀ W e over the selected epochs (the MLE's normal equations;
@@ -76,11 +77,12 @@ struct NormalSums {
   double fit_cost = 0;
 };
 
-// One epoch's terms into the sums; s_in_g is the IHDST covariance in g at q_x.
-void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y, double dtau,
-                   const Eigen::Matrix3d& s_in_g, bool with_tau, bool unit_weights, bool residuals, NormalSums* sums) {
+// One epoch's terms into the sums; s_in_g is the IHDST covariance in g at q_sg.
+void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp,
+                   double dtau, const Eigen::Matrix3d& s_in_g, bool with_tau, bool unit_weights, bool residuals,
+                   NormalSums* sums) {
   NormalSums& n = *sums;
-  const EpochTerms t = Terms(ep, q_x, q_y, dtau);
+  const EpochTerms t = Terms(ep, q_sg, q_nnp, dtau);
   const Eigen::Matrix3d w = unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
   // J = [−I, R_ybᵀ, −ω]
   const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
@@ -110,8 +112,8 @@ void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_x, con
   }
 }
 
-Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_x, const NoiseModel& noise) {
-  const Eigen::Matrix3d r_x = q_x.toRotationMatrix();
+Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_sg, const NoiseModel& noise) {
+  const Eigen::Matrix3d r_x = q_sg.toRotationMatrix();
   return r_x.transpose() * noise.IhdstCovariance() * r_x;
 }
 
@@ -125,21 +127,32 @@ void AddSums(const NormalSums& n, Eigen::MatrixXd* h, Eigen::VectorXd* g) {
   g->segment<3>(3) += n.gy;
 }
 
+// What a pass over the epochs sums besides the normal equations.
+struct AccumulateOptions {
+  bool with_tau = false;                                   // the time offset's row and column (7×7)
+  bool unit_weights = false;                               // W = I (the CLS's information), not the noise model's
+  bool residuals = false;                                  // the cost, and the count past the gate
+  double gate2 = std::numeric_limits<double>::infinity();  // squared Mahalanobis gate of the count
+  bool fit = false;                                        // the fit statistic χ² (design §6)
+};
+
 // Over a span or the estimator's EpochLog.
 template <typename Epochs>
-NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip, const Eigen::Quaterniond& q_x,
-                           const Eigen::Quaterniond& q_y, double dtau, const NoiseModel& noise, bool with_tau,
-                           bool unit_weights, bool residuals, double gate2 = std::numeric_limits<double>::infinity(),
-                           bool fit = false) {
+NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip, const Eigen::Quaterniond& q_sg,
+                           const Eigen::Quaterniond& q_nnp, double dtau, const NoiseModel& noise,
+                           const AccumulateOptions& what) {
+  const bool with_tau = what.with_tau, unit_weights = what.unit_weights, residuals = what.residuals;
+  const double gate2 = what.gate2;
+  const bool fit = what.fit;
   const int n = with_tau ? 7 : 6;
   NormalEquations ne{Eigen::MatrixXd::Zero(n, n), Eigen::VectorXd::Zero(n), 0};
-  const Eigen::Matrix3d s_in_g = IhdstCovarianceInG(q_x, noise);
+  const Eigen::Matrix3d s_in_g = IhdstCovarianceInG(q_sg, noise);
   NormalSums sums;
   sums.gate2 = gate2;
   sums.fit = fit;
   for (size_t i = 0; i < epochs.size(); ++i) {
     if (skip != nullptr && (*skip)[i]) continue;
-    AddEpochTerms(epochs[i], q_x, q_y, dtau, s_in_g, with_tau, unit_weights, residuals, &sums);
+    AddEpochTerms(epochs[i], q_sg, q_nnp, dtau, s_in_g, with_tau, unit_weights, residuals, &sums);
   }
   AddSums(sums, &ne.h, &ne.g);
   ne.cost = sums.cost;
@@ -194,8 +207,8 @@ Eigen::Vector3d EulerSigma(const Eigen::Quaterniond& q, const Eigen::Matrix3d& c
 
 void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
   est->covariance = covariance;
-  est->x_euler_sigma = EulerSigma(est->q_x, covariance.block<3, 3>(0, 0), /*right=*/true);
-  est->y_euler_sigma = EulerSigma(est->q_y, covariance.block<3, 3>(3, 3), /*right=*/false);
+  est->x_euler_sigma_rad = EulerSigma(est->q_sg, covariance.block<3, 3>(0, 0), /*right=*/true);
+  est->y_euler_sigma_rad = EulerSigma(est->q_nnp, covariance.block<3, 3>(3, 3), /*right=*/false);
   est->time_offset_sigma_s = covariance.rows() > 6 ? std::sqrt(std::max(covariance(6, 6), 0.0)) : 0.0;
   const Matrix6d p6 = covariance.block<6, 6>(0, 0);
   est->observability = ClassifyObservability(p6, &est->sigma_ratio, &est->sigma_worst_rad);
@@ -221,13 +234,13 @@ absl::string_view ObservabilityName(Observability o) {
   return "OBSERVABILITY_UNSPECIFIED";
 }
 
-EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
                                     const Eigen::Vector3d& rate_g, const NoiseModel& noise, double ins_fraction) {
-  const EulerZyx e = EulerFromQuaternion(q_b);
+  const EulerZyx e = EulerFromQuaternion(q_npg);
   const Eigen::Matrix3d c = noise.InsCovariance(e.roll, e.pitch);
   const auto f = [](double v) { return static_cast<float>(v); };
-  return {q_a,
-          q_b,
+  return {q_ns,
+          q_npg,
           t_ns,
           rate_g.cast<float>(),
           {f(c(0, 0)), f(c(1, 1)), f(c(2, 2)), f(c(0, 1)), f(c(0, 2)), f(c(1, 2))},
@@ -301,44 +314,45 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen
   return {FromCoeffs(x), FromCoeffs(y)};
 }
 
-Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
-                                  const Eigen::Quaterniond& q_y, const NoiseModel& noise, bool with_time_offset) {
-  return Accumulate(epochs, nullptr, q_x, q_y, 0, noise, with_time_offset, false, false).h;
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_sg,
+                                  const Eigen::Quaterniond& q_nnp, const NoiseModel& noise, bool with_time_offset) {
+  return Accumulate(epochs, nullptr, q_sg, q_nnp, 0, noise, {.with_tau = with_time_offset}).h;
 }
 
-CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
-                                     const Eigen::Quaterniond& q_y, const NoiseModel& noise) {
-  const Eigen::MatrixXd p = FlooredInverse(InformationMatrix(epochs, q_x, q_y, noise, false));
-  return {EulerSigma(q_x, p.block<3, 3>(0, 0), true), EulerSigma(q_y, p.block<3, 3>(3, 3), false)};
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_sg,
+                                     const Eigen::Quaterniond& q_nnp, const NoiseModel& noise) {
+  const Eigen::MatrixXd p = FlooredInverse(InformationMatrix(epochs, q_sg, q_nnp, noise, false));
+  return {EulerSigma(q_sg, p.block<3, 3>(0, 0), true), EulerSigma(q_nnp, p.block<3, 3>(3, 3), false)};
 }
 
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
-                                                               const Eigen::Quaterniond& q_x,
-                                                               const Eigen::Quaterniond& q_y, const NoiseModel& noise) {
+                                                               const Eigen::Quaterniond& q_sg,
+                                                               const Eigen::Quaterniond& q_nnp,
+                                                               const NoiseModel& noise) {
   Eigen::MatrixXd unused;
-  return MleIterationWithInformation(epochs, q_x, q_y, noise, &unused);
+  return MleIterationWithInformation(epochs, q_sg, q_nnp, noise, &unused);
 }
 
 namespace {
 
 template <typename Epochs>
-std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleStep(const Epochs& epochs, const Eigen::Quaterniond& q_x,
-                                                          const Eigen::Quaterniond& q_y, const NoiseModel& noise,
+std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleStep(const Epochs& epochs, const Eigen::Quaterniond& q_sg,
+                                                          const Eigen::Quaterniond& q_nnp, const NoiseModel& noise,
                                                           Eigen::MatrixXd* information) {
-  const NormalEquations ne = Accumulate(epochs, nullptr, q_x, q_y, 0, noise, false, false, true);
+  const NormalEquations ne = Accumulate(epochs, nullptr, q_sg, q_nnp, 0, noise, {.residuals = true});
   const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
   *information = ne.h;
-  return {(q_x * ExpSo3(step.segment<3>(0))).normalized(), (ExpSo3(step.segment<3>(3)) * q_y).normalized()};
+  return {(q_sg * ExpSo3(step.segment<3>(0))).normalized(), (ExpSo3(step.segment<3>(3)) * q_nnp).normalized()};
 }
 
 }  // namespace
 
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(std::span<const EstimationEpoch> epochs,
-                                                                              const Eigen::Quaterniond& q_x,
-                                                                              const Eigen::Quaterniond& q_y,
+                                                                              const Eigen::Quaterniond& q_sg,
+                                                                              const Eigen::Quaterniond& q_nnp,
                                                                               const NoiseModel& noise,
                                                                               Eigen::MatrixXd* information) {
-  return MleStep(epochs, q_x, q_y, noise, information);
+  return MleStep(epochs, q_sg, q_nnp, noise, information);
 }
 
 Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ratio, double* sigma_worst_rad) {
@@ -357,7 +371,7 @@ DecouplingEstimator::DecouplingEstimator(EstimatorOptions options) : options_(op
 
 void RunningClsSums::Add(const EstimationEpoch& e) {
   constexpr double kStretchBreak = 0.70710678118654752;  // |q·q_prev| below cos 45°: > 90° apart
-  Eigen::Vector4d a = Coeffs(e.q_a), b = Coeffs(e.q_b);
+  Eigen::Vector4d a = Coeffs(e.q_ns), b = Coeffs(e.q_npg);
   const double da = a.dot(last_a_), db = b.dot(last_b_);
   if (da < 0) a = -a;
   if (db < 0) b = -b;
@@ -407,24 +421,25 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
 }
 
 double DecouplingEstimator::Gate2() const {
-  return options_.outlier_sigma > 0 ? options_.outlier_sigma * options_.outlier_sigma
-                                    : std::numeric_limits<double>::infinity();
+  return options_.outlier_sigma ? *options_.outlier_sigma * *options_.outlier_sigma
+                                : std::numeric_limits<double>::infinity();
 }
 
-void DecouplingEstimator::Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
-  MoveLinearPoint(q_x, q_y);
+void DecouplingEstimator::Relinearize(const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp) {
+  MoveLinearPoint(q_sg, q_nnp);
   const bool mle = options_.method == EstimationMethod::kMle;
-  NormalEquations ne = Accumulate(epochs_, nullptr, q_x, q_y, 0, options_.noise, false, false, mle, Gate2(), mle);
+  NormalEquations ne =
+      Accumulate(epochs_, nullptr, q_sg, q_nnp, 0, options_.noise, {.residuals = mle, .gate2 = Gate2(), .fit = mle});
   running_h_ = std::move(ne.h);
   running_g_ = std::move(ne.g);
   running_fit_ = ne.fit_cost;
   running_gated_ = ne.gated;
 }
 
-void DecouplingEstimator::MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y) {
-  linear_x_ = q_x;
-  linear_y_ = q_y;
-  linear_s_in_g_ = IhdstCovarianceInG(q_x, options_.noise);
+void DecouplingEstimator::MoveLinearPoint(const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp) {
+  linear_x_ = q_sg;
+  linear_y_ = q_nnp;
+  linear_s_in_g_ = IhdstCovarianceInG(q_sg, options_.noise);
 }
 
 void DecouplingEstimator::Refine() {
@@ -433,37 +448,37 @@ void DecouplingEstimator::Refine() {
   Eigen::MatrixXd information;
   if (!refined_) {
     // The first time: from CLS, over the stored epochs (3 iterations for the MLE).
-    std::tie(est.q_x, est.q_y) = sums_.Solution();
+    std::tie(est.q_sg, est.q_nnp) = sums_.Solution();
     if (options_.method == EstimationMethod::kMle) {
       for (int it = 0; it < 3; ++it) {
-        std::tie(est.q_x, est.q_y) = MleStep(epochs_, est.q_x, est.q_y, options_.noise, &information);
+        std::tie(est.q_sg, est.q_nnp) = MleStep(epochs_, est.q_sg, est.q_nnp, options_.noise, &information);
         est.iterations = it + 1;
       }
-      Relinearize(est.q_x, est.q_y);
+      Relinearize(est.q_sg, est.q_nnp);
     } else {
-      Relinearize(est.q_x, est.q_y);
+      Relinearize(est.q_sg, est.q_nnp);
       information = running_h_;
     }
   } else if (options_.method == EstimationMethod::kMle) {
     // One Gauss–Newton step on the kept normal equations; the information is that at its start.
     information = running_h_;
     const Eigen::VectorXd step = MinimumNormStep(running_h_, running_g_);
-    est.q_x = (linear_x_ * ExpSo3(step.segment<3>(0))).normalized();
-    est.q_y = (ExpSo3(step.segment<3>(3)) * linear_y_).normalized();
+    est.q_sg = (linear_x_ * ExpSo3(step.segment<3>(0))).normalized();
+    est.q_nnp = (ExpSo3(step.segment<3>(3)) * linear_y_).normalized();
     est.iterations = 1;
     if (step.norm() > kRelinearizeRad) {
-      Relinearize(est.q_x, est.q_y);
+      Relinearize(est.q_sg, est.q_nnp);
     } else {
       running_g_ += running_h_ * step;
-      MoveLinearPoint(est.q_x, est.q_y);
+      MoveLinearPoint(est.q_sg, est.q_nnp);
     }
   } else {
     // CLS: the closed form, with the information kept (taken at the earlier closed forms).
-    std::tie(est.q_x, est.q_y) = sums_.Solution();
-    if (AngleBetween(est.q_x, linear_x_) + AngleBetween(est.q_y, linear_y_) > kRelinearizeRad) {
-      Relinearize(est.q_x, est.q_y);
+    std::tie(est.q_sg, est.q_nnp) = sums_.Solution();
+    if (AngleBetween(est.q_sg, linear_x_) + AngleBetween(est.q_nnp, linear_y_) > kRelinearizeRad) {
+      Relinearize(est.q_sg, est.q_nnp);
     } else {
-      MoveLinearPoint(est.q_x, est.q_y);
+      MoveLinearPoint(est.q_sg, est.q_nnp);
     }
     information = running_h_;
   }
@@ -476,7 +491,7 @@ void DecouplingEstimator::Refine() {
 
 absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> DecouplingEstimator::RunningAttitudes() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
-  if (refined_ && options_.method == EstimationMethod::kMle) return std::make_pair(refined_->q_x, refined_->q_y);
+  if (refined_ && options_.method == EstimationMethod::kMle) return std::make_pair(refined_->q_sg, refined_->q_nnp);
   return sums_.Solution();
 }
 
@@ -484,7 +499,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
   Estimate est;
   if (refined_ && options_.method == EstimationMethod::kMle) est = *refined_;
-  std::tie(est.q_x, est.q_y) = *RunningAttitudes();
+  std::tie(est.q_sg, est.q_nnp) = *RunningAttitudes();
   est.time_offset_s = options_.pairing_time_offset_s;
   const double n_now = static_cast<double>(epochs_.size());
   est.epochs_used = static_cast<int64_t>(epochs_.size());
@@ -498,8 +513,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
     const double scale = static_cast<double>(refined_->epochs_used) / n_now;
     FillUncertainty(refined_->covariance * scale, &est);
   } else {
-    FillUncertainty(
-        FlooredInverse(Accumulate(epochs_, nullptr, est.q_x, est.q_y, 0, options_.noise, false, false, false).h), &est);
+    FillUncertainty(FlooredInverse(Accumulate(epochs_, nullptr, est.q_sg, est.q_nnp, 0, options_.noise, {}).h), &est);
   }
   return est;
 }
@@ -518,15 +532,15 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
     Matrix9d kron = Matrix9d::Zero();
     for (size_t i = 0; i < epochs_.size(); ++i) {
       if (outlier_[i]) continue;
-      const Eigen::Matrix3d a = epochs_[i].q_a.toRotationMatrix();
-      const Eigen::Matrix3d b = epochs_[i].q_b.toRotationMatrix();
+      const Eigen::Matrix3d a = epochs_[i].q_ns.toRotationMatrix();
+      const Eigen::Matrix3d b = epochs_[i].q_npg.toRotationMatrix();
       kron.noalias() += Eigen::Map<const Vector9d>(a.data()) * Eigen::Map<const Vector9d>(b.data()).transpose();
     }
     const auto [x0, y0] = SignFreeEstimate(kron);
     Eigen::Matrix4d sum = Eigen::Matrix4d::Zero();
     for (size_t i = 0; i < epochs_.size(); ++i) {
       if (outlier_[i]) continue;
-      sum.noalias() += EpochSign(epochs_[i], x0, y0) * Coeffs(epochs_[i].q_a) * Coeffs(epochs_[i].q_b).transpose();
+      sum.noalias() += EpochSign(epochs_[i], x0, y0) * Coeffs(epochs_[i].q_ns) * Coeffs(epochs_[i].q_npg).transpose();
     }
     std::tie(*qx, *qy) = ClsFromK(KFromSignedSum(sum));
   };
@@ -534,29 +548,30 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   Estimate est;
   double dtau = 0;
   int total_iterations = 0;
-  cls(&est.q_x, &est.q_y);
+  cls(&est.q_sg, &est.q_nnp);
   for (int round = 0; round < 10; ++round) {
     if (options_.method == EstimationMethod::kMle) {
       for (int it = 0; it < options_.max_iterations; ++it, ++total_iterations) {
-        const NormalEquations ne = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true);
+        const NormalEquations ne =
+            Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise, {.with_tau = with_tau, .residuals = true});
         const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
-        est.q_x = (est.q_x * ExpSo3(step.segment<3>(0))).normalized();
-        est.q_y = (ExpSo3(step.segment<3>(3)) * est.q_y).normalized();
+        est.q_sg = (est.q_sg * ExpSo3(step.segment<3>(0))).normalized();
+        est.q_nnp = (ExpSo3(step.segment<3>(3)) * est.q_nnp).normalized();
         if (with_tau) dtau += step[6];
         if (step.segment<6>(0).norm() < 1e-13 && (!with_tau || std::abs(step[6]) < 1e-10)) break;
       }
     } else if (round > 0) {
-      cls(&est.q_x, &est.q_y);
+      cls(&est.q_sg, &est.q_nnp);
     }
-    if (options_.outlier_sigma <= 0 || est.gate_rejected_all) break;
+    if (!options_.outlier_sigma || est.gate_rejected_all) break;
     // Gate every epoch (flagged ones too, so a wrongly flagged epoch can come back).
-    const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
+    const Eigen::Matrix3d r_x = est.q_sg.toRotationMatrix();
     const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
-    const double gate2 = options_.outlier_sigma * options_.outlier_sigma;
+    const double gate2 = *options_.outlier_sigma * *options_.outlier_sigma;
     bool changed = false;
     int64_t flagged = 0;
     for (size_t i = 0; i < epochs_.size(); ++i) {
-      const EpochTerms t = Terms(epochs_[i], est.q_x, est.q_y, dtau);
+      const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, dtau);
       const double d2 = t.e.dot((s_in_g + InsCovariance(epochs_[i])).inverse() * t.e);
       const bool flag = d2 > gate2;
       changed = changed || flag != outlier_[i];
@@ -571,15 +586,15 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
       continue;
     }
     if (!changed) break;
-    if (options_.method == EstimationMethod::kCls) cls(&est.q_x, &est.q_y);
+    if (options_.method == EstimationMethod::kCls) cls(&est.q_sg, &est.q_nnp);
   }
   est.iterations = total_iterations;
   est.outliers = std::count(outlier_.begin(), outlier_.end(), true);
   est.epochs_used = static_cast<int64_t>(epochs_.size()) - est.outliers;
   est.time_offset_s = options_.pairing_time_offset_s + dtau;
   est.time_offset_estimated = with_tau;
-  const NormalEquations ne = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, dtau, noise, with_tau, false, true,
-                                        std::numeric_limits<double>::infinity(), /*fit=*/true);
+  const NormalEquations ne = Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise,
+                                        {.with_tau = with_tau, .residuals = true, .fit = true});
   est.chi2 = ne.fit_cost;
   est.dof = 3 * est.epochs_used - (with_tau ? 7 : 6);
   est.past_gate = est.outliers;
@@ -587,13 +602,13 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   if (options_.method == EstimationMethod::kCls) {
     // Unweighted least squares is not efficient: its covariance is the sandwich
     // (JᵀJ)⁻¹ (Jᵀ Σ J) (JᵀJ)⁻¹, not the inverse information.
-    const Eigen::MatrixXd hu = Accumulate(epochs_, &outlier_, est.q_x, est.q_y, 0, noise, false, true, false).h;
+    const Eigen::MatrixXd hu = Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, 0, noise, {.unit_weights = true}).h;
     Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(6, 6);
-    const Eigen::Matrix3d r_x = est.q_x.toRotationMatrix();
+    const Eigen::Matrix3d r_x = est.q_sg.toRotationMatrix();
     const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
     for (size_t i = 0; i < epochs_.size(); ++i) {
       if (outlier_[i]) continue;
-      const EpochTerms t = Terms(epochs_[i], est.q_x, est.q_y, 0);
+      const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, 0);
       Eigen::Matrix<double, 3, 6> j;
       j << -Eigen::Matrix3d::Identity(), t.r_yb.transpose();
       meat += j.transpose() * (s_in_g + InsCovariance(epochs_[i])) * j;

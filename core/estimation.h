@@ -65,10 +65,10 @@ absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name); 
 
 // One paired epoch as the estimator keeps it (112 bytes).
 struct EstimationEpoch {
-  Eigen::Quaterniond q_a;  // q_ns (A = C_s^n)
-  Eigen::Quaterniond q_b;  // q_n'g (B = C_g^n'), paired with time offset tau0
-  int64_t t_ns = 0;        // TaiTime
-  Eigen::Vector3f rate_g;  // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
+  Eigen::Quaterniond q_ns;   // A = C_s^n: the tracker in the true navigation frame
+  Eigen::Quaterniond q_npg;  // B = C_g^n' ("np" is n′, the INS's frame), paired with time offset τ0
+  int64_t t_ns = 0;          // TaiTime
+  Eigen::Vector3f rate_g;    // INS body rate, rad/s, for dB/dτ (float: 1e-7 relative is plenty)
   // INS noise covariance in g (xx, yy, zz, xy, xz, yz), rad²: NoiseModel::InsCovariance.
   std::array<float, 6> ins_cov;
   // (1 − f)² + f²: the share of one sample's INS noise variance left in an attitude interpolated at
@@ -94,33 +94,34 @@ class EpochLog {
   size_t size_ = 0;
 };
 
-// Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_b's attitude.
-// `ins_fraction`: where between two INS samples q_b was interpolated.
-EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b,
+// Builds an EstimationEpoch; `noise` maps the INS Euler-angle noise at q_npg's attitude.
+// `ins_fraction`: where between two INS samples q_npg was interpolated.
+EstimationEpoch MakeEstimationEpoch(int64_t t_ns, const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
                                     const Eigen::Vector3d& rate_g, const NoiseModel& noise, double ins_fraction = 0);
 
 struct EstimatorOptions {
   EstimationMethod method = EstimationMethod::kMle;
   NoiseModel noise = NoiseModel::Default();
   bool estimate_time_offset = false;  // MLE only
-  // Refine the running estimate on the geometric schedule below (for live sessions; an offline
-  // assessment only needs Solve()).
-  bool refine_running = true;
+  // Refine the running estimate on the geometric schedule below: live sessions turn it on; an
+  // offline assessment only needs Solve().
+  bool refine_running = false;
   double pairing_time_offset_s = 0;  // τ0 the epochs were paired with
-  double outlier_sigma = 5;          // Mahalanobis gate; 0 disables rejection
+  // The Mahalanobis gate of the outlier rejection, σ (at least 2); nullopt: no rejection.
+  std::optional<double> outlier_sigma = 5;
   int max_iterations = 30;
 };
 
 struct Estimate {
-  Eigen::Quaterniond q_x = Eigen::Quaterniond::Identity();  // q_sg: X = C_g^s
-  Eigen::Quaterniond q_y = Eigen::Quaterniond::Identity();  // q_nn': Y = C_n'^n
+  Eigen::Quaterniond q_sg = Eigen::Quaterniond::Identity();   // X = C_g^s, the installation
+  Eigen::Quaterniond q_nnp = Eigen::Quaterniond::Identity();  // Y = C_n'^n, the misalignment ("np" is n′)
   double time_offset_s = 0;
   bool time_offset_estimated = false;
   // Covariance of (δx, δy[, δτ]) in rad² (s² for τ); 6×6 or 7×7.
   Eigen::MatrixXd covariance;
   // σ of the Z-Y-X Euler angles of X and Y, rad (capped at π: unknown).
-  Eigen::Vector3d x_euler_sigma = Eigen::Vector3d::Zero();
-  Eigen::Vector3d y_euler_sigma = Eigen::Vector3d::Zero();
+  Eigen::Vector3d x_euler_sigma_rad = Eigen::Vector3d::Zero();
+  Eigen::Vector3d y_euler_sigma_rad = Eigen::Vector3d::Zero();
   double time_offset_sigma_s = 0;
   Observability observability = Observability::kNotObservable;
   double sigma_ratio = 0;      // r above
@@ -172,7 +173,7 @@ class DecouplingEstimator {
   // The running estimate (see the file comment), O(1); no outlier rejection.
   // FailedPrecondition before any epoch.
   absl::StatusOr<Estimate> RunningEstimate() const;
-  // The attitudes of RunningEstimate() (q_x, q_y), without the uncertainty and observability that
+  // The attitudes of RunningEstimate() (q_sg, q_nnp), without the uncertainty and observability that
   // cost most of it: for what needs only the estimate's rotations.
   absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> RunningAttitudes() const;
 
@@ -191,8 +192,8 @@ class DecouplingEstimator {
   void Refine();
   // Normal equations (H, and g for the MLE) of every stored epoch, linearised at linear_x_ and
   // linear_y_: from the first refinement on, each epoch is added as it arrives.
-  void Relinearize(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
-  void MoveLinearPoint(const Eigen::Quaterniond& q_x, const Eigen::Quaterniond& q_y);
+  void Relinearize(const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
+  void MoveLinearPoint(const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
   double Gate2() const;  // the outlier gate on eᵀ W e (infinite without rejection)
   std::optional<Estimate> refined_;
   size_t next_refinement_at_ = 50;
@@ -218,35 +219,36 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> SignFreeEstimate(const Eigen::
 // K = Σ s_i L(q_A)ᵀ R(q_B) from Σ s_i q_A q_Bᵀ (K is linear in that sum).
 Eigen::Matrix4d KFromSignedSum(const Eigen::Matrix4d& sign_sum);
 
-// The CLS solution from K: its top singular pair (q_x, q_y).
+// The CLS solution from K: its top singular pair (q_sg, q_nnp).
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromK(const Eigen::Matrix4d& k);
-// The same by the paper's form: top eigenvectors of P = K Kᵀ (q_x) and Q = Kᵀ K (q_y).
+// The same by the paper's form: top eigenvectors of P = K Kᵀ (q_sg) and Q = Kᵀ K (q_nnp).
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> ClsFromKPaperEigen(const Eigen::Matrix4d& k);
 
-// The Fisher information of (δx, δy[, δτ]) for these epochs at (q_x, q_y) under `noise`;
+// The Fisher information of (δx, δy[, δτ]) for these epochs at (q_sg, q_nnp) under `noise`;
 // its inverse is the Cramér–Rao bound.
-Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
-                                  const Eigen::Quaterniond& q_y, const NoiseModel& noise, bool with_time_offset);
+Eigen::MatrixXd InformationMatrix(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_sg,
+                                  const Eigen::Quaterniond& q_nnp, const NoiseModel& noise, bool with_time_offset);
 
 // The Cramér–Rao bound as σ of the Euler angles of X and Y (rad), for these epochs at the true
-// (q_x, q_y): what any unbiased estimator can at best achieve.
+// (q_sg, q_nnp): what any unbiased estimator can at best achieve.
 struct CramerRaoBound {
-  Eigen::Vector3d x_euler_sigma;
-  Eigen::Vector3d y_euler_sigma;
+  Eigen::Vector3d x_euler_sigma_rad;
+  Eigen::Vector3d y_euler_sigma_rad;
 };
-CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_x,
-                                     const Eigen::Quaterniond& q_y, const NoiseModel& noise);
+CramerRaoBound ComputeCramerRaoBound(std::span<const EstimationEpoch> epochs, const Eigen::Quaterniond& q_sg,
+                                     const Eigen::Quaterniond& q_nnp, const NoiseModel& noise);
 
 // One Gauss–Newton iteration of the MLE (without the time offset) over all `epochs` from
-// (q_x, q_y); returns the updated pair. Solve() iterates this; exposed for benchmarks.
+// (q_sg, q_nnp); returns the updated pair. Solve() iterates this; exposed for benchmarks.
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIteration(std::span<const EstimationEpoch> epochs,
-                                                               const Eigen::Quaterniond& q_x,
-                                                               const Eigen::Quaterniond& q_y, const NoiseModel& noise);
+                                                               const Eigen::Quaterniond& q_sg,
+                                                               const Eigen::Quaterniond& q_nnp,
+                                                               const NoiseModel& noise);
 
 // The same, also returning the information matrix of that pass (at the starting point).
 std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(std::span<const EstimationEpoch> epochs,
-                                                                              const Eigen::Quaterniond& q_x,
-                                                                              const Eigen::Quaterniond& q_y,
+                                                                              const Eigen::Quaterniond& q_sg,
+                                                                              const Eigen::Quaterniond& q_nnp,
                                                                               const NoiseModel& noise,
                                                                               Eigen::MatrixXd* information);
 

@@ -9,19 +9,22 @@
 namespace starref {
 
 absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
-  RETURN_IF_ERROR(o.noise.Validate());
-  if (!std::isfinite(o.time_offset_s) || std::abs(o.time_offset_s) > 10) {
+  const AlignmentOptions& a = o.alignment;
+  const EstimatorOptions& e = o.estimator;
+  RETURN_IF_ERROR(e.noise.Validate());
+  if (!std::isfinite(a.time_offset_s) || std::abs(a.time_offset_s) > 10) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("time_offset_s = %g; must be finite and within ±10 s", o.time_offset_s));
+        absl::StrFormat("time_offset_s = %g; must be finite and within ±10 s", a.time_offset_s));
   }
-  if (!std::isfinite(o.max_gap_s) || o.max_gap_s <= 0 || o.max_gap_s > 10) {
-    return absl::InvalidArgumentError(absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", o.max_gap_s));
+  if (!std::isfinite(a.max_gap_s) || a.max_gap_s <= 0 || a.max_gap_s > 10) {
+    return absl::InvalidArgumentError(absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", a.max_gap_s));
   }
-  if (!std::isfinite(o.outlier_sigma) || o.outlier_sigma < 0 || (o.outlier_sigma > 0 && o.outlier_sigma < 2)) {
+  if (e.outlier_sigma && !(*e.outlier_sigma >= 2 && std::isfinite(*e.outlier_sigma))) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("outlier_sigma = %g; must be 0 (no rejection) or at least 2", o.outlier_sigma));
+        absl::StrFormat("outlier_sigma = %g; must be at least 2 (or off: 0 on the command line, negative in the API)",
+                        *e.outlier_sigma));
   }
-  if (o.estimate_time_offset && o.method != EstimationMethod::kMle) {
+  if (e.estimate_time_offset && e.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
   }
   if (!std::isfinite(o.time_offset_search_s) || o.time_offset_search_s < 0 || o.time_offset_search_s > 10) {
@@ -36,20 +39,29 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   return absl::OkStatus();
 }
 
+namespace {
+
+AlignmentOptions PairingAt(AlignmentOptions options, double time_offset_s) {
+  options.time_offset_s = time_offset_s;
+  return options;
+}
+
+EstimatorOptions PairedAt(EstimatorOptions options, double pairing_time_offset_s) {
+  options.pairing_time_offset_s = pairing_time_offset_s;
+  return options;
+}
+
+}  // namespace
+
 FlightAssessment::FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
-                                   double pairing_offset_s, Warnings* warnings, bool track_rates)
+                                   double pairing_time_offset_s, Warnings* warnings, bool track_rates)
     : options_(options),
-      aligner_({.time_offset_s = pairing_offset_s, .max_gap_s = options.max_gap_s}),
+      aligner_(PairingAt(options.alignment, pairing_time_offset_s)),
       converter_(options.frame_model, options.aberration),
       eop_(eop),
-      estimator_({.method = options.method,
-                  .noise = options.noise,
-                  .estimate_time_offset = options.estimate_time_offset,
-                  .refine_running = options.refine_running,
-                  .pairing_time_offset_s = pairing_offset_s,
-                  .outlier_sigma = options.outlier_sigma}),
-      pairing_offset_s_(pairing_offset_s),
-      noise_(options.noise),
+      estimator_(PairedAt(options.estimator, pairing_time_offset_s)),
+      pairing_time_offset_s_(pairing_time_offset_s),
+      noise_(options.estimator.noise),
       warnings_(warnings) {
   if (track_rates) rate_track_.emplace();
 }
@@ -106,7 +118,7 @@ absl::Status FlightAssessment::Finish() {
     return absl::FailedPreconditionError(
         absl::StrFormat("no IHDST epoch could be paired with INS samples on both sides within the maximum gap: "
                         "IHDST %s, INS %s (time offset %.6f s)",
-                        span(ihdst_first_, ihdst_last_), span(ins_first_, ins_last_), pairing_offset_s_));
+                        span(ihdst_first_, ihdst_last_), span(ins_first_, ins_last_), pairing_time_offset_s_));
   }
   return absl::OkStatus();
 }
@@ -116,9 +128,9 @@ VerdictReport FlightAssessment::Judge(const Estimate& estimate,
   const EpochLog& epochs = estimator_.epochs();
   VerdictInputs in{.estimate = &estimate,
                    .paired = static_cast<int64_t>(epochs.size()),
-                   .estimate_time_offset = options_.estimate_time_offset,
+                   .estimate_time_offset = options_.estimator.estimate_time_offset,
                    .time_offset_search_s = options_.time_offset_search_s,
-                   .outlier_sigma = options_.outlier_sigma,
+                   .outlier_sigma = options_.estimator.outlier_sigma,
                    .clock_search = clock_search,
                    .time_scale = options_.time_scale,
                    .eop = &eop_};
@@ -134,11 +146,11 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
                                               const std::function<void(const EpochError&)>& on_epoch) {
   RETURN_IF_ERROR(ValidateAssessmentOptions(options));
   Warnings warnings;  // the last pass's: every pass meets the same samples
-  double pairing_offset = options.time_offset_s;
+  double pairing_offset = options.alignment.time_offset_s;
   std::optional<FlightAssessment> pass;
   Estimate estimate;
   AssessmentOptions one_shot = options;
-  one_shot.refine_running = false;  // one Solve() at the end
+  one_shot.estimator.refine_running = false;  // one Solve() at the end
   std::optional<ClockOffsetFound> clock_search;
   for (int solves = 0, passes = 0; solves < 3; ++passes) {
     warnings = Warnings();
@@ -151,25 +163,26 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
       // Far from where the epochs were paired: paired again there before the refinement, whose
       // linearisation holds for milliseconds only.
       if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
-          options.estimate_time_offset && usable && std::abs(usable->tau_s - pairing_offset) > kRepairAfterSearchS) {
+          options.estimator.estimate_time_offset && usable &&
+          std::abs(usable->tau_s - pairing_offset) > kRepairAfterSearchS) {
         pairing_offset = usable->tau_s;
         continue;
       }
     }
     ASSIGN_OR_RETURN(estimate, pass->estimator().Solve());
     ++solves;
-    if (!options.estimate_time_offset || std::abs(estimate.time_offset_s - pairing_offset) <= 20e-6) break;
+    if (!options.estimator.estimate_time_offset || std::abs(estimate.time_offset_s - pairing_offset) <= 20e-6) break;
     pairing_offset = estimate.time_offset_s;
   }
   DecouplingEstimator& estimator = pass->estimator();
   // Not estimated, fitting badly, and the rates show an offset: what estimating it from there gives
   // names it precisely (a pass of its own; the result is this one's).
   if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
-      !options.estimate_time_offset && options.method == EstimationMethod::kMle && usable &&
-      std::abs(usable->tau_s - options.time_offset_s) >= kClockOffsetWorthNamingS &&
+      !options.estimator.estimate_time_offset && options.estimator.method == EstimationMethod::kMle && usable &&
+      std::abs(usable->tau_s - options.alignment.time_offset_s) >= kClockOffsetWorthNamingS &&
       FitsBadly(estimate, static_cast<int64_t>(estimator.epochs().size()), options.thresholds)) {
     AssessmentOptions probe = one_shot;
-    probe.estimate_time_offset = true;
+    probe.estimator.estimate_time_offset = true;
     Warnings unused;
     FlightAssessment at_found(probe, eop, usable->tau_s, &unused);
     if (feed(at_found).ok() && at_found.Finish().ok()) {
@@ -188,11 +201,11 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
   AttitudeErrorAccumulator before, after;
   before.Reserve(estimator.epochs().size());
   after.Reserve(estimator.epochs().size());
-  const double dtau = estimate.time_offset_s - pass->pairing_offset_s();
+  const double dtau = estimate.time_offset_s - pass->pairing_time_offset_s();
   for (size_t i = 0; i < estimator.epochs().size(); ++i) {
     const EstimationEpoch& ep = estimator.epochs()[i];
-    const Eigen::Quaterniond q_b = dtau == 0 ? ep.q_b : ep.q_b * ExpSo3(-ep.rate_g.cast<double>() * dtau);
-    EpochError e = ComputeEpochError(ep.t_ns, ep.q_a, q_b, estimate.q_x, estimate.q_y);
+    const Eigen::Quaterniond q_npg = dtau == 0 ? ep.q_npg : ep.q_npg * ExpSo3(-ep.rate_g.cast<double>() * dtau);
+    EpochError e = ComputeEpochError(ep.t_ns, ep.q_ns, q_npg, estimate.q_sg, estimate.q_nnp);
     e.outlier = estimator.outlier_flags()[i];
     if (!e.outlier) {
       before.Add(e.before);
@@ -214,7 +227,7 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     warnings.Add(
         absl::StrFormat("%d IHDST epochs were not paired (no INS sample within %.3f s on "
                         "both sides, or marked invalid)",
-                        pass->unpaired(), options.max_gap_s));
+                        pass->unpaired(), options.alignment.max_gap_s));
   }
   result.warnings = std::move(warnings);
   return result;

@@ -26,14 +26,10 @@ namespace starref {
 struct AssessmentOptions {
   FrameModel frame_model = FrameModel::kIau2006;
   AberrationTerms aberration;  // annual and diurnal only: no vehicle velocity in the INS file
-  NoiseModel noise = NoiseModel::Default();
-  EstimationMethod method = EstimationMethod::kMle;
-  bool estimate_time_offset = false;
-  double time_offset_s = 0;  // applied, or the starting value when estimated
-  double max_gap_s = 0.05;
-  double outlier_sigma = 5;
-  // Refine the running estimate as epochs arrive (live sessions); off for a one-shot assessment.
-  bool refine_running = false;
+  // The pairing: alignment.time_offset_s is τ, applied, or the starting value when estimated.
+  AlignmentOptions alignment;
+  // The estimation. Each pass pairs with its own τ0 and sets estimator.pairing_time_offset_s to it.
+  EstimatorOptions estimator;
   // The coarse clock-offset search over ±this (0: none): with estimate_time_offset its result
   // seeds the refinement; without, it names an offset the data show (see verdict.h).
   double time_offset_search_s = 1;
@@ -60,7 +56,7 @@ struct AssessmentResult {
 class FlightAssessment {
  public:
   // `track_rates`: keep what the clock-offset search needs (RateMagnitudeTrack).
-  FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop, double pairing_offset_s,
+  FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop, double pairing_time_offset_s,
                    Warnings* warnings, bool track_rates = false);
 
   absl::Status AddIhdst(const IhdstSample& sample);
@@ -77,7 +73,7 @@ class FlightAssessment {
   // The verdict on an estimate of this pass's epochs (a running one, or Solve()'s).
   VerdictReport Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search) const;
   int64_t unpaired() const { return aligner_.unpaired() + aligner_.invalid(); }
-  double pairing_offset_s() const { return pairing_offset_s_; }
+  double pairing_time_offset_s() const { return pairing_time_offset_s_; }
 
  private:
   absl::Status Drain();
@@ -87,7 +83,7 @@ class FlightAssessment {
   ReferenceConverter converter_;
   const EarthOrientationProvider& eop_;
   DecouplingEstimator estimator_;
-  double pairing_offset_s_;
+  double pairing_time_offset_s_;
   NoiseModel noise_;
   Warnings* warnings_;
   std::optional<TaiTime> ihdst_first_, ihdst_last_, ins_first_, ins_last_;

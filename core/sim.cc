@@ -98,9 +98,9 @@ Eigen::Quaterniond IhdstNoise(const NoiseModel& noise, std::mt19937_64& rng) {
   return ExpSo3({noise.ihdst_cross_rad * n(rng), noise.ihdst_cross_rad * n(rng), noise.ihdst_about_rad * n(rng)});
 }
 
-Eigen::Quaterniond InsWithNoise(const Eigen::Quaterniond& q_b, const NoiseModel& noise, std::mt19937_64& rng) {
+Eigen::Quaterniond InsWithNoise(const Eigen::Quaterniond& q_npg, const NoiseModel& noise, std::mt19937_64& rng) {
   std::normal_distribution<double> n(0, 1);
-  EulerZyx e = EulerFromQuaternion(q_b);
+  EulerZyx e = EulerFromQuaternion(q_npg);
   e.roll += noise.ins_euler_rad[0] * n(rng);
   e.pitch += noise.ins_euler_rad[1] * n(rng);
   e.yaw += noise.ins_euler_rad[2] * n(rng);
@@ -154,8 +154,8 @@ absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c, const 
   std::mt19937_64 rng(c.seed);
   std::uniform_real_distribution<double> uniform(0, 1);
   SimulatedFlight f;
-  f.q_x = QuaternionFromEuler(c.installation);
-  f.q_y = QuaternionFromEuler(c.misalignment);
+  f.q_sg = QuaternionFromEuler(c.installation);
+  f.q_nnp = QuaternionFromEuler(c.misalignment);
   const double ins_step = 1.0 / c.ins_rate_hz;
   const Track track(c.profile, c.start_position, c.speed_mps, c.duration_s + 1, ins_step / 4);
   const auto rel = [&](TaiTime t) { return t.SecondsSince(c.start); };
@@ -164,22 +164,22 @@ absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c, const 
   for (int64_t k = 0; k < n_ins; ++k) {
     const TaiTime u{c.start.ns + std::llround(k * ins_step * 1e9)};
     const double truth_t = rel(u) + c.ins_time_offset_s;  // stamped u, describes u + τ
-    const Eigen::Quaterniond q_b = f.q_y.conjugate() * ProfileAttitude(c.profile, truth_t, c.speed_mps);
-    Eigen::Quaterniond reported = c.noise_free ? q_b : InsWithNoise(q_b, c.noise, rng);
+    const Eigen::Quaterniond q_npg = f.q_nnp.conjugate() * ProfileAttitude(c.profile, truth_t, c.speed_mps);
+    Eigen::Quaterniond reported = c.noise_free ? q_npg : InsWithNoise(q_npg, c.noise, rng);
     if (c.random_signs && uniform(rng) < 0.5) reported = Flip(reported);
     f.ins.push_back({u, reported, track.At(truth_t)});
   }
   ReferenceConverter converter(c.frame_model);
   Warnings ignored;
-  const EarthOrientationProvider none(nullptr, {.dut1_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
+  const EarthOrientationProvider none(nullptr, {.ut1_minus_utc_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
   const EarthOrientationProvider& provider = eop != nullptr ? *eop : none;
   const int64_t n_ihdst = static_cast<int64_t>(std::floor((c.duration_s - c.ihdst_phase_s) * c.ihdst_rate_hz)) + 1;
   for (int64_t j = 0; j < n_ihdst; ++j) {
     const TaiTime t{c.start.ns + std::llround((c.ihdst_phase_s + j / c.ihdst_rate_hz) * 1e9)};
     const double ts = rel(t);
-    const Eigen::Quaterniond q_a = ProfileAttitude(c.profile, ts, c.speed_mps) * f.q_x.conjugate();
+    const Eigen::Quaterniond q_ns = ProfileAttitude(c.profile, ts, c.speed_mps) * f.q_sg.conjugate();
     ASSIGN_OR_RETURN(const EarthOrientation eo, provider.At(t, &ignored));
-    Eigen::Quaterniond q_is = converter.Qni(t, track.At(ts), eo).conjugate() * q_a;
+    Eigen::Quaterniond q_is = converter.Qni(t, track.At(ts), eo).conjugate() * q_ns;
     if (!c.noise_free) q_is = q_is * IhdstNoise(c.noise, rng);
     const bool outlier = c.outlier_fraction > 0 && uniform(rng) < c.outlier_fraction;
     if (outlier) q_is = q_is * ExpSo3(RandomAxis(rng) * c.outlier_deg * kDegToRad);
@@ -194,8 +194,8 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
                                             std::vector<EstimationEpoch>* noise_free_epochs) {
   std::mt19937_64 rng(c.seed);
   std::uniform_real_distribution<double> uniform(0, 1);
-  const Eigen::Quaterniond q_x = QuaternionFromEuler(c.installation);
-  const Eigen::Quaterniond q_y = QuaternionFromEuler(c.misalignment);
+  const Eigen::Quaterniond q_sg = QuaternionFromEuler(c.installation);
+  const Eigen::Quaterniond q_nnp = QuaternionFromEuler(c.misalignment);
   std::vector<EstimationEpoch> out;
   if (noise_free_epochs != nullptr) noise_free_epochs->clear();
   const int64_t n = static_cast<int64_t>(std::floor(c.duration_s * c.ihdst_rate_hz)) + 1;
@@ -207,10 +207,10 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
     const Eigen::Vector3d rate = LogSo3(ProfileAttitude(c.profile, t - h, c.speed_mps).conjugate() *
                                         ProfileAttitude(c.profile, t + h, c.speed_mps)) /
                                  (2 * h);
-    const Eigen::Quaterniond q_a = truth * q_x.conjugate();
+    const Eigen::Quaterniond q_ns = truth * q_sg.conjugate();
     const Eigen::Quaterniond q_b_true =
-        q_y.conjugate() * ProfileAttitude(c.profile, t + c.ins_time_offset_s, c.speed_mps);
-    Eigen::Quaterniond a = q_a, b = q_b_true;
+        q_nnp.conjugate() * ProfileAttitude(c.profile, t + c.ins_time_offset_s, c.speed_mps);
+    Eigen::Quaterniond a = q_ns, b = q_b_true;
     if (!c.noise_free) {
       a = a * IhdstNoise(c.noise, rng);
       b = InsWithNoise(b, c.noise, rng);
@@ -223,7 +223,7 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
     const int64_t t_ns = c.start.ns + std::llround(t * 1e9);
     out.push_back(MakeEstimationEpoch(t_ns, a, b, rate, c.noise));
     if (noise_free_epochs != nullptr) {
-      noise_free_epochs->push_back(MakeEstimationEpoch(t_ns, q_a, q_b_true, rate, c.noise));
+      noise_free_epochs->push_back(MakeEstimationEpoch(t_ns, q_ns, q_b_true, rate, c.noise));
     }
   }
   return out;

@@ -61,7 +61,7 @@ struct SimulatedFlight {
   std::vector<IhdstSample> ihdst;
   std::vector<InsSample> ins;
   std::vector<bool> ihdst_outlier;  // which IHDST epochs were made gross outliers
-  Eigen::Quaterniond q_x, q_y;      // the truth
+  Eigen::Quaterniond q_sg, q_nnp;   // the truth
 };
 
 // Simulates a whole flight through the frame chain with `eop` (may be null: zero UT1−UTC).

@@ -188,15 +188,15 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
     fail(
         absl::StrFormat("outliers: every one of the %d epochs fails the %g-sigma gate, so none was rejected; "
                         "likely causes, in order: %s",
-                        in.paired, in.outlier_sigma, absl::StrJoin(causes, ", ")));
+                        in.paired, in.outlier_sigma.value_or(0), absl::StrJoin(causes, ", ")));
   } else if (outlier_fraction > th.max_outlier_fraction) {
     fail(
         absl::StrFormat("outliers: %d of %d paired epochs (%.1f%%) fail the %g-sigma gate, more than "
                         "--max-outlier-fraction %g; likely causes, in order: %s",
-                        e.past_gate, in.paired, 100 * outlier_fraction, in.outlier_sigma, th.max_outlier_fraction,
-                        absl::StrJoin(causes, ", ")));
+                        e.past_gate, in.paired, 100 * outlier_fraction, in.outlier_sigma.value_or(0),
+                        th.max_outlier_fraction, absl::StrJoin(causes, ", ")));
   }
-  const double y_deg = 2 * std::atan2(e.q_y.vec().norm(), std::abs(e.q_y.w())) * kRadToDeg;
+  const double y_deg = 2 * std::atan2(e.q_nnp.vec().norm(), std::abs(e.q_nnp.w())) * kRadToDeg;
   // Where the motion does not determine X and Y, the size of Y is not known either.
   if (e.observability == Observability::kOk && y_deg > th.max_misalignment_deg) {
     fail(
@@ -206,7 +206,7 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
                         y_deg, th.max_misalignment_deg, scale_hint));
   }
   const EarthOrientationProvider* eop = in.eop;
-  const bool dut1_given = eop != nullptr && eop->constants().dut1_s.has_value();
+  const bool dut1_given = eop != nullptr && eop->constants().ut1_minus_utc_s.has_value();
   const std::optional<std::pair<TaiTime, TaiTime>> table = TableSpan(eop ? eop->table() : nullptr);
   if (!dut1_given && !table) {
     fail(

@@ -55,8 +55,8 @@ struct VerdictInputs {
   const Estimate* estimate = nullptr;
   int64_t paired = 0;
   bool estimate_time_offset = false;
-  double time_offset_search_s = 0;  // ±range of the coarse search (0: none)
-  double outlier_sigma = 5;
+  double time_offset_search_s = 0;          // ±range of the coarse search (0: none)
+  std::optional<double> outlier_sigma = 5;  // nullopt: no rejection
   std::optional<ClockOffsetFound> clock_search;
   std::optional<TaiTime> first_epoch, last_epoch;
   TimeScale time_scale = TimeScale::kGps;  // the scale the input times were read in (for hints)

@@ -93,28 +93,34 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
   const v1::NoiseModel& n = c.noise();
   const NoiseModel d = NoiseModel::Default();
   const auto pick = [](double given, double scale, double fallback) { return given == 0 ? fallback : given * scale; };
-  o.noise.ihdst_cross_rad = pick(n.ihdst_cross_arcsec(), kArcsecToRad, d.ihdst_cross_rad);
-  o.noise.ihdst_about_rad = pick(n.ihdst_about_arcsec(), kArcsecToRad, d.ihdst_about_rad);
-  o.noise.ins_euler_rad = {pick(n.ins_roll_deg(), kDegToRad, d.ins_euler_rad[0]),
-                           pick(n.ins_pitch_deg(), kDegToRad, d.ins_euler_rad[1]),
-                           pick(n.ins_yaw_deg(), kDegToRad, d.ins_euler_rad[2])};
+  NoiseModel& noise = o.estimator.noise;
+  noise.ihdst_cross_rad = pick(n.ihdst_cross_arcsec(), kArcsecToRad, d.ihdst_cross_rad);
+  noise.ihdst_about_rad = pick(n.ihdst_about_arcsec(), kArcsecToRad, d.ihdst_about_rad);
+  noise.ins_euler_rad = {pick(n.ins_roll_deg(), kDegToRad, d.ins_euler_rad[0]),
+                         pick(n.ins_pitch_deg(), kDegToRad, d.ins_euler_rad[1]),
+                         pick(n.ins_yaw_deg(), kDegToRad, d.ins_euler_rad[2])};
   const v1::EstimatorOptions& e = c.estimator();
   switch (e.method()) {
     case v1::ESTIMATION_METHOD_UNSPECIFIED:
     case v1::ESTIMATION_METHOD_MLE:
-      o.method = EstimationMethod::kMle;
+      o.estimator.method = EstimationMethod::kMle;
       break;
     case v1::ESTIMATION_METHOD_CLS:
-      o.method = EstimationMethod::kCls;
+      o.estimator.method = EstimationMethod::kCls;
       break;
     default:
       return absl::InvalidArgumentError(
           absl::StrFormat("config.estimator.method = %d; not an EstimationMethod value", e.method()));
   }
-  o.estimate_time_offset = e.estimate_time_offset();
-  o.time_offset_s = e.time_offset_s();
-  o.max_gap_s = e.max_gap_s() == 0 ? 0.05 : e.max_gap_s();
-  o.outlier_sigma = e.outlier_sigma() == 0 ? 5 : (e.outlier_sigma() < 0 ? 0 : e.outlier_sigma());
+  o.estimator.estimate_time_offset = e.estimate_time_offset();
+  o.alignment.time_offset_s = e.time_offset_s();
+  o.alignment.max_gap_s = e.max_gap_s() == 0 ? AlignmentOptions().max_gap_s : e.max_gap_s();
+  // The proto's shipped meaning: 0 is the default, a negative value turns the rejection off.
+  if (e.outlier_sigma() < 0) {
+    o.estimator.outlier_sigma = std::nullopt;
+  } else if (e.outlier_sigma() > 0) {
+    o.estimator.outlier_sigma = e.outlier_sigma();
+  }
   o.time_offset_search_s =
       e.time_offset_search_s() == 0 ? 1 : (e.time_offset_search_s() < 0 ? 0 : e.time_offset_search_s());
   const v1::VerdictThresholds& t = c.verdict_thresholds();
@@ -137,10 +143,10 @@ absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::Eart
   SessionEarthOrientation eo;
   eo.server_table = server_table;
   eo.outside = c.error_outside_table() ? EopOutsidePolicy::kError : EopOutsidePolicy::kNearestWithWarning;
-  if (c.has_dut1_s()) eo.constants.dut1_s = c.dut1_s();
+  if (c.has_dut1_s()) eo.constants.ut1_minus_utc_s = c.dut1_s();
   if (c.has_xp_arcsec()) eo.constants.xp_arcsec = c.xp_arcsec();
   if (c.has_yp_arcsec()) eo.constants.yp_arcsec = c.yp_arcsec();
-  for (const auto& [value, name] : {std::pair{eo.constants.dut1_s, "dut1_s"},
+  for (const auto& [value, name] : {std::pair{eo.constants.ut1_minus_utc_s, "dut1_s"},
                                     {eo.constants.xp_arcsec, "xp_arcsec"},
                                     {eo.constants.yp_arcsec, "yp_arcsec"}}) {
     if (value) RETURN_IF_ERROR(CheckFinite(*value, absl::StrFormat("%s.%s", field, name)));
@@ -165,7 +171,7 @@ void EarthOrientationToProto(const std::vector<EopRow>& rows, const EopConstants
     p->set_yp_arcsec(r.yp_arcsec);
     p->set_predicted(r.predicted);
   }
-  if (constants.dut1_s) out->set_dut1_s(*constants.dut1_s);
+  if (constants.ut1_minus_utc_s) out->set_dut1_s(*constants.ut1_minus_utc_s);
   if (constants.xp_arcsec) out->set_xp_arcsec(*constants.xp_arcsec);
   if (constants.yp_arcsec) out->set_yp_arcsec(*constants.yp_arcsec);
 }
@@ -309,11 +315,13 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   s.mutable_epochs()->set_unpaired(static_cast<uint32_t>(r.unpaired));
   s.mutable_epochs()->set_outliers(static_cast<uint32_t>(r.outliers));
   const Estimate& e = r.estimate;
-  const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
+  const EulerZyx x = EulerFromQuaternion(e.q_sg), y = EulerFromQuaternion(e.q_nnp);
   *s.mutable_installation_error_deg() = AnglesToProto(x.roll, x.pitch, x.yaw);
-  *s.mutable_installation_error_sigma_deg() = AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
+  *s.mutable_installation_error_sigma_deg() =
+      AnglesToProto(e.x_euler_sigma_rad[0], e.x_euler_sigma_rad[1], e.x_euler_sigma_rad[2]);
   *s.mutable_misalignment_error_deg() = AnglesToProto(y.roll, y.pitch, y.yaw);
-  *s.mutable_misalignment_error_sigma_deg() = AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
+  *s.mutable_misalignment_error_sigma_deg() =
+      AnglesToProto(e.y_euler_sigma_rad[0], e.y_euler_sigma_rad[1], e.y_euler_sigma_rad[2]);
   s.set_time_offset_s(e.time_offset_s);
   s.set_time_offset_sigma_s(e.time_offset_sigma_s);
   s.set_observability(ObservabilityToProto(e.observability));
@@ -329,9 +337,9 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   }
   if (const std::optional<double> k = r.verdict.sigma_scale) {
     *s.mutable_installation_error_sigma_scaled_deg() =
-        AnglesToProto(*k * e.x_euler_sigma[0], *k * e.x_euler_sigma[1], *k * e.x_euler_sigma[2]);
+        AnglesToProto(*k * e.x_euler_sigma_rad[0], *k * e.x_euler_sigma_rad[1], *k * e.x_euler_sigma_rad[2]);
     *s.mutable_misalignment_error_sigma_scaled_deg() =
-        AnglesToProto(*k * e.y_euler_sigma[0], *k * e.y_euler_sigma[1], *k * e.y_euler_sigma[2]);
+        AnglesToProto(*k * e.y_euler_sigma_rad[0], *k * e.y_euler_sigma_rad[1], *k * e.y_euler_sigma_rad[2]);
     if (e.time_offset_estimated) s.set_time_offset_sigma_scaled_s(*k * e.time_offset_sigma_s);
   }
   s.set_time_scale(TimeScaleToProto(r.time_scale));
@@ -367,13 +375,13 @@ void AddWarnings(const std::vector<std::string>& warnings, google::protobuf::Rep
 }
 
 void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {
-  const EulerZyx x = EulerFromQuaternion(e.q_x), y = EulerFromQuaternion(e.q_y);
+  const EulerZyx x = EulerFromQuaternion(e.q_sg), y = EulerFromQuaternion(e.q_nnp);
   *out->mutable_installation_error_deg() = AnglesToProto(x.roll, x.pitch, x.yaw);
   *out->mutable_installation_error_sigma_deg() =
-      AnglesToProto(e.x_euler_sigma[0], e.x_euler_sigma[1], e.x_euler_sigma[2]);
+      AnglesToProto(e.x_euler_sigma_rad[0], e.x_euler_sigma_rad[1], e.x_euler_sigma_rad[2]);
   *out->mutable_misalignment_error_deg() = AnglesToProto(y.roll, y.pitch, y.yaw);
   *out->mutable_misalignment_error_sigma_deg() =
-      AnglesToProto(e.y_euler_sigma[0], e.y_euler_sigma[1], e.y_euler_sigma[2]);
+      AnglesToProto(e.y_euler_sigma_rad[0], e.y_euler_sigma_rad[1], e.y_euler_sigma_rad[2]);
   out->set_time_offset_s(e.time_offset_s);
   out->set_observability(ObservabilityToProto(e.observability));
 }

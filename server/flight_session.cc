@@ -44,7 +44,7 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Create(std::string
   s->id_ = std::move(id);
   s->config_ = config;
   ASSIGN_OR_RETURN(s->options_, AssessmentOptionsFromProto(config));
-  s->options_.refine_running = true;
+  s->options_.estimator.refine_running = true;
   ASSIGN_OR_RETURN(s->time_scale_, TimeScaleFromProto(config.time_scale(), "config.time_scale"));
   ASSIGN_OR_RETURN(s->eop_,
                    EarthOrientationFromProto(config.earth_orientation(), server_table, "config.earth_orientation"));
@@ -79,14 +79,14 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Restore(const Stor
       return absl::DataLossError(absl::StrFormat("session %s: its stored summary does not parse", stored.session_id));
     }
     s->summary_ = std::move(summary);
-    s->finalized_ = true;
+    s->lifecycle_.Finalized();
     s->final_description_ = snapshot.session();
     for (const auto& [stream, seq] : snapshot.highest_sequence()) s->stored_.highest[stream] = seq;
     s->accepted_ = s->stored_;
     return s;
   }
   if (follow) {
-    s->follower_ = true;
+    s->lease_.Follow();
     s->observed_ = std::move(snapshot);
     if (s->observed_.has_estimate()) s->latest_ = s->observed_.estimate();
     return s;
@@ -117,12 +117,12 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Restore(const Stor
 }
 
 void FlightSession::StartLivePass() {
-  live_ = std::make_unique<FlightAssessment>(options_, *provider_, options_.time_offset_s, &warnings_);
+  live_ = std::make_unique<FlightAssessment>(options_, *provider_, options_.alignment.time_offset_s, &warnings_);
 }
 
 v1::Session FlightSession::Describe() const {
   std::lock_guard<std::mutex> lock(mu_);
-  if (follower_) {
+  if (lease_.role() == SessionLease::Role::kFollower) {
     v1::Session s = observed_.session();
     s.set_session_id(id_);
     *s.mutable_config() = config_;
@@ -138,7 +138,7 @@ v1::Session FlightSession::Describe() const {
   v1::Session s;
   s.set_session_id(id_);
   *s.mutable_config() = config_;
-  s.set_state(finalized_ ? v1::SESSION_STATE_FINALIZED : v1::SESSION_STATE_ACTIVE);
+  s.set_state(lifecycle_.finalized() ? v1::SESSION_STATE_FINALIZED : v1::SESSION_STATE_ACTIVE);
   if (summary_) {
     *s.mutable_epochs() = summary_->epochs();
   } else {
@@ -215,12 +215,12 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
   CommitRequest request;
   {
     std::lock_guard<std::mutex> session_lock(mu_);
-    if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
-    if (finalized_ || finalizing_) {
+    if (lifecycle_.deleted()) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+    if (!lifecycle_.takes_batches()) {
       return absl::FailedPreconditionError(absl::StrFormat("session %s is finalised; it takes no more samples", id_));
     }
     if (generation != generation_) return StaleStreamLocked(stream_id);
-    if (follower_ || lease_lost_) {
+    if (!lease_.writes()) {
       return absl::UnavailableError(
           absl::StrFormat("session %s is written by another server now; reconnect and resume after sequence %d", id_,
                           stored_.Highest(stream_id)));
@@ -265,10 +265,12 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
                        .stream_id = stream_id,
                        .sequence = seq,
                        .bytes = batch.SerializeAsString(),
-                       .lease_epoch = lease_epoch_};
+                       .lease_epoch = lease_.epoch()};
       request.precheck = [this, generation, stream_id]() -> absl::Status {
         std::lock_guard<std::mutex> lock(mu_);
-        if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+        if (lifecycle_.deleted()) {
+          return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+        }
         if (generation != generation_) return StaleStreamLocked(stream_id);
         return absl::OkStatus();
       };
@@ -276,7 +278,7 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
       // mu_), so each `after` includes every earlier one.
       request.committed = [this, generation, after = std::move(after)](const absl::Status& s) {
         std::lock_guard<std::mutex> lock(mu_);
-        if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) lease_lost_ = true;
+        if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) lease_.Lose();
         if (s.ok()) {
           stored_ = after;
         } else if (generation == generation_) {
@@ -335,11 +337,11 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   // observability cost more than the rest of the batch's update).
   absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> attitudes = estimator.RunningAttitudes();
   if (!attitudes.ok()) return outcome;
-  const auto& [q_x, q_y] = *attitudes;
+  const auto& [q_sg, q_nnp] = *attitudes;
   // The new epochs' errors at this estimate, into the running statistics.
   for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
     const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
-    running_after_.Add(AfterCompensationError(ep.q_a, ep.q_b, q_x, q_y));
+    running_after_.Add(AfterCompensationError(ep.q_ns, ep.q_npg, q_sg, q_nnp));
   }
   if (want_references) {
     for (size_t i = epochs_before; i < estimator.epochs().size(); ++i) {
@@ -348,7 +350,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
       const EstimationEpoch& ep = estimator.epochs()[i];
       absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{ep.t_ns}, nullptr);
       refs.add_time_ns(ns.ok() ? *ns : ep.t_ns);
-      const Eigen::Quaterniond q_ns = Canonical(ep.q_a);
+      const Eigen::Quaterniond q_ns = Canonical(ep.q_ns);
       refs.add_q_ns_w(q_ns.w());
       refs.add_q_ns_x(q_ns.x());
       refs.add_q_ns_y(q_ns.y());
@@ -357,7 +359,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
       refs.add_roll_deg(e.roll * kRadToDeg);
       refs.add_pitch_deg(e.pitch * kRadToDeg);
       refs.add_yaw_deg(e.yaw * kRadToDeg);
-      const Eigen::Quaterniond reference = Canonical(ep.q_a * q_x);
+      const Eigen::Quaterniond reference = Canonical(ep.q_ns * q_sg);
       refs.add_q_ng_reference_w(reference.w());
       refs.add_q_ng_reference_x(reference.x());
       refs.add_q_ng_reference_y(reference.y());
@@ -409,13 +411,14 @@ void FlightSession::MaybeSnapshotLocked() {
   queue_->Submit({.write = {.kind = StoreWrite::Kind::kSaveSnapshot,
                             .session_id = id_,
                             .bytes = SnapshotLocked().SerializeAsString(),
-                            .lease_epoch = lease_epoch_},
+                            .lease_epoch = lease_.epoch()},
                   // A session deleted meanwhile: dropped here rather than failing its whole group.
                   .precheck = [self = weak_from_this(), id = id_]() -> absl::Status {
                     std::shared_ptr<FlightSession> s = self.lock();
                     if (s == nullptr) return absl::NotFoundError(absl::StrFormat("session %s is gone", id));
                     std::lock_guard<std::mutex> lock(s->mu_);
-                    if (s->deleted_) return absl::NotFoundError(absl::StrFormat("session %s is deleted", id));
+                    if (s->lifecycle_.deleted())
+                      return absl::NotFoundError(absl::StrFormat("session %s is deleted", id));
                     return absl::OkStatus();
                   },
                   .committed =
@@ -427,12 +430,12 @@ void FlightSession::MaybeSnapshotLocked() {
 void FlightSession::NoteCommit(const absl::Status& status) {
   if (status.ok() || !status.GetPayload(kLeaseLostPayload).has_value()) return;
   std::lock_guard<std::mutex> lock(mu_);
-  lease_lost_ = true;
+  lease_.Lose();
 }
 
 void FlightSession::FlushSnapshot() {
   std::lock_guard<std::mutex> lock(mu_);
-  if (snapshot_pending_ && !finalized_ && !finalizing_ && !deleted_ && !lease_lost_) MaybeSnapshotLocked();
+  if (snapshot_pending_ && lifecycle_.takes_batches() && lease_.writes()) MaybeSnapshotLocked();
 }
 
 void FlightSession::StreamOpened() {
@@ -442,8 +445,8 @@ void FlightSession::StreamOpened() {
 
 void FlightSession::StreamClosed() {
   std::lock_guard<std::mutex> lock(mu_);
-  if (--open_streams_ > 0 || lease_epoch_ == 0 || lease_lost_ || deleted_) return;
-  if (snapshot_pending_ && !finalized_) {
+  if (--open_streams_ > 0 || lease_.epoch() == 0 || !lease_.writes() || lifecycle_.deleted()) return;
+  if (snapshot_pending_ && !lifecycle_.finalized()) {
     last_snapshot_ = {};
     MaybeSnapshotLocked();
   }
@@ -452,7 +455,7 @@ void FlightSession::StreamClosed() {
 
 void FlightSession::ReleaseLeaseLocked() {
   // Dropped if a stream has opened here again before the writer reaches it.
-  queue_->Submit({.write = {.kind = StoreWrite::Kind::kReleaseLease, .session_id = id_, .lease_epoch = lease_epoch_},
+  queue_->Submit({.write = {.kind = StoreWrite::Kind::kReleaseLease, .session_id = id_, .lease_epoch = lease_.epoch()},
                   .precheck = [self = weak_from_this(), id = id_]() -> absl::Status {
                     std::shared_ptr<FlightSession> s = self.lock();
                     if (s == nullptr) return absl::OkStatus();
@@ -466,8 +469,7 @@ void FlightSession::ReleaseLeaseLocked() {
 
 void FlightSession::BecomeFollower() {
   std::lock_guard<std::mutex> lock(mu_);
-  follower_ = true;
-  lease_epoch_ = 0;
+  lease_.Follow();
   observed_ = SnapshotLocked();
   StartLivePass();  // its epochs are of no more use here
 }
@@ -483,11 +485,11 @@ int FlightSession::AddWatcher(Watcher on_estimate, WatchEnd on_end) {
   absl::Status ended;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (!deleted_ && !summary_) {
+    if (!lifecycle_.deleted() && !summary_) {
       watchers_.push_back({next_watcher_, std::move(on_estimate), std::move(on_end)});
       return next_watcher_++;
     }
-    if (deleted_) {
+    if (lifecycle_.deleted()) {
       ended = absl::NotFoundError(absl::StrFormat("session %s was deleted", id_));
     } else {
       final_estimate = FinalEstimateLocked(*summary_);
@@ -552,23 +554,22 @@ v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSumma
 
 void FlightSession::HoldLease(uint64_t epoch) {
   std::lock_guard<std::mutex> lock(mu_);
-  lease_epoch_ = epoch;
-  lease_lost_ = false;
+  lease_.Hold(epoch);
 }
 
 uint64_t FlightSession::lease_epoch() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return lease_epoch_;
+  return lease_.epoch();
 }
 
 bool FlightSession::lease_lost() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return lease_lost_;
+  return lease_.role() == SessionLease::Role::kLeaseLost;
 }
 
 bool FlightSession::follower() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return follower_;
+  return lease_.role() == SessionLease::Role::kFollower;
 }
 
 bool FlightSession::streaming() const {
@@ -578,7 +579,7 @@ bool FlightSession::streaming() const {
 
 bool FlightSession::finalized() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return finalized_;
+  return lifecycle_.finalized();
 }
 
 bool FlightSession::watched() const {
@@ -602,12 +603,12 @@ absl::Status FlightSession::Observe(const StoredSession& stored) {
   v1::RunningEstimate estimate;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (!follower_) return absl::OkStatus();
+    if (lease_.role() != SessionLease::Role::kFollower) return absl::OkStatus();
     if (summary) {
       // Finalised by the writer: what this copy's watchers get last.
       observed_ = std::move(snapshot);
       summary_ = summary;
-      finalized_ = true;
+      lifecycle_.Finalized();
     }
   }
   if (summary) {
@@ -633,7 +634,11 @@ absl::Status FlightSession::Observe(const StoredSession& stored) {
 
 void FlightSession::MarkDeleted(bool deleted) {
   std::lock_guard<std::mutex> lock(mu_);
-  deleted_ = deleted;
+  if (deleted) {
+    lifecycle_.Delete();
+  } else {
+    lifecycle_.Undelete();
+  }
 }
 
 absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const {
@@ -654,7 +659,7 @@ absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vec
 // reads its two files).
 absl::Status FlightSession::FeedStored(FlightAssessment& pass, const std::vector<IhdstSample>& ihdst,
                                        const std::vector<InsSample>& ins) const {
-  const int64_t offset_ns = std::llround(pass.pairing_offset_s() * 1e9);
+  const int64_t offset_ns = std::llround(pass.pairing_time_offset_s() * 1e9);
   size_t i = 0, k = 0;
   while (i < ihdst.size() || k < ins.size()) {
     if (k < ins.size() && (i == ihdst.size() || ins[k].t.ns + offset_ns <= ihdst[i].t.ns)) {
@@ -669,21 +674,21 @@ absl::Status FlightSession::FeedStored(FlightAssessment& pass, const std::vector
 absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   {
     std::unique_lock<std::mutex> lock(mu_);
-    if (deleted_) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+    if (lifecycle_.deleted()) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
     if (summary_) return *summary_;
-    finalizing_ = true;  // no more batches; those in flight are finished first
+    lifecycle_.BeginFinalizing();
     idle_.wait(lock, [&] { return in_flight_ == 0; });
   }
   const auto fail = [&](const absl::Status& s) {
     std::lock_guard<std::mutex> lock(mu_);
-    finalizing_ = false;
+    lifecycle_.AbandonFinalizing();
     return s;
   };
   std::vector<IhdstSample> ihdst;
   std::vector<InsSample> ins;
   if (absl::Status s = ReadStored(&ihdst, &ins); !s.ok()) return fail(s);
   AssessmentOptions one_shot = options_;
-  one_shot.refine_running = false;
+  one_shot.estimator.refine_running = false;
   std::vector<EpochError> errors;
   absl::StatusOr<AssessmentResult> result = AssessFlight(
       one_shot, *provider_, [&](FlightAssessment& pass) { return FeedStored(pass, ihdst, ins); },
@@ -705,11 +710,11 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   for (StoreWrite w : {StoreWrite{.kind = StoreWrite::Kind::kSaveSnapshot,
                       .session_id = id_,
                       .bytes = snapshot.SerializeAsString(),
-                      .lease_epoch = lease_epoch_},
+                      .lease_epoch = lease_.epoch()},
                        StoreWrite{.kind = StoreWrite::Kind::kSaveSummary,
                        .session_id = id_,
                        .bytes = summary.SerializeAsString(),
-                       .lease_epoch = lease_epoch_}}) {
+                       .lease_epoch = lease_.epoch()}}) {
     if (absl::Status s = queue_->CommitAndWait(std::move(w)); !s.ok()) {
       NoteCommit(s);
       return fail(s);
@@ -718,11 +723,10 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   std::unique_lock<std::mutex> lock(mu_);
   summary_ = summary;
   errors_ = std::move(errors);
-  finalized_ = true;
-  finalizing_ = false;
+  lifecycle_.Finalized();
   StartLivePass();  // the live pass is no longer needed: release its epochs
   // Nothing more is written: a shared store's lease goes at once rather than after --lease-s.
-  if (lease_epoch_ > 0 && open_streams_ == 0) ReleaseLeaseLocked();
+  if (lease_.epoch() > 0 && open_streams_ == 0) ReleaseLeaseLocked();
   lock.unlock();
   EndWatchesWithSummary(summary);
   return summary;
@@ -745,7 +749,7 @@ absl::StatusOr<std::vector<EpochError>> FlightSession::AttitudeErrors() {
   std::vector<InsSample> ins;
   RETURN_IF_ERROR(ReadStored(&ihdst, &ins));
   AssessmentOptions one_shot = options_;
-  one_shot.refine_running = false;
+  one_shot.estimator.refine_running = false;
   std::vector<EpochError> errors;
   RETURN_IF_ERROR(AssessFlight(
                       one_shot, *provider_, [&](FlightAssessment& pass) { return FeedStored(pass, ihdst, ins); },

@@ -25,6 +25,7 @@
 #include "core/flight_assessment.h"
 #include "proto/translation.h"
 #include "server/commit_queue.h"
+#include "server/session_state.h"
 #include "starref/store/snapshot.pb.h"
 #include "starref/v1/starref.pb.h"
 
@@ -199,10 +200,8 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   };
   std::vector<Watch> watchers_;
   int next_watcher_ = 1;
-  bool finalizing_ = false, finalized_ = false, deleted_ = false;
-  uint64_t lease_epoch_ = 0;
-  bool lease_lost_ = false;
-  bool follower_ = false;
+  SessionLifecycle lifecycle_;
+  SessionLease lease_;
   store::SessionSnapshot observed_;  // a follower's view: the stored snapshot
   std::optional<v1::AssessmentSummary> summary_;
   std::optional<v1::Session> final_description_;

@@ -27,7 +27,9 @@ class RateLimiter {
     std::lock_guard<std::mutex> lock(mu_);
     auto [it, fresh] = buckets_.try_emplace(who, Bucket{rate_, now});
     Bucket& b = it->second;
-    if (!fresh) {
+    // Two streams of one caller read the clock before taking the lock, so `now` may be a little
+    // older than the bucket's last update: that earlier instant refills nothing.
+    if (!fresh && now > b.at) {
       b.tokens = std::min(rate_, b.tokens + rate_ * std::chrono::duration<double>(now - b.at).count());
       b.at = now;
     }

@@ -122,3 +122,17 @@ if(NOT STARREF_SANITIZE)
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/package)
   set_tests_properties(package PROPERTIES TIMEOUT 600 LABELS integration)
 endif()
+
+# The server's, the client's, the translation's and the flight assessment's parts on their own;
+# the client against a server of this process on loopback (integration).
+starref_test(rate_limiter_test)
+starref_test(access_test)
+target_link_libraries(access_test PRIVATE starref_server_lib)
+starref_test(batch_reader_test)
+target_link_libraries(batch_reader_test PRIVATE starref_client)
+starref_test(flight_assessment_test)
+starref_test(translation_test)
+target_link_libraries(translation_test PRIVATE starref_translation)
+starref_test(starref_client_test LABEL integration)
+target_link_libraries(starref_client_test PRIVATE starref_client starref_server_lib)
+starref_test(session_state_test)

@@ -42,13 +42,13 @@ TEST(SummarizeAxis, MatchesADirectComputation) {
 }
 
 TEST(ComputeEpochError, IsZeroAfterCompensationForExactDataAndTheErrorsBefore) {
-  const Eigen::Quaterniond q_x = QuaternionFromEuler({0.4 * kDegToRad, -0.1 * kDegToRad, 0.3 * kDegToRad});
-  const Eigen::Quaterniond q_y = QuaternionFromEuler({-0.08 * kDegToRad, 0.4 * kDegToRad, 0.29 * kDegToRad});
+  const Eigen::Quaterniond q_sg = QuaternionFromEuler({0.4 * kDegToRad, -0.1 * kDegToRad, 0.3 * kDegToRad});
+  const Eigen::Quaterniond q_nnp = QuaternionFromEuler({-0.08 * kDegToRad, 0.4 * kDegToRad, 0.29 * kDegToRad});
   const Eigen::Quaterniond truth = QuaternionFromEuler({0.3, 0.1, 2.0});  // C_g^n
-  const Eigen::Quaterniond q_a = truth * q_x.conjugate();
+  const Eigen::Quaterniond q_ns = truth * q_sg.conjugate();
   // The INS is off by 0.01° in roll on top of its misalignment.
-  const Eigen::Quaterniond q_b = q_y.conjugate() * truth * ExpSo3({0.01 * kDegToRad, 0, 0});
-  const EpochError e = ComputeEpochError(7, q_a, q_b, q_x, q_y);
+  const Eigen::Quaterniond q_npg = q_nnp.conjugate() * truth * ExpSo3({0.01 * kDegToRad, 0, 0});
+  const EpochError e = ComputeEpochError(7, q_ns, q_npg, q_sg, q_nnp);
   EXPECT_NEAR(e.rotation_after.x() * kRadToDeg, 0.01, 1e-12);
   EXPECT_NEAR(e.rotation_after.tail<2>().norm(), 0, 1e-15);
   // Euler differences after compensation: those of truth·Exp(0.01° x) against truth.
@@ -57,8 +57,8 @@ TEST(ComputeEpochError, IsZeroAfterCompensationForExactDataAndTheErrorsBefore) {
   EXPECT_NEAR(e.after.pitch, m.pitch - r.pitch, 1e-13);
   EXPECT_NEAR(e.after.yaw, m.yaw - r.yaw, 1e-13);
   // Before compensation: the rotation Aᵀ B = X Tᵀ Yᵀ T E, here with rotation matrices.
-  const Eigen::Matrix3d chain = q_x.toRotationMatrix() * truth.toRotationMatrix().transpose() *
-                                q_y.toRotationMatrix().transpose() * truth.toRotationMatrix() *
+  const Eigen::Matrix3d chain = q_sg.toRotationMatrix() * truth.toRotationMatrix().transpose() *
+                                q_nnp.toRotationMatrix().transpose() * truth.toRotationMatrix() *
                                 ExpSo3({0.01 * kDegToRad, 0, 0}).toRotationMatrix();
   const Eigen::AngleAxisd aa(chain);
   EXPECT_NEAR((e.rotation_before - aa.angle() * aa.axis()).norm(), 0, 1e-13);

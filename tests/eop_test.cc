@@ -169,12 +169,12 @@ TEST(EarthOrientationProvider, ConstantsOverrideTheTableAndNoneMeansZeroWithAWar
   const EarthOrientationProvider table_only(&C04(), {});
   const EarthOrientation from_table = *table_only.At(t, &warnings);
   EXPECT_TRUE(warnings.empty());
-  const EarthOrientationProvider with_dut1(&C04(), {.dut1_s = 0.1});
+  const EarthOrientationProvider with_dut1(&C04(), {.ut1_minus_utc_s = 0.1});
   const EarthOrientation overridden = *with_dut1.At(t, &warnings);
   EXPECT_NEAR(overridden.ut1_minus_tai_s, 0.1 - 37, 1e-15);
   EXPECT_EQ(overridden.xp_rad, from_table.xp_rad);
   // Per-sample values win over constants.
-  const EarthOrientation per_sample = *with_dut1.At(t, {.dut1_s = -0.2, .yp_arcsec = 0.5}, &warnings);
+  const EarthOrientation per_sample = *with_dut1.At(t, {.ut1_minus_utc_s = -0.2, .yp_arcsec = 0.5}, &warnings);
   EXPECT_NEAR(per_sample.ut1_minus_tai_s, -0.2 - 37, 1e-15);
   EXPECT_NEAR(per_sample.yp_rad, 0.5 * kArcsecToRad, 1e-20);
   EXPECT_TRUE(warnings.empty());
@@ -187,10 +187,10 @@ TEST(EarthOrientationProvider, ConstantsOverrideTheTableAndNoneMeansZeroWithAWar
   EXPECT_THAT(warnings.list()[1], HasSubstr("xp = yp = 0 assumed"));
   // With UT1 - UTC given, only polar motion is reported missing.
   Warnings only_pm;
-  ASSERT_THAT(EarthOrientationProvider(nullptr, {.dut1_s = 0.1}).At(t, &only_pm), IsOk());
+  ASSERT_THAT(EarthOrientationProvider(nullptr, {.ut1_minus_utc_s = 0.1}).At(t, &only_pm), IsOk());
   ASSERT_EQ(only_pm.list().size(), 1u);
   EXPECT_THAT(only_pm.list()[0], HasSubstr("no polar motion given"));
-  EXPECT_THAT(nothing.At(t, {.dut1_s = NAN}, &warnings),
+  EXPECT_THAT(nothing.At(t, {.ut1_minus_utc_s = NAN}, &warnings),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("dut1_s = nan")));
 }
 

@@ -66,11 +66,11 @@ TEST(DecouplingEstimator, RecoversXAndYExactlyFromNoiseFreeDataWhateverTheSigns)
       SCOPED_TRACE(absl::StrFormat("trial %d method %d", trial, static_cast<int>(m)));
       absl::StatusOr<Estimate> est = SolveEpochs(epochs, {.method = m, .noise = c.noise});
       ASSERT_THAT(est, IsOk());
-      EXPECT_THAT(est->q_x, RotationNear(qx, 1e-9));
-      EXPECT_THAT(est->q_y, RotationNear(qy, 1e-9));
+      EXPECT_THAT(est->q_sg, RotationNear(qx, 1e-9));
+      EXPECT_THAT(est->q_nnp, RotationNear(qy, 1e-9));
       // The estimate reproduces A_i X = Y B_i for every epoch.
       for (size_t i = 0; i < epochs.size(); i += 500) {
-        EXPECT_THAT(epochs[i].q_a * est->q_x, RotationNear(est->q_y * epochs[i].q_b, 1e-9));
+        EXPECT_THAT(epochs[i].q_ns * est->q_sg, RotationNear(est->q_nnp * epochs[i].q_npg, 1e-9));
       }
     }
   }
@@ -84,7 +84,7 @@ TEST(Cls, ThePapersSolutionWithSignsAsTheyComeFailsAndOursDoesNot) {
   const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
   Eigen::Matrix4d naive = Eigen::Matrix4d::Zero();
   for (const EstimationEpoch& e : epochs) {
-    naive += LeftMultiplication(Canonical(e.q_a)).transpose() * RightMultiplication(Canonical(e.q_b));
+    naive += LeftMultiplication(Canonical(e.q_ns)).transpose() * RightMultiplication(Canonical(e.q_npg));
   }
   const auto [nx, ny] = ClsFromK(naive);
   const Eigen::Quaterniond qx = QuaternionFromEuler(c.installation);
@@ -92,7 +92,7 @@ TEST(Cls, ThePapersSolutionWithSignsAsTheyComeFailsAndOursDoesNot) {
   std::printf("naive 4x4 solution off by %.1f deg\n", naive_error);
   EXPECT_GT(naive_error, 10.0);  // measured: 180°
   const Estimate ours = *SolveEpochs(epochs, {.method = EstimationMethod::kCls, .noise = c.noise});
-  EXPECT_THAT(ours.q_x, RotationNear(qx, 10 * kArcsecToRad));
+  EXPECT_THAT(ours.q_sg, RotationNear(qx, 10 * kArcsecToRad));
 }
 
 TEST(DecouplingEstimator, DoesNotDependOnEpochOrderOrSigns) {
@@ -102,11 +102,11 @@ TEST(DecouplingEstimator, DoesNotDependOnEpochOrderOrSigns) {
   std::mt19937_64 rng(9);
   std::shuffle(epochs.begin(), epochs.end(), rng);
   for (EstimationEpoch& e : epochs) {
-    e.q_a.coeffs() = -e.q_a.coeffs();
+    e.q_ns.coeffs() = -e.q_ns.coeffs();
   }
   const Estimate b = *SolveEpochs(epochs, {.noise = c.noise});
-  EXPECT_THAT(b.q_x, RotationNear(a.q_x, 1e-12));
-  EXPECT_THAT(b.q_y, RotationNear(a.q_y, 1e-12));
+  EXPECT_THAT(b.q_sg, RotationNear(a.q_sg, 1e-12));
+  EXPECT_THAT(b.q_nnp, RotationNear(a.q_nnp, 1e-12));
 }
 
 TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
@@ -118,15 +118,15 @@ TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
   const Eigen::Quaterniond qx = QuaternionFromEuler(c.installation), qy = QuaternionFromEuler(c.misalignment);
   Eigen::Matrix4d sum = Eigen::Matrix4d::Zero();
   for (const EstimationEpoch& e : epochs) {
-    const double s = (e.q_a * qx).coeffs().dot((qy * e.q_b).coeffs()) < 0 ? -1 : 1;
-    sum += s * Eigen::Vector4d(e.q_a.w(), e.q_a.x(), e.q_a.y(), e.q_a.z()) *
-           Eigen::Vector4d(e.q_b.w(), e.q_b.x(), e.q_b.y(), e.q_b.z()).transpose();
+    const double s = (e.q_ns * qx).coeffs().dot((qy * e.q_npg).coeffs()) < 0 ? -1 : 1;
+    sum += s * Eigen::Vector4d(e.q_ns.w(), e.q_ns.x(), e.q_ns.y(), e.q_ns.z()) *
+           Eigen::Vector4d(e.q_npg.w(), e.q_npg.x(), e.q_npg.y(), e.q_npg.z()).transpose();
   }
   // K is linear in the signed sum: check it against the direct Σ s L(q_A)ᵀ R(q_B).
   Eigen::Matrix4d direct = Eigen::Matrix4d::Zero();
   for (const EstimationEpoch& e : epochs) {
-    const double s = (e.q_a * qx).coeffs().dot((qy * e.q_b).coeffs()) < 0 ? -1 : 1;
-    direct += s * LeftMultiplication(e.q_a).transpose() * RightMultiplication(e.q_b);
+    const double s = (e.q_ns * qx).coeffs().dot((qy * e.q_npg).coeffs()) < 0 ? -1 : 1;
+    direct += s * LeftMultiplication(e.q_ns).transpose() * RightMultiplication(e.q_npg);
   }
   const Eigen::Matrix4d k = KFromSignedSum(sum);
   EXPECT_NEAR((k - direct).norm(), 0, 1e-9 * direct.norm());
@@ -136,8 +136,8 @@ TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
   EXPECT_THAT(y1, RotationNear(y2, 1e-12));
   // And the running closed form is that same solution.
   const Estimate running = *estimator.RunningEstimate();
-  EXPECT_THAT(running.q_x, RotationNear(x1, 1e-12));
-  EXPECT_THAT(running.q_y, RotationNear(y1, 1e-12));
+  EXPECT_THAT(running.q_sg, RotationNear(x1, 1e-12));
+  EXPECT_THAT(running.q_nnp, RotationNear(y1, 1e-12));
 }
 
 TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
@@ -150,21 +150,21 @@ TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
   for (size_t i = 0; i < epochs.size(); i += 100) {
     batched.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(100, epochs.size() - i)));
   }
-  EXPECT_THAT(batched.RunningEstimate()->q_x, RotationNear(whole.RunningEstimate()->q_x, 1e-12));
-  EXPECT_THAT(batched.RunningEstimate()->q_y, RotationNear(whole.RunningEstimate()->q_y, 1e-12));
+  EXPECT_THAT(batched.RunningEstimate()->q_sg, RotationNear(whole.RunningEstimate()->q_sg, 1e-12));
+  EXPECT_THAT(batched.RunningEstimate()->q_nnp, RotationNear(whole.RunningEstimate()->q_nnp, 1e-12));
   // The running MLE, refined on its schedule, is within a tenth of σ of the final solution, and
   // its σ (scaled from the last refinement) within 15% of the final σ.
-  DecouplingEstimator mle({.noise = c.noise});
+  DecouplingEstimator mle({.noise = c.noise, .refine_running = true});
   for (size_t i = 0; i < epochs.size(); i += 100) {
     mle.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(100, epochs.size() - i)));
   }
   const Estimate running = *mle.RunningEstimate();
   const Estimate final_estimate = *mle.Solve();
-  const double sigma = final_estimate.x_euler_sigma.minCoeff();
-  EXPECT_THAT(running.q_x, RotationNear(final_estimate.q_x, 0.1 * sigma));
-  EXPECT_THAT(running.q_y, RotationNear(final_estimate.q_y, 0.1 * sigma));
+  const double sigma = final_estimate.x_euler_sigma_rad.minCoeff();
+  EXPECT_THAT(running.q_sg, RotationNear(final_estimate.q_sg, 0.1 * sigma));
+  EXPECT_THAT(running.q_nnp, RotationNear(final_estimate.q_nnp, 0.1 * sigma));
   for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(running.x_euler_sigma[i] / final_estimate.x_euler_sigma[i], 1.0, 0.15);
+    EXPECT_NEAR(running.x_euler_sigma_rad[i] / final_estimate.x_euler_sigma_rad[i], 1.0, 0.15);
   }
 }
 
@@ -173,14 +173,14 @@ TEST(DecouplingEstimator, RunningAttitudesAreThoseOfTheRunningEstimate) {
   // the closed form and for the MLE before and after its refinements (from 50 epochs on).
   const std::vector<EstimationEpoch> epochs = SimulateEpochs(PaperExperiment(1, 5));
   for (EstimationMethod method : {EstimationMethod::kCls, EstimationMethod::kMle}) {
-    DecouplingEstimator estimator({.method = method});
+    DecouplingEstimator estimator({.method = method, .refine_running = true});
     EXPECT_EQ(estimator.RunningAttitudes().status().code(), absl::StatusCode::kFailedPrecondition);
     for (size_t i = 0; i < 400; i += 7) {
       estimator.AddEpochs(std::span(epochs).subspan(i, 7));
-      const auto [q_x, q_y] = *estimator.RunningAttitudes();
+      const auto [q_sg, q_nnp] = *estimator.RunningAttitudes();
       const Estimate full = *estimator.RunningEstimate();
-      EXPECT_EQ(q_x.coeffs(), full.q_x.coeffs()) << "after " << i + 7 << " epochs";
-      EXPECT_EQ(q_y.coeffs(), full.q_y.coeffs()) << "after " << i + 7 << " epochs";
+      EXPECT_EQ(q_sg.coeffs(), full.q_sg.coeffs()) << "after " << i + 7 << " epochs";
+      EXPECT_EQ(q_nnp.coeffs(), full.q_nnp.coeffs()) << "after " << i + 7 << " epochs";
     }
   }
 }
@@ -195,7 +195,7 @@ TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
   const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
   for (EstimationMethod method : {EstimationMethod::kMle, EstimationMethod::kCls}) {
     SCOPED_TRACE(method == EstimationMethod::kMle ? "mle" : "cls");
-    DecouplingEstimator estimator({.method = method, .noise = c.noise});
+    DecouplingEstimator estimator({.method = method, .noise = c.noise, .refine_running = true});
     RunningClsSums sums;
     Eigen::Quaterniond x, y;
     double worst_arcsec = 0, worst_sigma_ratio = 0;
@@ -219,7 +219,7 @@ TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
       const Estimate running = *estimator.RunningEstimate();
       const Eigen::MatrixXd p = information.inverse();
       worst_arcsec = std::max(
-          {worst_arcsec, AngleBetween(running.q_x, x) * kRadToArcsec, AngleBetween(running.q_y, y) * kRadToArcsec});
+          {worst_arcsec, AngleBetween(running.q_sg, x) * kRadToArcsec, AngleBetween(running.q_nnp, y) * kRadToArcsec});
       for (int i = 0; i < 3; ++i) {
         const double full_sigma = std::sqrt(p(i, i)), kept_sigma = std::sqrt(running.covariance(i, i));
         worst_sigma_ratio = std::max(worst_sigma_ratio, std::abs(kept_sigma / full_sigma - 1));
@@ -261,8 +261,8 @@ TEST(PaperExperiment, EveryErrorIsBelowTwoThousandthsOfADegree) {
       for (int repeat = 0; repeat < 5; ++repeat) {
         const SimulationConfig c = PaperExperiment(n, 1000 * n + repeat);
         const Estimate est = *SolveEpochs(SimulateEpochs(c), {.method = m, .noise = c.noise});
-        mean_x += EulerError(est.q_x, c.installation) / 5;
-        mean_y += EulerError(est.q_y, c.misalignment) / 5;
+        mean_x += EulerError(est.q_sg, c.installation) / 5;
+        mean_y += EulerError(est.q_nnp, c.misalignment) / 5;
       }
       EXPECT_LT(mean_x.cwiseAbs().maxCoeff() * kRadToDeg, 2e-3) << "N = " << n;
       EXPECT_LT(mean_y.cwiseAbs().maxCoeff() * kRadToDeg, 2e-3) << "N = " << n;
@@ -282,15 +282,15 @@ MonteCarloResult MonteCarlo(SimulationConfig c, EstimationMethod method, int tri
   SimulateEpochs(c, &truth_epochs);
   const CramerRaoBound crlb = ComputeCramerRaoBound(truth_epochs, QuaternionFromEuler(c.installation),
                                                     QuaternionFromEuler(c.misalignment), c.noise);
-  r.crlb << crlb.x_euler_sigma, crlb.y_euler_sigma;
+  r.crlb << crlb.x_euler_sigma_rad, crlb.y_euler_sigma_rad;
   for (int t = 0; t < trials; ++t) {
     c.seed = 5000 + t;
     const Estimate est = *SolveEpochs(SimulateEpochs(c), {.method = method, .noise = c.noise});
     Eigen::Matrix<double, 6, 1> err;
-    err << EulerError(est.q_x, c.installation), EulerError(est.q_y, c.misalignment);
+    err << EulerError(est.q_sg, c.installation), EulerError(est.q_nnp, c.misalignment);
     r.rms += err.cwiseAbs2() / trials;
     Eigen::Matrix<double, 6, 1> sigma;
-    sigma << est.x_euler_sigma, est.y_euler_sigma;
+    sigma << est.x_euler_sigma_rad, est.y_euler_sigma_rad;
     r.mean_sigma += sigma / trials;
   }
   r.rms = r.rms.cwiseSqrt();
@@ -356,13 +356,13 @@ TEST(TimeOffset, A10msOffsetIsEstimatedTo0p2msAndLeavesNoBias) {
   const Estimate ignored = *SolveEpochs(epochs, {.noise = c.noise});
   const Estimate est = *SolveEpochs(epochs, {.noise = c.noise, .estimate_time_offset = true});
   std::printf("tau = %.6f ms (sigma %.4f ms); bias without: X %.1f\" Y %.1f\"\n", est.time_offset_s * 1e3,
-              est.time_offset_sigma_s * 1e3, EulerError(ignored.q_x, c.installation).norm() * kRadToArcsec,
-              EulerError(ignored.q_y, c.misalignment).norm() * kRadToArcsec);
+              est.time_offset_sigma_s * 1e3, EulerError(ignored.q_sg, c.installation).norm() * kRadToArcsec,
+              EulerError(ignored.q_nnp, c.misalignment).norm() * kRadToArcsec);
   EXPECT_NEAR(est.time_offset_s, 0.010, 2e-4);
-  const Eigen::Vector3d ex = EulerError(est.q_x, c.installation), ey = EulerError(est.q_y, c.misalignment);
+  const Eigen::Vector3d ex = EulerError(est.q_sg, c.installation), ey = EulerError(est.q_nnp, c.misalignment);
   for (int i = 0; i < 3; ++i) {
-    EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma[i]) << i;
-    EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma[i]) << i;
+    EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma_rad[i]) << i;
+    EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma_rad[i]) << i;
   }
 }
 
@@ -379,7 +379,7 @@ TEST(Outliers, TwoPercentGrossTrackerOutliersAreFlaggedAndDoNotBias) {
   std::vector<bool> truth(epochs.size());
   int64_t n_outliers = 0;
   for (size_t i = 0; i < epochs.size(); ++i) {
-    truth[i] = AngleBetween(epochs[i].q_a, reference[i].q_a) > 0.1 * kDegToRad;
+    truth[i] = AngleBetween(epochs[i].q_ns, reference[i].q_ns) > 0.1 * kDegToRad;
     n_outliers += truth[i];
   }
   ASSERT_GT(n_outliers, 100);
@@ -397,10 +397,10 @@ TEST(Outliers, TwoPercentGrossTrackerOutliersAreFlaggedAndDoNotBias) {
     EXPECT_GE(caught, 0.95 * n_outliers);
     EXPECT_LE(false_flags, 0.005 * (epochs.size() - n_outliers));
     EXPECT_EQ(est.outliers, caught + false_flags);
-    const Eigen::Vector3d ex = EulerError(est.q_x, c.installation), ey = EulerError(est.q_y, c.misalignment);
+    const Eigen::Vector3d ex = EulerError(est.q_sg, c.installation), ey = EulerError(est.q_nnp, c.misalignment);
     for (int i = 0; i < 3; ++i) {
-      EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma[i]) << i;
-      EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma[i]) << i;
+      EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma_rad[i]) << i;
+      EXPECT_LT(std::abs(ey[i]), 3 * est.y_euler_sigma_rad[i]) << i;
     }
   }
 }

@@ -124,8 +124,8 @@ TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
     ins.insert(ins.end(), n->begin(), n->end());
   }
   AssessmentOptions options;
-  options.estimate_time_offset = true;
-  const EarthOrientationProvider eop(nullptr, {.dut1_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
+  options.estimator.estimate_time_offset = true;
+  const EarthOrientationProvider eop(nullptr, {.ut1_minus_utc_s = 0.0, .xp_arcsec = 0.0, .yp_arcsec = 0.0});
   const AssessmentResult direct = *AssessFlight(options, eop, [&](FlightAssessment& pass) {
     for (const InsSample& s : ins) RETURN_IF_ERROR(pass.AddIns(s));        // all INS first: the order
     for (const IhdstSample& s : ihdst) RETURN_IF_ERROR(pass.AddIhdst(s));  // of arrival is free

@@ -22,7 +22,7 @@ constexpr int64_t kDay = 86'400'000'000'000;
 // An estimate that passes every check: 7,500 epochs, chi2/dof 1, Y of 0.5°, observable.
 Estimate Good() {
   Estimate e;
-  e.q_y = ExpSo3(Eigen::Vector3d(0.5, 0.2, 0.1).normalized() * 0.5 * kDegToRad);
+  e.q_nnp = ExpSo3(Eigen::Vector3d(0.5, 0.2, 0.1).normalized() * 0.5 * kDegToRad);
   e.epochs_used = 7500;
   e.dof = 3 * 7500 - 6;
   e.chi2 = static_cast<double>(e.dof);
@@ -100,7 +100,7 @@ TEST(Verdict, EveryEpochPastTheGateIsSaidSo) {
 
 TEST(Verdict, ALargeMisalignmentOfTimesReadInTheWrongScaleNamesTheScale) {
   Fixture f;
-  f.estimate.q_y = ExpSo3(Eigen::Vector3d(-4.36, -0.10, -1.76) * kDegToRad);
+  f.estimate.q_nnp = ExpSo3(Eigen::Vector3d(-4.36, -0.10, -1.76) * kDegToRad);
   // POSIX seconds of 2019-08-20 read as GPS: 2029-08-24, far past the table.
   const int64_t posix = (58715 - kMjdPosixEpoch) * kDay;
   f.in.first_epoch = *ToTai(TimeScale::kGps, posix, nullptr);
@@ -119,7 +119,7 @@ TEST(Verdict, NoEarthOrientationIsSuspectButAConstantUt1Is) {
   EarthOrientationProvider none(nullptr, {});
   f.in.eop = &none;
   EXPECT_THAT(f.Judge().reasons, ElementsAre(HasSubstr("Earth orientation: none given, so UT1-UTC = 0")));
-  EarthOrientationProvider dut1(nullptr, {.dut1_s = -0.2});
+  EarthOrientationProvider dut1(nullptr, {.ut1_minus_utc_s = -0.2});
   f.in.eop = &dut1;
   EXPECT_EQ(f.Judge().verdict, Verdict::kOk);
 }
@@ -151,7 +151,7 @@ TEST(Verdict, TooFewEpochsAreSuspect) {
 TEST(Verdict, WeakObservabilityIsNotObservableAndTheSizeOfYIsNotJudged) {
   Fixture f;
   f.estimate.observability = Observability::kWeak;
-  f.estimate.q_y = ExpSo3(Eigen::Vector3d(0, 0, 7) * kDegToRad);  // an undetermined common yaw
+  f.estimate.q_nnp = ExpSo3(Eigen::Vector3d(0, 0, 7) * kDegToRad);  // an undetermined common yaw
   const VerdictReport r = f.Judge();
   EXPECT_EQ(r.verdict, Verdict::kNotObservable);
   EXPECT_THAT(r.reasons, ElementsAre(HasSubstr("observability: OBSERVABILITY_WEAK")));
@@ -166,7 +166,7 @@ TEST(Fit, ChiSquarePerDegreeOfFreedomMeasuresTheNoiseAgainstTheDeclaredModel) {
     c.noise.ihdst_cross_rad *= k;
     c.noise.ihdst_about_rad *= k;
     c.noise.ins_euler_rad *= k;
-    DecouplingEstimator estimator({.noise = PaperExperiment(1, 12).noise, .outlier_sigma = 0});
+    DecouplingEstimator estimator({.noise = PaperExperiment(1, 12).noise, .outlier_sigma = std::nullopt});
     // The epochs carry the INS covariance they were made with: put back the declared one.
     std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
     for (EstimationEpoch& e : epochs) {

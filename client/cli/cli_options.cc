@@ -110,7 +110,7 @@ absl::StatusOr<AberrationTerms> AberrationFromFlags() { return ParseAberrationTe
 absl::StatusOr<EopChoice> EopFromFlags() {
   EopChoice c;
   ASSIGN_OR_RETURN(c.outside, ParseEopOutsidePolicy(absl::GetFlag(FLAGS_eop_outside)));
-  ASSIGN_OR_RETURN(c.constants.dut1_s, OptionalNumberFlag(absl::GetFlag(FLAGS_dut1), "dut1"));
+  ASSIGN_OR_RETURN(c.constants.ut1_minus_utc_s, OptionalNumberFlag(absl::GetFlag(FLAGS_dut1), "dut1"));
   ASSIGN_OR_RETURN(c.constants.xp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_xp), "xp"));
   ASSIGN_OR_RETURN(c.constants.yp_arcsec, OptionalNumberFlag(absl::GetFlag(FLAGS_yp), "yp"));
   if (const std::string path = absl::GetFlag(FLAGS_eop); !path.empty()) {
@@ -123,17 +123,19 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   AssessmentOptions o;
   ASSIGN_OR_RETURN(o.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(o.aberration, AberrationFromFlags());
-  ASSIGN_OR_RETURN(o.method, ParseEstimationMethod(absl::GetFlag(FLAGS_method)));
+  ASSIGN_OR_RETURN(o.estimator.method, ParseEstimationMethod(absl::GetFlag(FLAGS_method)));
   ASSIGN_OR_RETURN(const std::vector<double> ihdst,
                    NumberList(absl::GetFlag(FLAGS_ihdst_noise_arcsec), 2, "ihdst-noise-arcsec"));
   ASSIGN_OR_RETURN(const std::vector<double> ins, NumberList(absl::GetFlag(FLAGS_ins_noise_deg), 3, "ins-noise-deg"));
-  o.noise.ihdst_cross_rad = ihdst[0] * kArcsecToRad;
-  o.noise.ihdst_about_rad = ihdst[1] * kArcsecToRad;
-  o.noise.ins_euler_rad = Eigen::Vector3d(ins[0], ins[1], ins[2]) * kDegToRad;
-  o.estimate_time_offset = absl::GetFlag(FLAGS_estimate_time_offset);
-  o.time_offset_s = absl::GetFlag(FLAGS_time_offset_s);
-  o.max_gap_s = absl::GetFlag(FLAGS_max_gap_s);
-  o.outlier_sigma = absl::GetFlag(FLAGS_outlier_sigma);
+  o.estimator.noise.ihdst_cross_rad = ihdst[0] * kArcsecToRad;
+  o.estimator.noise.ihdst_about_rad = ihdst[1] * kArcsecToRad;
+  o.estimator.noise.ins_euler_rad = Eigen::Vector3d(ins[0], ins[1], ins[2]) * kDegToRad;
+  o.estimator.estimate_time_offset = absl::GetFlag(FLAGS_estimate_time_offset);
+  o.alignment.time_offset_s = absl::GetFlag(FLAGS_time_offset_s);
+  o.alignment.max_gap_s = absl::GetFlag(FLAGS_max_gap_s);
+  // --outlier-sigma 0 turns the rejection off.
+  const double outlier_sigma = absl::GetFlag(FLAGS_outlier_sigma);
+  o.estimator.outlier_sigma = outlier_sigma == 0 ? std::nullopt : std::optional(outlier_sigma);
   o.time_offset_search_s = absl::GetFlag(FLAGS_time_offset_search_s);
   o.thresholds = {.max_chi2_per_dof = absl::GetFlag(FLAGS_max_chi2_per_dof),
                   .max_outlier_fraction = absl::GetFlag(FLAGS_max_outlier_fraction),
@@ -170,11 +172,12 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   n->set_ins_pitch_deg(ins[1]);
   n->set_ins_yaw_deg(ins[2]);
   v1::EstimatorOptions* e = c.mutable_estimator();
-  e->set_method(checked.method == EstimationMethod::kCls ? v1::ESTIMATION_METHOD_CLS : v1::ESTIMATION_METHOD_MLE);
-  e->set_estimate_time_offset(checked.estimate_time_offset);
-  e->set_time_offset_s(checked.time_offset_s);
-  e->set_max_gap_s(checked.max_gap_s);
-  e->set_outlier_sigma(checked.outlier_sigma == 0 ? -1 : checked.outlier_sigma);  // proto: 0 = default
+  e->set_method(checked.estimator.method == EstimationMethod::kCls ? v1::ESTIMATION_METHOD_CLS
+                                                                   : v1::ESTIMATION_METHOD_MLE);
+  e->set_estimate_time_offset(checked.estimator.estimate_time_offset);
+  e->set_time_offset_s(checked.alignment.time_offset_s);
+  e->set_max_gap_s(checked.alignment.max_gap_s);
+  e->set_outlier_sigma(checked.estimator.outlier_sigma.value_or(-1));  // the proto's "off" is negative
   e->set_time_offset_search_s(checked.time_offset_search_s == 0 ? -1 : checked.time_offset_search_s);
   v1::VerdictThresholds* t = c.mutable_verdict_thresholds();
   t->set_max_chi2_per_dof(checked.thresholds.max_chi2_per_dof);

@@ -129,7 +129,7 @@ class RowParser {
       return csv_.Locate(column, sample.status());
     }
     r.sample = std::move(*sample);
-    ASSIGN_OR_RETURN(r.sample.per_sample_eop.dut1_s, OptionalNumber(csv_, cols_.dut1));
+    ASSIGN_OR_RETURN(r.sample.per_sample_eop.ut1_minus_utc_s, OptionalNumber(csv_, cols_.dut1));
     ASSIGN_OR_RETURN(r.sample.per_sample_eop.xp_arcsec, OptionalNumber(csv_, cols_.xp));
     ASSIGN_OR_RETURN(r.sample.per_sample_eop.yp_arcsec, OptionalNumber(csv_, cols_.yp));
     if (cols_.velocity_ned) {

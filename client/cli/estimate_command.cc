@@ -20,11 +20,11 @@ std::string TimeText(int64_t t_ns, TimeScale scale) {
 }
 
 // Pushes both files into a pass, merged in time order on the IHDST clock.
-absl::Status FeedFiles(const EstimateFiles& files, double pairing_offset_s, FlightAssessment& pass,
+absl::Status FeedFiles(const EstimateFiles& files, double pairing_time_offset_s, FlightAssessment& pass,
                        Warnings* warnings) {
   ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, files.ihdst_scale));
   ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale));
-  const int64_t offset_ns = std::llround(pairing_offset_s * 1e9);
+  const int64_t offset_ns = std::llround(pairing_time_offset_s * 1e9);
   ASSIGN_OR_RETURN(std::optional<IhdstSample> next_ihdst, ihdst.Next(warnings));
   ASSIGN_OR_RETURN(std::optional<InsSample> next_ins, ins.Next(warnings));
   while (next_ihdst || next_ins) {
@@ -66,7 +66,7 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const A
                                                 options, provider,
                                                 [&](FlightAssessment& pass) {
                                                   reader_warnings = Warnings();  // each pass reads the files again
-                                                  return FeedFiles(files, pass.pairing_offset_s(), pass,
+                                                  return FeedFiles(files, pass.pairing_time_offset_s(), pass,
                                                                    &reader_warnings);
                                                 },
                                                 [&](const EpochError& e) {

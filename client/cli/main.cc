@@ -167,7 +167,7 @@ absl::Status Simulate() {
   SimulationConfig c = PaperExperiment(1, absl::GetFlag(FLAGS_seed));
   ASSIGN_OR_RETURN(c.profile, ParseSimProfile(absl::GetFlag(FLAGS_profile)));
   ASSIGN_OR_RETURN(const AssessmentOptions assess, AssessmentOptionsFromFlags());
-  c.noise = assess.noise;
+  c.noise = assess.estimator.noise;
   if (const int n = absl::GetFlag(FLAGS_paper_noise); n != 0) {
     if (n < 1 || n > 100) return absl::InvalidArgumentError(absl::StrFormat("--paper-noise = %d; must be 1 to 100", n));
     c.noise = PaperExperiment(n, 0).noise;

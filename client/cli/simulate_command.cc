@@ -75,20 +75,20 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
   SimulationConfig exact = c;
   exact.noise_free = true;
   SimulateEpochs(exact, &noise_free);
-  const CramerRaoBound crlb = ComputeCramerRaoBound(noise_free, flight.q_x, flight.q_y, c.noise);
+  const CramerRaoBound crlb = ComputeCramerRaoBound(noise_free, flight.q_sg, flight.q_nnp, c.noise);
   int64_t outliers = 0;
   for (bool o : flight.ihdst_outlier) outliers += o;
   std::ofstream f(output.dir + "/truth.json");
   if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/truth.json: cannot write", output.dir));
-  const EulerZyx x = EulerFromQuaternion(flight.q_x), y = EulerFromQuaternion(flight.q_y);
+  const EulerZyx x = EulerFromQuaternion(flight.q_sg), y = EulerFromQuaternion(flight.q_nnp);
   f << "{\n \"time_scale\": " << JsonString(absl::AsciiStrToUpper(scale_name))
     << ",\n \"model\": " << JsonString(FrameModelName(c.frame_model)) << ",\n \"seed\": " << c.seed
     << ",\n \"profile\": " << JsonString(SimProfileName(c.profile))
     << ",\n \"start_utc\": " << JsonString(FormatIsoUtc(c.start)) << ",\n \"duration_s\": " << JsonNumber(c.duration_s)
     << ",\n \"installation_error_deg\": " << AnglesJson({x.roll, x.pitch, x.yaw})
     << ",\n \"misalignment_error_deg\": " << AnglesJson({y.roll, y.pitch, y.yaw})
-    << ",\n \"crlb_installation_deg\": " << AnglesJson(crlb.x_euler_sigma)
-    << ",\n \"crlb_misalignment_deg\": " << AnglesJson(crlb.y_euler_sigma) << ",\n \"st_noise_arcsec\": ["
+    << ",\n \"crlb_installation_deg\": " << AnglesJson(crlb.x_euler_sigma_rad)
+    << ",\n \"crlb_misalignment_deg\": " << AnglesJson(crlb.y_euler_sigma_rad) << ",\n \"st_noise_arcsec\": ["
     << JsonNumber(c.noise.ihdst_cross_rad * kRadToArcsec) << ", " << JsonNumber(c.noise.ihdst_about_rad * kRadToArcsec)
     << "],\n \"ins_noise_deg\": [" << JsonNumber(c.noise.ins_euler_rad[0] * kRadToDeg) << ", "
     << JsonNumber(c.noise.ins_euler_rad[1] * kRadToDeg) << ", " << JsonNumber(c.noise.ins_euler_rad[2] * kRadToDeg)
