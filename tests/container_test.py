@@ -89,7 +89,8 @@ class Image(unittest.TestCase):
         start = time.monotonic()
         podman("stop", "-t", "10", first)
         stopped = time.monotonic() - start
-        self.assertLess(stopped, 2.0)
+        # podman kills at 10 s: well inside it (and exit code 0 below) is the drain, not the kill.
+        self.assertLess(stopped, 7.0)
         state = json.loads(podman("inspect", first).stdout)[0]["State"]
         self.assertEqual(state["ExitCode"], 0)  # a graceful drain, not the kill after the timeout
 

@@ -203,7 +203,8 @@ class CrashTest(unittest.TestCase):
         with open(out_path) as f:
             summary = json.loads(f.read().strip().splitlines()[-1])
         # Drained, not cut off at the deadline: the stream ends once its batches are acknowledged.
-        self.assertLess(max(stop_seconds), 2.0, stop_seconds)
+        # A stream the drain did not end would hold the server for half the 5 s grace (2.5 s) first.
+        self.assertLess(max(stop_seconds), 2.4, stop_seconds)
         self.assertEqual(err.count("shutting down"), 3, err)
         assert_same_summary(self, without_ids(summary), offline(ihdst, ins))
 

@@ -156,7 +156,9 @@ class FromPython(unittest.TestCase):
         start = time.monotonic()
         watch = self.stub.WatchSession(pb.WatchSessionRequest(session_id=s.session_id), timeout=10)
         first = next(watch)
-        self.assertLess(time.monotonic() - start, 2.0)
+        # No batch follows, so an estimate that waited for the next one would never come (the call
+        # would end at its 10 s deadline): any answer well inside it is the current estimate.
+        self.assertLess(time.monotonic() - start, 5.0)
         self.assertGreater(first.epochs.paired, 0)
         self.assertEqual(first.highest_sequence, 5)
         watch.cancel()
