@@ -224,12 +224,9 @@ absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name) {
 
 absl::string_view ObservabilityName(Observability o) {
   switch (o) {
-    case Observability::kOk:
-      return "OBSERVABILITY_OK";
-    case Observability::kWeak:
-      return "OBSERVABILITY_WEAK";
-    case Observability::kNotObservable:
-      return "OBSERVABILITY_NOT_OBSERVABLE";
+    case Observability::kOk: return "OBSERVABILITY_OK";
+    case Observability::kWeak: return "OBSERVABILITY_WEAK";
+    case Observability::kNotObservable: return "OBSERVABILITY_NOT_OBSERVABLE";
   }
   return "OBSERVABILITY_UNSPECIFIED";
 }

@@ -14,9 +14,10 @@
 // Both reject gross IHDST outliers with a Mahalanobis gate (d_i = √(e_iᵀ W_i e_i) > outlier_sigma)
 // and re-solve until the set of flagged epochs stops changing.
 //
-// Running mode: AddEpochs accumulates K's sufficient statistic, Σ s_i q_A q_Bᵀ (a 4×4 sum), at a
-// cost proportional to the batch. Its signs come from continuity: epochs arrive in time order,
-// and consecutive attitudes 40 ms apart are far less than 90° apart, so each of q_A and q_B is
+// Running mode: AddEpochs accumulates K's sufficient statistic, Σ s_i q_A q_Bᵀ (a 4×4 sum; q_A is
+// EstimationEpoch::q_ns, q_B is q_npg), at a cost proportional to the batch. Its signs come from
+// continuity: epochs arrive in time order, and consecutive attitudes a tracker period apart are
+// far less than 90° apart, so each of q_A and q_B is
 // made continuous with its predecessor, and s_i is then the same for a whole stretch of epochs.
 // Where consecutive attitudes are more than 90° apart (a gap in the data) a new stretch begins
 // and its sign is taken against the running estimate. On a geometric schedule — once 50 epochs
@@ -28,7 +29,7 @@
 // taken as it arrives at the last refinement's point and, when a step moves that point, the
 // gradient of the epochs already in carried to the new point to first order (g + H·Δ). Once the
 // estimate has settled the steps are microradians, and what the first order leaves out is far
-// below σ: the running estimates agree with full passes to 6e-6″ (estimation_test). A step above
+// below σ (estimation_test holds the running estimates to the full passes'). A step above
 // 1e-5 rad (2″), as early in a flight, re-linearises every stored epoch instead. So a refinement
 // costs O(1) however long the flight, and each epoch is linearised once. RunningEstimate() is
 // O(1): the closed-form CLS (CLS) or the last refinement (MLE), with the last refinement's

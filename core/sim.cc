@@ -33,10 +33,8 @@ double SmoothWindow(double t, double begin, double end, double ramp) {
 
 EulerZyx ProfileEuler(SimProfile profile, double t, double speed) {
   switch (profile) {
-    case SimProfile::kConstant:
-      return {2 * kDegToRad, 3 * kDegToRad, 40 * kDegToRad};
-    case SimProfile::kYawOnly:
-      return {0, 0, AircraftYaw(t)};
+    case SimProfile::kConstant: return {2 * kDegToRad, 3 * kDegToRad, 40 * kDegToRad};
+    case SimProfile::kYawOnly: return {0, 0, AircraftYaw(t)};
     case SimProfile::kDither:
       return {0.1 * kDegToRad * std::sin(2 * kPi * t / 7.0), 0.1 * kDegToRad * std::sin(2 * kPi * t / 11.0),
               AircraftYaw(t)};
@@ -120,14 +118,10 @@ absl::StatusOr<SimProfile> ParseSimProfile(absl::string_view name) {
 
 absl::string_view SimProfileName(SimProfile p) {
   switch (p) {
-    case SimProfile::kAircraft:
-      return "aircraft";
-    case SimProfile::kYawOnly:
-      return "yaw-only";
-    case SimProfile::kConstant:
-      return "constant";
-    case SimProfile::kDither:
-      return "dither";
+    case SimProfile::kAircraft: return "aircraft";
+    case SimProfile::kYawOnly: return "yaw-only";
+    case SimProfile::kConstant: return "constant";
+    case SimProfile::kDither: return "dither";
   }
   return "unknown";
 }

@@ -122,14 +122,10 @@ absl::StatusOr<TimeScale> ParseTimeScale(absl::string_view name) {
 
 absl::string_view TimeScaleName(TimeScale scale) {
   switch (scale) {
-    case TimeScale::kGps:
-      return "gps";
-    case TimeScale::kTai:
-      return "tai";
-    case TimeScale::kUtc:
-      return "utc";
-    case TimeScale::kTt:
-      return "tt";
+    case TimeScale::kGps: return "gps";
+    case TimeScale::kTai: return "tai";
+    case TimeScale::kUtc: return "utc";
+    case TimeScale::kTt: return "tt";
   }
   return "unknown";
 }
@@ -210,12 +206,9 @@ absl::StatusOr<UtcDayTime> UtcFromTai(TaiTime t, Warnings* warnings) {
 absl::StatusOr<TaiTime> ToTai(TimeScale scale, int64_t ns, Warnings* warnings) {
   RETURN_IF_ERROR(CheckRepresentable(ns));
   switch (scale) {
-    case TimeScale::kTai:
-      return TaiTime{ns};
-    case TimeScale::kGps:
-      return TaiTime{ns + (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay - kGpsMinusTaiNs};
-    case TimeScale::kTt:
-      return TaiTime{ns - kTtMinusTaiNs};
+    case TimeScale::kTai: return TaiTime{ns};
+    case TimeScale::kGps: return TaiTime{ns + (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay - kGpsMinusTaiNs};
+    case TimeScale::kTt: return TaiTime{ns - kTtMinusTaiNs};
     case TimeScale::kUtc: {
       const int64_t day = FloorDiv(ns, kNanosPerDay);
       return TaiFromUtc({kMjdPosixEpoch + day, ns - day * kNanosPerDay}, warnings);
@@ -227,12 +220,9 @@ absl::StatusOr<TaiTime> ToTai(TimeScale scale, int64_t ns, Warnings* warnings) {
 absl::StatusOr<int64_t> FromTai(TimeScale scale, TaiTime t, Warnings* warnings) {
   RETURN_IF_ERROR(CheckRepresentable(t.ns));
   switch (scale) {
-    case TimeScale::kTai:
-      return t.ns;
-    case TimeScale::kGps:
-      return t.ns - (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay + kGpsMinusTaiNs;
-    case TimeScale::kTt:
-      return t.ns + kTtMinusTaiNs;
+    case TimeScale::kTai: return t.ns;
+    case TimeScale::kGps: return t.ns - (kMjdGpsEpoch - kMjdTaiEpoch) * kNanosPerDay + kGpsMinusTaiNs;
+    case TimeScale::kTt: return t.ns + kTtMinusTaiNs;
     case TimeScale::kUtc: {
       ASSIGN_OR_RETURN(const UtcDayTime utc, UtcFromTai(t, warnings));
       if (utc.ns_of_day >= kNanosPerDay) {

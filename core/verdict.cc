@@ -93,12 +93,9 @@ std::string DescribeClockOffset(double tau_s) {
 
 absl::string_view VerdictName(Verdict v) {
   switch (v) {
-    case Verdict::kOk:
-      return "VERDICT_OK";
-    case Verdict::kSuspect:
-      return "VERDICT_SUSPECT";
-    case Verdict::kNotObservable:
-      return "VERDICT_NOT_OBSERVABLE";
+    case Verdict::kOk: return "VERDICT_OK";
+    case Verdict::kSuspect: return "VERDICT_SUSPECT";
+    case Verdict::kNotObservable: return "VERDICT_NOT_OBSERVABLE";
   }
   return "VERDICT_UNSPECIFIED";
 }

@@ -34,28 +34,20 @@ absl::Status SizeMismatch(absl::string_view field, absl::string_view column, int
 absl::StatusOr<TimeScale> TimeScaleFromProto(int value, absl::string_view field) {
   switch (value) {
     case v1::TIME_SCALE_UNSPECIFIED:
-    case v1::TIME_SCALE_GPS:
-      return TimeScale::kGps;
-    case v1::TIME_SCALE_TAI:
-      return TimeScale::kTai;
-    case v1::TIME_SCALE_UTC:
-      return TimeScale::kUtc;
-    case v1::TIME_SCALE_TT:
-      return TimeScale::kTt;
+    case v1::TIME_SCALE_GPS: return TimeScale::kGps;
+    case v1::TIME_SCALE_TAI: return TimeScale::kTai;
+    case v1::TIME_SCALE_UTC: return TimeScale::kUtc;
+    case v1::TIME_SCALE_TT: return TimeScale::kTt;
   }
   return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a TimeScale value", field, value));
 }
 
 v1::TimeScale TimeScaleToProto(TimeScale scale) {
   switch (scale) {
-    case TimeScale::kGps:
-      return v1::TIME_SCALE_GPS;
-    case TimeScale::kTai:
-      return v1::TIME_SCALE_TAI;
-    case TimeScale::kUtc:
-      return v1::TIME_SCALE_UTC;
-    case TimeScale::kTt:
-      return v1::TIME_SCALE_TT;
+    case TimeScale::kGps: return v1::TIME_SCALE_GPS;
+    case TimeScale::kTai: return v1::TIME_SCALE_TAI;
+    case TimeScale::kUtc: return v1::TIME_SCALE_UTC;
+    case TimeScale::kTt: return v1::TIME_SCALE_TT;
   }
   return v1::TIME_SCALE_UNSPECIFIED;
 }
@@ -63,10 +55,8 @@ v1::TimeScale TimeScaleToProto(TimeScale scale) {
 absl::StatusOr<FrameModel> FrameModelFromProto(int value, absl::string_view field) {
   switch (value) {
     case v1::FRAME_MODEL_UNSPECIFIED:
-    case v1::FRAME_MODEL_IAU2006:
-      return FrameModel::kIau2006;
-    case v1::FRAME_MODEL_PAPER:
-      return FrameModel::kPaper;
+    case v1::FRAME_MODEL_IAU2006: return FrameModel::kIau2006;
+    case v1::FRAME_MODEL_PAPER: return FrameModel::kPaper;
   }
   return absl::InvalidArgumentError(absl::StrFormat("%s = %d; not a FrameModel value", field, value));
 }
@@ -77,12 +67,9 @@ v1::FrameModel FrameModelToProto(FrameModel model) {
 
 v1::Observability ObservabilityToProto(Observability o) {
   switch (o) {
-    case Observability::kOk:
-      return v1::OBSERVABILITY_OK;
-    case Observability::kWeak:
-      return v1::OBSERVABILITY_WEAK;
-    case Observability::kNotObservable:
-      return v1::OBSERVABILITY_NOT_OBSERVABLE;
+    case Observability::kOk: return v1::OBSERVABILITY_OK;
+    case Observability::kWeak: return v1::OBSERVABILITY_WEAK;
+    case Observability::kNotObservable: return v1::OBSERVABILITY_NOT_OBSERVABLE;
   }
   return v1::OBSERVABILITY_UNSPECIFIED;
 }
@@ -102,12 +89,8 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
   const v1::EstimatorOptions& e = c.estimator();
   switch (e.method()) {
     case v1::ESTIMATION_METHOD_UNSPECIFIED:
-    case v1::ESTIMATION_METHOD_MLE:
-      o.estimator.method = EstimationMethod::kMle;
-      break;
-    case v1::ESTIMATION_METHOD_CLS:
-      o.estimator.method = EstimationMethod::kCls;
-      break;
+    case v1::ESTIMATION_METHOD_MLE: o.estimator.method = EstimationMethod::kMle; break;
+    case v1::ESTIMATION_METHOD_CLS: o.estimator.method = EstimationMethod::kCls; break;
     default:
       return absl::InvalidArgumentError(
           absl::StrFormat("config.estimator.method = %d; not an EstimationMethod value", e.method()));
@@ -350,12 +333,9 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
 
 v1::Verdict VerdictToProto(Verdict v) {
   switch (v) {
-    case Verdict::kOk:
-      return v1::VERDICT_OK;
-    case Verdict::kSuspect:
-      return v1::VERDICT_SUSPECT;
-    case Verdict::kNotObservable:
-      return v1::VERDICT_NOT_OBSERVABLE;
+    case Verdict::kOk: return v1::VERDICT_OK;
+    case Verdict::kSuspect: return v1::VERDICT_SUSPECT;
+    case Verdict::kNotObservable: return v1::VERDICT_NOT_OBSERVABLE;
   }
   return v1::VERDICT_UNSPECIFIED;
 }

@@ -1,8 +1,9 @@
 // access.h — who is calling and what they may do (design §9). A bearer token names a
 // principal with a role, through the --tokens file, which holds only SHA-256 hashes of the
-// tokens. A session belongs to the principal that created it: `writer`s create and feed their
-// own sessions, `reader`s read and watch the sessions that list them, `admin`s read and delete
-// every session. A session a principal may not see does not exist for it (NOT_FOUND).
+// tokens. A session belongs to the principal that created it: `writer`s and `admin`s create, feed
+// and delete their own sessions, `reader`s read and watch the sessions that list them, and
+// `admin`s also read and delete every session. A session a principal may not see does not exist
+// for it (NOT_FOUND).
 #ifndef STARREF_SERVER_ACCESS_H_
 #define STARREF_SERVER_ACCESS_H_
 

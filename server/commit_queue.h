@@ -6,8 +6,8 @@
 //
 // A store whose commits never block (memory) needs no overlap: a write submitted with
 // SubmitDeferred is then committed and completed by the submitting thread itself in RunPending,
-// unless another thread is committing (which then takes it along). On a virtual machine, a
-// thread hand-off (a futex wake and a context switch) costs about as much as applying a batch.
+// unless another thread is committing (which then takes it along): a thread hand-off (a futex
+// wake and a context switch) can cost as much as applying a batch.
 //
 // When a group fails, each of its writes is tried again alone, so that one session's failure
 // (a deleted session, an oversized batch on a nearly full disk) does not fail the others.

@@ -211,20 +211,9 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
   if (batch.sequence() == 0) {
     return absl::InvalidArgumentError("batch.sequence = 0; sequences start at 1 and increase");
   }
-  auto decoded = std::make_shared<Decoded>();
-  CommitRequest request;
   {
     std::lock_guard<std::mutex> session_lock(mu_);
-    if (lifecycle_.deleted()) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
-    if (!lifecycle_.takes_batches()) {
-      return absl::FailedPreconditionError(absl::StrFormat("session %s is finalised; it takes no more samples", id_));
-    }
-    if (generation != generation_) return StaleStreamLocked(stream_id);
-    if (!lease_.writes()) {
-      return absl::UnavailableError(
-          absl::StrFormat("session %s is written by another server now; reconnect and resume after sequence %d", id_,
-                          stored_.Highest(stream_id)));
-    }
+    RETURN_IF_ERROR(RefusalLocked(stream_id, generation));
     const uint64_t seq = batch.sequence();
     const uint64_t highest = accepted_.Highest(stream_id);
     if (seq > highest + 1) {
@@ -234,89 +223,120 @@ absl::Status FlightSession::Submit(const std::string& stream_id, uint64_t genera
           "held) or one already held; send batch %d first",
           absl::CHexEscape(stream_id), id_, seq, highest + 1, highest, highest + 1));
     }
+    CommitRequest request;
     if (seq <= highest) {
-      // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
-      request.done = [this, stream_id, seq, done = std::move(done)](const absl::Status& s) {
-        BatchOutcome outcome{.duplicate = true};
-        absl::Status status = s;
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          --in_flight_;
-          idle_.notify_all();
-          outcome.highest_sequence = stored_.Highest(stream_id);
-          // Its first copy (another connection's) failed to commit: this one was never checked.
-          if (status.ok() && outcome.highest_sequence < seq) status = StaleStreamLocked(stream_id);
-        }
-        if (status.ok()) {
-          done(std::move(outcome));
-        } else {
-          done(status);
-        }
-      };
-      ++in_flight_;
+      request = HeldBatchLocked(stream_id, seq, std::move(done));
     } else {
-      Tail after = accepted_;
-      ASSIGN_OR_RETURN(*decoded, CheckLocked(batch, after));
-      after.highest[stream_id] = seq;
-      accepted_ = after;
-      ++in_flight_;
-      request.write = {.kind = StoreWrite::Kind::kAppendBatch,
-                       .session_id = id_,
-                       .stream_id = stream_id,
-                       .sequence = seq,
-                       .bytes = batch.SerializeAsString(),
-                       .lease_epoch = lease_.epoch()};
-      request.precheck = [this, generation, stream_id]() -> absl::Status {
-        std::lock_guard<std::mutex> lock(mu_);
-        if (lifecycle_.deleted()) {
-          return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
-        }
-        if (generation != generation_) return StaleStreamLocked(stream_id);
-        return absl::OkStatus();
-      };
-      // Commits of one session happen in the order of these checks (the request is queued under
-      // mu_), so each `after` includes every earlier one.
-      request.committed = [this, generation, after = std::move(after)](const absl::Status& s) {
-        std::lock_guard<std::mutex> lock(mu_);
-        if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) lease_.Lose();
-        if (s.ok()) {
-          stored_ = after;
-        } else if (generation == generation_) {
-          // Forget what was accepted beyond what is stored; open streams must resume. (Batches
-          // dropped because an earlier one failed belong to the old generation: no new bump.)
-          accepted_ = stored_;
-          ++generation_;
-          last_commit_failure_ = s;
-        }
-      };
-      request.done = [this, stream_id, seq, want_references, decoded, done = std::move(done)](const absl::Status& s) {
-        if (!s.ok()) {
-          {
-            std::lock_guard<std::mutex> lock(mu_);
-            --in_flight_;
-            idle_.notify_all();
-          }
-          done(s);
-          return;
-        }
-        std::vector<Watcher> notify;
-        BatchOutcome outcome;
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          outcome = ApplyLocked(stream_id, seq, *decoded, want_references, &notify);
-          --in_flight_;
-          idle_.notify_all();
-        }
-        if (outcome.estimate) {
-          for (const Watcher& w : notify) w(*outcome.estimate);
-        }
-        done(std::move(outcome));
-      };
+      ASSIGN_OR_RETURN(request, NewBatchLocked(stream_id, generation, batch, want_references, std::move(done)));
     }
+    ++in_flight_;
     queue_->SubmitDeferred(std::move(request));
   }
   queue_->RunPending();  // without mu_: the request's callbacks take it
   return absl::OkStatus();
+}
+
+absl::Status FlightSession::RefusalLocked(const std::string& stream_id, uint64_t generation) const {
+  if (lifecycle_.deleted()) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+  if (!lifecycle_.takes_batches()) {
+    return absl::FailedPreconditionError(absl::StrFormat("session %s is finalised; it takes no more samples", id_));
+  }
+  if (generation != generation_) return StaleStreamLocked(stream_id);
+  if (!lease_.writes()) {
+    return absl::UnavailableError(
+        absl::StrFormat("session %s is written by another server now; reconnect and resume after sequence %d", id_,
+                        stored_.Highest(stream_id)));
+  }
+  return absl::OkStatus();
+}
+
+void FlightSession::BatchFinished() {
+  --in_flight_;
+  idle_.notify_all();
+}
+
+CommitRequest FlightSession::HeldBatchLocked(const std::string& stream_id, uint64_t seq, BatchDone done) {
+  // Held, or on its way: acknowledged once whatever is before it in the queue is durable.
+  CommitRequest request;
+  request.done = [this, stream_id, seq, done = std::move(done)](const absl::Status& s) {
+    BatchOutcome outcome{.duplicate = true};
+    absl::Status status = s;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      BatchFinished();
+      outcome.highest_sequence = stored_.Highest(stream_id);
+      // Its first copy (another connection's) failed to commit: this one was never checked.
+      if (status.ok() && outcome.highest_sequence < seq) status = StaleStreamLocked(stream_id);
+    }
+    if (status.ok()) {
+      done(std::move(outcome));
+    } else {
+      done(status);
+    }
+  };
+  return request;
+}
+
+absl::StatusOr<CommitRequest> FlightSession::NewBatchLocked(const std::string& stream_id, uint64_t generation,
+                                                            const v1::SampleBatch& batch, bool want_references,
+                                                            BatchDone done) {
+  const uint64_t seq = batch.sequence();
+  Tail after = accepted_;
+  auto decoded = std::make_shared<Decoded>();
+  ASSIGN_OR_RETURN(*decoded, CheckLocked(batch, after));
+  after.highest[stream_id] = seq;
+  accepted_ = after;
+  CommitRequest request;
+  request.write = {.kind = StoreWrite::Kind::kAppendBatch,
+                   .session_id = id_,
+                   .stream_id = stream_id,
+                   .sequence = seq,
+                   .bytes = batch.SerializeAsString(),
+                   .lease_epoch = lease_.epoch()};
+  // A batch checked against one whose commit failed is dropped.
+  request.precheck = [this, generation, stream_id]() -> absl::Status {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (lifecycle_.deleted()) return absl::NotFoundError(absl::StrFormat("session_id = \"%s\"; no such session", id_));
+    if (generation != generation_) return StaleStreamLocked(stream_id);
+    return absl::OkStatus();
+  };
+  // Commits of one session happen in the order of these checks (the request is queued under
+  // mu_), so each `after` includes every earlier one.
+  request.committed = [this, generation, after = std::move(after)](const absl::Status& s) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) lease_.Lose();
+    if (s.ok()) {
+      stored_ = after;
+    } else if (generation == generation_) {
+      // Forget what was accepted beyond what is stored; open streams must resume. (Batches
+      // dropped because an earlier one failed belong to the old generation: no new bump.)
+      accepted_ = stored_;
+      ++generation_;
+      last_commit_failure_ = s;
+    }
+  };
+  request.done = [this, stream_id, seq, want_references, decoded, done = std::move(done)](const absl::Status& s) {
+    if (!s.ok()) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        BatchFinished();
+      }
+      done(s);
+      return;
+    }
+    std::vector<Watcher> notify;
+    BatchOutcome outcome;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      outcome = ApplyLocked(stream_id, seq, *decoded, want_references, &notify);
+      BatchFinished();
+    }
+    if (outcome.estimate) {
+      for (const Watcher& w : notify) w(*outcome.estimate);
+    }
+    done(std::move(outcome));
+  };
+  return request;
 }
 
 BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded,

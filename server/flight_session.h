@@ -148,6 +148,15 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
 
   FlightSession() = default;
   void StartLivePass();
+  // Why Submit takes no batch now (deleted, finalised, a stale stream, another server writing).
+  absl::Status RefusalLocked(const std::string& stream_id, uint64_t generation) const;
+  // The commit request of a batch already held (acknowledged, not applied again) and of a new
+  // one (checked and decoded here, applied once durable).
+  CommitRequest HeldBatchLocked(const std::string& stream_id, uint64_t seq, BatchDone done);
+  absl::StatusOr<CommitRequest> NewBatchLocked(const std::string& stream_id, uint64_t generation,
+                                               const v1::SampleBatch& batch, bool want_references, BatchDone done);
+  // A batch's callbacks are done with it (under mu_): Finalize may proceed when none is left.
+  void BatchFinished();
   // The checks of Submit against `tail`; advances it on success.
   absl::StatusOr<Decoded> CheckLocked(const v1::SampleBatch& batch, Tail& tail) const;
   BatchOutcome ApplyLocked(const std::string& stream_id, uint64_t sequence, Decoded& decoded, bool want_references,

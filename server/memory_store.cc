@@ -142,8 +142,7 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
     const StoreWrite& w = writes[i];
     switch (w.kind) {
       case StoreWrite::Kind::kNone:
-      case StoreWrite::Kind::kReleaseLease:
-        break;
+      case StoreWrite::Kind::kReleaseLease: break;
       case StoreWrite::Kind::kCreateSession:
         if (present(w.session_id)) return absl::AlreadyExistsError(absl::StrFormat("session %s exists", w.session_id));
         exists[w.session_id] = true;
@@ -204,26 +203,17 @@ absl::Status MemorySessionStore::Commit(absl::Span<const StoreWrite> writes) {
     if (skip[i]) continue;
     switch (w.kind) {
       case StoreWrite::Kind::kNone:
-      case StoreWrite::Kind::kReleaseLease:
-        break;
-      case StoreWrite::Kind::kCreateSession:
-        sessions_[w.session_id] = std::move(*created_at[i]);
-        break;
+      case StoreWrite::Kind::kReleaseLease: break;
+      case StoreWrite::Kind::kCreateSession: sessions_[w.session_id] = std::move(*created_at[i]); break;
       case StoreWrite::Kind::kAppendBatch: {
         Entry& e = sessions_[w.session_id];
         e.keys[{w.stream_id, w.sequence}] = e.batches.size();
         e.batches.push_back({.stream_id = w.stream_id, .sequence = w.sequence, .payload = kept[i]});
         break;
       }
-      case StoreWrite::Kind::kSaveSnapshot:
-        sessions_[w.session_id].session.snapshot = w.bytes;
-        break;
-      case StoreWrite::Kind::kSaveSummary:
-        sessions_[w.session_id].session.summary = w.bytes;
-        break;
-      case StoreWrite::Kind::kDeleteSession:
-        sessions_.erase(w.session_id);
-        break;
+      case StoreWrite::Kind::kSaveSnapshot: sessions_[w.session_id].session.snapshot = w.bytes; break;
+      case StoreWrite::Kind::kSaveSummary: sessions_[w.session_id].session.summary = w.bytes; break;
+      case StoreWrite::Kind::kDeleteSession: sessions_.erase(w.session_id); break;
     }
   }
   return absl::OkStatus();

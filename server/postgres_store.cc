@@ -257,8 +257,7 @@ absl::Status PostgresSessionStore::CheckLease(Connection& c, const std::string& 
 absl::Status PostgresSessionStore::Apply(Connection& c, const StoreWrite& w) {
   const std::string& id = w.session_id;
   switch (w.kind) {
-    case StoreWrite::Kind::kNone:
-      return absl::OkStatus();
+    case StoreWrite::Kind::kNone: return absl::OkStatus();
     case StoreWrite::Kind::kCreateSession: {
       absl::StatusOr<Connection::Result> r =
           c.Exec("INSERT INTO starref_sessions (session_id, config) VALUES ($1, $2)", {{id}, {w.bytes, true}});

@@ -47,12 +47,9 @@ absl::Status StoreError(int rc, sqlite3* db, const std::string& path, absl::stri
     case SQLITE_BUSY:
     case SQLITE_LOCKED:
     case SQLITE_CANTOPEN:
-    case SQLITE_PERM:
-      return absl::UnavailableError(message);
-    case SQLITE_CONSTRAINT:
-      return absl::AlreadyExistsError(message);
-    default:
-      return absl::InternalError(message);
+    case SQLITE_PERM: return absl::UnavailableError(message);
+    case SQLITE_CONSTRAINT: return absl::AlreadyExistsError(message);
+    default: return absl::InternalError(message);
   }
 }
 
@@ -224,8 +221,7 @@ absl::Status SqliteSessionStore::Apply(const StoreWrite& w) {
   };
   switch (w.kind) {
     case StoreWrite::Kind::kNone:
-    case StoreWrite::Kind::kReleaseLease:
-      return absl::OkStatus();
+    case StoreWrite::Kind::kReleaseLease: return absl::OkStatus();
     case StoreWrite::Kind::kCreateSession: {
       Bound b(insert_session_);
       return done(b.Text(1, w.session_id).Blob(2, w.bytes).Step(), nullptr, "creating a session");

@@ -21,6 +21,23 @@ using ::testing::HasSubstr;
 constexpr double kC = 299792458.0;
 // First-order aberration leaves out (v/c)² ≈ 1e-8 rad ≈ 2 mas.
 constexpr double kFirstOrderToleranceArcsec = 0.005;
+// eraAb adds the Sun-potential and second-order terms to |b × v|/c: 3e-7 of the whole for 250 m/s.
+constexpr double kFirstOrderRelative = 1e-6;
+// The Earth–Sun distance on 20 August (1.0117 au) to 3 decimals; 0.004 au is some 20 days of change
+// then, against the 0.983–1.017 au of the year: it catches a wrong date, not ERFA's ephemeris.
+constexpr double kSunDistanceToleranceAu = 0.004;
+// ω·a = 465.101 m/s, quoted to 0.01 m/s.
+constexpr double kDiurnalSpeedToleranceMps = 0.01;
+// cos(90°) in double leaves the pole 4e-10 m off the axis, a speed of 3e-14 m/s: rounding only.
+constexpr double kPoleSpeedToleranceMps = 1e-9;
+// A component of a unit vector after a handful of double operations: rounding only.
+constexpr double kUnitVectorComponentTolerance = 1e-12;
+// The correction's rotation vector (~1e-4 rad) is read off a product of unit quaternions whose
+// components round at ~1e-16: a few ulp.
+constexpr double kPerpendicularToleranceRad = 1e-15;
+// The reported size is the angle of the correction applied; composing it with the frame chain
+// rounds at ~1e-16 rad a product.
+constexpr double kAppliedSizeToleranceRad = 1e-14;
 
 const TaiTime kFlightTime{(58715 - kMjdTaiEpoch) * kNanosPerDay + 72037 * kNanosPerSecond};
 
@@ -29,15 +46,15 @@ TEST(EarthMotion, HasTheOrbitalSpeedAndSunDistance) {
   const ObserverMotion m = EarthMotion(kFlightTime, true, nullptr);
   EXPECT_GT(m.velocity_gcrs_mps.norm(), 29.2e3);
   EXPECT_LT(m.velocity_gcrs_mps.norm(), 30.3e3);
-  EXPECT_NEAR(m.sun_distance_au, 1.012, 0.004);  // 20 August
+  EXPECT_NEAR(m.sun_distance_au, 1.012, kSunDistanceToleranceAu);  // 20 August
   EXPECT_EQ(EarthMotion(kFlightTime, false, nullptr).velocity_gcrs_mps.norm(), 0.0);
 }
 
 TEST(DiurnalVelocity, Is465MetresPerSecondAtTheEquatorAndZeroAtThePoles) {
   const Eigen::Vector3d equator = EcefPosition(*GeodeticFromDegrees(0, 0, 0, "p"));
-  EXPECT_NEAR(DiurnalVelocityEcef(equator).norm(), 465.10, 0.01);
-  EXPECT_NEAR(DiurnalVelocityEcef(equator).normalized().y(), 1.0, 1e-12);  // eastwards
-  EXPECT_NEAR(DiurnalVelocityEcef(EcefPosition(*GeodeticFromDegrees(90, 0, 0, "p"))).norm(), 0, 1e-9);
+  EXPECT_NEAR(DiurnalVelocityEcef(equator).norm(), 465.10, kDiurnalSpeedToleranceMps);
+  EXPECT_NEAR(DiurnalVelocityEcef(equator).normalized().y(), 1.0, kUnitVectorComponentTolerance);  // eastwards
+  EXPECT_NEAR(DiurnalVelocityEcef(EcefPosition(*GeodeticFromDegrees(90, 0, 0, "p"))).norm(), 0, kPoleSpeedToleranceMps);
 }
 
 TEST(CorrectStellarAberration, MatchesTheFirstOrderFormulaAndNeverRotatesAboutTheBoresight) {
@@ -55,7 +72,7 @@ TEST(CorrectStellarAberration, MatchesTheFirstOrderFormulaAndNeverRotatesAboutTh
     // The correction is a rotation about an axis perpendicular to the boresight, moving it
     // towards the velocity.
     const Eigen::Vector3d axis = LogSo3(corrected * q_is.conjugate());
-    EXPECT_NEAR(axis.dot(b), 0, 1e-15);
+    EXPECT_NEAR(axis.dot(b), 0, kPerpendicularToleranceRad);
     const Eigen::Vector3d moved = corrected * Eigen::Vector3d::UnitZ();
     EXPECT_GE((moved - b).dot(motion.velocity_gcrs_mps), 0);
     largest = std::max(largest, angle * kRadToArcsec);
@@ -90,8 +107,8 @@ TEST(ReferenceConverter, AppliesOnlyTheSelectedAberrationTerms) {
   const Eigen::Vector3d v_i = (Qne(p) * off.Qei(kFlightTime, eo)).conjugate() * Eigen::Vector3d(250, 0, 0);
   const Eigen::Vector3d b = q_is * Eigen::Vector3d::UnitZ();
   // eraAb adds the Sun-potential and second-order terms: 3e-7 of the whole here.
-  EXPECT_NEAR(size, b.cross(v_i).norm() / kC, 1e-6 * size);
-  EXPECT_NEAR(AngleBetween(moved, plain), size, 1e-14);
+  EXPECT_NEAR(size, b.cross(v_i).norm() / kC, kFirstOrderRelative * size);
+  EXPECT_NEAR(AngleBetween(moved, plain), size, kAppliedSizeToleranceRad);
 }
 
 TEST(ParseAberrationTerms, ReadsListsAndRefusesUnknownTerms) {

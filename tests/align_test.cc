@@ -19,6 +19,18 @@ using ::testing::HasSubstr;
 
 constexpr int64_t kMs = 1'000'000;
 
+// Altitudes of ~1000 m interpolated linearly between samples: exact but for rounding (~1e-13 m).
+constexpr double kInterpolatedAltitudeToleranceM = 1e-9;
+// The mean rate of a constant 10°/s turn over up to ±0.1 s: quaternion rounding (~1e-16 rad) over
+// the window, ~1e-15 rad/s.
+constexpr double kRateToleranceRadPerS = 1e-9;
+// The midpoint of ±179.9° taken the short way: a few ulp of the longitude (4e-16 rad at π).
+constexpr double kAntimeridianLongitudeToleranceRad = 1e-12;
+// The midpoint of 100 m and 200 m is exact in double: rounding only.
+constexpr double kAntimeridianAltitudeToleranceM = 1e-12;
+// The quarter point, 179.95°, after radians → degrees: a few ulp of 180°, ~3e-14°.
+constexpr double kAntimeridianLongitudeToleranceDeg = 1e-9;
+
 // An INS turning at 10°/s about its z axis, sampled every 10 ms from t = 0.
 InsSample Ins(int64_t k, bool flip = false) {
   const double t = k * 0.01;
@@ -44,9 +56,9 @@ TEST(EpochAligner, PairsEachEpochWithTheInsAttitudeAtTheSameInstant) {
   for (const PairedEpoch& p : paired) {
     const double t = p.t.ns * 1e-9;
     EXPECT_THAT(p.q_ng, RotationNear(TruthAt(t), 1e-12)) << t;
-    EXPECT_NEAR(p.position.alt_m, 1000 + t * 100, 1e-9);
+    EXPECT_NEAR(p.position.alt_m, 1000 + t * 100, kInterpolatedAltitudeToleranceM);
     // The mean rate over ±0.1 s (less at the ends of the stream) is the true 10°/s about z.
-    EXPECT_NEAR((p.rate_g - Eigen::Vector3d(0, 0, 10 * kDegToRad)).norm(), 0, 1e-9) << t;
+    EXPECT_NEAR((p.rate_g - Eigen::Vector3d(0, 0, 10 * kDegToRad)).norm(), 0, kRateToleranceRadPerS) << t;
   }
 }
 
@@ -205,10 +217,10 @@ TEST(EpochAligner, ABatchWithASampleOutOfOrderAddsNoneAndNamesIt) {
 TEST(InterpolatePosition, TakesTheShortWayAcrossTheAntimeridian) {
   const GeodeticPosition a{0.5, 179.9 * kDegToRad, 100}, b{0.5, -179.9 * kDegToRad, 200};
   const GeodeticPosition mid = InterpolatePosition(a, b, 0.5);
-  EXPECT_NEAR(std::abs(mid.lon_rad), kPi, 1e-12);
-  EXPECT_NEAR(mid.alt_m, 150, 1e-12);
+  EXPECT_NEAR(std::abs(mid.lon_rad), kPi, kAntimeridianLongitudeToleranceRad);
+  EXPECT_NEAR(mid.alt_m, 150, kAntimeridianAltitudeToleranceM);
   const GeodeticPosition q = InterpolatePosition(a, b, 0.25);
-  EXPECT_NEAR(q.lon_rad * kRadToDeg, 179.95, 1e-9);
+  EXPECT_NEAR(q.lon_rad * kRadToDeg, 179.95, kAntimeridianLongitudeToleranceDeg);
 }
 
 }  // namespace

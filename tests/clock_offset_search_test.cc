@@ -6,13 +6,20 @@
 
 #include "core/sim.h"
 #include "gtest/gtest.h"
+#include "tests/matchers.h"
 
 namespace starref {
 namespace {
 
+using ::starref::testing::IsOk;
+
+// One bin of the rate-magnitude track (0.02 s): the parabola through the best shift finds τ to about
+// 15 ms on a 2-minute flight; the Gauss–Newton refinement does the rest.
+constexpr double kBinToleranceS = 0.02;
+
 std::optional<ClockOffsetFound> SearchFlight(const SimulationConfig& c, double range_s) {
   const absl::StatusOr<SimulatedFlight> f = SimulateFlight(c, nullptr);
-  EXPECT_TRUE(f.ok()) << f.status();
+  EXPECT_THAT(f, IsOk());
   RateMagnitudeTrack track;
   for (const IhdstSample& s : f->ihdst) track.AddIhdst(s.t, s.q_is);
   for (const InsSample& s : f->ins) track.AddIns(s.t, s.q_ng);
@@ -29,7 +36,7 @@ TEST(ClockOffsetSearch, FindsOffsetsOfEitherSignToWithinABin) {
     c.ins_time_offset_s = tau;
     const std::optional<ClockOffsetFound> found = SearchFlight(c, 1);
     ASSERT_TRUE(found.has_value());
-    EXPECT_NEAR(found->tau_s, tau, 0.02);
+    EXPECT_NEAR(found->tau_s, tau, kBinToleranceS);
     EXPECT_GT(found->correlation, 0.95);
     EXPECT_GT(found->overlap, 5000);
   }
@@ -45,7 +52,7 @@ TEST(ClockOffsetSearch, IsBlindToTheMountingAndTheGridPhaseAndTheInsRate) {
   c.ihdst_phase_s = 0.0173;
   const std::optional<ClockOffsetFound> found = SearchFlight(c, 1);
   ASSERT_TRUE(found.has_value());
-  EXPECT_NEAR(found->tau_s, 0.27, 0.02);
+  EXPECT_NEAR(found->tau_s, 0.27, kBinToleranceS);
 }
 
 TEST(ClockOffsetSearch, AnOffsetOutsideTheRangeIsNotFoundInsideIt) {
@@ -54,7 +61,7 @@ TEST(ClockOffsetSearch, AnOffsetOutsideTheRangeIsNotFoundInsideIt) {
   c.ins_time_offset_s = 0.6;
   // The best inside ±0.3 s lies at its edge: not an offset found.
   EXPECT_FALSE(SearchFlight(c, 0.3).has_value());
-  EXPECT_NEAR(SearchFlight(c, 1)->tau_s, 0.6, 0.02);
+  EXPECT_NEAR(SearchFlight(c, 1)->tau_s, 0.6, kBinToleranceS);
 }
 
 TEST(ClockOffsetSearch, ConstantAttitudeTellsNothing) {

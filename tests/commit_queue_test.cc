@@ -14,9 +14,12 @@
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 #include "server/memory_store.h"
+#include "tests/matchers.h"
 
 namespace starref {
 namespace {
+
+using ::starref::testing::IsOk;
 
 using Kind = StoreWrite::Kind;
 
@@ -54,19 +57,19 @@ size_t StoredBatches(SessionStore& store, const std::string& id) {
 TEST(CommitQueue, ANonBlockingStoreIsCommittedAndCompletedOnTheSubmittingThread) {
   MemorySessionStore store;
   // Created past the queue, so that its writer thread is surely idle.
-  ASSERT_TRUE(store.Commit({{.kind = Kind::kCreateSession, .session_id = "s"}}).ok());
+  ASSERT_THAT(store.Commit({{.kind = Kind::kCreateSession, .session_id = "s"}}), IsOk());
   CommitQueue queue(&store);
   std::thread::id committed_on, done_on;
   bool done = false;
   queue.SubmitDeferred({.write = Append("s", 1),
                         .committed =
                             [&](const absl::Status& s) {
-                              EXPECT_TRUE(s.ok()) << s;
+                              EXPECT_THAT(s, IsOk());
                               committed_on = std::this_thread::get_id();
                             },
                         .done =
                             [&](const absl::Status& s) {
-                              EXPECT_TRUE(s.ok()) << s;
+                              EXPECT_THAT(s, IsOk());
                               done_on = std::this_thread::get_id();
                               done = true;
                             }});
@@ -80,7 +83,7 @@ TEST(CommitQueue, ANonBlockingStoreIsCommittedAndCompletedOnTheSubmittingThread)
 TEST(CommitQueue, ABlockingStoreIsCommittedByTheWriterThread) {
   BlockingStore store;
   CommitQueue queue(&store);
-  ASSERT_TRUE(queue.CommitAndWait({.kind = Kind::kCreateSession, .session_id = "s"}).ok());
+  ASSERT_THAT(queue.CommitAndWait({.kind = Kind::kCreateSession, .session_id = "s"}), IsOk());
   const std::thread::id caller = std::this_thread::get_id();
   std::atomic<bool> done{false};
   std::thread::id done_on;
@@ -94,7 +97,7 @@ TEST(CommitQueue, ABlockingStoreIsCommittedByTheWriterThread) {
     queue.RunPending();
   }
   queue.SubmitDeferred({.write = Append("s", 201), .done = [&](const absl::Status& s) {
-                          EXPECT_TRUE(s.ok()) << s;
+                          EXPECT_THAT(s, IsOk());
                           done_on = std::this_thread::get_id();
                           done = true;
                         }});
@@ -112,7 +115,7 @@ void SubmittersKeepTheirOrder(SessionStore& store) {
   CommitQueue queue(&store, 16);  // small groups: many hand-overs between committing threads
   constexpr int kThreads = 4, kWrites = 2000;
   for (int t = 0; t < kThreads; ++t) {
-    ASSERT_TRUE(queue.CommitAndWait({.kind = Kind::kCreateSession, .session_id = absl::StrCat("s", t)}).ok());
+    ASSERT_THAT(queue.CommitAndWait({.kind = Kind::kCreateSession, .session_id = absl::StrCat("s", t)}), IsOk());
   }
   std::mutex mu;
   std::map<int, std::vector<uint64_t>> completed;
@@ -165,7 +168,7 @@ TEST(CommitQueue, ConcurrentSubmittersCompleteInOrderOnABlockingStore) {
 
 TEST(CommitQueue, AFailingWriteFailsAloneAndADoneMaySubmitAgain) {
   MemorySessionStore store;
-  ASSERT_TRUE(store.Commit({{.kind = Kind::kCreateSession, .session_id = "s"}}).ok());
+  ASSERT_THAT(store.Commit({{.kind = Kind::kCreateSession, .session_id = "s"}}), IsOk());
   CommitQueue queue(&store);
   std::vector<absl::Status> outcomes(3);
   bool chained = false;
@@ -180,9 +183,9 @@ TEST(CommitQueue, AFailingWriteFailsAloneAndADoneMaySubmitAgain) {
                         }});
   queue.RunPending();
   queue.Flush();
-  EXPECT_TRUE(outcomes[0].ok()) << outcomes[0];
+  EXPECT_THAT(outcomes[0], IsOk());
   EXPECT_EQ(outcomes[1].code(), absl::StatusCode::kNotFound) << outcomes[1];
-  EXPECT_TRUE(outcomes[2].ok()) << outcomes[2];
+  EXPECT_THAT(outcomes[2], IsOk());
   EXPECT_TRUE(chained);
   EXPECT_EQ(StoredBatches(store, "s"), 3u);
 }

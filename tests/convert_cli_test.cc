@@ -24,6 +24,9 @@ using ::testing::HasSubstr;
 using ::testing::MatchesRegex;
 
 const std::string kDataDir = STARREF_TEST_DATA_DIR;
+// The CSV carries shortest round-trip doubles, so only the frame chain's rounding (~1e-15 rad,
+// 2e-10″) separates the angle between the two runs' rotations from the size printed beside it.
+constexpr double kAberrationSizeToleranceArcsec = 1e-6;
 
 struct Table {
   std::vector<std::string> header;
@@ -221,7 +224,8 @@ TEST(ConvertCli, AberrationCorrectionAddsItsSizeAndNeedsVelocityForTheVehicleTer
     const double size = with.Num(i, "aberration_arcsec");
     EXPECT_GT(size, 0.0);
     EXPECT_LT(size, 21.0);
-    EXPECT_NEAR(AngleBetween(with.Quat(i, "ns_q"), without.Quat(i, "ns_q")) * kRadToArcsec, size, 1e-6);
+    EXPECT_NEAR(AngleBetween(with.Quat(i, "ns_q"), without.Quat(i, "ns_q")) * kRadToArcsec, size,
+                kAberrationSizeToleranceArcsec);
   }
   WriteWholeFile(dir + "/novel.csv", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418.5,34.2,108.9,4000,1,0,0,0\n");
   const CliResult missing =

@@ -19,6 +19,22 @@ using ::testing::HasSubstr;
 
 const std::string kDataDir = STARREF_TEST_DATA_DIR;
 
+// A row's own value at its epoch, or the nearest row's outside the table: only the rounding of
+// adding TAI − UTC (an ulp of 37 s is 7e-15 s) and of rad ↔ arcsec remains.
+constexpr double kTableValueToleranceS = 1e-12;
+constexpr double kTableValueToleranceArcsec = 1e-12;
+// UT1 − TAI moves by LOD-rate × 1 s ≈ 1e-8 s over the leap second: ten times that, and far from
+// the 1 s jump a UT1 − UTC interpolation would make.
+constexpr double kLeapSecondContinuityToleranceS = 1e-7;
+// The same printed C04 values by another path (the reference's interpolation, finals2000A's
+// Bulletin B, a mean by hand): rounding only, far below the series' 1e-7 s and 1e-6″ digits.
+constexpr double kSameSeriesToleranceS = 1e-9;
+constexpr double kSameSeriesToleranceArcsec = 1e-9;
+// The same operations on the same inputs: bit for bit, as 1e-15 s is under an ulp of 37 s.
+constexpr double kSameArithmeticToleranceS = 1e-15;
+// 0.5″ in radians (2.4e-6 rad, an ulp is 4e-22 rad) by the same conversion: room for a few dozen ulp.
+constexpr double kArcsecConversionToleranceRad = 1e-20;
+
 const EopTable& C04() {
   static const EopTable* table = [] {
     absl::StatusOr<EopTable> t = LoadEopTable(kDataDir + "/eop/eopc04_IAU2000.2015-2022");
@@ -52,9 +68,9 @@ TEST(EopTable, ReproducesEveryDailyValueAtItsEpoch) {
   for (const EopRow& row : t.rows()) {
     const TaiTime at = *TaiFromUtc({row.mjd, 0}, nullptr);
     const EarthOrientation eo = *t.At(at, EopOutsidePolicy::kError, nullptr);
-    ASSERT_NEAR(Ut1MinusUtcAt(t, at), row.ut1_minus_utc_s, 1e-12) << row.mjd;
-    ASSERT_NEAR(eo.xp_rad * kRadToArcsec, row.xp_arcsec, 1e-12) << row.mjd;
-    ASSERT_NEAR(eo.yp_rad * kRadToArcsec, row.yp_arcsec, 1e-12) << row.mjd;
+    ASSERT_NEAR(Ut1MinusUtcAt(t, at), row.ut1_minus_utc_s, kTableValueToleranceS) << row.mjd;
+    ASSERT_NEAR(eo.xp_rad * kRadToArcsec, row.xp_arcsec, kTableValueToleranceArcsec) << row.mjd;
+    ASSERT_NEAR(eo.yp_rad * kRadToArcsec, row.yp_arcsec, kTableValueToleranceArcsec) << row.mjd;
   }
 }
 
@@ -65,15 +81,15 @@ TEST(EopTable, Ut1IsContinuousAcrossTheLeapSecondAndUt1MinusUtcJumps) {
   const TaiTime after = Iso("2017-01-01T00:00:00.001");
   const auto ut1_tai = [&](TaiTime x) { return t.At(x, EopOutsidePolicy::kError, nullptr)->ut1_minus_tai_s; };
   // UT1 − TAI changes by LOD-rate × 1 s ≈ 1e-8 s over the leap second; never by a second.
-  EXPECT_NEAR(ut1_tai(after) - ut1_tai(before), 0, 1e-7);
-  EXPECT_NEAR(ut1_tai(inside) - ut1_tai(before), 0, 1e-7);
-  EXPECT_NEAR(Ut1MinusUtcAt(t, after) - Ut1MinusUtcAt(t, before), 1.0, 1e-7);
+  EXPECT_NEAR(ut1_tai(after) - ut1_tai(before), 0, kLeapSecondContinuityToleranceS);
+  EXPECT_NEAR(ut1_tai(inside) - ut1_tai(before), 0, kLeapSecondContinuityToleranceS);
+  EXPECT_NEAR(Ut1MinusUtcAt(t, after) - Ut1MinusUtcAt(t, before), 1.0, kLeapSecondContinuityToleranceS);
   // Mid-day on the leap-second day the value is the mean of the two days' UT1 − TAI
   // (C04: 2016-12-31 −0.4077492 s, 2017-01-01 +0.5912977 s), not of their UT1 − UTC.
   // That day has 86401 s, so its midpoint is 12:00:00.5.
   const double expected = 0.5 * ((-0.4077492 - 36) + (0.5912977 - 37));
   const TaiTime midday = *TaiFromUtc({57753, kNanosPerDay / 2 + kNanosPerSecond / 2}, nullptr);
-  EXPECT_NEAR(ut1_tai(midday), expected, 1e-9);
+  EXPECT_NEAR(ut1_tai(midday), expected, kSameSeriesToleranceS);
 }
 
 TEST(EopTable, MatchesTheReferenceVectorsEopInputs) {
@@ -91,9 +107,9 @@ TEST(EopTable, MatchesTheReferenceVectorsEopInputs) {
     SCOPED_TRACE(std::string(csv.Field(*csv.Column("utc_iso"))));
     const EarthOrientation eo = *C04().At(t, EopOutsidePolicy::kError, nullptr);
     const double dut1 = *csv.Number(*csv.Column("dut1_s"));
-    EXPECT_NEAR(eo.ut1_minus_tai_s, *Ut1MinusTai(t, dut1, nullptr), 1e-9);
-    EXPECT_NEAR(eo.xp_rad * kRadToArcsec, *csv.Number(*csv.Column("xp_arcsec")), 1e-9);
-    EXPECT_NEAR(eo.yp_rad * kRadToArcsec, *csv.Number(*csv.Column("yp_arcsec")), 1e-9);
+    EXPECT_NEAR(eo.ut1_minus_tai_s, *Ut1MinusTai(t, dut1, nullptr), kSameSeriesToleranceS);
+    EXPECT_NEAR(eo.xp_rad * kRadToArcsec, *csv.Number(*csv.Column("xp_arcsec")), kSameSeriesToleranceArcsec);
+    EXPECT_NEAR(eo.yp_rad * kRadToArcsec, *csv.Number(*csv.Column("yp_arcsec")), kSameSeriesToleranceArcsec);
   }
   EXPECT_GE(compared, 10);
 }
@@ -106,13 +122,13 @@ TEST(EopTable, OutsideTheTableFollowsThePolicy) {
   Warnings warnings;
   absl::StatusOr<EarthOrientation> eo = t.At(late, EopOutsidePolicy::kNearestWithWarning, &warnings);
   ASSERT_THAT(eo, IsOk());
-  EXPECT_NEAR(eo->xp_rad * kRadToArcsec, 0.149881, 1e-12);
-  EXPECT_NEAR(eo->ut1_minus_tai_s, -0.0192085 - 37, 1e-12);
+  EXPECT_NEAR(eo->xp_rad * kRadToArcsec, 0.149881, kTableValueToleranceArcsec);
+  EXPECT_NEAR(eo->ut1_minus_tai_s, -0.0192085 - 37, kTableValueToleranceS);
   ASSERT_EQ(warnings.list().size(), 1u);
   EXPECT_THAT(warnings.list()[0], HasSubstr("MJD 57023 to 59912"));
   const TaiTime early = Iso("2014-06-01T00:00:00");
   eo = t.At(early, EopOutsidePolicy::kNearestWithWarning, &warnings);
-  EXPECT_NEAR(eo->ut1_minus_tai_s, -0.4599543 - 35, 1e-12);
+  EXPECT_NEAR(eo->ut1_minus_tai_s, -0.4599543 - 35, kTableValueToleranceS);
 }
 
 TEST(EopTable, ReadsFinals2000APreferringBulletinBAndFlagsPredictions) {
@@ -122,9 +138,11 @@ TEST(EopTable, ReadsFinals2000APreferringBulletinBAndFlagsPredictions) {
   for (const EopRow& row : finals->rows()) {
     const TaiTime at = *TaiFromUtc({row.mjd, 0}, nullptr);
     // Bulletin B columns hold the C04 values; Bulletin A the C04 values + 1 mas / 0.1 ms.
-    EXPECT_NEAR(Ut1MinusUtcAt(*finals, at), Ut1MinusUtcAt(C04(), at), 1e-9) << row.mjd;
-    EXPECT_NEAR(row.xp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->xp_rad * kRadToArcsec, 1e-9);
-    EXPECT_NEAR(row.yp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->yp_rad * kRadToArcsec, 1e-9);
+    EXPECT_NEAR(Ut1MinusUtcAt(*finals, at), Ut1MinusUtcAt(C04(), at), kSameSeriesToleranceS) << row.mjd;
+    EXPECT_NEAR(row.xp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->xp_rad * kRadToArcsec,
+                kSameSeriesToleranceArcsec);
+    EXPECT_NEAR(row.yp_arcsec, C04().At(at, EopOutsidePolicy::kError, nullptr)->yp_rad * kRadToArcsec,
+                kSameSeriesToleranceArcsec);
   }
   EXPECT_FALSE(finals->rows().front().predicted);
   EXPECT_TRUE(finals->rows().back().predicted);
@@ -160,7 +178,7 @@ TEST(EopTable, RowsCoveringIncludeOneRowEitherSide) {
   absl::StatusOr<EopTable> sub = EopTable::FromRows(rows, "session");
   ASSERT_THAT(sub, IsOk());
   EXPECT_NEAR(sub->At(a, EopOutsidePolicy::kError, nullptr)->ut1_minus_tai_s,
-              C04().At(a, EopOutsidePolicy::kError, nullptr)->ut1_minus_tai_s, 1e-15);
+              C04().At(a, EopOutsidePolicy::kError, nullptr)->ut1_minus_tai_s, kSameArithmeticToleranceS);
 }
 
 TEST(EarthOrientationProvider, ConstantsOverrideTheTableAndNoneMeansZeroWithAWarning) {
@@ -171,16 +189,16 @@ TEST(EarthOrientationProvider, ConstantsOverrideTheTableAndNoneMeansZeroWithAWar
   EXPECT_TRUE(warnings.empty());
   const EarthOrientationProvider with_dut1(&C04(), {.ut1_minus_utc_s = 0.1});
   const EarthOrientation overridden = *with_dut1.At(t, &warnings);
-  EXPECT_NEAR(overridden.ut1_minus_tai_s, 0.1 - 37, 1e-15);
+  EXPECT_NEAR(overridden.ut1_minus_tai_s, 0.1 - 37, kSameArithmeticToleranceS);
   EXPECT_EQ(overridden.xp_rad, from_table.xp_rad);
   // Per-sample values win over constants.
   const EarthOrientation per_sample = *with_dut1.At(t, {.ut1_minus_utc_s = -0.2, .yp_arcsec = 0.5}, &warnings);
-  EXPECT_NEAR(per_sample.ut1_minus_tai_s, -0.2 - 37, 1e-15);
-  EXPECT_NEAR(per_sample.yp_rad, 0.5 * kArcsecToRad, 1e-20);
+  EXPECT_NEAR(per_sample.ut1_minus_tai_s, -0.2 - 37, kSameArithmeticToleranceS);
+  EXPECT_NEAR(per_sample.yp_rad, 0.5 * kArcsecToRad, kArcsecConversionToleranceRad);
   EXPECT_TRUE(warnings.empty());
   const EarthOrientationProvider nothing(nullptr, {});
   const EarthOrientation zero = *nothing.At(t, &warnings);
-  EXPECT_NEAR(zero.ut1_minus_tai_s, -37, 1e-15);
+  EXPECT_NEAR(zero.ut1_minus_tai_s, -37, kSameArithmeticToleranceS);
   EXPECT_EQ(zero.xp_rad, 0);
   ASSERT_EQ(warnings.list().size(), 2u);
   EXPECT_THAT(warnings.list()[0], HasSubstr("UT1-UTC = 0 assumed"));

@@ -16,6 +16,20 @@ namespace {
 using ::starref::testing::IsOk;
 using ::starref::testing::RotationNear;
 
+// Components of unit quaternions through one 4×4 product: a few ulp of 1.
+constexpr double kQuaternionProductTolerance = 1e-15;
+// K from the signed sum and Σ s L(q_A)ᵀ R(q_B) add thousands of terms in different orders
+// (relative rounding ≲ N·ε ≈ 1e-12); a wrong map would be off by order 1.
+constexpr double kSignedSumRelative = 1e-9;
+// The running σ is the last refinement's, which the geometric schedule lets fall up to a quarter
+// of the epochs behind, rescaled for their number but not their geometry.
+constexpr double kRunningSigmaRelative = 0.15;
+// An RMS over 100 trials has a relative σ of 1/√200 ≈ 7%: 15% is about 2σ.
+constexpr double kReportedSigmaRelative = 0.15;
+// σ_τ ≈ 0.034 ms for the paper's experiment (docs/accuracy.md): 0.2 ms is about 6σ and a fiftieth
+// of the 10 ms offset.
+constexpr double kTimeOffsetToleranceS = 2e-4;
+
 Eigen::Vector3d EulerVector(const Eigen::Quaterniond& q) {
   const EulerZyx e = EulerFromQuaternion(q);
   return {e.roll, e.pitch, e.yaw};
@@ -37,9 +51,11 @@ TEST(QuaternionMatrices, MultiplyAsTheProductsDo) {
   const Eigen::Quaterniond r = Eigen::Quaterniond(-0.5, 0.4, 0.1, 0.7).normalized();
   const Eigen::Quaterniond pr = p * r;
   const Eigen::Vector4d rv(r.w(), r.x(), r.y(), r.z());
-  EXPECT_NEAR((LeftMultiplication(p) * rv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0, 1e-15);
+  EXPECT_NEAR((LeftMultiplication(p) * rv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0,
+              kQuaternionProductTolerance);
   const Eigen::Vector4d pv(p.w(), p.x(), p.y(), p.z());
-  EXPECT_NEAR((RightMultiplication(r) * pv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0, 1e-15);
+  EXPECT_NEAR((RightMultiplication(r) * pv - Eigen::Vector4d(pr.w(), pr.x(), pr.y(), pr.z())).norm(), 0,
+              kQuaternionProductTolerance);
 }
 
 Eigen::Vector3d RandomEuler(std::mt19937_64& rng, double max_rad) {
@@ -129,7 +145,7 @@ TEST(Cls, ThePapersEigenFormEqualsTheSvdOfK) {
     direct += s * LeftMultiplication(e.q_ns).transpose() * RightMultiplication(e.q_npg);
   }
   const Eigen::Matrix4d k = KFromSignedSum(sum);
-  EXPECT_NEAR((k - direct).norm(), 0, 1e-9 * direct.norm());
+  EXPECT_NEAR((k - direct).norm(), 0, kSignedSumRelative * direct.norm());
   const auto [x1, y1] = ClsFromK(k);
   const auto [x2, y2] = ClsFromKPaperEigen(k);
   EXPECT_THAT(x1, RotationNear(x2, 1e-12));
@@ -164,7 +180,7 @@ TEST(DecouplingEstimator, RunningEstimateInBatchesEqualsOneBatch) {
   EXPECT_THAT(running.q_sg, RotationNear(final_estimate.q_sg, 0.1 * sigma));
   EXPECT_THAT(running.q_nnp, RotationNear(final_estimate.q_nnp, 0.1 * sigma));
   for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(running.x_euler_sigma_rad[i] / final_estimate.x_euler_sigma_rad[i], 1.0, 0.15);
+    EXPECT_NEAR(running.x_euler_sigma_rad[i] / final_estimate.x_euler_sigma_rad[i], 1.0, kRunningSigmaRelative);
   }
 }
 
@@ -308,7 +324,7 @@ TEST(MonteCarlo, BothMethodsReachTheCramerRaoBoundWithThePapersNoise) {
     const MonteCarloResult r = MonteCarlo(PaperExperiment(1, 0), m, 100);
     for (int i = 0; i < 6; ++i) {
       EXPECT_LE(r.rms[i], 1.15 * r.crlb[i]) << "angle " << i;
-      EXPECT_NEAR(r.mean_sigma[i] / r.rms[i], 1.0, 0.15) << "angle " << i;
+      EXPECT_NEAR(r.mean_sigma[i] / r.rms[i], 1.0, kReportedSigmaRelative) << "angle " << i;
     }
   }
 }
@@ -358,7 +374,7 @@ TEST(TimeOffset, A10msOffsetIsEstimatedTo0p2msAndLeavesNoBias) {
   std::printf("tau = %.6f ms (sigma %.4f ms); bias without: X %.1f\" Y %.1f\"\n", est.time_offset_s * 1e3,
               est.time_offset_sigma_s * 1e3, EulerError(ignored.q_sg, c.installation).norm() * kRadToArcsec,
               EulerError(ignored.q_nnp, c.misalignment).norm() * kRadToArcsec);
-  EXPECT_NEAR(est.time_offset_s, 0.010, 2e-4);
+  EXPECT_NEAR(est.time_offset_s, 0.010, kTimeOffsetToleranceS);
   const Eigen::Vector3d ex = EulerError(est.q_sg, c.installation), ey = EulerError(est.q_nnp, c.misalignment);
   for (int i = 0; i < 3; ++i) {
     EXPECT_LT(std::abs(ex[i]), 3 * est.x_euler_sigma_rad[i]) << i;

@@ -23,6 +23,19 @@ using ::starref::testing::RotationNear;
 using ::starref::testing::StatusIs;
 using ::testing::HasSubstr;
 
+// Both TTs are two-part Julian dates of a millisecond ISO time, each good to ~1e-16 day (10 ps):
+// 1 µs is far below a wrong leap second or TT − TAI.
+constexpr double kTtToleranceS = 1e-6;
+// A polar motion xp is a rotation by exactly xp (s′ is common to both sides): 1 µas leaves the
+// chain's rounding (~2e-11″) a wide margin.
+constexpr double kPolarMotionToleranceArcsec = 1e-6;
+// Entries of a rotation matrix from a quaternion at exact angles: a few ulp of 1.
+constexpr double kDirectionCosineTolerance = 1e-15;
+// ECEF positions of ~6.4e6 m round at ~1e-9 m: 1 µm.
+constexpr double kEcefHeightToleranceM = 1e-6;
+// A unit vector by two routes through the frame chain: a few dozen roundings of ~1e-16 rad.
+constexpr double kBoresightToleranceRad = 1e-14;
+
 struct VectorRow {
   int case_id;
   std::string utc_iso;
@@ -73,7 +86,7 @@ TEST(ReferenceVectors, BothModelsReproduceTheirColumnInEveryRow) {
     if (r.utc_iso.find(":60") != std::string::npos) ++leap_second_rows;
     // Our TT from the ISO string agrees with the reference's own TT to 1 µs.
     const JulianDate tt = TtJulianDate(*t);
-    EXPECT_NEAR(((tt.jd1 - r.tt_jd1) + (tt.jd2 - r.tt_jd2)) * 86400.0, 0.0, 1e-6);
+    EXPECT_NEAR(((tt.jd1 - r.tt_jd1) + (tt.jd2 - r.tt_jd2)) * 86400.0, 0.0, kTtToleranceS);
 
     absl::StatusOr<double> ut1_minus_tai = Ut1MinusTai(*t, r.dut1_s, nullptr);
     ASSERT_THAT(ut1_minus_tai, IsOk());
@@ -142,7 +155,7 @@ TEST(ReferenceConverter, PaperModelIgnoresPolarMotionAndIau2006DoesNot) {
   const EarthOrientation pm{-37.0, 0.5 * kArcsecToRad, 0};
   ReferenceConverter paper(FrameModel::kPaper), iau(FrameModel::kIau2006);
   EXPECT_EQ(AngleBetween(paper.Qei(t, none), paper.Qei(t, pm)), 0.0);
-  EXPECT_NEAR(AngleBetween(iau.Qei(t, none), iau.Qei(t, pm)) * kRadToArcsec, 0.5, 1e-6);
+  EXPECT_NEAR(AngleBetween(iau.Qei(t, none), iau.Qei(t, pm)) * kRadToArcsec, 0.5, kPolarMotionToleranceArcsec);
 }
 
 // C_e^n written out from the reference README, with std::sin and std::cos.
@@ -165,8 +178,9 @@ TEST(Qne, MatchesTheClosedFormAtTheEquatorPolesAndAntimeridian) {
   // At the north pole, down is −z_e whatever the longitude; at the equator on the prime meridian
   // north is +z_e, east +y_e, down −x_e.
   const auto c = [](double lat, double lon) { return Qne(*GeodeticFromDegrees(lat, lon, 0, "p")).toRotationMatrix(); };
-  EXPECT_NEAR((c(90, 37).row(2) - Eigen::RowVector3d(0, 0, -1)).norm(), 0, 1e-15);
-  EXPECT_NEAR((c(0, 0) - (Eigen::Matrix3d() << 0, 0, 1, 0, 1, 0, -1, 0, 0).finished()).norm(), 0, 1e-15);
+  EXPECT_NEAR((c(90, 37).row(2) - Eigen::RowVector3d(0, 0, -1)).norm(), 0, kDirectionCosineTolerance);
+  EXPECT_NEAR((c(0, 0) - (Eigen::Matrix3d() << 0, 0, 1, 0, 1, 0, -1, 0, 0).finished()).norm(), 0,
+              kDirectionCosineTolerance);
   // Longitude ±180° is one meridian.
   EXPECT_THAT(Qne(*GeodeticFromDegrees(12, 180, 0, "p")),
               RotationNear(Qne(*GeodeticFromDegrees(12, -180, 0, "p")), 1e-15));
@@ -176,7 +190,7 @@ TEST(Qne, HeightDoesNotChangeTheGeodeticFrameButMovesThePosition) {
   const GeodeticPosition low = *GeodeticFromDegrees(34.2, 108.9, 0, "p");
   const GeodeticPosition high = *GeodeticFromDegrees(34.2, 108.9, 12000, "p");
   EXPECT_THAT(Qne(high), RotationNear(Qne(low), 0.0));
-  EXPECT_NEAR((EcefPosition(high) - EcefPosition(low)).norm(), 12000, 1e-6);
+  EXPECT_NEAR((EcefPosition(high) - EcefPosition(low)).norm(), 12000, kEcefHeightToleranceM);
 }
 
 TEST(ReferenceConverter, QnsComposesAndIgnoresTheSignOfQis) {
@@ -191,7 +205,8 @@ TEST(ReferenceConverter, QnsComposesAndIgnoresTheSignOfQis) {
   EXPECT_THAT(q_ns, RotationNear(converter.Qni(t, p, eo) * q_is, 1e-15));
   // A vector along the boresight, in NED, is C_i^n applied to its inertial direction.
   const Eigen::Vector3d boresight_i = q_is * Eigen::Vector3d::UnitZ();
-  EXPECT_NEAR((q_ns * Eigen::Vector3d::UnitZ() - converter.Qni(t, p, eo) * boresight_i).norm(), 0, 1e-14);
+  EXPECT_NEAR((q_ns * Eigen::Vector3d::UnitZ() - converter.Qni(t, p, eo) * boresight_i).norm(), 0,
+              kBoresightToleranceRad);
 }
 
 TEST(GeodeticFromDegrees, RefusesImpossiblePositionsNamingTheField) {

@@ -20,6 +20,21 @@ using ::starref::testing::RotationNear;
 using ::starref::testing::StatusIs;
 using ::testing::HasSubstr;
 
+// An angle of order 1 rad through a few double operations: a few ulp (an ulp of π is 4.4e-16).
+constexpr double kAngleRoundingRad = 1e-15;
+// Beyond 1 rad LogSo3's error grows with the angle: the same few ulp, relative.
+constexpr double kLogRoundingRelative = 1e-15;
+// The cosine between two unit axes that should coincide: a few ulp of 1.
+constexpr double kAxisCosineTolerance = 1e-15;
+// A 1e-12 rad angle off a generic attitude: the quaternion product's ~1e-17 rad, with a margin of ten.
+constexpr double kTinyAngleToleranceRad = 1e-16;
+// b is about z and c differs from it about y, so every vector component of the products is
+// ~1e-12 rad and rounds relatively: 1e-20 rad is 4e-9 of the 2.4e-12 rad half-arc.
+constexpr double kNearlyEqualSlerpToleranceRad = 1e-20;
+// Roll and yaw read back at least 1e-3 rad from gimbal lock (and yaw ∓ roll at it) lose accuracy
+// as ε / cos θ ≈ 1e-13 rad: a factor of ten.
+constexpr double kEulerRoundTripToleranceRad = 1e-12;
+
 Eigen::Quaterniond Flip(const Eigen::Quaterniond& q) { return {-q.w(), -q.x(), -q.y(), -q.z()}; }
 
 // Rz(ψ)·Ry(θ)·Rx(φ) written out element by element (independent of Eigen's AngleAxis).
@@ -51,15 +66,15 @@ TEST(NormalizedUnitQuaternion, AcceptsNearUnitAndRefusesTheRestByName) {
 TEST(AngleBetween, IsTheGeodesicAngleAndIgnoresSigns) {
   const Eigen::Quaterniond a(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()));
   const Eigen::Quaterniond b = a * Eigen::Quaterniond(Eigen::AngleAxisd(0.25, Eigen::Vector3d::UnitY()));
-  EXPECT_NEAR(AngleBetween(a, b), 0.25, 1e-15);
-  EXPECT_NEAR(AngleBetween(Flip(a), b), 0.25, 1e-15);
+  EXPECT_NEAR(AngleBetween(a, b), 0.25, kAngleRoundingRad);
+  EXPECT_NEAR(AngleBetween(Flip(a), b), 0.25, kAngleRoundingRad);
   EXPECT_EQ(AngleBetween(a, Flip(a)), 0.0);
   // Tiny and maximal angles keep full accuracy.
   const Eigen::Quaterniond tiny = a * ExpSo3(Eigen::Vector3d(1e-12, 0, 0));
   // Absolute accuracy is that of the quaternion product, ~1e-17 rad (2e-12 arcsec).
-  EXPECT_NEAR(AngleBetween(a, tiny), 1e-12, 1e-16);
+  EXPECT_NEAR(AngleBetween(a, tiny), 1e-12, kTinyAngleToleranceRad);
   const Eigen::Quaterniond half_turn = a * ExpSo3(Eigen::Vector3d(0, 0, kPi));
-  EXPECT_NEAR(AngleBetween(a, half_turn), kPi, 1e-15);
+  EXPECT_NEAR(AngleBetween(a, half_turn), kPi, kAngleRoundingRad);
 }
 
 TEST(Slerp, FollowsTheShorterArcWhateverTheSigns) {
@@ -73,15 +88,15 @@ TEST(Slerp, FollowsTheShorterArcWhateverTheSigns) {
   EXPECT_THAT(Slerp(a, b, 1.0), RotationNear(b, kAlgebraToleranceRad));
   // Between two nearly equal attitudes (1 µas apart) the result is exact too.
   const Eigen::Quaterniond c = b * ExpSo3(Eigen::Vector3d(0, 4.8e-12, 0));
-  EXPECT_NEAR(AngleBetween(Slerp(b, c, 0.5), b), 2.4e-12, 1e-20);
+  EXPECT_NEAR(AngleBetween(Slerp(b, c, 0.5), b), 2.4e-12, kNearlyEqualSlerpToleranceRad);
 }
 
 TEST(WrapPi, MapsIntoTheHalfOpenInterval) {
   EXPECT_DOUBLE_EQ(WrapPi(kPi), kPi);
   EXPECT_DOUBLE_EQ(WrapPi(-kPi), kPi);
   EXPECT_DOUBLE_EQ(WrapPi(3 * kPi), kPi);
-  EXPECT_NEAR(WrapPi(2 * kPi + 0.1), 0.1, 1e-15);
-  EXPECT_NEAR(WrapPi(-kPi - 0.1), kPi - 0.1, 1e-15);
+  EXPECT_NEAR(WrapPi(2 * kPi + 0.1), 0.1, kAngleRoundingRad);
+  EXPECT_NEAR(WrapPi(-kPi - 0.1), kPi - 0.1, kAngleRoundingRad);
   EXPECT_TRUE(std::isnan(WrapPi(std::nan(""))));
   EXPECT_TRUE(std::isnan(WrapPi(INFINITY)));
 }
@@ -132,9 +147,9 @@ TEST(Euler, RoundTripsAwayFromGimbalLockReturnTheSameAngles) {
     const EulerZyx e{any(rng), pitch(rng), any(rng)};
     for (const Eigen::Quaterniond& q : {QuaternionFromEuler(e), Flip(QuaternionFromEuler(e))}) {
       const EulerZyx back = EulerFromQuaternion(q);
-      EXPECT_NEAR(WrapPi(back.roll - e.roll), 0, 1e-12);
-      EXPECT_NEAR(back.pitch - e.pitch, 0, 1e-12);
-      EXPECT_NEAR(WrapPi(back.yaw - e.yaw), 0, 1e-12);
+      EXPECT_NEAR(WrapPi(back.roll - e.roll), 0, kEulerRoundTripToleranceRad);
+      EXPECT_NEAR(back.pitch - e.pitch, 0, kEulerRoundTripToleranceRad);
+      EXPECT_NEAR(WrapPi(back.yaw - e.yaw), 0, kEulerRoundTripToleranceRad);
     }
   }
 }
@@ -143,9 +158,9 @@ TEST(Euler, YawAndRollAtPlusMinus180StayInRange) {
   const EulerZyx e = EulerFromQuaternion(QuaternionFromEuler({kPi, 0.2, kPi}));
   EXPECT_DOUBLE_EQ(e.roll, kPi);  // (−180°, 180°]: +180°, never −180°
   EXPECT_DOUBLE_EQ(e.yaw, kPi);
-  EXPECT_NEAR(e.pitch, 0.2, 1e-15);
+  EXPECT_NEAR(e.pitch, 0.2, kAngleRoundingRad);
   const EulerZyx f = EulerFromQuaternion(QuaternionFromEuler({0, 0, -kPi + 1e-12}));
-  EXPECT_NEAR(f.yaw, -kPi + 1e-12, 1e-15);
+  EXPECT_NEAR(f.yaw, -kPi + 1e-12, kAngleRoundingRad);
 }
 
 TEST(Euler, NearAndAtPitchNinetyTheRotationIsReproduced) {
@@ -167,11 +182,11 @@ TEST(Euler, NearAndAtPitchNinetyTheRotationIsReproduced) {
   // Exactly at lock: roll = 0 and yaw carries yaw − roll (+90°) or yaw + roll (−90°).
   const EulerZyx up = EulerFromQuaternion(QuaternionFromEuler({0.5, kPi / 2, 1.0}));
   EXPECT_EQ(up.roll, 0.0);
-  EXPECT_NEAR(up.yaw, 0.5, 1e-12);
+  EXPECT_NEAR(up.yaw, 0.5, kEulerRoundTripToleranceRad);
   EXPECT_DOUBLE_EQ(up.pitch, kPi / 2);
   const EulerZyx down = EulerFromQuaternion(QuaternionFromEuler({0.5, -kPi / 2, 1.0}));
   EXPECT_EQ(down.roll, 0.0);
-  EXPECT_NEAR(down.yaw, 1.5, 1e-12);
+  EXPECT_NEAR(down.yaw, 1.5, kEulerRoundTripToleranceRad);
   EXPECT_DOUBLE_EQ(down.pitch, -kPi / 2);
 }
 
@@ -184,14 +199,14 @@ TEST(So3, ExpMatchesAngleAxisAndLogInvertsIt) {
     EXPECT_THAT(q, RotationNear(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)), 1e-15));
     const Eigen::Vector3d back = LogSo3(q);
     // Relative accuracy for small angles; absolute 1e-15 rad elsewhere.
-    EXPECT_NEAR((back - angle * axis).norm(), 0, std::max(1e-15, angle * 1e-15));
-    EXPECT_NEAR(LogSo3(Flip(q)).norm(), angle, std::max(1e-15, angle * 1e-15));
+    EXPECT_NEAR((back - angle * axis).norm(), 0, std::max(kAngleRoundingRad, angle * kLogRoundingRelative));
+    EXPECT_NEAR(LogSo3(Flip(q)).norm(), angle, std::max(kAngleRoundingRad, angle * kLogRoundingRelative));
   }
   EXPECT_EQ(LogSo3(Eigen::Quaterniond::Identity()).norm(), 0.0);
   // At exactly π the two rotation vectors ±π·axis are the same rotation.
   const Eigen::Vector3d at_pi = LogSo3(ExpSo3(kPi * axis));
-  EXPECT_NEAR(at_pi.norm(), kPi, 1e-15);
-  EXPECT_NEAR(std::abs(at_pi.normalized().dot(axis)), 1.0, 1e-15);
+  EXPECT_NEAR(at_pi.norm(), kPi, kAngleRoundingRad);
+  EXPECT_NEAR(std::abs(at_pi.normalized().dot(axis)), 1.0, kAxisCosineTolerance);
 }
 
 TEST(So3, LogOfRandomRotationsRoundTrips) {

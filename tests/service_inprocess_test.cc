@@ -20,6 +20,17 @@
 namespace starref {
 namespace {
 
+using ::starref::testing::IsOk;
+
+// The fixture's 2-minute paper flight: σ_τ of some tens of µs at its turn rates, so 0.2 ms is
+// several σ and a twentieth of the 4 ms offset.
+constexpr double kTimeOffsetToleranceS = 2e-4;
+
+MATCHER(GrpcOk, "is OK") {
+  *result_listener << arg.error_message();
+  return arg.ok();
+}
+
 class InProcessService : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -39,7 +50,7 @@ class InProcessService : public ::testing::Test {
     v1::CreateSessionRequest req;
     *req.mutable_config() = config;
     v1::CreateSessionResponse resp;
-    EXPECT_TRUE(stub_->CreateSession(&ctx, req, &resp).ok());
+    EXPECT_THAT(stub_->CreateSession(&ctx, req, &resp), GrpcOk());
     return resp.session().session_id();
   }
 
@@ -51,9 +62,9 @@ class InProcessService : public ::testing::Test {
       b.set_sequence(out.size() + 1);
       for (size_t n = 0; n < per_batch && (i < flight_.ihdst.size() || k < flight_.ins.size()); ++n) {
         if (k < flight_.ins.size() && (i == flight_.ihdst.size() || flight_.ins[k].t <= flight_.ihdst[i].t)) {
-          EXPECT_TRUE(InsToProto(flight_.ins[k++], TimeScale::kTai, b.mutable_ins()).ok());
+          EXPECT_THAT(InsToProto(flight_.ins[k++], TimeScale::kTai, b.mutable_ins()), IsOk());
         } else {
-          EXPECT_TRUE(IhdstToProto(flight_.ihdst[i++], TimeScale::kTai, b.mutable_ihdst()).ok());
+          EXPECT_THAT(IhdstToProto(flight_.ihdst[i++], TimeScale::kTai, b.mutable_ihdst()), IsOk());
         }
       }
       out.push_back(std::move(b));
@@ -105,12 +116,12 @@ class InProcessService : public ::testing::Test {
 TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
   const std::string id = Create(TaiConfig());
   std::vector<v1::StreamSamplesResponse> responses;
-  ASSERT_TRUE(Stream(id, Batches(100), &responses).ok());
+  ASSERT_THAT(Stream(id, Batches(100), &responses), GrpcOk());
   grpc::ClientContext ctx;
   v1::FinalizeSessionRequest req;
   req.set_session_id(id);
   v1::FinalizeSessionResponse resp;
-  ASSERT_TRUE(stub_->FinalizeSession(&ctx, req, &resp).ok());
+  ASSERT_THAT(stub_->FinalizeSession(&ctx, req, &resp), GrpcOk());
 
   // The core directly, on the samples as the translation reads them from the same batches (it
   // normalises quaternions, which moves their last bits), with the same options.
@@ -136,7 +147,7 @@ TEST_F(InProcessService, FinalSummaryIsTheCoresAssessmentOfTheSameSamples) {
   EXPECT_EQ(resp.summary().installation_error_deg().yaw(), expected.installation_error_deg().yaw());
   EXPECT_EQ(resp.summary().misalignment_error_deg().roll(), expected.misalignment_error_deg().roll());
   EXPECT_EQ(resp.summary().time_offset_s(), expected.time_offset_s());
-  EXPECT_NEAR(resp.summary().time_offset_s(), 0.004, 2e-4);
+  EXPECT_NEAR(resp.summary().time_offset_s(), 0.004, kTimeOffsetToleranceS);
   EXPECT_EQ(resp.summary().session_id(), id);
   // Every batch was acknowledged, in order, and running estimates came along.
   uint64_t last_ack = 0;
@@ -156,7 +167,7 @@ TEST_F(InProcessService, AcksAreHeldBackOnlyWhileBatchesWait) {
   const std::vector<v1::SampleBatch> batches = Batches(50);
   // All at once: acks only rise, and the last names the last batch, however many were held back.
   std::vector<v1::StreamSamplesResponse> responses;
-  ASSERT_TRUE(Stream(Create(TaiConfig()), batches, &responses).ok());
+  ASSERT_THAT(Stream(Create(TaiConfig()), batches, &responses), GrpcOk());
   uint64_t last = 0;
   size_t acks = 0;
   for (const v1::StreamSamplesResponse& r : responses) {
@@ -186,14 +197,14 @@ TEST_F(InProcessService, AcksAreHeldBackOnlyWhileBatchesWait) {
   stream->WritesDone();
   while (stream->Read(&r)) {
   }
-  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_THAT(stream->Finish(), GrpcOk());
 }
 
 TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
   const std::string id = Create(TaiConfig());
   std::vector<v1::SampleBatch> batches = Batches(100);
   std::vector<v1::StreamSamplesResponse> responses;
-  ASSERT_TRUE(Stream(id, {batches[0], batches[1]}, &responses).ok());
+  ASSERT_THAT(Stream(id, {batches[0], batches[1]}, &responses), GrpcOk());
   const v1::Session before = (*registry_.Get(id))->Describe();
   v1::SampleBatch bad = batches[2];
   bad.mutable_ins()->set_lat_deg(3, 91);
@@ -207,7 +218,7 @@ TEST_F(InProcessService, ABadBatchLeavesTheSessionAsItWasAndNamesTheSample) {
   EXPECT_EQ((*registry_.Get(id))->Attach("").highest_sequence, 2u);
   // The good batch then goes in.
   responses.clear();
-  EXPECT_TRUE(Stream(id, {batches[2]}, &responses).ok());
+  EXPECT_THAT(Stream(id, {batches[2]}, &responses), GrpcOk());
   EXPECT_EQ((*registry_.Get(id))->Attach("").highest_sequence, 3u);
 }
 
@@ -224,11 +235,11 @@ absl::StatusOr<BatchOutcome> SubmitAndWait(FlightSession& session, const v1::Sam
 TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
   MemorySessionStore store;
   CommitQueue queue(&store);
-  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "small"}).ok());
+  ASSERT_THAT(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "small"}), IsOk());
   auto session = *FlightSession::Create("small", TaiConfig(), nullptr, &queue, /*max_samples=*/250);
   const std::vector<v1::SampleBatch> batches = Batches(100);
-  EXPECT_TRUE(SubmitAndWait(*session, batches[0]).ok());
-  EXPECT_TRUE(SubmitAndWait(*session, batches[1]).ok());
+  EXPECT_THAT(SubmitAndWait(*session, batches[0]), IsOk());
+  EXPECT_THAT(SubmitAndWait(*session, batches[1]), IsOk());
   const absl::StatusOr<BatchOutcome> third = SubmitAndWait(*session, batches[2]);
   EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(third.status().message().find("limit of 250"), absl::string_view::npos);
@@ -239,7 +250,7 @@ TEST_F(InProcessService, ASessionHoldsAtMostItsLimitOfSamples) {
 TEST_F(InProcessService, ASequenceGapIsRefusedAndAnAckOfNMeansBatchesOneToN) {
   MemorySessionStore store;
   CommitQueue queue(&store);
-  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "gaps"}).ok());
+  ASSERT_THAT(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "gaps"}), IsOk());
   auto session = *FlightSession::Create("gaps", TaiConfig(), nullptr, &queue);
   const std::vector<v1::SampleBatch> batches = Batches(100);
   const auto held = [&](size_t n) {
@@ -252,7 +263,7 @@ TEST_F(InProcessService, ASequenceGapIsRefusedAndAnAckOfNMeansBatchesOneToN) {
   std::vector<uint64_t> acks;
   for (size_t seq : {1, 2, 2, 1}) {
     absl::StatusOr<BatchOutcome> o = SubmitAndWait(*session, batches[seq - 1]);
-    ASSERT_TRUE(o.ok()) << o.status();
+    ASSERT_THAT(o, IsOk());
     acks.push_back(o->highest_sequence);
     EXPECT_EQ(session->Describe().ihdst_samples() + session->Describe().ins_samples(), held(o->highest_sequence));
   }
@@ -300,7 +311,7 @@ TEST_F(InProcessService, ACreateWithARequestIdMakesOneSessionHoweverOftenItComes
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kAlreadyExists);
   EXPECT_NE(refused.status().message().find(ids[0]), absl::string_view::npos) << refused.status();
   // At the registry's limit a retry still finds its session.
-  for (int i = 0; i < 8; ++i) ASSERT_TRUE(registry_.Create(config).ok());
+  for (int i = 0; i < 8; ++i) ASSERT_THAT(registry_.Create(config), IsOk());
   EXPECT_EQ(registry_.Create(config).status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_EQ((*registry_.Create(config, 0, "one-request"))->id(), ids[0]);
 }
@@ -308,7 +319,7 @@ TEST_F(InProcessService, ACreateWithARequestIdMakesOneSessionHoweverOftenItComes
 TEST_F(InProcessService, TheReferencesOfABatchFitADefaultClient) {
   MemorySessionStore store;
   CommitQueue queue(&store);
-  ASSERT_TRUE(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "refs"}).ok());
+  ASSERT_THAT(queue.CommitAndWait({.kind = StoreWrite::Kind::kCreateSession, .session_id = "refs"}), IsOk());
   auto session = *FlightSession::Create("refs", TaiConfig(), nullptr, &queue);
   // The whole 120 s flight (3,000 IHDST epochs) in one batch: one part, every epoch in it. The
   // split into several parts is tested at 100,000 epochs by tests/api_contract_test.py.
@@ -324,7 +335,7 @@ TEST_F(InProcessService, TheReferencesOfABatchFitADefaultClient) {
                            [&](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); })
                   .ok());
   const absl::StatusOr<BatchOutcome> outcome = done.get_future().get();
-  ASSERT_TRUE(outcome.ok()) << outcome.status();
+  ASSERT_THAT(outcome, IsOk());
   ASSERT_EQ(outcome->references.size(), 1u);
   EXPECT_EQ(outcome->references[0].time_ns_size(), static_cast<int>(session->Describe().epochs().paired()));
   EXPECT_LT(outcome->references[0].ByteSizeLong(), kMaxResponseBytes);
@@ -351,10 +362,10 @@ TEST_F(InProcessService, EarthOrientationMissingWithinABatchNamesTheFirstSampleW
     IhdstSample s = flight_.ihdst[k];
     s.t.ns = t0.ns + k * int64_t{4 * 3600} * 1'000'000'000;
     times.push_back(s.t);
-    ASSERT_TRUE(IhdstToProto(s, TimeScale::kTai, batch.mutable_ihdst()).ok());
+    ASSERT_THAT(IhdstToProto(s, TimeScale::kTai, batch.mutable_ihdst()), IsOk());
   }
   absl::StatusOr<SessionEarthOrientation> eop = EarthOrientationFromProto(config.earth_orientation(), nullptr, "eop");
-  ASSERT_TRUE(eop.ok()) << eop.status();
+  ASSERT_THAT(eop, IsOk());
   const EarthOrientationProvider provider = eop->Provider();
   size_t first_missing = times.size();
   for (size_t k = 0; k < times.size() && first_missing == times.size(); ++k) {

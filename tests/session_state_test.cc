@@ -16,18 +16,13 @@ using Role = SessionLease::Role;
 SessionLifecycle At(Phase phase) {
   SessionLifecycle l;
   switch (phase) {
-    case Phase::kActive:
-      break;
-    case Phase::kFinalizing:
-      l.BeginFinalizing();
-      break;
+    case Phase::kActive: break;
+    case Phase::kFinalizing: l.BeginFinalizing(); break;
     case Phase::kFinalized:
       l.BeginFinalizing();
       l.Finalized();
       break;
-    case Phase::kDeleted:
-      l.Delete();
-      break;
+    case Phase::kDeleted: l.Delete(); break;
   }
   return l;
 }

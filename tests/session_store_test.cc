@@ -22,9 +22,12 @@
 #include "server/postgres_store.h"
 #include "server/sqlite_store.h"
 #include "sqlite3.h"
+#include "tests/matchers.h"
 
 namespace starref {
 namespace {
+
+using ::starref::testing::IsOk;
 
 using ::testing::HasSubstr;
 using Kind = StoreWrite::Kind;
@@ -89,22 +92,22 @@ class StoreContract : public ::testing::TestWithParam<Engine> {
 
 TEST_P(StoreContract, KeepsSessionsAndBatchesInCommitOrder) {
   absl::StatusOr<std::vector<StoredSession>> empty = store_->LoadSessions();
-  ASSERT_TRUE(empty.ok()) << empty.status();
+  ASSERT_THAT(empty, IsOk());
   EXPECT_TRUE(empty->empty());
 
-  ASSERT_TRUE(store_->Commit({Create("s2", "config two"), Create("s1", std::string("bin\0ary", 7))}).ok());
+  ASSERT_THAT(store_->Commit({Create("s2", "config two"), Create("s1", std::string("bin\0ary", 7))}), IsOk());
   // Two streams interleaved, sequences not sorted across them: the order of commits is kept.
-  ASSERT_TRUE(store_->Commit({Append("s1", "b", 1, "b1"), Append("s1", "", 1, "a1")}).ok());
-  ASSERT_TRUE(store_->Commit({Append("s1", "", 2, "a2")}).ok());
-  ASSERT_TRUE(store_->Commit({Append("s2", "", 7, "x7"), Append("s1", "b", 2, "b2")}).ok());
-  ASSERT_TRUE(store_->Commit({StoreWrite{}}).ok());  // kNone
+  ASSERT_THAT(store_->Commit({Append("s1", "b", 1, "b1"), Append("s1", "", 1, "a1")}), IsOk());
+  ASSERT_THAT(store_->Commit({Append("s1", "", 2, "a2")}), IsOk());
+  ASSERT_THAT(store_->Commit({Append("s2", "", 7, "x7"), Append("s1", "b", 2, "b2")}), IsOk());
+  ASSERT_THAT(store_->Commit({StoreWrite{}}), IsOk());  // kNone
 
   EXPECT_THAT(Keys(Batches(*store_, "s1")), ::testing::ElementsAre("b#1=b1", "#1=a1", "#2=a2", "b#2=b2"));
   EXPECT_THAT(Keys(Batches(*store_, "s2")), ::testing::ElementsAre("#7=x7"));
   EXPECT_TRUE(Batches(*store_, "unknown").empty());
 
   absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
-  ASSERT_TRUE(sessions.ok()) << sessions.status();
+  ASSERT_THAT(sessions, IsOk());
   ASSERT_EQ(sessions->size(), 2u);
   EXPECT_EQ((*sessions)[0].session_id, "s1");  // id order
   EXPECT_EQ((*sessions)[0].config, std::string("bin\0ary", 7));
@@ -114,7 +117,7 @@ TEST_P(StoreContract, KeepsSessionsAndBatchesInCommitOrder) {
 }
 
 TEST_P(StoreContract, SnapshotIsReplacedAndSummaryFinalises) {
-  ASSERT_TRUE(store_->Commit({Create("s", "c")}).ok());
+  ASSERT_THAT(store_->Commit({Create("s", "c")}), IsOk());
   ASSERT_TRUE(
       store_->Commit({{.kind = Kind::kSaveSnapshot, .session_id = "s", .bytes = "first", .lease_epoch = kEpoch}}).ok());
   ASSERT_TRUE(
@@ -123,20 +126,20 @@ TEST_P(StoreContract, SnapshotIsReplacedAndSummaryFinalises) {
   ASSERT_TRUE(
       store_->Commit({{.kind = Kind::kSaveSummary, .session_id = "s", .bytes = "done", .lease_epoch = kEpoch}}).ok());
   absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
-  ASSERT_TRUE(sessions.ok());
+  ASSERT_THAT(sessions, IsOk());
   ASSERT_EQ(sessions->size(), 1u);
   EXPECT_EQ((*sessions)[0].snapshot, "second");
   EXPECT_EQ((*sessions)[0].summary, "done");
 }
 
 TEST_P(StoreContract, ACommitIsAllOrNone) {
-  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}).ok());
+  ASSERT_THAT(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}), IsOk());
   // A group whose last write is a duplicate key: the valid writes before it do not land either.
   const absl::Status dup = store_->Commit({Append("s", "", 2, "two"), Create("t", "c"), Append("s", "", 1, "again")});
   EXPECT_EQ(dup.code(), absl::StatusCode::kAlreadyExists) << dup;
   EXPECT_THAT(Keys(Batches(*store_, "s")), ::testing::ElementsAre("#1=one"));
   absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
-  ASSERT_TRUE(sessions.ok());
+  ASSERT_THAT(sessions, IsOk());
   EXPECT_EQ(sessions->size(), 1u);
 
   const absl::Status orphan = store_->Commit({Append("s", "", 2, "two"), Append("nobody", "", 1, "x")});
@@ -149,24 +152,24 @@ TEST_P(StoreContract, ACommitIsAllOrNone) {
                 .code(),
             absl::StatusCode::kNotFound);
   // The same sequence on another stream is another batch.
-  EXPECT_TRUE(store_->Commit({Append("s", "other", 1, "o1")}).ok());
+  EXPECT_THAT(store_->Commit({Append("s", "other", 1, "o1")}), IsOk());
 }
 
 TEST_P(StoreContract, TheSameBatchAgainIsAlreadyStored) {
   // A commit whose success was not reported is retried: the identical batch is not a conflict,
   // and it is not stored twice.
-  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}).ok());
+  ASSERT_THAT(store_->Commit({Create("s", "c"), Append("s", "", 1, "one")}), IsOk());
   const absl::Status again = store_->Commit({Append("s", "", 1, "one"), Append("s", "", 2, "two")});
-  EXPECT_TRUE(again.ok()) << again;
+  EXPECT_THAT(again, IsOk());
   EXPECT_THAT(Keys(Batches(*store_, "s")), ::testing::ElementsAre("#1=one", "#2=two"));
 }
 
 TEST_P(StoreContract, DeleteRemovesTheSessionAndItsBatches) {
-  ASSERT_TRUE(store_->Commit({Create("gone", "c"), Append("gone", "", 1, "x"), Create("kept", "k")}).ok());
-  ASSERT_TRUE(store_->Commit({Append("kept", "", 1, "y")}).ok());
-  ASSERT_TRUE(store_->Commit({{.kind = Kind::kDeleteSession, .session_id = "gone", .lease_epoch = kEpoch}}).ok());
+  ASSERT_THAT(store_->Commit({Create("gone", "c"), Append("gone", "", 1, "x"), Create("kept", "k")}), IsOk());
+  ASSERT_THAT(store_->Commit({Append("kept", "", 1, "y")}), IsOk());
+  ASSERT_THAT(store_->Commit({{.kind = Kind::kDeleteSession, .session_id = "gone", .lease_epoch = kEpoch}}), IsOk());
   absl::StatusOr<std::vector<StoredSession>> sessions = store_->LoadSessions();
-  ASSERT_TRUE(sessions.ok());
+  ASSERT_THAT(sessions, IsOk());
   ASSERT_EQ(sessions->size(), 1u);
   EXPECT_EQ((*sessions)[0].session_id, "kept");
   EXPECT_TRUE(Batches(*store_, "gone").empty());
@@ -175,7 +178,7 @@ TEST_P(StoreContract, DeleteRemovesTheSessionAndItsBatches) {
 }
 
 TEST_P(StoreContract, ReadingStopsAtTheVisitorsError) {
-  ASSERT_TRUE(store_->Commit({Create("s", "c"), Append("s", "", 1, "a"), Append("s", "", 2, "b")}).ok());
+  ASSERT_THAT(store_->Commit({Create("s", "c"), Append("s", "", 1, "a"), Append("s", "", 2, "b")}), IsOk());
   int seen = 0;
   const absl::Status s = store_->ReadBatches("s", [&](const StoredBatch&) {
     ++seen;
@@ -199,7 +202,7 @@ TEST_P(StoreContract, ManyBatchesAndOneLargerThanAnyBlockReadBackByteForByte) {
   for (size_t i = 0; i < large.size(); ++i) large[i] = static_cast<char>((i * 7) & 0xff);
   payloads.insert(payloads.begin() + 1500, large);
   for (size_t k = 0; k < payloads.size(); ++k) writes.push_back(Append("s", "", k + 1, payloads[k]));
-  ASSERT_TRUE(store_->Commit(writes).ok());
+  ASSERT_THAT(store_->Commit(writes), IsOk());
   const std::vector<StoredBatch> read = Batches(*store_, "s");
   ASSERT_EQ(read.size(), payloads.size());
   for (size_t k = 0; k < read.size(); ++k) {
@@ -232,13 +235,13 @@ std::string FreshPostgresDatabase() {
 std::unique_ptr<PostgresSessionStore> OpenPostgres(const std::string& uri, const std::string& replica, double lease_s) {
   absl::StatusOr<std::unique_ptr<PostgresSessionStore>> store =
       PostgresSessionStore::Open({.uri = uri, .replica_id = replica, .lease_s = lease_s});
-  EXPECT_TRUE(store.ok()) << store.status();
+  EXPECT_THAT(store, IsOk());
   return store.ok() ? std::move(*store) : nullptr;
 }
 
 std::unique_ptr<SessionStore> OpenSqlite(const std::string& dir, SqliteStoreOptions options) {
   absl::StatusOr<std::unique_ptr<SqliteSessionStore>> store = SqliteSessionStore::Open(dir, options);
-  EXPECT_TRUE(store.ok()) << store.status();
+  EXPECT_THAT(store, IsOk());
   return store.ok() ? std::move(*store) : nullptr;
 }
 
@@ -262,7 +265,8 @@ TEST(MemoryStore, AReadInProgressKeepsItsBatchesWhenTheSessionIsDeleted) {
                   .ReadBatches("s",
                                [&](const StoredBatch& b) {
                                  if (seen.empty()) {
-                                   EXPECT_TRUE(store.Commit({{.kind = Kind::kDeleteSession, .session_id = "s"}}).ok());
+                                   EXPECT_THAT(store.Commit({{.kind = Kind::kDeleteSession, .session_id = "s"}}),
+                                               IsOk());
                                  }
                                  seen.push_back(b.payload);
                                  return absl::OkStatus();
@@ -277,7 +281,7 @@ TEST(SqliteStore, TheDatabaseOutlivesTheStore) {
   const std::string dir = ScratchDir("reopen");
   {
     std::unique_ptr<SessionStore> store = OpenSqlite(dir, {});
-    ASSERT_TRUE(store->Commit({Create("s", "c"), Append("s", "", 1, "a")}).ok());
+    ASSERT_THAT(store->Commit({Create("s", "c"), Append("s", "", 1, "a")}), IsOk());
   }
   std::unique_ptr<SessionStore> store = OpenSqlite(dir, {});
   ASSERT_NE(store, nullptr);
@@ -291,7 +295,7 @@ TEST(SqliteStore, AFullDatabaseFailsLoudlyAndKeepsWhatWasCommitted) {
   constexpr uint64_t kLimit = 256 << 10;
   std::unique_ptr<SessionStore> store = OpenSqlite(dir, {.max_bytes = kLimit});
   ASSERT_NE(store, nullptr);
-  ASSERT_TRUE(store->Commit({Create("s", "c")}).ok());
+  ASSERT_THAT(store->Commit({Create("s", "c")}), IsOk());
   const std::string payload(16 << 10, 'p');
   uint64_t committed = 0;
   absl::Status full;
@@ -320,7 +324,7 @@ TEST(SqliteStore, AFullDatabaseFailsLoudlyAndKeepsWhatWasCommitted) {
   sqlite3_close(db);
   // Without the limit the flight goes on.
   store = OpenSqlite(dir, {});
-  EXPECT_TRUE(store->Commit({Append("s", "", committed + 1, payload)}).ok());
+  EXPECT_THAT(store->Commit({Append("s", "", committed + 1, payload)}), IsOk());
   EXPECT_EQ(Batches(*store, "s").size(), committed + 1);
 }
 
@@ -333,7 +337,7 @@ TEST(SqliteStore, ASecondStoreOnTheSameDirectoryIsRefused) {
   EXPECT_EQ(second.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(std::string(second.status().message()), HasSubstr(dir + "/starref.lock"));
   first.reset();  // the lock goes with the store
-  EXPECT_TRUE(SqliteSessionStore::Open(dir, {}).ok());
+  EXPECT_THAT(SqliteSessionStore::Open(dir, {}), IsOk());
 }
 
 TEST(SqliteStore, ACorruptOrForeignFileIsRefusedNamingIt) {
@@ -367,8 +371,8 @@ class PostgresLeases : public ::testing::Test {
     b_ = OpenPostgres(uri, "b", kLeaseS);
     ASSERT_NE(a_, nullptr);
     ASSERT_NE(b_, nullptr);
-    ASSERT_TRUE(a_->Commit({Create("s", "c")}).ok());  // a: epoch 1, free until a writes under it
-    ASSERT_TRUE(a_->Commit({Append("s", "", 1, "one")}).ok());
+    ASSERT_THAT(a_->Commit({Create("s", "c")}), IsOk());  // a: epoch 1, free until a writes under it
+    ASSERT_THAT(a_->Commit({Append("s", "", 1, "one")}), IsOk());
   }
   static StoreWrite AppendAt(uint64_t epoch, uint64_t seq) {
     StoreWrite w = Append("s", "", seq, absl::StrCat("batch ", seq));
@@ -387,21 +391,21 @@ TEST_F(PostgresLeases, ALeaseIsTakenOnlyOnceItEndsAndTheOldHolderIsFenced) {
   EXPECT_THAT(std::string(early.status().message()), HasSubstr("retry in"));
   EXPECT_EQ(b_->TakeLease("nobody").status().code(), absl::StatusCode::kNotFound);
   // A session nobody has written yet is free at once, whoever created it.
-  ASSERT_TRUE(a_->Commit({Create("fresh", "c")}).ok());
+  ASSERT_THAT(a_->Commit({Create("fresh", "c")}), IsOk());
   const absl::StatusOr<uint64_t> fresh = b_->TakeLease("fresh");
-  ASSERT_TRUE(fresh.ok()) << fresh.status();
+  ASSERT_THAT(fresh, IsOk());
   EXPECT_EQ(*fresh, 2u);
 
   WaitOutLease();
   const absl::StatusOr<uint64_t> taken = b_->TakeLease("s");
-  ASSERT_TRUE(taken.ok()) << taken.status();
+  ASSERT_THAT(taken, IsOk());
   EXPECT_EQ(*taken, 2u);
   // a, unaware, writes under epoch 1: refused, marked so that its session stops; nothing lands.
   const absl::Status fenced = a_->Commit({AppendAt(1, 2)});
   EXPECT_EQ(fenced.code(), absl::StatusCode::kUnavailable) << fenced;
   EXPECT_TRUE(fenced.GetPayload(kLeaseLostPayload).has_value());
   EXPECT_THAT(std::string(fenced.message()), HasSubstr("no longer holds its lease (epoch 1)"));
-  EXPECT_TRUE(b_->Commit({AppendAt(2, 2)}).ok());
+  EXPECT_THAT(b_->Commit({AppendAt(2, 2)}), IsOk());
   EXPECT_THAT(Keys(Batches(*a_, "s")), ::testing::ElementsAre("#1=one", "#2=batch 2"));
   // Within one group, the fenced session's writes fail the group (the commit queue then retries
   // each write alone).
@@ -412,37 +416,37 @@ TEST_F(PostgresLeases, ALeaseIsTakenOnlyOnceItEndsAndTheOldHolderIsFenced) {
 TEST_F(PostgresLeases, WritesRenewTheLeaseAndReleaseHandsItOverAtOnce) {
   // a keeps writing for three leases: b cannot take the session meanwhile.
   for (uint64_t seq = 2; seq <= 10; ++seq) {
-    ASSERT_TRUE(a_->Commit({AppendAt(1, seq)}).ok());
+    ASSERT_THAT(a_->Commit({AppendAt(1, seq)}), IsOk());
     EXPECT_EQ(b_->TakeLease("s").status().code(), absl::StatusCode::kUnavailable);
     std::this_thread::sleep_for(std::chrono::duration<double>(kLeaseS / 3));
   }
   // Giving up one session's lease (its last stream closed) lets b take that one at once.
-  ASSERT_TRUE(a_->Commit({Create("other", "c")}).ok());
-  ASSERT_TRUE(a_->Commit({Append("other", "", 1, "o")}).ok());
+  ASSERT_THAT(a_->Commit({Create("other", "c")}), IsOk());
+  ASSERT_THAT(a_->Commit({Append("other", "", 1, "o")}), IsOk());
   EXPECT_EQ(b_->TakeLease("other").status().code(), absl::StatusCode::kUnavailable);
-  ASSERT_TRUE(a_->Commit({{.kind = Kind::kReleaseLease, .session_id = "other", .lease_epoch = 1}}).ok());
+  ASSERT_THAT(a_->Commit({{.kind = Kind::kReleaseLease, .session_id = "other", .lease_epoch = 1}}), IsOk());
   const absl::StatusOr<uint64_t> other = b_->TakeLease("other");
-  ASSERT_TRUE(other.ok()) << other.status();
+  ASSERT_THAT(other, IsOk());
   EXPECT_EQ(b_->TakeLease("s").status().code(), absl::StatusCode::kUnavailable);  // still a's
   a_->ReleaseLeases();                                                            // a graceful stop
   const absl::StatusOr<uint64_t> taken = b_->TakeLease("s");
-  ASSERT_TRUE(taken.ok()) << taken.status();
+  ASSERT_THAT(taken, IsOk());
   EXPECT_EQ(*taken, 2u);
   // The holder may take its own lease again: a new epoch, fencing its earlier copy.
   const absl::StatusOr<uint64_t> again = b_->TakeLease("s");
-  ASSERT_TRUE(again.ok()) << again.status();
+  ASSERT_THAT(again, IsOk());
   EXPECT_EQ(*again, 3u);
   EXPECT_EQ(b_->Commit({AppendAt(2, 11)}).code(), absl::StatusCode::kUnavailable);
-  EXPECT_TRUE(b_->Commit({AppendAt(3, 11)}).ok());
+  EXPECT_THAT(b_->Commit({AppendAt(3, 11)}), IsOk());
 }
 
 TEST_F(PostgresLeases, EveryServerSeesEverySession) {
-  ASSERT_TRUE(b_->Commit({Create("t", "made by b")}).ok());
+  ASSERT_THAT(b_->Commit({Create("t", "made by b")}), IsOk());
   absl::StatusOr<std::optional<StoredSession>> t = a_->LoadSession("t");
   ASSERT_TRUE(t.ok() && t->has_value()) << t.status();
   EXPECT_EQ((*t)->config, "made by b");
   absl::StatusOr<std::optional<StoredSession>> none = a_->LoadSession("nobody");
-  ASSERT_TRUE(none.ok());
+  ASSERT_THAT(none, IsOk());
   EXPECT_FALSE(none->has_value());
   EXPECT_EQ(a_->LoadSessions()->size(), 2u);
   // A write without a lease is a bug in the caller, refused rather than let through.

@@ -13,6 +13,10 @@ using ::starref::testing::IsOk;
 using ::starref::testing::StatusIs;
 using ::testing::HasSubstr;
 
+// ERFA's UTC path goes through a two-part quasi-JD, which rounds to ~20 µs inside a day; TaiTime is
+// exact to 1 ns, so the difference is ERFA's rounding.
+constexpr double kErfaQuasiJdToleranceS = 2e-5;
+
 // ERFA's TT for a UTC calendar reading (the independent path).
 JulianDate ErfaTt(int y, int mo, int d, int h, int mi, double s) {
   double u1, u2, a1, a2, t1, t2;
@@ -44,7 +48,7 @@ TEST(ParseIsoUtc, AgreesWithErfaIncludingInsideLeapSeconds) {
     absl::StatusOr<TaiTime> t = ParseIsoUtc(c.iso, nullptr);
     ASSERT_THAT(t, IsOk());
     // ERFA's two-part quasi-JD rounds to ~20 µs inside a day; ours is exact to 1 ns.
-    EXPECT_NEAR(DiffSeconds(TtJulianDate(*t), ErfaTt(c.y, c.mo, c.d, c.h, c.mi, c.s)), 0, 2e-5);
+    EXPECT_NEAR(DiffSeconds(TtJulianDate(*t), ErfaTt(c.y, c.mo, c.d, c.h, c.mi, c.s)), 0, kErfaQuasiJdToleranceS);
   }
 }
 
@@ -121,7 +125,7 @@ TEST(Ut1JulianDate, AgreesWithEraUtcut1AcrossTheLeapSecond) {
     double u1, u2, ut1, ut2;
     ASSERT_GE(eraDtf2d("UTC", c.y, c.mo, c.d, c.h, c.mi, c.s, &u1, &u2), 0);
     ASSERT_GE(eraUtcut1(u1, u2, c.dut1, &ut1, &ut2), 0);
-    EXPECT_NEAR(DiffSeconds(ours, {ut1, ut2}), 0, 2e-5);
+    EXPECT_NEAR(DiffSeconds(ours, {ut1, ut2}), 0, kErfaQuasiJdToleranceS);
   }
 }
 

@@ -9,15 +9,20 @@
 #include "core/units.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/matchers.h"
 
 namespace starref {
 namespace {
+
+using ::starref::testing::IsOk;
 
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::IsEmpty;
 
 constexpr int64_t kDay = 86'400'000'000'000;
+// 22,497 degrees of freedom: χ²/dof has a relative σ of √(2/22497) = 0.0094; 5% is over 5σ.
+constexpr double kChiSquarePerDofRelative = 0.05;
 
 // An estimate that passes every check: 7,500 epochs, chi2/dof 1, Y of 0.5°, observable.
 Estimate Good() {
@@ -174,10 +179,10 @@ TEST(Fit, ChiSquarePerDegreeOfFreedomMeasuresTheNoiseAgainstTheDeclaredModel) {
     }
     estimator.AddEpochs(epochs);
     const absl::StatusOr<Estimate> e = estimator.Solve();
-    ASSERT_TRUE(e.ok()) << e.status();
+    ASSERT_THAT(e, IsOk());
     EXPECT_EQ(e->dof, 3 * e->epochs_used - 6);
     // 22,497 degrees of freedom: chi2/dof has a standard deviation of 0.0094.
-    EXPECT_NEAR(e->ChiSquarePerDof(), k * k, 0.05 * k * k);
+    EXPECT_NEAR(e->ChiSquarePerDof(), k * k, kChiSquarePerDofRelative * k * k);
   }
 }
 
@@ -191,7 +196,7 @@ TEST(Fit, WhenEveryEpochFailsTheGateNoneIsRejectedAndTheEstimateSaysSo) {
   }
   estimator.AddEpochs(epochs);
   const absl::StatusOr<Estimate> e = estimator.Solve();
-  ASSERT_TRUE(e.ok()) << e.status();
+  ASSERT_THAT(e, IsOk());
   EXPECT_TRUE(e->gate_rejected_all);
   EXPECT_EQ(e->outliers, 0);
   EXPECT_GT(e->ChiSquarePerDof(), 1000);
