@@ -211,6 +211,29 @@ class BadInput(unittest.TestCase):
         self.assertIn("needs method mle", r.stderr)
 
 
+
+class Usage(unittest.TestCase):
+    COMMANDS = ("convert", "estimate", "simulate", "submit", "stream", "sessions", "summary", "health", "errors")
+
+    def test_no_command_lists_every_command_and_exits_2(self):
+        # The program checks its command table at start (exit 70 on a flag no command takes):
+        # reaching the usage text means the table and the flags agree.
+        r = run()
+        self.assertEqual(r.returncode, 2, r.stderr)
+        listed = [line.split()[0] for line in r.stderr.splitlines() if line.startswith("  ") and line.strip()
+                  and not line.startswith("   ")]
+        self.assertEqual(tuple(listed), self.COMMANDS)
+
+    def test_an_unknown_command_is_named_and_exits_2(self):
+        r = run("estimmate")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn('unknown command "estimmate"', r.stderr)
+
+    def test_version(self):
+        r = run("--version")
+        self.assertEqual((r.returncode, r.stdout.strip()), (0, "starref 0.1.0"))
+
+
 if __name__ == "__main__":
     os.makedirs(SCRATCH, exist_ok=True)
     unittest.main(argv=[sys.argv[0], "-v"])

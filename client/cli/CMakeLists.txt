@@ -3,10 +3,11 @@
 starref_program(starref
   main.cc
   cli_options.cc
+  commands.cc
   convert_command.cc
   estimate_command.cc
   remote_commands.cc
   simulate_command.cc
 )
 target_link_libraries(starref PRIVATE starref_client starref_formats starref_translation starref_core
-                      absl::flags absl::flags_config absl::flags_parse absl::flags_usage absl::str_format)
+                      absl::flags absl::flags_reflection absl::flags_config absl::flags_parse absl::flags_usage absl::str_format)

@@ -1,8 +1,5 @@
-// starref — the command line (design §9). Offline commands use the core directly.
-//
-//   starref convert  --in F --out F                 inertial → NED conversion of a CSV file
-//   starref estimate --ihdst F --ins F [--errors-out F]   the assessment, summary JSON on stdout
-//   starref simulate --out DIR [...]                ihdst.csv, ins.csv, truth.json
+// starref — the command line (design §9): the commands of commands.h. Offline commands use the
+// core directly; the others go through the client library.
 //
 // Flags are spelled with hyphens as in design §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
@@ -24,6 +21,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
 #include "client/cli/cli_options.h"
+#include "client/cli/commands.h"
 #include "client/cli/convert_command.h"
 #include "client/cli/estimate_command.h"
 #include "client/cli/remote_commands.h"
@@ -80,21 +78,6 @@ namespace {
 
 // The exit status of a command whose assessment is not VERDICT_OK (failures are 1, usage 2).
 constexpr int kExitNotTrusted = 3;
-
-constexpr char kUsage[] =
-    "starref COMMAND [flags]\n\n"
-    "Commands:\n"
-    "  convert  --in F --out F [--server ADDR]  inertial -> NED conversion of a CSV file\n"
-    "  estimate --ihdst F --ins F         the attitude assessment; summary JSON on stdout\n"
-    "  simulate --out DIR                 a simulated flight: ihdst.csv, ins.csv, truth.json\n"
-    "  submit --server ADDR --ihdst F --ins F            the assessment through a server\n"
-    "  stream --server ADDR --ihdst F --ins F [--rate X] [--retry-for S] [--session ID]\n"
-    "                                     live replay, a JSON line per running estimate\n"
-    "  sessions list|get ID|delete ID --server ADDR\n"
-    "  summary --session ID --server ADDR\n"
-    "  health --server ADDR [--service NAME]  grpc.health.v1: prints SERVING (exit 0) or the status (exit 1)\n"
-    "  errors --session ID --server ADDR --out F\n\n"
-    "Flags use hyphens (--time-scale) or underscores (--time_scale); see docs/cli.md.";
 
 // Abseil flag names cannot contain '-': rewrite "--time-scale=x" to "--time_scale=x".
 std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
@@ -274,14 +257,19 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
 }
 
 int Main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(kUsage);
+  const std::string usage = UsageText();
+  absl::SetProgramUsageMessage(usage);
   absl::SetFlagsUsageConfig({.version_string = [] { return std::string(kVersionLine) + "\n"; }});
   std::vector<std::string> normalized = NormalizeFlagSpelling(argc, argv);
   std::vector<char*> args;
   for (std::string& a : normalized) args.push_back(a.data());
+  if (const absl::Status table = CheckCommandTable(); !table.ok()) {
+    std::fprintf(stderr, "starref: %s\n", std::string(table.message()).c_str());  // a defect of the program
+    return 70;
+  }
   const std::vector<char*> positional = absl::ParseCommandLine(static_cast<int>(args.size()), args.data());
   if (positional.size() < 2) {
-    std::fprintf(stderr, "starref: no command given\n%s\n", kUsage);
+    std::fprintf(stderr, "starref: no command given\n%s\n", usage.c_str());
     return 2;
   }
   const std::string command = positional[1];
@@ -321,7 +309,7 @@ int Main(int argc, char** argv) {
       status = ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
     }
   } else {
-    std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), kUsage);
+    std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), usage.c_str());
     return 2;
   }
   if (assessed) status = assessed->status();
