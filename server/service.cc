@@ -27,6 +27,16 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const absl::Sta
   return reactor;
 }
 
+// The gRPC face of a unary call: the caller from the call's token, then the call as it.
+template <typename Request, typename Response>
+grpc::ServerUnaryReactor* AsCaller(StarrefServiceImpl* service, grpc::CallbackServerContext* ctx, const Request& req,
+                                   Response* resp,
+                                   absl::Status (StarrefServiceImpl::*call)(const Principal&, const Request&,
+                                                                            Response*)) {
+  const absl::StatusOr<Principal> who = service->Caller(ctx);
+  return Done(ctx, who.ok() ? (service->*call)(*who, req, resp) : who.status());
+}
+
 }  // namespace
 
 size_t StarrefServiceImpl::Drain() {
@@ -122,73 +132,119 @@ absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const
   return session;
 }
 
-grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
-                                                            const v1::CreateSessionRequest* req,
-                                                            v1::CreateSessionResponse* resp) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  if (absl::Status s = CheckCanCreate(*who); !s.ok()) return Done(ctx, s);
-  if (absl::Status s = CheckBounds(*req); !s.ok()) return Done(ctx, s);
-  v1::SessionConfig config = req->config();
-  config.set_owner(who->name);
-  absl::StatusOr<std::shared_ptr<FlightSession>> session =
-      registry_->Create(config, limits_.max_sessions_per_principal, req->request_id());
-  if (session.ok()) *resp->mutable_session() = (*session)->Describe();
-  return Done(ctx, session.status());
+absl::Status StarrefServiceImpl::CreateSessionAs(const Principal& who, const v1::CreateSessionRequest& req,
+                                                 v1::CreateSessionResponse* resp) {
+  RETURN_IF_ERROR(CheckCanCreate(who));
+  RETURN_IF_ERROR(CheckBounds(req));
+  v1::SessionConfig config = req.config();
+  config.set_owner(who.name);
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session,
+                   registry_->Create(config, limits_.max_sessions_per_principal, req.request_id()));
+  *resp->mutable_session() = session->Describe();
+  return absl::OkStatus();
 }
 
-grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
-                                                         const v1::GetSessionRequest* req,
-                                                         v1::GetSessionResponse* resp) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
-  if (session.ok()) *resp->mutable_session() = (*session)->Describe();
-  return Done(ctx, session.status());
+absl::Status StarrefServiceImpl::GetSessionAs(const Principal& who, const v1::GetSessionRequest& req,
+                                              v1::GetSessionResponse* resp) {
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+  *resp->mutable_session() = session->Describe();
+  return absl::OkStatus();
 }
 
-grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
-                                                           const v1::ListSessionsRequest* req,
-                                                           v1::ListSessionsResponse* resp) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  if (absl::Status s = CheckBounds(*req); !s.ok()) return Done(ctx, s);
-  const size_t page = req->page_size() == 0 ? 100 : std::min<size_t>(req->page_size(), 1000);
+absl::Status StarrefServiceImpl::ListSessionsAs(const Principal& who, const v1::ListSessionsRequest& req,
+                                                v1::ListSessionsResponse* resp) {
+  RETURN_IF_ERROR(CheckBounds(req));
+  const size_t page = req.page_size() == 0 ? 100 : std::min<size_t>(req.page_size(), 1000);
   // Only the sessions the caller may see; pages are filled from the registry's order, and end
   // early where the next session would take the page past kMaxListPageBytes.
-  std::string token = req->page_token();
+  std::string token = req.page_token();
   size_t page_bytes = 0;
   while (true) {
-    const absl::StatusOr<std::vector<std::shared_ptr<FlightSession>>> listed = registry_->List(token, page + 1);
-    if (!listed.ok()) return Done(ctx, listed.status());
-    const std::vector<std::shared_ptr<FlightSession>>& sessions = *listed;
+    ASSIGN_OR_RETURN(const std::vector<std::shared_ptr<FlightSession>> sessions, registry_->List(token, page + 1));
     for (const std::shared_ptr<FlightSession>& s : sessions) {
       token = s->id();
-      if (!CanSee(*who, s->config())) continue;
+      if (!CanSee(who, s->config())) continue;
       v1::Session described = s->Describe();
       const size_t bytes = described.ByteSizeLong();
       if (static_cast<size_t>(resp->sessions_size()) == page ||
           (resp->sessions_size() > 0 && page_bytes + bytes > kMaxListPageBytes)) {
         resp->set_next_page_token(resp->sessions(resp->sessions_size() - 1).session_id());
-        return Done(ctx, absl::OkStatus());
+        return absl::OkStatus();
       }
       page_bytes += bytes;
       *resp->add_sessions() = std::move(described);
     }
     if (sessions.size() <= page) break;
   }
-  return Done(ctx, absl::OkStatus());
+  return absl::OkStatus();
+}
+
+absl::Status StarrefServiceImpl::DeleteSessionAs(const Principal& who, const v1::DeleteSessionRequest& req,
+                                                 v1::DeleteSessionResponse*) {
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+  RETURN_IF_ERROR(CheckCanDelete(who, session->config()));
+  return registry_->Delete(req.session_id());
+}
+
+absl::Status StarrefServiceImpl::FinalizeSessionAs(const Principal& who, const v1::FinalizeSessionRequest& req,
+                                                   v1::FinalizeSessionResponse* resp) {
+  ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+  RETURN_IF_ERROR(CheckCanWrite(who, session->config()));
+  // Finalised already (here or by another server): its summary, without taking the lease.
+  if (!session->finalized()) {
+    ASSIGN_OR_RETURN(session, registry_->Lease(req.session_id()));
+  }
+  ASSIGN_OR_RETURN(*resp->mutable_summary(), session->Finalize());
+  return absl::OkStatus();
+}
+
+absl::Status StarrefServiceImpl::GetSummaryAs(const Principal& who, const v1::GetSummaryRequest& req,
+                                              v1::GetSummaryResponse* resp) {
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+  ASSIGN_OR_RETURN(*resp->mutable_summary(), session->Summary());
+  return absl::OkStatus();
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
+                                                            const v1::CreateSessionRequest* req,
+                                                            v1::CreateSessionResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::CreateSessionAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::GetSession(grpc::CallbackServerContext* ctx,
+                                                         const v1::GetSessionRequest* req,
+                                                         v1::GetSessionResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::GetSessionAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
+                                                           const v1::ListSessionsRequest* req,
+                                                           v1::ListSessionsResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::ListSessionsAs);
 }
 
 grpc::ServerUnaryReactor* StarrefServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
                                                             const v1::DeleteSessionRequest* req,
-                                                            v1::DeleteSessionResponse*) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
-  if (!session.ok()) return Done(ctx, session.status());
-  if (absl::Status s = CheckCanDelete(*who, (*session)->config()); !s.ok()) return Done(ctx, s);
-  return Done(ctx, registry_->Delete(req->session_id()));
+                                                            v1::DeleteSessionResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::DeleteSessionAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,
+                                                              const v1::FinalizeSessionRequest* req,
+                                                              v1::FinalizeSessionResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::FinalizeSessionAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerContext* ctx,
+                                                         const v1::GetSummaryRequest* req,
+                                                         v1::GetSummaryResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::GetSummaryAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackServerContext* ctx,
+                                                               const v1::ConvertReferenceRequest* req,
+                                                               v1::ConvertReferenceResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::ConvertReferenceAs);
 }
 
 grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StarrefServiceImpl::StreamSamples(
@@ -207,34 +263,6 @@ grpc::ServerWriteReactor<v1::RunningEstimate>* StarrefServiceImpl::WatchSession(
   return NewWatchReactor(this, *session, who->name);
 }
 
-grpc::ServerUnaryReactor* StarrefServiceImpl::FinalizeSession(grpc::CallbackServerContext* ctx,
-                                                              const v1::FinalizeSessionRequest* req,
-                                                              v1::FinalizeSessionResponse* resp) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
-  if (!session.ok()) return Done(ctx, session.status());
-  if (absl::Status s = CheckCanWrite(*who, (*session)->config()); !s.ok()) return Done(ctx, s);
-  // Finalised already (here or by another server): its summary, without taking the lease.
-  if (!(*session)->finalized()) session = registry_->Lease(req->session_id());
-  if (!session.ok()) return Done(ctx, session.status());
-  absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Finalize();
-  if (summary.ok()) *resp->mutable_summary() = *summary;
-  return Done(ctx, summary.status());
-}
-
-grpc::ServerUnaryReactor* StarrefServiceImpl::GetSummary(grpc::CallbackServerContext* ctx,
-                                                         const v1::GetSummaryRequest* req,
-                                                         v1::GetSummaryResponse* resp) {
-  const absl::StatusOr<Principal> who = Caller(ctx);
-  if (!who.ok()) return Done(ctx, who.status());
-  absl::StatusOr<std::shared_ptr<FlightSession>> session = Visible(*who, req->session_id());
-  if (!session.ok()) return Done(ctx, session.status());
-  absl::StatusOr<v1::AssessmentSummary> summary = (*session)->Summary();
-  if (summary.ok()) *resp->mutable_summary() = *summary;
-  return Done(ctx, summary.status());
-}
-
 grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::ListAttitudeErrors(
     grpc::CallbackServerContext* ctx, const v1::ListAttitudeErrorsRequest* req) {
   using Failed = FailedWriteReactor<v1::ListAttitudeErrorsResponse>;
@@ -250,12 +278,11 @@ grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::Li
                                   limits_.default_deadline_s);
 }
 
-grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackServerContext* ctx,
-                                                               const v1::ConvertReferenceRequest* req,
-                                                               v1::ConvertReferenceResponse* resp) {
+absl::Status StarrefServiceImpl::ConvertReferenceAs(const Principal&, const v1::ConvertReferenceRequest& request,
+                                                    v1::ConvertReferenceResponse* resp) {
+  const v1::ConvertReferenceRequest* req = &request;
   const std::optional<std::chrono::steady_clock::time_point> deadline = DefaultDeadline();
   const auto run = [&]() -> absl::Status {
-    RETURN_IF_ERROR(Caller(ctx).status());
     ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(req->time_scale(), "time_scale"));
     ASSIGN_OR_RETURN(const FrameModel model, FrameModelFromProto(req->frame_model(), "frame_model"));
     RETURN_IF_ERROR(CheckBounds(req->earth_orientation(), "earth_orientation"));
@@ -320,7 +347,7 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
   };
   const absl::Status status = run();
   if (!status.ok()) resp->Clear();
-  return Done(ctx, status);
+  return status;
 }
 
 }  // namespace starref

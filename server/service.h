@@ -76,6 +76,19 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   grpc::ServerUnaryReactor* ConvertReference(grpc::CallbackServerContext* ctx, const v1::ConvertReferenceRequest* req,
                                              v1::ConvertReferenceResponse* resp) override;
 
+  // The unary calls as `who` (authenticated already): what every face of the service calls.
+  absl::Status CreateSessionAs(const Principal& who, const v1::CreateSessionRequest& req,
+                               v1::CreateSessionResponse* resp);
+  absl::Status GetSessionAs(const Principal& who, const v1::GetSessionRequest& req, v1::GetSessionResponse* resp);
+  absl::Status ListSessionsAs(const Principal& who, const v1::ListSessionsRequest& req, v1::ListSessionsResponse* resp);
+  absl::Status DeleteSessionAs(const Principal& who, const v1::DeleteSessionRequest& req,
+                               v1::DeleteSessionResponse* resp);
+  absl::Status FinalizeSessionAs(const Principal& who, const v1::FinalizeSessionRequest& req,
+                                 v1::FinalizeSessionResponse* resp);
+  absl::Status GetSummaryAs(const Principal& who, const v1::GetSummaryRequest& req, v1::GetSummaryResponse* resp);
+  absl::Status ConvertReferenceAs(const Principal& who, const v1::ConvertReferenceRequest& req,
+                                  v1::ConvertReferenceResponse* resp);
+
   SessionRegistry* registry() const { return registry_; }
 
   // The caller, from its bearer token: UNAUTHENTICATED without a known one.
