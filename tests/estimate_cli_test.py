@@ -229,6 +229,35 @@ class Usage(unittest.TestCase):
         self.assertEqual(r.returncode, 2)
         self.assertIn('unknown command "estimmate"', r.stderr)
 
+    def test_help_per_command_lists_its_options_with_defaults_and_an_example(self):
+        for args in (("help", "estimate"), ("estimate", "--help"), ("estimate", "-h")):
+            r = run(*args)
+            self.assertEqual(r.returncode, 0, args)
+            self.assertTrue(r.stdout.startswith("starref estimate --ihdst F --ins F\n"), r.stdout[:80])
+            self.assertRegex(r.stdout, r"\n  --outlier-sigma +.*\[5\]\n")
+            self.assertIn("\n  --errors-out ", r.stdout)
+            self.assertNotIn("--server", r.stdout)  # a submit option
+            self.assertIn("Example:\n  starref estimate --ihdst ", r.stdout)
+        for args in (("help",), ("-h",), ("--help",)):
+            r = run(*args)
+            self.assertEqual(r.returncode, 0, args)
+            self.assertIn("Commands:", r.stdout)
+        r = run("help", "estimmate")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn('no command "estimmate"', r.stderr)
+
+    def test_a_flag_of_another_command_is_refused_naming_both(self):
+        r = run("estimate", "--ihdst", "a.csv", "--ins", "b.csv", "--server", "127.0.0.1:1")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("estimate does not take --server; did you mean stream or submit?", r.stderr)
+        r = run("simulate", "--out", os.path.join(SCRATCH, "never"), "--ihdst_time_scale", "utc")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("simulate does not take --ihdst-time-scale", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(SCRATCH, "never")))
+        # A boolean the command takes, negated, is its own.
+        r = run("simulate", "--out", os.path.join(SCRATCH, "signs"), "--duration-s", "2", "--norandom-signs")
+        self.assertEqual(r.returncode, 0, r.stderr)
+
     def test_version(self):
         r = run("--version")
         self.assertEqual((r.returncode, r.stdout.strip()), (0, "starref 0.1.0"))

@@ -1,5 +1,7 @@
 #include "client/cli/commands.h"
 
+#include <algorithm>
+#include <cctype>
 #include <set>
 
 #include "absl/flags/reflection.h"
@@ -7,6 +9,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 
 namespace starref {
 namespace {
@@ -36,8 +40,10 @@ const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "sessi
 const std::vector<CommandSpec>& Commands() {
   static const std::vector<CommandSpec>* commands = new std::vector<CommandSpec>{
       {"convert", "convert --in F [--out F] [--server ADDR]", "inertial -> NED conversion of a CSV file",
+       "starref convert --in flight.csv --out flight-ned.csv --time-scale gps --eop eopc04.txt",
        Join({{"in", "out", "time_scale", "frame_model", "aberration"}, kEarthOrientation, kConnection})},
       {"estimate", "estimate --ihdst F --ins F", "the attitude assessment; summary JSON on stdout",
+       "starref estimate --ihdst ihdst.csv --ins ins.csv --eop eopc04.txt --errors-out errors.csv",
        Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration"},
              kFileTimeScales,
              kEarthOrientation,
@@ -45,22 +51,28 @@ const std::vector<CommandSpec>& Commands() {
              kEstimation,
              kVerdict})},
       {"simulate", "simulate --out DIR", "a simulated flight: ihdst.csv, ins.csv, truth.json",
+       "starref simulate --out /tmp/flight --duration-s 600 --seed 11",
        Join({{"out", "profile", "duration_s", "ihdst_rate_hz", "ins_rate_hz", "seed", "installation_deg",
               "misalignment_deg", "ins_time_offset_s", "outlier_fraction", "outlier_deg", "paper_noise", "random_signs",
               "ins_quaternion", "start_utc", "start_position", "time_scale", "frame_model"},
              kEarthOrientation,
              kNoise})},
       {"submit", "submit --server ADDR --ihdst F --ins F", "the assessment through a server",
+       "starref submit --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --flight-id F-042",
        Join({kConnection, kRemoteFlight, kFileTimeScales, kEarthOrientation, kNoise, kEstimation, kVerdict})},
       {"stream", "stream --server ADDR --ihdst F --ins F [--rate X] [--retry-for S] [--session ID]",
        "live replay, a JSON line per running estimate",
+       "starref stream --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --rate 1 --retry-for 300",
        Join({kConnection, kRemoteFlight, {"rate"}, kFileTimeScales, kEarthOrientation, kNoise, kEstimation, kVerdict})},
-      {"sessions", "sessions list|get ID|delete ID --server ADDR", "the server's sessions", kConnection},
+      {"sessions", "sessions list|get ID|delete ID --server ADDR", "the server's sessions",
+       "starref sessions list --server 127.0.0.1:50051", kConnection},
       {"summary", "summary --session ID --server ADDR", "a finalised session's summary JSON",
-       Join({kConnection, {"session"}})},
+       "starref summary --server 127.0.0.1:50051 --session r0123abcd", Join({kConnection, {"session"}})},
       {"health", "health --server ADDR [--service NAME]",
-       "grpc.health.v1: prints SERVING (exit 0) or the status (exit 1)", Join({kConnection, {"service"}})},
+       "grpc.health.v1: prints SERVING (exit 0) or the status (exit 1)", "starref health --server 127.0.0.1:50051",
+       Join({kConnection, {"service"}})},
       {"errors", "errors --session ID --server ADDR --out F", "a finalised session's per-epoch attitude errors",
+       "starref errors --server 127.0.0.1:50051 --session r0123abcd --out errors.csv",
        Join({kConnection, {"session", "out"}})},
   };
   return *commands;
@@ -86,6 +98,81 @@ std::string UsageText() {
   return text;
 }
 
+namespace {
+
+std::string Hyphenated(absl::string_view flag) {
+  std::string name(flag);
+  std::replace(name.begin(), name.end(), '_', '-');
+  return name;
+}
+
+// The flag's help without a leading "estimate: " or "submit, stream: " (the commands it serves,
+// which help per command already says).
+absl::string_view OwnHelp(absl::string_view help) {
+  const size_t colon = help.find(": ");
+  if (colon == absl::string_view::npos) return help;
+  for (absl::string_view word : absl::StrSplit(help.substr(0, colon), ", ")) {
+    if (FindCommand(word) == nullptr && word != "remote commands" && word != "verdict") return help;
+  }
+  return help.substr(colon + 2);
+}
+
+// Abseil's own flags, which every command takes.
+bool IsAbseilFlag(absl::string_view name) {
+  return name == "flagfile" || name == "fromenv" || name == "tryfromenv" || name == "undefok" || name == "version" ||
+         name == "help" || name == "helpfull" || name == "helpshort" || name == "helpon" || name == "helpmatch" ||
+         name == "helppackage" || name == "only_check_args";
+}
+
+}  // namespace
+
+std::string CommandHelp(const CommandSpec& command) {
+  std::string text = absl::StrCat("starref ", command.synopsis, "\n  ", command.purpose, "\n\nOptions:\n");
+  for (absl::string_view f : command.flags) {
+    const absl::CommandLineFlag* flag = absl::FindCommandLineFlag(f);
+    if (flag == nullptr) continue;
+    const std::string default_value = flag->DefaultValue();
+    absl::StrAppendFormat(&text, "  --%-26s %s", Hyphenated(f), OwnHelp(flag->Help()));
+    if (!default_value.empty()) absl::StrAppendFormat(&text, " [%s]", default_value);
+    text += "\n";
+  }
+  absl::StrAppend(&text, "\nExample:\n  ", command.example, "\n");
+  return text;
+}
+
+absl::Status CheckFlagsBelongTo(const CommandSpec& command, const std::vector<std::string>& args) {
+  for (size_t i = 1; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--") break;
+    if (a.size() < 2 || a[0] != '-' || !std::isalpha(static_cast<unsigned char>(a[a[1] == '-' ? 2 : 1]))) continue;
+    absl::string_view name = absl::string_view(a).substr(a[1] == '-' ? 2 : 1);
+    name = name.substr(0, name.find('='));
+    if (IsAbseilFlag(name)) continue;
+    const auto takes = [&](const CommandSpec& c, absl::string_view n) {
+      return std::find(c.flags.begin(), c.flags.end(), n) != c.flags.end();
+    };
+    // A boolean given as --noname.
+    absl::string_view bare = name;
+    if (!takes(command, name) && absl::ConsumePrefix(&bare, "no") && takes(command, bare)) continue;
+    if (takes(command, name)) continue;
+    // The commands that take it, nearest first (the most options in common with this one).
+    std::vector<std::pair<int, absl::string_view>> nearest;
+    for (const CommandSpec& c : Commands()) {
+      if (!takes(c, name) && !takes(c, bare)) continue;
+      int shared = 0;
+      for (absl::string_view f : c.flags) shared += takes(command, f) ? 1 : 0;
+      nearest.emplace_back(-shared, c.name);
+    }
+    std::stable_sort(nearest.begin(), nearest.end());
+    std::vector<absl::string_view> others;
+    for (size_t k = 0; k < nearest.size() && k < 2; ++k) others.push_back(nearest[k].second);
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s does not take --%s%s", command.name, Hyphenated(name),
+                        others.empty() ? "" : absl::StrCat("; did you mean ", absl::StrJoin(others, " or "), "?")));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status CheckCommandTable() {
   std::set<absl::string_view> named;
   for (const CommandSpec& c : Commands()) {
@@ -98,9 +185,7 @@ absl::Status CheckCommandTable() {
   }
   std::vector<std::string> orphans;
   for (const auto& [name, flag] : absl::GetAllFlags()) {
-    if (absl::StrContains(flag->Filename(), "client/cli/") &&
-        !named.contains(name))
-      orphans.emplace_back(name);
+    if (absl::StrContains(flag->Filename(), "client/cli/") && !named.contains(name)) orphans.emplace_back(name);
   }
   if (!orphans.empty()) {
     return absl::InternalError(absl::StrCat("no command takes --", absl::StrJoin(orphans, ", --")));

@@ -16,6 +16,7 @@ struct CommandSpec {
   absl::string_view name;
   absl::string_view synopsis;            // the command with its required options, e.g. "estimate --ihdst F --ins F"
   absl::string_view purpose;             // one line
+  absl::string_view example;             // one whole command line
   std::vector<absl::string_view> flags;  // in Abseil's spelling (time_scale), the program's own flags only
 };
 
@@ -25,6 +26,13 @@ const CommandSpec* FindCommand(absl::string_view name);
 
 // "starref COMMAND [flags]" and a line per command.
 std::string UsageText();
+
+// `starref help COMMAND`: the synopsis, every option the command takes with its default, one example.
+std::string CommandHelp(const CommandSpec& command);
+
+// The flags given in `args` (argv after the spelling is normalised) that `command` does not take:
+// InvalidArgument naming the first and the commands that do take it.
+absl::Status CheckFlagsBelongTo(const CommandSpec& command, const std::vector<std::string>& args);
 
 // Internal if a command names a flag the program does not define, or the program (its files under
 // client/cli/) defines one no command names.

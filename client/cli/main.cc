@@ -100,6 +100,35 @@ std::vector<std::string> NormalizeFlagSpelling(int argc, char** argv) {
 
 absl::StatusOr<ClientOptions> ConnectionFromFlags();
 
+// `starref help [COMMAND]`, `starref -h`, and `starref COMMAND --help` or `-h`: the help on stdout,
+// exit 0 (2 for help on a command that does not exist). Nullopt: not a request for help.
+std::optional<int> Help(const std::vector<std::string>& args, const std::string& usage) {
+  const auto is_help = [](const std::string& a) { return a == "-h" || a == "--help" || a == "-help"; };
+  if (args.size() < 2) return std::nullopt;
+  if (args[1] == "help" || is_help(args[1])) {
+    if (args[1] == "help" && args.size() > 2) {
+      const CommandSpec* c = FindCommand(args[2]);
+      if (c == nullptr) {
+        std::fprintf(stderr, "starref help: no command \"%s\"\n%s\n", args[2].c_str(), usage.c_str());
+        return 2;
+      }
+      std::printf("%s", CommandHelp(*c).c_str());
+      return 0;
+    }
+    std::printf("%s\n", usage.c_str());
+    return 0;
+  }
+  const CommandSpec* c = FindCommand(args[1]);
+  if (c == nullptr) return std::nullopt;
+  for (size_t i = 2; i < args.size() && args[i] != "--"; ++i) {
+    if (is_help(args[i])) {
+      std::printf("%s", CommandHelp(*c).c_str());
+      return 0;
+    }
+  }
+  return std::nullopt;
+}
+
 absl::Status Convert(Warnings* warnings) {
   ConvertOptions options;
   const std::string in_path = absl::GetFlag(FLAGS_in);
@@ -263,6 +292,7 @@ int Main(int argc, char** argv) {
   std::vector<std::string> normalized = NormalizeFlagSpelling(argc, argv);
   std::vector<char*> args;
   for (std::string& a : normalized) args.push_back(a.data());
+  if (const std::optional<int> helped = Help(normalized, usage)) return *helped;
   if (const absl::Status table = CheckCommandTable(); !table.ok()) {
     std::fprintf(stderr, "starref: %s\n", std::string(table.message()).c_str());  // a defect of the program
     return 70;
@@ -273,6 +303,16 @@ int Main(int argc, char** argv) {
     return 2;
   }
   const std::string command = positional[1];
+  const CommandSpec* spec = FindCommand(command);
+  if (spec == nullptr) {
+    std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), usage.c_str());
+    return 2;
+  }
+  if (const absl::Status belongs = CheckFlagsBelongTo(*spec, normalized); !belongs.ok()) {
+    std::fprintf(stderr, "starref: %s (starref help %s lists its options)\n", std::string(belongs.message()).c_str(),
+                 command.c_str());
+    return 2;
+  }
   Warnings warnings;
   absl::Status status;
   // Commands that print an assessment: its verdict sets the exit status.
@@ -308,9 +348,6 @@ int Main(int argc, char** argv) {
     } else if (status.ok()) {
       status = ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
     }
-  } else {
-    std::fprintf(stderr, "starref: unknown command \"%s\"\n%s\n", command.c_str(), usage.c_str());
-    return 2;
   }
   if (assessed) status = assessed->status();
   for (const std::string& w : warnings.list()) std::fprintf(stderr, "warning: %s\n", w.c_str());
