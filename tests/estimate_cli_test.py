@@ -9,6 +9,7 @@ import gzip
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -245,6 +246,22 @@ class Usage(unittest.TestCase):
         r = run("help", "estimmate")
         self.assertEqual(r.returncode, 2)
         self.assertIn('no command "estimmate"', r.stderr)
+
+    def test_every_command_has_help_and_refuses_the_options_of_the_others(self):
+        options = {}
+        for command in self.COMMANDS:
+            r = run("help", command)
+            self.assertEqual(r.returncode, 0, command)
+            self.assertTrue(r.stdout.startswith(f"starref {command} "), r.stdout[:60])
+            options[command] = set(re.findall(r"^  --([a-z0-9-]+) ", r.stdout, re.M))
+            self.assertTrue(options[command], command)
+            self.assertIn("Example:\n  starref " + command, r.stdout)
+        every = set().union(*options.values())
+        for command in self.COMMANDS:
+            stray = sorted(every - options[command])[0]
+            r = run(command, f"--{stray}=1")
+            self.assertEqual(r.returncode, 2, (command, stray, r.stderr))
+            self.assertIn(f"{command} does not take --{stray}; did you mean ", r.stderr)
 
     def test_a_flag_of_another_command_is_refused_naming_both(self):
         r = run("estimate", "--ihdst", "a.csv", "--ins", "b.csv", "--server", "127.0.0.1:1")
