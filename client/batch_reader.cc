@@ -1,6 +1,7 @@
 #include "client/batch_reader.h"
 
 #include "absl/strings/str_format.h"
+#include "core/checks.h"
 #include "core/status_macros.h"
 
 namespace starref {
@@ -47,7 +48,7 @@ absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
   if (ihdst_valid_) {
     const absl::string_view v = csv.Field(*ihdst_valid_);
     if (!v.empty() && v != "0" && v != "1")
-      return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
+      return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", Excerpt(v)));
     while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
     out->add_valid(v != "0");
   } else if (out->valid_size() > 0) {

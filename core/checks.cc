@@ -6,6 +6,12 @@
 
 namespace starref {
 
+std::string Excerpt(absl::string_view value) {
+  constexpr size_t kMostShown = 80;
+  if (value.size() <= kMostShown) return std::string(value);
+  return absl::StrFormat("%s… (%d characters)", value.substr(0, kMostShown), value.size());
+}
+
 absl::Status CheckFinite(double value, absl::string_view field) {
   if (std::isfinite(value)) return absl::OkStatus();
   return absl::InvalidArgumentError(absl::StrFormat("%s = %g; must be a finite number", field, value));

@@ -3,11 +3,17 @@
 #ifndef STARREF_CORE_CHECKS_H_
 #define STARREF_CORE_CHECKS_H_
 
+#include <string>
+
 #include "absl/strings/string_view.h"
 
 #include "absl/status/status.h"
 
 namespace starref {
+
+// At most 80 characters of `value` for a message, then "…" and the full length (a field of a
+// binary or a wrong file can be megabytes long).
+std::string Excerpt(absl::string_view value);
 
 // InvalidArgument unless `value` is finite.
 absl::Status CheckFinite(double value, absl::string_view field);

@@ -8,6 +8,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "core/checks.h"
 #include "core/status_macros.h"
 #include "erfa.h"
 
@@ -244,7 +245,7 @@ JulianDate Ut1JulianDate(TaiTime t, double ut1_minus_tai_s) { return JulianDateF
 absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) {
   const auto bad = [&](absl::string_view why) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("time = \"%s\"; %s (expected ISO 8601 UTC, YYYY-MM-DDThh:mm:ss[.fff][Z])", text, why));
+        absl::StrFormat("time = \"%s\"; %s (expected ISO 8601 UTC, YYYY-MM-DDThh:mm:ss[.fff][Z])", Excerpt(text), why));
   };
   absl::string_view s = absl::StripAsciiWhitespace(text);
   int year, month, day, hour, minute, second;
@@ -299,7 +300,7 @@ std::string FormatIsoUtc(TaiTime t) {
 
 absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {
   const auto bad = [&](absl::string_view why) {
-    return absl::InvalidArgumentError(absl::StrFormat("time = \"%s\"; %s", text, why));
+    return absl::InvalidArgumentError(absl::StrFormat("time = \"%s\"; %s", Excerpt(text), why));
   };
   absl::string_view s = absl::StripAsciiWhitespace(text);
   bool negative = false;
@@ -350,7 +351,7 @@ absl::StatusOr<TaiTime> ParseTimeText(TimeScale scale, absl::string_view text, W
       return absl::InvalidArgumentError(
           absl::StrFormat("time = \"%s\"; ISO 8601 strings are UTC, but the time scale is %s: give decimal "
                           "seconds since the %s epoch",
-                          text, TimeScaleName(scale), TimeScaleName(scale)));
+                          Excerpt(text), TimeScaleName(scale), TimeScaleName(scale)));
     }
     return ParseIsoUtc(s, warnings);
   }

@@ -7,6 +7,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "core/checks.h"
 
 namespace starref {
 
@@ -74,10 +75,10 @@ absl::StatusOr<double> CsvReader::Number(int column) const {
   double value = 0;
   // SimpleAtod accepts "nan" and "inf": those are refused by name, never turned into numbers.
   if (!absl::SimpleAtod(text, &value)) {
-    return ErrorAt(column, absl::StrFormat("\"%s\" is not a number", text));
+    return ErrorAt(column, absl::StrFormat("\"%s\" is not a number", Excerpt(text)));
   }
   if (!std::isfinite(value)) {
-    return ErrorAt(column, absl::StrFormat("\"%s\" is not a finite number", text));
+    return ErrorAt(column, absl::StrFormat("\"%s\" is not a finite number", Excerpt(text)));
   }
   return value;
 }

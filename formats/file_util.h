@@ -10,6 +10,10 @@
 
 namespace starref {
 
+// Whether `path` can be read as a file: NotFound, PermissionDenied or FailedPrecondition ("is a
+// directory") naming the file and the system's reason.
+absl::Status CheckReadableFile(const std::string& path);
+
 // The contents of `path`; NotFound / PermissionDenied naming the file.
 absl::StatusOr<std::string> ReadFileToString(const std::string& path);
 

@@ -1,9 +1,11 @@
 #include "formats/sample_readers.h"
 
 #include "absl/strings/str_format.h"
+#include "core/checks.h"
 #include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/file_util.h"
 
 namespace starref {
 absl::StatusOr<std::array<int, 4>> QuaternionColumns(const CsvReader& csv) {
@@ -51,7 +53,8 @@ absl::StatusOr<std::array<double, 4>> ReadNumbers(const CsvReader& csv, const st
 absl::StatusOr<std::unique_ptr<TimedCsv>> TimedCsv::Open(const std::string& path, TimeScale scale) {
   auto f = std::unique_ptr<TimedCsv>(new TimedCsv());
   f->in_.open(path);
-  if (!f->in_) return absl::NotFoundError(absl::StrFormat("%s: cannot open", path));
+  RETURN_IF_ERROR(CheckReadableFile(path));
+  if (!f->in_) return absl::UnavailableError(absl::StrFormat("%s: cannot open", path));
   ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&f->in_, path));
   f->csv_.emplace(std::move(csv));
   f->scale_ = scale;
@@ -110,7 +113,7 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings)
   bool valid = true;
   if (valid_ && !csv.Field(*valid_).empty()) {
     const absl::string_view v = csv.Field(*valid_);
-    if (v != "0" && v != "1") return csv.ErrorAt(*valid_, absl::StrFormat("\"%s\"; must be 1 or 0", v));
+    if (v != "0" && v != "1") return csv.ErrorAt(*valid_, absl::StrFormat("\"%s\"; must be 1 or 0", Excerpt(v)));
     valid = v == "1";
   }
   absl::StatusOr<IhdstSample> sample = IhdstSampleFromValues(s.t, *q, valid);

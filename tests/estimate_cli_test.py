@@ -177,6 +177,24 @@ class BadInput(unittest.TestCase):
         self.assertEqual(len(lines), 1, r.stderr)
         self.assertIn(expected, lines[0])
 
+    def test_a_directory_or_a_missing_file_is_named_with_the_reason(self):
+        r = run("estimate", "--ihdst", self.dir, "--ins", self.ins)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn(f"{self.dir}: is a directory, not a file", r.stderr)
+        missing = os.path.join(self.dir, "nowhere.csv")
+        r = run("estimate", "--ihdst", missing, "--ins", self.ins)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn(f"{missing}: cannot open: No such file or directory", r.stderr)
+        r = run("convert", "--in", self.dir)
+        self.assertIn(f"{self.dir}: is a directory, not a file", r.stderr)
+
+    def test_a_huge_field_is_cut_to_80_characters_in_the_message(self):
+        huge = "x" * 200_000
+        self.fails(f"time,qw,qx,qy,qz\n1000.5,{huge},0,0,0\n", f'"{"x" * 80}… (200000 characters)" is not a number')
+        self.fails(f"time,qw,qx,qy,qz\n{huge},1,0,0,0\n", f'time = "{"x" * 80}… (200000 characters)"')
+        r = run("estimate", "--ihdst", os.path.join(self.dir, "ihdst.csv"), "--ins", self.ins)
+        self.assertLess(len(r.stderr), 1000)
+
     def test_unsorted_times(self):
         self.fails("time,qw,qx,qy,qz\n1000.5,1,0,0,0\n1000.1,1,0,0,0\n",
                    "ihdst.csv:3:1 (time): time 1000.1 is not after that of line 2")

@@ -146,8 +146,9 @@ absl::Status Convert(Warnings* warnings) {
     options.remote = MakeRemoteConverter(std::make_shared<StarrefClient>(server, connection), options.time_scale,
                                          options.frame_model, &eop);
   }
+  RETURN_IF_ERROR(CheckReadableFile(in_path));
   std::ifstream in(in_path);
-  if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot open", in_path));
+  if (!in) return absl::UnavailableError(absl::StrFormat("%s: cannot open", in_path));
   const std::string out_path = absl::GetFlag(FLAGS_out);
   std::ofstream file;
   std::ostream* out = &std::cout;
