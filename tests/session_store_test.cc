@@ -427,6 +427,8 @@ TEST_F(PostgresLeases, WritesRenewTheLeaseAndReleaseHandsItOverAtOnce) {
   ASSERT_THAT(a_->Commit({{.kind = Kind::kReleaseLease, .session_id = "other", .lease_epoch = 1}}), IsOk());
   const absl::StatusOr<uint64_t> other = b_->TakeLease("other");
   ASSERT_THAT(other, IsOk());
+  // a writes "s" again first: the commits above may take most of a lease on a loaded machine.
+  ASSERT_THAT(a_->Commit({AppendAt(1, 11)}), IsOk());
   EXPECT_EQ(b_->TakeLease("s").status().code(), absl::StatusCode::kUnavailable);  // still a's
   a_->ReleaseLeases();                                                            // a graceful stop
   const absl::StatusOr<uint64_t> taken = b_->TakeLease("s");
@@ -436,8 +438,8 @@ TEST_F(PostgresLeases, WritesRenewTheLeaseAndReleaseHandsItOverAtOnce) {
   const absl::StatusOr<uint64_t> again = b_->TakeLease("s");
   ASSERT_THAT(again, IsOk());
   EXPECT_EQ(*again, 3u);
-  EXPECT_EQ(b_->Commit({AppendAt(2, 11)}).code(), absl::StatusCode::kUnavailable);
-  EXPECT_THAT(b_->Commit({AppendAt(3, 11)}), IsOk());
+  EXPECT_EQ(b_->Commit({AppendAt(2, 12)}).code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(b_->Commit({AppendAt(3, 12)}), IsOk());
 }
 
 TEST_F(PostgresLeases, EveryServerSeesEverySession) {
