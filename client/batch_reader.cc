@@ -2,15 +2,17 @@
 
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
+#include "core/samples.h"
 #include "core/status_macros.h"
 
 namespace starref {
 absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path,
                                                                const std::string& ins_path, TimeScale scale,
                                                                TimeScale ins_scale, size_t max_samples,
-                                                               double max_span_s) {
+                                                               double max_span_s, QuaternionNormRule rule) {
   auto r = std::unique_ptr<BatchReader>(new BatchReader());
   r->scale_ = scale;
+  r->rule_ = rule;
   r->max_samples_ = std::max<size_t>(1, max_samples);
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
   ASSIGN_OR_RETURN(r->ihdst_, TimedCsv::Open(ihdst_path, scale));
@@ -33,24 +35,25 @@ absl::Status BatchReader::Fill(bool ins, Warnings* warnings) {
   return absl::OkStatus();
 }
 
+// Each row is checked here, so that a bad one is named by file, line and column, not by batch.
+// Quaternions travel as printed unless only the file's looser tolerance (by decimals) admits them.
 absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
   const CsvReader& csv = ihdst_->csv();
+  ASSIGN_OR_RETURN(const IhdstSample s, IhdstSampleFromRow(csv, *next_ihdst_, ihdst_q_, ihdst_valid_, rule_));
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ihdst_, nullptr));
   out->add_time_ns(ns);
   std::array<double, 4> q;
   for (int k = 0; k < 4; ++k) {
     ASSIGN_OR_RETURN(q[k], csv.Number(ihdst_q_[k]));
   }
+  q = ComponentsForUnitNormCheck(q, s.q_is);
   out->add_q_is_w(q[0]);
   out->add_q_is_x(q[1]);
   out->add_q_is_y(q[2]);
   out->add_q_is_z(q[3]);
   if (ihdst_valid_) {
-    const absl::string_view v = csv.Field(*ihdst_valid_);
-    if (!v.empty() && v != "0" && v != "1")
-      return csv.ErrorAt(*ihdst_valid_, absl::StrFormat("\"%s\"; must be 1 or 0", Excerpt(v)));
     while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
-    out->add_valid(v != "0");
+    out->add_valid(s.valid);
   } else if (out->valid_size() > 0) {
     out->add_valid(true);
   }
@@ -59,8 +62,10 @@ absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
 
 absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
   const CsvReader& csv = ins_->csv();
+  ASSIGN_OR_RETURN(const InsSample s, InsSampleFromRow(csv, *next_ins_, ins_cols_, rule_));
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ins_, nullptr));
   out->add_time_ns(ns);
+  // As printed, so that the server computes from the file's values (the row parsed above).
   ASSIGN_OR_RETURN(const double lat, csv.Number(ins_cols_.lat));
   ASSIGN_OR_RETURN(const double lon, csv.Number(ins_cols_.lon));
   ASSIGN_OR_RETURN(const double alt, csv.Number(ins_cols_.alt));
@@ -80,6 +85,7 @@ absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
     for (int k = 0; k < 4; ++k) {
       ASSIGN_OR_RETURN(q[k], csv.Number((*ins_cols_.q)[k]));
     }
+    q = ComponentsForUnitNormCheck(q, s.q_ng);
     out->add_q_ng_w(q[0]);
     out->add_q_ng_x(q[1]);
     out->add_q_ng_y(q[2]);

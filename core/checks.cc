@@ -23,4 +23,10 @@ absl::Status CheckInRange(double value, double lo, double hi, absl::string_view 
   return absl::InvalidArgumentError(absl::StrFormat("%s = %.10g; must be within [%g, %g]", field, value, lo, hi));
 }
 
+absl::Status CheckInHalfOpenRange(double value, double lo, double hi, absl::string_view field) {
+  if (!std::isfinite(value)) return CheckFinite(value, field);
+  if (value >= lo && value < hi) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrFormat("%s = %.10g; must be within [%g, %g)", field, value, lo, hi));
+}
+
 }  // namespace starref

@@ -21,6 +21,9 @@ absl::Status CheckFinite(double value, absl::string_view field);
 // InvalidArgument unless `value` is finite and lo ≤ value ≤ hi.
 absl::Status CheckInRange(double value, double lo, double hi, absl::string_view field);
 
+// InvalidArgument unless `value` is finite and lo ≤ value < hi.
+absl::Status CheckInHalfOpenRange(double value, double lo, double hi, absl::string_view field);
+
 }  // namespace starref
 
 #endif  // STARREF_CORE_CHECKS_H_

@@ -39,7 +39,8 @@ struct GeodeticPosition {
   double alt_m = 0;
 };
 
-// Accepted ranges of a geodetic position (degrees, metres).
+// Accepted ranges of a geodetic position (degrees, metres): longitude in [-180, 360), so that
+// both the signed and the eastward convention are read, each angle once.
 inline constexpr double kMinLongitudeDeg = -180;
 inline constexpr double kMaxLongitudeDeg = 360;
 inline constexpr double kMinAltitudeM = -11000;

@@ -15,6 +15,7 @@
 #include "core/align.h"
 #include "core/eop.h"
 #include "core/frames.h"
+#include "core/rotation.h"
 #include "core/time.h"
 #include "core/warnings.h"
 
@@ -30,8 +31,21 @@ absl::StatusOr<GeodeticPosition> PositionFromDegrees(double lat_deg, double lon_
 absl::StatusOr<Eigen::Quaterniond> AttitudeFromEulerDegrees(double roll_deg, double pitch_deg, double yaw_deg,
                                                             SampleValue* bad = nullptr);
 
-// q_is as [w, x, y, z]: finite, a norm within kUnitNormTolerance of 1; normalised.
+// How far from 1 the norm of a quaternion printed as text may be, by the fewest decimal places
+// among its four components (design §9): max(1e-6, min(4·10^-d, 4e-4)). Rounding each component
+// to d places moves the norm by at most 2·10^-d; twice that is still rounding, while 4e-4 stays
+// far below a corrupted sample.
+double QuaternionNormTolerance(int fewest_decimals);
+
+// The components to pass on to a receiver that checks the norm to kUnitNormTolerance (a file's
+// quaternion sent to the server): as given when they pass it, so that both sides compute from the
+// same numbers, else `normalised` (accepted here under a file's looser tolerance).
+std::array<double, 4> ComponentsForUnitNormCheck(const std::array<double, 4>& as_given_wxyz,
+                                                 const Eigen::Quaterniond& normalised);
+
+// q_is as [w, x, y, z]: finite, a norm within `norm_tolerance` of 1; normalised.
 absl::StatusOr<IhdstSample> IhdstSampleFromValues(TaiTime t, const std::array<double, 4>& q_is_wxyz, bool valid,
+                                                  double norm_tolerance = kUnitNormTolerance,
                                                   SampleValue* bad = nullptr);
 
 // An INS sample's values: the attitude either as roll, pitch, yaw in degrees or as q_ng [w, x, y, z].
@@ -40,6 +54,7 @@ struct InsValues {
   double lat_deg = 0, lon_deg = 0, alt_m = 0;
   bool euler = false;
   std::array<double, 4> attitude{};  // roll_deg, pitch_deg, yaw_deg (and unused), or q_ng w, x, y, z
+  double quaternion_norm_tolerance = kUnitNormTolerance;
 };
 absl::StatusOr<InsSample> InsSampleFromValues(const InsValues& values, SampleValue* bad = nullptr);
 
@@ -54,6 +69,7 @@ struct ReferenceSample {
 };
 absl::StatusOr<ReferenceSample> ReferenceSampleFromValues(TaiTime t, double lat_deg, double lon_deg, double alt_m,
                                                           const std::optional<std::array<double, 4>>& q_is_wxyz,
+                                                          double norm_tolerance = kUnitNormTolerance,
                                                           SampleValue* bad = nullptr);
 
 // q_ni (R = C_i^n) and, where q_is was given, q_ns = q_ni ⊗ q_is (with the converter's aberration

@@ -1,5 +1,9 @@
 #include "formats/sample_readers.h"
 
+#include <algorithm>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
 #include "core/samples.h"
@@ -32,8 +36,9 @@ absl::StatusOr<InsColumnSet> FindInsColumns(const CsvReader& csv) {
   } else if (csv.Column("qw")) {
     ASSIGN_OR_RETURN(c.q, QuaternionColumns(csv));
   } else {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s:1: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz", csv.name()));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s:%d: missing the attitude: either roll_deg, pitch_deg, yaw_deg or qw, qx, qy, qz",
+                        csv.name(), csv.header_line_number()));
   }
   return c;
 }
@@ -68,10 +73,8 @@ bool TimedCsv::Next(absl::Status* status, TaiTime* t, Warnings* warnings) {
     *status = csv_->Locate(time_column_, s);
     return true;
   };
-  if (csv_->field_count() != csv_->header().size()) {
-    *status = csv_->ErrorAt(
-        static_cast<int>(csv_->field_count()) - 1,
-        absl::StrFormat("the row has %d fields; the header has %d", csv_->field_count(), csv_->header().size()));
+  if (absl::Status count = csv_->CheckFieldCount(); !count.ok()) {
+    *status = count;
     return true;
   }
   const absl::string_view text = csv_->Field(time_column_);
@@ -94,68 +97,95 @@ bool TimedCsv::Next(absl::Status* status, TaiTime* t, Warnings* warnings) {
   return true;
 }
 
-absl::StatusOr<IhdstReader> IhdstReader::Open(const std::string& path, TimeScale scale) {
+double QuaternionNormRule::ToleranceFor(const CsvReader& csv, const std::array<int, 4>& columns) const {
+  if (fixed_tolerance) return *fixed_tolerance;
+  int fewest = DecimalPlaces(csv.Field(columns[0]));
+  for (int k = 1; k < 4; ++k) fewest = std::min(fewest, DecimalPlaces(csv.Field(columns[k])));
+  return QuaternionNormTolerance(fewest);
+}
+
+absl::Status QuaternionNormRule::Explain(const absl::Status& refused) const {
+  if (refused.ok() || !absl::StrContains(refused.message(), " norm = ")) return refused;
+  return absl::Status(refused.code(),
+                      absl::StrCat(refused.message(), fixed_tolerance ? " (--quaternion-norm-tolerance)"
+                                                                      : " (the tolerance follows the decimals printed; "
+                                                                        "--quaternion-norm-tolerance sets another)"));
+}
+
+absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
+                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule) {
+  absl::StatusOr<std::array<double, 4>> numbers = ReadNumbers(csv, q_columns, 4);
+  RETURN_IF_ERROR(numbers.status());
+  const std::array<double, 4>& q = *numbers;
+  bool valid = true;
+  if (valid_column && !csv.Field(*valid_column).empty()) {
+    const absl::string_view v = csv.Field(*valid_column);
+    if (v != "0" && v != "1") return csv.ErrorAt(*valid_column, absl::StrFormat("\"%s\"; must be 1 or 0", Excerpt(v)));
+    valid = v == "1";
+  }
+  absl::StatusOr<IhdstSample> sample = IhdstSampleFromValues(t, q, valid, rule.ToleranceFor(csv, q_columns));
+  if (!sample.ok()) return csv.Locate(q_columns[0], rule.Explain(sample.status()));
+  return sample;
+}
+
+absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& cols,
+                                           const QuaternionNormRule& rule) {
+  InsValues v;
+  v.t = t;
+  ASSIGN_OR_RETURN(v.lat_deg, csv.Number(cols.lat));
+  ASSIGN_OR_RETURN(v.lon_deg, csv.Number(cols.lon));
+  ASSIGN_OR_RETURN(v.alt_m, csv.Number(cols.alt));
+  v.euler = cols.euler.has_value();
+  const std::array<int, 4> attitude_columns =
+      v.euler ? std::array<int, 4>{(*cols.euler)[0], (*cols.euler)[1], (*cols.euler)[2], -1} : *cols.q;
+  ASSIGN_OR_RETURN(v.attitude, ReadNumbers(csv, attitude_columns, v.euler ? 3 : 4));
+  if (!v.euler) v.quaternion_norm_tolerance = rule.ToleranceFor(csv, *cols.q);
+  SampleValue bad = SampleValue::kNone;
+  absl::StatusOr<InsSample> sample = InsSampleFromValues(v, &bad);
+  if (!sample.ok()) {
+    const int column = bad == SampleValue::kLatitude    ? cols.lat
+                       : bad == SampleValue::kLongitude ? cols.lon
+                       : bad == SampleValue::kAltitude  ? cols.alt
+                       : bad == SampleValue::kPitch     ? attitude_columns[1]
+                       : bad == SampleValue::kYaw       ? attitude_columns[2]
+                                                        : attitude_columns[0];
+    return csv.Locate(column, rule.Explain(sample.status()));
+  }
+  return sample;
+}
+
+absl::StatusOr<IhdstReader> IhdstReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
   IhdstReader r;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.q_, QuaternionColumns(r.file_->csv()));
   r.valid_ = r.file_->csv().Column("valid");
+  r.rule_ = rule;
   return r;
 }
 
 absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings) {
   absl::Status status;
-  IhdstSample s;
-  if (!file_->Next(&status, &s.t, warnings)) return std::optional<IhdstSample>();
+  TaiTime t;
+  if (!file_->Next(&status, &t, warnings)) return std::optional<IhdstSample>();
   RETURN_IF_ERROR(status);
-  const CsvReader& csv = file_->csv();
-  absl::StatusOr<std::array<double, 4>> q = ReadNumbers(csv, q_, 4);
-  RETURN_IF_ERROR(q.status());
-  bool valid = true;
-  if (valid_ && !csv.Field(*valid_).empty()) {
-    const absl::string_view v = csv.Field(*valid_);
-    if (v != "0" && v != "1") return csv.ErrorAt(*valid_, absl::StrFormat("\"%s\"; must be 1 or 0", Excerpt(v)));
-    valid = v == "1";
-  }
-  absl::StatusOr<IhdstSample> sample = IhdstSampleFromValues(s.t, *q, valid);
-  if (!sample.ok()) return csv.Locate(q_[0], sample.status());
-  s = *sample;
+  ASSIGN_OR_RETURN(IhdstSample s, IhdstSampleFromRow(file_->csv(), t, q_, valid_, rule_));
   return std::optional<IhdstSample>(s);
 }
 
-absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale) {
+absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
   InsReader r;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.cols_, FindInsColumns(r.file_->csv()));
+  r.rule_ = rule;
   return r;
 }
 
 absl::StatusOr<std::optional<InsSample>> InsReader::Next(Warnings* warnings) {
   absl::Status status;
-  InsSample s;
-  if (!file_->Next(&status, &s.t, warnings)) return std::optional<InsSample>();
+  TaiTime t;
+  if (!file_->Next(&status, &t, warnings)) return std::optional<InsSample>();
   RETURN_IF_ERROR(status);
-  const CsvReader& csv = file_->csv();
-  InsValues v;
-  v.t = s.t;
-  ASSIGN_OR_RETURN(v.lat_deg, csv.Number(cols_.lat));
-  ASSIGN_OR_RETURN(v.lon_deg, csv.Number(cols_.lon));
-  ASSIGN_OR_RETURN(v.alt_m, csv.Number(cols_.alt));
-  v.euler = cols_.euler.has_value();
-  const std::array<int, 4> attitude_columns =
-      v.euler ? std::array<int, 4>{(*cols_.euler)[0], (*cols_.euler)[1], (*cols_.euler)[2], -1} : *cols_.q;
-  ASSIGN_OR_RETURN(v.attitude, ReadNumbers(csv, attitude_columns, v.euler ? 3 : 4));
-  SampleValue bad = SampleValue::kNone;
-  absl::StatusOr<InsSample> sample = InsSampleFromValues(v, &bad);
-  if (!sample.ok()) {
-    const int column = bad == SampleValue::kLatitude    ? cols_.lat
-                       : bad == SampleValue::kLongitude ? cols_.lon
-                       : bad == SampleValue::kAltitude  ? cols_.alt
-                       : bad == SampleValue::kPitch     ? attitude_columns[1]
-                       : bad == SampleValue::kYaw       ? attitude_columns[2]
-                                                        : attitude_columns[0];
-    return csv.Locate(column, sample.status());
-  }
-  s = *sample;
+  ASSIGN_OR_RETURN(InsSample s, InsSampleFromRow(file_->csv(), t, cols_, rule_));
   return std::optional<InsSample>(s);
 }
 

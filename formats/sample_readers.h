@@ -32,6 +32,22 @@ struct InsColumnSet {
 };
 absl::StatusOr<InsColumnSet> FindInsColumns(const CsvReader& csv);
 
+// How far from 1 the norm of a quaternion read from a file may be: by the decimals it is printed
+// with (QuaternionNormTolerance, core/samples.h), or a fixed tolerance (--quaternion-norm-tolerance).
+struct QuaternionNormRule {
+  std::optional<double> fixed_tolerance;
+  // The tolerance for the current row of `csv`, whose quaternion is in `columns` (w, x, y, z).
+  double ToleranceFor(const CsvReader& csv, const std::array<int, 4>& columns) const;
+  // A refused norm's message with where its tolerance came from and how to set another.
+  absl::Status Explain(const absl::Status& refused) const;
+};
+
+// The current row of a file as a sample, every field checked; errors name file:line:column.
+absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
+                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule);
+absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& columns,
+                                           const QuaternionNormRule& rule);
+
 // Shared by both readers: the time column, its order, and the UTC leap-second rule.
 class TimedCsv {
  public:
@@ -51,7 +67,7 @@ class TimedCsv {
 
 class IhdstReader {
  public:
-  static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale);
+  static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {});
   // The next sample, nullopt at the end, or an error naming the row.
   absl::StatusOr<std::optional<IhdstSample>> Next(Warnings* warnings);
 
@@ -59,16 +75,18 @@ class IhdstReader {
   std::unique_ptr<TimedCsv> file_;
   std::array<int, 4> q_{};
   std::optional<int> valid_;
+  QuaternionNormRule rule_;
 };
 
 class InsReader {
  public:
-  static absl::StatusOr<InsReader> Open(const std::string& path, TimeScale scale);
+  static absl::StatusOr<InsReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {});
   absl::StatusOr<std::optional<InsSample>> Next(Warnings* warnings);
 
  private:
   std::unique_ptr<TimedCsv> file_;
   InsColumnSet cols_;
+  QuaternionNormRule rule_;
 };
 
 }  // namespace starref

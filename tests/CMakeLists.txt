@@ -34,6 +34,7 @@ set_tests_properties(postgres_start PROPERTIES FIXTURES_SETUP postgres LABELS in
 set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres LABELS integration)
 
 starref_test(rotation_test)
+starref_test(samples_test)
 starref_test(warnings_test)
 starref_test(clock_offset_search_test)
 starref_test(verdict_unit_test)

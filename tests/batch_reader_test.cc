@@ -61,14 +61,12 @@ std::unique_ptr<BatchReader> OpenGps(const std::string& ihdst, const std::string
   return r.ok() ? std::move(*r) : nullptr;
 }
 
-TEST(BatchReader, CarriesTheNumbersAsWrittenWithoutNormalising) {
-  const std::string ihdst =
-      Write("values.ihdst.csv", std::string(kIhdstHeader) + "1300000000.000,0.5,-0.25,0.125,2.5\n");
-  // Quaternion INS columns (any sign) and a position off the usual ranges: checking is the
-  // server's job, the client sends what the file says.
+TEST(BatchReader, CarriesTheNumbersAsWritten) {
+  // Unit quaternions (any sign) and a longitude past 180°: what the file says is what is sent.
+  const std::string ihdst = Write("values.ihdst.csv", std::string(kIhdstHeader) + "1300000000.000,0.5,-0.5,0.5,-0.5\n");
   const std::string ins = Write("values.ins.csv",
                                 "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n"
-                                "1300000000.010,-33.5,-190.25,-12.5,-0.5,0.5,-0.5,0.5\n");
+                                "1300000000.010,-33.5,359.75,-12.5,-0.5,0.5,-0.5,0.5\n");
   std::unique_ptr<BatchReader> r = OpenGps(ihdst, ins, 100, 10);
   ASSERT_NE(r, nullptr);
   const std::vector<v1::SampleBatch> batches = ReadAll(*r);
@@ -76,20 +74,45 @@ TEST(BatchReader, CarriesTheNumbersAsWrittenWithoutNormalising) {
   const v1::IhdstColumns& i = batches[0].ihdst();
   EXPECT_THAT(i.time_ns(), ElementsAre(kGpsNs));
   EXPECT_THAT(i.q_is_w(), ElementsAre(0.5));
-  EXPECT_THAT(i.q_is_x(), ElementsAre(-0.25));
-  EXPECT_THAT(i.q_is_y(), ElementsAre(0.125));
-  EXPECT_THAT(i.q_is_z(), ElementsAre(2.5));
+  EXPECT_THAT(i.q_is_x(), ElementsAre(-0.5));
+  EXPECT_THAT(i.q_is_y(), ElementsAre(0.5));
+  EXPECT_THAT(i.q_is_z(), ElementsAre(-0.5));
   EXPECT_THAT(i.valid(), IsEmpty());  // no valid column: every sample valid, none sent
   const v1::InsColumns& n = batches[0].ins();
   EXPECT_THAT(n.time_ns(), ElementsAre(kGpsNs + 10 * kMs));
   EXPECT_THAT(n.lat_deg(), ElementsAre(-33.5));
-  EXPECT_THAT(n.lon_deg(), ElementsAre(-190.25));
+  EXPECT_THAT(n.lon_deg(), ElementsAre(359.75));
   EXPECT_THAT(n.alt_m(), ElementsAre(-12.5));
   EXPECT_THAT(n.q_ng_w(), ElementsAre(-0.5));
   EXPECT_THAT(n.q_ng_x(), ElementsAre(0.5));
   EXPECT_THAT(n.q_ng_y(), ElementsAre(-0.5));
   EXPECT_THAT(n.q_ng_z(), ElementsAre(0.5));
   EXPECT_THAT(n.roll_deg(), IsEmpty());
+}
+
+TEST(BatchReader, ChecksEachRowAndSendsAQuaternionWithFewDecimalsNormalised) {
+  // 0.70711 printed to 5 decimals: norm² = 2·0.70711² = 1.0000090642, |‖q‖ − 1| = 4.5e-6, past the
+  // API's 1e-6 but within the 4e-5 that 5 decimals allow; the server gets q/‖q‖.
+  const std::string ihdst =
+      Write("few-decimals.ihdst.csv", std::string(kIhdstHeader) + "1300000000.000,0.70711,0,0,0.70711\n");
+  const std::string ins = Write("few-decimals.ins.csv", std::string(kInsHeader) + InsRow(10));
+  std::unique_ptr<BatchReader> r = OpenGps(ihdst, ins, 100, 10);
+  ASSERT_NE(r, nullptr);
+  const std::vector<v1::SampleBatch> batches = ReadAll(*r);
+  ASSERT_EQ(batches.size(), 1u);
+  const v1::IhdstColumns& i = batches[0].ihdst();
+  constexpr double kHalfSqrt2 = 0.70710678118654752;
+  constexpr double kNormalisedTolerance = 1e-15;
+  EXPECT_NEAR(i.q_is_w(0), kHalfSqrt2, kNormalisedTolerance);
+  EXPECT_NEAR(i.q_is_z(0), kHalfSqrt2, kNormalisedTolerance);
+
+  // A longitude of 360 (the same meridian as 0, which is to be written so) is refused at its row.
+  const std::string lon360 = Write("lon360.ins.csv", std::string(kInsHeader) + "1300000000.010,34.2,360,4000,1,2,3\n");
+  r = OpenGps(Write("one.ihdst.csv", std::string(kIhdstHeader) + IhdstRow(0)), lon360, 100, 10);
+  ASSERT_NE(r, nullptr);
+  EXPECT_THAT(r->Next(nullptr),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr(lon360 + ":2:3 (lon_deg): lon_deg = 360; must be within [-180, 360)")));
 }
 
 TEST(BatchReader, MergesTheFilesInTimeOrderTheInsFirstOnATie) {

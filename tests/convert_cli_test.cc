@@ -167,25 +167,30 @@ void PrintTo(const BadInput& b, std::ostream* os) { *os << b.name; }
 
 INSTANTIATE_TEST_SUITE_P(
     Cases, ConvertCliBadInput,
-    ::testing::Values(BadInput{"latitude", "time,lat_deg,lon_deg,alt_m\n1250366418,91,0,0\n",
-                               "in.csv:2:2 \\(lat_deg\\): lat_deg = 91; must be within \\[-90, 90\\]"},
-                      BadInput{"nan", "time,lat_deg,lon_deg,alt_m\n1250366418,10,nan,0\n",
-                               "in.csv:2:3 \\(lon_deg\\): \"nan\" is not a finite number"},
-                      BadInput{"infinite", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0,inf\n",
-                               "in.csv:2:4 \\(alt_m\\): \"inf\" is not a finite number"},
-                      BadInput{"norm", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418,10,0,0,0.9,0,0,0\n",
-                               "in.csv:2:5 \\(qw\\): q_is norm = 0.9; must be within 1e-06 of 1"},
-                      BadInput{"time", "time,lat_deg,lon_deg,alt_m\nnoon,10,0,0\n",
-                               "in.csv:2:1 \\(time\\): time = \"noon\"; not a plain decimal number"},
-                      BadInput{"missing_column", "time,lat_deg,alt_m\n1250366418,10,0\n",
-                               "in.csv:1: missing column \"lon_deg\""},
-                      BadInput{"missing_quaternion_part", "time,lat_deg,lon_deg,alt_m,qw,qx,qy\n1,1,1,1,1,0,0\n",
-                               "missing column \"qz\""},
-                      BadInput{"empty", "", "in.csv: the file is empty"},
-                      BadInput{"short_row", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0\n",
-                               "in.csv:2:3 \\(lon_deg\\): the row has 3 fields; the header has 4"},
-                      BadInput{"bad_iso_in_gps", "time,lat_deg,lon_deg,alt_m\n2019-08-20T20:00:00,10,0,0\n",
-                               "ISO 8601 strings are UTC"}),
+    ::testing::Values(
+        BadInput{"latitude", "time,lat_deg,lon_deg,alt_m\n1250366418,91,0,0\n",
+                 "in.csv:2:2 \\(lat_deg\\): lat_deg = 91; must be within \\[-90, 90\\]"},
+        BadInput{"nan", "time,lat_deg,lon_deg,alt_m\n1250366418,10,nan,0\n",
+                 "in.csv:2:3 \\(lon_deg\\): \"nan\" is not a finite number"},
+        BadInput{"infinite", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0,inf\n",
+                 "in.csv:2:4 \\(alt_m\\): \"inf\" is not a finite number"},
+        BadInput{"norm", "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418,10,0,0,0.9,0,0,0\n",
+                 "in.csv:2:5 \\(qw\\): q_is norm = 0.9; must be within 0.0004 of 1 \\(the tolerance follows"},
+        BadInput{"norm_of_seven_decimals",
+                 "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz\n1250366418,10,0,0,0.9999900,0.0000000,0.0000000,0.0000000\n",
+                 "in.csv:2:5 \\(qw\\): q_is norm = 0.99999; must be within 1e-06 of 1"},
+        BadInput{"longitude_360", "time,lat_deg,lon_deg,alt_m\n1250366418,10,360,0\n",
+                 "in.csv:2:3 \\(lon_deg\\): lon_deg = 360; must be within \\[-180, 360\\)"},
+        BadInput{"time", "time,lat_deg,lon_deg,alt_m\nnoon,10,0,0\n",
+                 "in.csv:2:1 \\(time\\): time = \"noon\"; not a plain decimal number"},
+        BadInput{"missing_column", "time,lat_deg,alt_m\n1250366418,10,0\n", "in.csv:1: missing column \"lon_deg\""},
+        BadInput{"missing_quaternion_part", "time,lat_deg,lon_deg,alt_m,qw,qx,qy\n1,1,1,1,1,0,0\n",
+                 "missing column \"qz\""},
+        BadInput{"empty", "", "in.csv: the file is empty"},
+        BadInput{"short_row", "time,lat_deg,lon_deg,alt_m\n1250366418,10,0\n",
+                 "in.csv:2:3 \\(lon_deg\\): the row has 3 fields; the header has 4"},
+        BadInput{"bad_iso_in_gps", "time,lat_deg,lon_deg,alt_m\n2019-08-20T20:00:00,10,0,0\n",
+                 "ISO 8601 strings are UTC"}),
     [](const ::testing::TestParamInfo<BadInput>& param_info) { return std::string(param_info.param.name); });
 
 TEST(ConvertCli, RefusesANumericUtcStreamAcrossALeapSecondButAcceptsIsoStrings) {
@@ -231,7 +236,8 @@ TEST(ConvertCli, AberrationCorrectionAddsItsSizeAndNeedsVelocityForTheVehicleTer
   const CliResult missing =
       RunCli(dir, StarrefBinary(), {"convert", "--in", dir + "/novel.csv", "--aberration", "vehicle", "--dut1", "0"});
   EXPECT_EQ(missing.exit_code, 1);
-  EXPECT_THAT(missing.err, HasSubstr("missing column \"vel_n_mps\" (needed by --aberration vehicle)"));
+  EXPECT_THAT(missing.err, HasSubstr("missing column \"vel_n_mps\""));
+  EXPECT_THAT(missing.err, HasSubstr("(needed by --aberration vehicle)"));
 }
 
 TEST(ConvertCli, UnknownCommandsAndFlagsAreUsageErrors) {

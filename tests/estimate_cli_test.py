@@ -157,6 +157,50 @@ class SimulatedFlights(unittest.TestCase):
                             4 * s["installation_error_sigma_deg"][a])
 
 
+class FilesFromOtherTools(unittest.TestCase):
+    """A simulated flight rewritten as spreadsheets and other loggers write CSV: a UTF-8 byte
+    order mark before a comment, capitalised and quoted headers, ';' or tab separators, quaternions
+    printed to 5 decimals (norms up to ~1e-5 from 1, past the API's 1e-6). The estimate must be the
+    one of the original files within a fraction of its σ: 5-decimal rounding adds ~2e-6 rad per
+    component, far below the IHDST's 1–10″ (5e-6–5e-5 rad) noise."""
+
+    def test_a_spreadsheet_export_gives_the_estimate_of_the_original_files(self):
+        d = os.path.join(SCRATCH, "sim", "spreadsheet")
+        r = run("simulate", "--out", d, "--eop", EOP, "--seed", "5", "--duration-s", "200", "--ins-quaternion")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        original = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP)
+        worst_norm_deviation = 0
+        for name, separator in (("ihdst", ";"), ("ins", "\t")):
+            with open(f"{d}/{name}.csv") as f:
+                rows = [line.rstrip("\n").split(",") for line in f if not line.startswith("#")]
+            header, rows = rows[0], rows[1:]
+            q_columns = [header.index(c) for c in ("qw", "qx", "qy", "qz")]
+            with open(f"{d}/{name}-export.csv", "w", encoding="utf-8-sig", newline="") as f:
+                f.write("# time_scale: gps\r\n")
+                f.write(separator.join(f'"{h.upper()}"' for h in header) + "\r\n")
+                for row in rows:
+                    for c in q_columns:
+                        row[c] = f"{float(row[c]):.5f}"
+                    q = [float(row[c]) for c in q_columns]
+                    worst_norm_deviation = max(worst_norm_deviation, abs(math.sqrt(sum(v * v for v in q)) - 1))
+                    f.write(separator.join(row) + "\r\n")
+        self.assertGreater(worst_norm_deviation, 1e-6)  # the rule by decimals is what admits them
+        exported = estimate("--ihdst", f"{d}/ihdst-export.csv", "--ins", f"{d}/ins-export.csv", "--eop", EOP)
+        self.assertEqual(exported["epochs"]["paired"], original["epochs"]["paired"])
+        for est, sig in (("installation_error_deg", "installation_error_sigma_deg"),
+                         ("misalignment_error_deg", "misalignment_error_sigma_deg")):
+            for a in AXES:
+                with self.subTest(angle=f"{est}.{a}"):
+                    self.assertLess(abs(exported[est][a] - original[est][a]), 0.25 * original[sig][a])
+
+        # The same file with a fixed tolerance tighter than its printing: refused, saying how to set it.
+        r = run("estimate", "--ihdst", f"{d}/ihdst-export.csv", "--ins", f"{d}/ins-export.csv", "--eop", EOP,
+                "--quaternion-norm-tolerance", "1e-6")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertRegex(r.stderr, r"ihdst-export.csv:\d+:2 \(qw\): q_is norm = [0-9.]+; must be within 1e-06 of 1 "
+                                   r"\(--quaternion-norm-tolerance\)")
+
+
 class BadInput(unittest.TestCase):
     def setUp(self):
         self.dir = os.path.join(SCRATCH, "bad", self.id().split(".")[-1])
@@ -219,6 +263,46 @@ class BadInput(unittest.TestCase):
         with open(ins, "w") as f:
             f.write("time,lat_deg,lon_deg,alt_m\n1000,1,1,1\n")
         self.fails("time,qw,qx,qy,qz\n1000.5,1,0,0,0\n", "missing the attitude", ins=ins)
+
+    def test_header_mistakes_are_named_with_the_headers_line(self):
+        # A semicolon file whose header lacks a column: the message lists what the header does name.
+        self.fails("# from the logger\n# v2\ntime;qw;qx;qy\n1000.5;1;0;0\n",
+                   'ihdst.csv:3: missing column "qz" (the header names: time, qw, qx, qy; separated by \';\')')
+        self.fails("TIME,QW,QX,QY,QZ\n1000.5,1,0,0\n",
+                   "ihdst.csv:2:4 (qy): the row has 4 fields; the header has 5 (line 1; fields separated by ',')")
+
+    def test_a_binary_file_is_not_text(self):
+        path = os.path.join(self.dir, "ihdst.bin")
+        with open(path, "wb") as f:
+            f.write(bytes(range(256)) * 4)
+        r = run("estimate", "--ihdst", path, "--ins", self.ins, "--dut1", "0")
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("ihdst.bin:1: not a CSV text file (byte 0x00 at column 1", r.stderr)
+        self.assertLess(len(r.stderr), 300)
+
+    def test_a_failed_convert_leaves_no_output_and_an_earlier_output_untouched(self):
+        bad = os.path.join(self.dir, "in.csv")
+        with open(bad, "w") as f:
+            f.write("time,lat_deg,lon_deg,alt_m\n1000,34,108,1000\n1001,34,360,1000\n")
+        out = os.path.join(self.dir, "out.csv")
+        if os.path.exists(out):
+            os.remove(out)  # from an earlier run of the tests
+        r = run("convert", "--in", bad, "--out", out, "--dut1", "0")
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("in.csv:3:3 (lon_deg): lon_deg = 360; must be within [-180, 360)", r.stderr)
+        self.assertFalse(os.path.exists(out))
+        self.assertEqual([n for n in os.listdir(self.dir) if n.startswith("out.csv")], [])
+        with open(out, "w") as f:
+            f.write("an earlier output\n")
+        self.assertEqual(run("convert", "--in", bad, "--out", out, "--dut1", "0").returncode, 1)
+        with open(out) as f:
+            self.assertEqual(f.read(), "an earlier output\n")
+        self.assertEqual(sorted(n for n in os.listdir(self.dir) if n.startswith("out.csv")), ["out.csv"])
+        with open(bad, "w") as f:
+            f.write("time,lat_deg,lon_deg,alt_m\n1000,34,108,1000\n")
+        self.assertEqual(run("convert", "--in", bad, "--out", out, "--dut1", "0").returncode, 0)
+        with open(out) as f:
+            self.assertIn("ni_qw", f.read())
 
     def test_bad_option(self):
         r = run("estimate", "--ihdst", "x", "--ins", "y", "--method", "kalman")

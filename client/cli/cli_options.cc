@@ -44,6 +44,9 @@ ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y
 ABSL_FLAG(double, max_eop_days_outside, 30, "verdict: how far the flight may reach outside the EOP table, days");
 ABSL_FLAG(double, max_time_offset_sigma_s, 0.001, "verdict: largest sigma of an estimated time offset, s");
 ABSL_FLAG(int64_t, min_epochs, 100, "verdict: fewest paired epochs");
+ABSL_FLAG(double, quaternion_norm_tolerance, 0,
+          "how far from 1 a file's quaternion norm may be before the row is refused (0: by the decimals printed, "
+          "max(1e-6, min(4*10^-d, 4e-4)))");
 
 namespace starref {
 namespace {
@@ -187,6 +190,16 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   t->set_max_time_offset_sigma_s(checked.thresholds.max_time_offset_sigma_s);
   t->set_min_epochs(static_cast<uint32_t>(std::min<int64_t>(checked.thresholds.min_epochs, UINT32_MAX)));
   return c;
+}
+
+absl::StatusOr<QuaternionNormRule> QuaternionNormRuleFromFlags() {
+  const double tolerance = absl::GetFlag(FLAGS_quaternion_norm_tolerance);
+  if (tolerance == 0) return QuaternionNormRule{};
+  if (!(tolerance > 0 && tolerance <= 0.01)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "--quaternion-norm-tolerance = %g; must be in (0, 0.01], or 0 for the rule by decimals", tolerance));
+  }
+  return QuaternionNormRule{.fixed_tolerance = tolerance};
 }
 
 }  // namespace starref

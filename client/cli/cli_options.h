@@ -10,6 +10,7 @@
 #include "core/eop.h"
 #include "core/flight_assessment.h"
 #include "core/time.h"
+#include "formats/sample_readers.h"
 #include "proto/translation.h"
 
 namespace starref {
@@ -42,6 +43,9 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags();
 // computes exactly what the offline command computes), with `flight_id`. The Earth orientation
 // is left to the caller.
 absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flight_id);
+
+// --quaternion-norm-tolerance: a fixed tolerance, or (0, the default) the rule by decimals.
+absl::StatusOr<QuaternionNormRule> QuaternionNormRuleFromFlags();
 
 // "a,b,c" → exactly `n` finite numbers; errors name `flag`.
 absl::StatusOr<std::vector<double>> NumberList(const std::string& text, size_t n, absl::string_view flag);

@@ -25,6 +25,7 @@ Flags Join(std::initializer_list<Flags> groups) {
 
 // Groups of options that several commands take alike.
 const Flags kFileTimeScales = {"time_scale", "ihdst_time_scale", "ins_time_scale"};
+const Flags kInputChecks = {"quaternion_norm_tolerance"};
 const Flags kEarthOrientation = {"eop", "eop_outside", "dut1", "xp", "yp"};
 const Flags kNoise = {"ihdst_noise_arcsec", "ins_noise_deg"};
 const Flags kEstimation = {"method",    "estimate_time_offset", "time_offset_s",
@@ -41,11 +42,12 @@ const std::vector<CommandSpec>& Commands() {
   static const std::vector<CommandSpec>* commands = new std::vector<CommandSpec>{
       {"convert", "convert --in F [--out F] [--server ADDR]", "inertial -> NED conversion of a CSV file",
        "starref convert --in flight.csv --out flight-ned.csv --time-scale gps --eop eopc04.txt",
-       Join({{"in", "out", "time_scale", "frame_model", "aberration"}, kEarthOrientation, kConnection})},
+       Join({{"in", "out", "time_scale", "frame_model", "aberration"}, kInputChecks, kEarthOrientation, kConnection})},
       {"estimate", "estimate --ihdst F --ins F", "the attitude assessment; summary JSON on stdout",
        "starref estimate --ihdst ihdst.csv --ins ins.csv --eop eopc04.txt --errors-out errors.csv",
        Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration"},
              kFileTimeScales,
+             kInputChecks,
              kEarthOrientation,
              kNoise,
              kEstimation,
@@ -59,11 +61,20 @@ const std::vector<CommandSpec>& Commands() {
              kNoise})},
       {"submit", "submit --server ADDR --ihdst F --ins F", "the assessment through a server",
        "starref submit --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --flight-id F-042",
-       Join({kConnection, kRemoteFlight, kFileTimeScales, kEarthOrientation, kNoise, kEstimation, kVerdict})},
+       Join({kConnection, kRemoteFlight, kFileTimeScales, kInputChecks, kEarthOrientation, kNoise, kEstimation,
+             kVerdict})},
       {"stream", "stream --server ADDR --ihdst F --ins F [--rate X] [--retry-for S] [--session ID]",
        "live replay, a JSON line per running estimate",
        "starref stream --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --rate 1 --retry-for 300",
-       Join({kConnection, kRemoteFlight, {"rate"}, kFileTimeScales, kEarthOrientation, kNoise, kEstimation, kVerdict})},
+       Join({kConnection,
+             kRemoteFlight,
+             {"rate"},
+             kFileTimeScales,
+             kInputChecks,
+             kEarthOrientation,
+             kNoise,
+             kEstimation,
+             kVerdict})},
       {"sessions", "sessions list|get ID|delete ID --server ADDR", "the server's sessions",
        "starref sessions list --server 127.0.0.1:50051", kConnection},
       {"summary", "summary --session ID --server ADDR", "a finalised session's summary JSON",

@@ -51,7 +51,8 @@ absl::StatusOr<Columns> FindColumns(const CsvReader& csv, const AberrationTerms&
   }
   if (aberration.any() && !c.q_is) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("%s:1: --aberration corrects q_is, but the file has no qw, qx, qy, qz columns", csv.name()));
+        absl::StrFormat("%s:%d: --aberration corrects q_is, but the file has no qw, qx, qy, qz columns", csv.name(),
+                        csv.header_line_number()));
   }
   if (aberration.vehicle) {
     std::array<int, 3> v;
@@ -95,11 +96,7 @@ class RowParser {
   // The next row, nullopt at the end.
   absl::StatusOr<std::optional<ParsedRow>> Next(Warnings* warnings) {
     if (!csv_.Next()) return std::optional<ParsedRow>();
-    if (csv_.field_count() != csv_.header().size()) {
-      return csv_.ErrorAt(
-          static_cast<int>(csv_.field_count()) - 1,
-          absl::StrFormat("the row has %d fields; the header has %d", csv_.field_count(), csv_.header().size()));
-    }
+    RETURN_IF_ERROR(csv_.CheckFieldCount());
     const auto at = [&](int column, const absl::Status& s) { return s.ok() ? s : csv_.Locate(column, s); };
     ParsedRow r;
     absl::StatusOr<TaiTime> t = ParseTimeText(options_.time_scale, csv_.Field(cols_.time), warnings);
@@ -120,13 +117,14 @@ class RowParser {
     }
     SampleValue bad = SampleValue::kNone;
     absl::StatusOr<ReferenceSample> sample =
-        ReferenceSampleFromValues(*t, r.lat_deg, r.lon_deg, r.alt_m, r.q_is_as_given, &bad);
+        ReferenceSampleFromValues(*t, r.lat_deg, r.lon_deg, r.alt_m, r.q_is_as_given,
+                                  cols_.q_is ? options_.quaternion_norm.ToleranceFor(csv_, *cols_.q_is) : 0, &bad);
     if (!sample.ok()) {
       const int column = bad == SampleValue::kLatitude    ? cols_.lat
                          : bad == SampleValue::kLongitude ? cols_.lon
                          : bad == SampleValue::kAltitude  ? cols_.alt
                                                           : (*cols_.q_is)[0];
-      return csv_.Locate(column, sample.status());
+      return csv_.Locate(column, options_.quaternion_norm.Explain(sample.status()));
     }
     r.sample = std::move(*sample);
     ASSIGN_OR_RETURN(r.sample.per_sample_eop.ut1_minus_utc_s, OptionalNumber(csv_, cols_.dut1));
@@ -215,9 +213,12 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
       if (chunk.empty()) break;
       ASSIGN_OR_RETURN(const RemoteConversion converted, options.remote(chunk.size(), [&](size_t i) {
         const ParsedRow& r = chunk[i];
-        const std::optional<std::array<double, 4>>& q = r.q_is_as_given;
-        return RemoteRow{r.time_ns, r.lat_deg, r.lon_deg, r.alt_m,
-                         q ? std::optional(Eigen::Quaterniond((*q)[0], (*q)[1], (*q)[2], (*q)[3])) : std::nullopt};
+        std::optional<Eigen::Quaterniond> q_is;
+        if (r.q_is_as_given) {
+          const std::array<double, 4> q = ComponentsForUnitNormCheck(*r.q_is_as_given, *r.sample.q_is);
+          q_is = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+        }
+        return RemoteRow{r.time_ns, r.lat_deg, r.lon_deg, r.alt_m, q_is};
       }));
       for (size_t i = 0; i < chunk.size(); ++i) {
         WriteRow(chunk[i], converted.q_ni[i],

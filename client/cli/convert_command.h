@@ -24,6 +24,7 @@
 #include "core/frames.h"
 #include "core/time.h"
 #include "core/warnings.h"
+#include "formats/sample_readers.h"
 
 namespace starref {
 
@@ -31,7 +32,7 @@ namespace starref {
 struct RemoteRow {
   int64_t time_ns;
   double lat_deg, lon_deg, alt_m;
-  std::optional<Eigen::Quaterniond> q_is;  // as given in the file (the server normalises)
+  std::optional<Eigen::Quaterniond> q_is;  // as given (ComponentsForUnitNormCheck, core/samples.h)
 };
 struct RemoteConversion {
   std::vector<Eigen::Quaterniond> q_ni, q_ns;
@@ -48,6 +49,7 @@ struct ConvertOptions {
   EopConstants eop_constants;
   EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
   AberrationTerms aberration;
+  QuaternionNormRule quaternion_norm;
   RemoteConverterFn remote;  // set: convert on a server (convert --server)
 };
 

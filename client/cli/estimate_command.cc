@@ -22,8 +22,8 @@ std::string TimeText(int64_t t_ns, TimeScale scale) {
 // Pushes both files into a pass, merged in time order on the IHDST clock.
 absl::Status FeedFiles(const EstimateFiles& files, double pairing_time_offset_s, FlightAssessment& pass,
                        Warnings* warnings) {
-  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, files.ihdst_scale));
-  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale));
+  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, files.ihdst_scale, files.quaternion_norm));
+  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale, files.quaternion_norm));
   const int64_t offset_ns = std::llround(pairing_time_offset_s * 1e9);
   ASSIGN_OR_RETURN(std::optional<IhdstSample> next_ihdst, ihdst.Next(warnings));
   ASSIGN_OR_RETURN(std::optional<InsSample> next_ins, ins.Next(warnings));

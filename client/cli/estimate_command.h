@@ -9,6 +9,7 @@
 #include "absl/status/status.h"
 #include "client/cli/cli_options.h"
 #include "core/flight_assessment.h"
+#include "formats/sample_readers.h"
 
 namespace starref {
 
@@ -17,6 +18,7 @@ struct EstimateFiles {
   std::string ins;
   std::string errors_out;  // empty: no per-epoch CSV, written with the IHDST file's times
   TimeScale ihdst_scale = TimeScale::kGps, ins_scale = TimeScale::kGps;
+  QuaternionNormRule quaternion_norm;
 };
 
 // Header of the per-epoch error CSV (--errors-out, `starref errors`).

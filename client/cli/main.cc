@@ -4,9 +4,13 @@
 // Flags are spelled with hyphens as in design §9 (--time-scale); Abseil's underscore spelling
 // (--time_scale) is accepted too. A failure prints one line naming the file, line, column or
 // field at fault to stderr and exits 1; bad usage exits 2.
+#include <unistd.h>
+
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <optional>
@@ -137,6 +141,7 @@ absl::Status Convert(Warnings* warnings) {
   ASSIGN_OR_RETURN(options.time_scale, FileTimeScale(in_path, given, "--time-scale"));
   ASSIGN_OR_RETURN(options.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(options.aberration, AberrationFromFlags());
+  ASSIGN_OR_RETURN(options.quaternion_norm, QuaternionNormRuleFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   options.eop_table = eop.table ? &*eop.table : nullptr;
   options.eop_constants = eop.constants;
@@ -150,14 +155,22 @@ absl::Status Convert(Warnings* warnings) {
   std::ifstream in(in_path);
   if (!in) return absl::UnavailableError(absl::StrFormat("%s: cannot open", in_path));
   const std::string out_path = absl::GetFlag(FLAGS_out);
-  std::ofstream file;
-  std::ostream* out = &std::cout;
-  if (!out_path.empty() && out_path != "-") {
-    file.open(out_path);
-    if (!file) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
-    out = &file;
+  if (out_path.empty() || out_path == "-") return RunConvert(options, in, in_path, std::cout, warnings);
+  // Written aside and renamed at the end, so that a failure leaves no half-written output (and
+  // an earlier output of the same name stays as it was).
+  const std::string partial = absl::StrFormat("%s.partial-%d", out_path, static_cast<int>(getpid()));
+  std::ofstream file(partial);
+  if (!file) {
+    return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", out_path, std::strerror(errno)));
   }
-  return RunConvert(options, in, in_path, *out, warnings);
+  absl::Status converted = RunConvert(options, in, in_path, file, warnings);
+  file.close();
+  if (converted.ok() && !file) converted = absl::DataLossError(absl::StrFormat("%s: writing failed", out_path));
+  if (converted.ok() && std::rename(partial.c_str(), out_path.c_str()) != 0) {
+    converted = absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", out_path, std::strerror(errno)));
+  }
+  if (!converted.ok()) std::remove(partial.c_str());
+  return converted;
 }
 
 absl::StatusOr<v1::AssessmentSummary> Estimate() {
@@ -167,6 +180,7 @@ absl::StatusOr<v1::AssessmentSummary> Estimate() {
   ASSIGN_OR_RETURN(const FileTimeScales scales, FileTimeScalesFromFlags(files.ihdst, files.ins));
   files.ihdst_scale = scales.ihdst;
   files.ins_scale = scales.ins;
+  ASSIGN_OR_RETURN(files.quaternion_norm, QuaternionNormRuleFromFlags());
   ASSIGN_OR_RETURN(AssessmentOptions options, AssessmentOptionsFromFlags());
   options.time_scale = scales.ihdst;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
@@ -270,6 +284,7 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
   ASSIGN_OR_RETURN(const FileTimeScales scales, FileTimeScalesFromFlags(f.ihdst, f.ins));
   f.scale = scales.ihdst;  // the session's: the INS times are sent in it too
   f.ins_scale = scales.ins;
+  ASSIGN_OR_RETURN(f.quaternion_norm, QuaternionNormRuleFromFlags());
   ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
   f.config.set_time_scale(TimeScaleToProto(f.scale));
   ASSIGN_OR_RETURN(f.eop, EopFromFlags());

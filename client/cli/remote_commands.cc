@@ -54,9 +54,9 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
   }
   config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
-  ASSIGN_OR_RETURN(
-      std::unique_ptr<BatchReader> reader,
-      BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9));
+  ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
+                   BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9,
+                                     f.quaternion_norm));
   ClientOptions options = f.connection;
   options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
     std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),

@@ -30,6 +30,7 @@ struct RemoteFlight {
   bool print_estimates = false;
   std::string session_id;    // resume this session instead of creating one
   ClientOptions connection;  // TLS, token and retry window (--retry-for)
+  QuaternionNormRule quaternion_norm;
 };
 
 // Creates a session (or resumes `session_id`), streams both files into it, finalises it, prints
