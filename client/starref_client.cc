@@ -210,6 +210,26 @@ absl::Status StarrefClient::ListAttitudeErrors(const std::string& id,
   });
 }
 
+absl::Status StarrefClient::WatchSession(const std::string& id,
+                                         const std::function<void(const v1::RunningEstimate&)>& on_estimate) {
+  v1::WatchSessionRequest req;
+  req.set_session_id(id);
+  absl::Time last_progress = absl::Now();
+  for (int attempt = 0;; ++attempt) {
+    grpc::ClientContext ctx;  // no deadline: a watch lasts as long as the flight
+    Authorize(ctx);
+    std::unique_ptr<grpc::ClientReader<v1::RunningEstimate>> reader = stub_->WatchSession(&ctx, req);
+    v1::RunningEstimate estimate;
+    while (reader->Read(&estimate)) {
+      on_estimate(estimate);
+      last_progress = absl::Now();
+      attempt = 0;
+    }
+    const absl::Status s = FromGrpc(reader->Finish());
+    if (s.ok() || !Retryable(s) || !BackOff("WatchSession", s, last_progress, attempt)) return s;
+  }
+}
+
 // The batches of one stream across its connections: those sent and not yet acknowledged are kept
 // and sent again on the next connection, after the server's open acknowledgement has said which
 // of them it stored.

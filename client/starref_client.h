@@ -63,6 +63,12 @@ class StarrefClient {
   absl::Status ListAttitudeErrors(const std::string& id,
                                   const std::function<void(const v1::AttitudeErrorColumns&)>& page);
 
+  // Calls `on_estimate` for each running estimate of session `id`, the latest at once, until the
+  // session is finalised (OK after a last estimate with `final` set) or deleted (NOT_FOUND). A
+  // broken watch is taken up again within the retry window (a watch repeats the latest estimate,
+  // which `on_estimate` may see twice).
+  absl::Status WatchSession(const std::string& id, const std::function<void(const v1::RunningEstimate&)>& on_estimate);
+
   // Streams the batches that `next_batch` returns (nullopt at the end) into stream `stream_id` of
   // session `id`. Sequences must increase; batches the server already holds are skipped. Returns
   // once every batch is acknowledged (durable). `on_estimate` is called, from a reader thread, for

@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "Eigen/Geometry"
@@ -36,7 +37,10 @@ EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_ns, const Eigen::Qua
 
 struct AxisStatistics {
   int64_t count = 0;
-  double mean = 0, std = 0, rms = 0, max_abs = 0, p50_abs = 0, p95_abs = 0, p99_abs = 0;  // rad
+  double mean = 0, std = 0, rms = 0, max_abs = 0;  // rad
+  // The percentiles of |error| need every value: only the final summary has them, never a
+  // running estimate (absent, not zero).
+  std::optional<double> p50_abs, p95_abs, p99_abs;  // rad
 };
 
 struct AttitudeErrorStatistics {

@@ -280,9 +280,9 @@ v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s) 
     p.set_std(a.std * kRadToDeg);
     p.set_rms(a.rms * kRadToDeg);
     p.set_max_abs(a.max_abs * kRadToDeg);
-    p.set_p50_abs(a.p50_abs * kRadToDeg);
-    p.set_p95_abs(a.p95_abs * kRadToDeg);
-    p.set_p99_abs(a.p99_abs * kRadToDeg);
+    if (a.p50_abs) p.set_p50_abs(*a.p50_abs * kRadToDeg);
+    if (a.p95_abs) p.set_p95_abs(*a.p95_abs * kRadToDeg);
+    if (a.p99_abs) p.set_p99_abs(*a.p99_abs * kRadToDeg);
     return p;
   };
   v1::AttitudeErrorStatistics p;

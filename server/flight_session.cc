@@ -133,6 +133,7 @@ v1::Session FlightSession::Describe() const {
     v1::Session s = *final_description_;
     s.set_state(v1::SESSION_STATE_FINALIZED);
     if (summary_) *s.mutable_epochs() = summary_->epochs();
+    DescribeProgressLocked(&s);
     return s;
   }
   v1::Session s;
@@ -147,7 +148,27 @@ v1::Session FlightSession::Describe() const {
   }
   s.set_ihdst_samples(static_cast<uint32_t>(stored_.ihdst));
   s.set_ins_samples(static_cast<uint32_t>(stored_.ins));
+  DescribeProgressLocked(&s);
   return s;
+}
+
+void FlightSession::DescribeProgressLocked(v1::Session* s) const {
+  if (summary_) {
+    s->set_first_epoch_utc(summary_->first_epoch_utc());
+    s->set_last_epoch_utc(summary_->last_epoch_utc());
+    s->set_verdict(summary_->verdict());
+    s->set_observability(summary_->observability());
+    return;
+  }
+  if (live_ && !live_->estimator().epochs().empty()) {
+    s->set_first_epoch_utc(FormatIsoUtc(TaiTime{live_->estimator().epochs()[0].t_ns}));
+    s->set_last_epoch_utc(
+        FormatIsoUtc(TaiTime{live_->estimator().epochs()[live_->estimator().epochs().size() - 1].t_ns}));
+  }
+  if (latest_) {
+    s->set_verdict(latest_->verdict());
+    s->set_observability(latest_->observability());
+  }
 }
 
 absl::Status FlightSession::StaleStreamLocked(const std::string& stream_id) const {
@@ -415,6 +436,7 @@ store::SessionSnapshot FlightSession::SnapshotLocked() const {
   *s.mutable_config() = config_;
   s.set_ihdst_samples(static_cast<uint32_t>(stored_.ihdst));
   s.set_ins_samples(static_cast<uint32_t>(stored_.ins));
+  DescribeProgressLocked(&s);
   if (latest_) *snapshot.mutable_estimate() = *latest_;
   for (const auto& [stream, seq] : applied_) (*snapshot.mutable_highest_sequence())[stream] = seq;
   return snapshot;

@@ -164,6 +164,8 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   void MaybeSnapshotLocked();
   // The summary as the last estimate a watch gets.
   v1::RunningEstimate FinalEstimateLocked(const v1::AssessmentSummary& summary) const;
+  // The span of the paired epochs, the verdict and the observability so far.
+  void DescribeProgressLocked(v1::Session* s) const;
   // Finalised: every watch gets the final estimate and ends with OK (called without mu_).
   void EndWatchesWithSummary(const v1::AssessmentSummary& summary);
   // A write's outcome: a lease lost to another server stops this copy's writes.

@@ -8,6 +8,8 @@
 #include <optional>
 
 #include "absl/strings/str_format.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "core/frames.h"
 #include "core/rotation.h"
 #include "core/samples.h"
@@ -138,6 +140,7 @@ absl::Status StarrefServiceImpl::CreateSessionAs(const Principal& who, const v1:
   RETURN_IF_ERROR(CheckBounds(req));
   v1::SessionConfig config = req.config();
   config.set_owner(who.name);
+  config.set_created_utc(absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(), absl::UTCTimeZone()));
   ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session,
                    registry_->Create(config, limits_.max_sessions_per_principal, req.request_id()));
   *resp->mutable_session() = session->Describe();

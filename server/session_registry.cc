@@ -36,7 +36,11 @@ std::string KeyedSessionId(const std::string& owner, const std::string& request_
 absl::StatusOr<std::shared_ptr<FlightSession>> SameRequest(std::shared_ptr<FlightSession> existing,
                                                            const v1::SessionConfig& config,
                                                            const std::string& request_id) {
-  if (!google::protobuf::util::MessageDifferencer::Equals(existing->config(), config)) {
+  // A retry is created at another instant: the same request whatever its created_utc.
+  v1::SessionConfig existing_config = existing->config(), retried_config = config;
+  existing_config.clear_created_utc();
+  retried_config.clear_created_utc();
+  if (!google::protobuf::util::MessageDifferencer::Equals(existing_config, retried_config)) {
     return absl::AlreadyExistsError(absl::StrFormat(
         "request_id = \"%s\" made session %s with another configuration; send a new request_id for a new session",
         absl::CHexEscape(request_id), existing->id()));

@@ -47,11 +47,11 @@ TEST(SummarizeAxis, MatchesADirectComputation) {
   EXPECT_NEAR(s.std, std::sqrt(ss / 1000), kSummaryToleranceRad);
   EXPECT_NEAR(s.rms, std::sqrt(sq / 1001), kSummaryToleranceRad);
   EXPECT_EQ(s.max_abs, a.back());
-  EXPECT_EQ(s.p50_abs, a[500]);  // 1001 values: rank 500 exactly
-  EXPECT_NEAR(s.p95_abs, a[950], kSummaryToleranceRad);
-  EXPECT_NEAR(s.p99_abs, a[990], kSummaryToleranceRad);
+  EXPECT_EQ(*s.p50_abs, a[500]);  // 1001 values: rank 500 exactly
+  EXPECT_NEAR(*s.p95_abs, a[950], kSummaryToleranceRad);
+  EXPECT_NEAR(*s.p99_abs, a[990], kSummaryToleranceRad);
   // Interpolation between order statistics: the median of {1, 2, 3, 4} is 2.5.
-  EXPECT_DOUBLE_EQ(SummarizeAxis(std::vector<double>{4, -1, 3, 2}).p50_abs, 2.5);
+  EXPECT_DOUBLE_EQ(*SummarizeAxis(std::vector<double>{4, -1, 3, 2}).p50_abs, 2.5);
   EXPECT_EQ(SummarizeAxis(std::vector<double>{}).count, 0);
 }
 

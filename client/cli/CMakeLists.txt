@@ -6,6 +6,7 @@ starref_program(starref
   commands.cc
   convert_command.cc
   estimate_command.cc
+  assessment_text.cc
   remote_commands.cc
   simulate_command.cc
 )

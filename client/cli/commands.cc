@@ -33,8 +33,8 @@ const Flags kEstimation = {"method",    "estimate_time_offset", "time_offset_s",
 const Flags kVerdict = {"max_chi2_per_dof",     "max_outlier_fraction",    "max_misalignment_deg",
                         "max_eop_days_outside", "max_time_offset_sigma_s", "min_epochs"};
 const Flags kConnection = {"server", "token_file", "ca", "cert", "key", "call_deadline_s"};
-const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "session",
-                             "retry_for", "batch_samples", "frame_model", "aberration"};
+const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "session",    "readers",
+                             "retry_for", "batch_samples", "frame_model", "aberration", "format"};
 
 }  // namespace
 
@@ -43,9 +43,9 @@ const std::vector<CommandSpec>& Commands() {
       {"convert", "convert --in F [--out F] [--server ADDR]", "inertial -> NED conversion of a CSV file",
        "starref convert --in flight.csv --out flight-ned.csv --time-scale gps --eop eopc04.txt",
        Join({{"in", "out", "time_scale", "frame_model", "aberration"}, kInputChecks, kEarthOrientation, kConnection})},
-      {"estimate", "estimate --ihdst F --ins F", "the attitude assessment; summary JSON on stdout",
+      {"estimate", "estimate --ihdst F --ins F", "the attitude assessment; the summary on stdout",
        "starref estimate --ihdst ihdst.csv --ins ins.csv --eop eopc04.txt --errors-out errors.csv",
-       Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration"},
+       Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration", "format"},
              kFileTimeScales,
              kInputChecks,
              kEarthOrientation,
@@ -75,15 +75,22 @@ const std::vector<CommandSpec>& Commands() {
              kNoise,
              kEstimation,
              kVerdict})},
+      {"watch", "watch --session ID --server ADDR", "a session's running estimates until it is finalised",
+       "starref watch --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79 --format text",
+       Join({kConnection, {"session", "format"}})},
+      {"finalize", "finalize --session ID --server ADDR", "ends a session's ingest; its summary",
+       "starref finalize --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79",
+       Join({kConnection, {"session", "format"}})},
       {"sessions", "sessions list|get ID|delete ID --server ADDR", "the server's sessions",
-       "starref sessions list --server 127.0.0.1:50051", kConnection},
-      {"summary", "summary --session ID --server ADDR", "a finalised session's summary JSON",
-       "starref summary --server 127.0.0.1:50051 --session r0123abcd", Join({kConnection, {"session"}})},
+       "starref sessions list --server 127.0.0.1:50051 --format text", Join({kConnection, {"format"}})},
+      {"summary", "summary --session ID --server ADDR", "a finalised session's summary",
+       "starref summary --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79",
+       Join({kConnection, {"session", "format"}})},
       {"health", "health --server ADDR [--service NAME]",
        "grpc.health.v1: prints SERVING (exit 0) or the status (exit 1)", "starref health --server 127.0.0.1:50051",
        Join({kConnection, {"service"}})},
-      {"errors", "errors --session ID --server ADDR --out F", "a finalised session's per-epoch attitude errors",
-       "starref errors --server 127.0.0.1:50051 --session r0123abcd --out errors.csv",
+      {"errors", "errors --session ID --server ADDR [--out F]", "a finalised session's per-epoch attitude errors, CSV",
+       "starref errors --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79 --out errors.csv",
        Join({kConnection, {"session", "out"}})},
   };
   return *commands;

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -24,6 +25,8 @@
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "client/cli/assessment_text.h"
 #include "client/cli/cli_options.h"
 #include "client/cli/commands.h"
 #include "client/cli/convert_command.h"
@@ -39,15 +42,19 @@
 #include "proto/translation.h"
 
 ABSL_FLAG(std::string, in, "", "input CSV file (convert)");
-ABSL_FLAG(std::string, out, "", "convert: output CSV ('-' or empty: stdout); simulate: output directory");
+ABSL_FLAG(std::string, out, "", "convert, errors: output CSV ('-' or empty: stdout); simulate: output directory");
 ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
 ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
 ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this CSV");
 // remote commands
 ABSL_FLAG(std::string, server, "", "submit, stream, sessions, summary, errors: the server's HOST:PORT");
 ABSL_FLAG(std::string, flight_id, "", "submit, stream: the flight's name");
-ABSL_FLAG(std::string, session, "", "summary, errors: the session id; submit, stream: resume this session");
+ABSL_FLAG(std::string, session, "",
+          "summary, errors, watch, finalize: the session id; submit, stream: resume this session");
 ABSL_FLAG(std::string, service, "", "health: the service to ask about (empty: the server as a whole)");
+ABSL_FLAG(std::string, readers, "", "submit, stream: principals who may also read and watch the session, NAME,...");
+ABSL_FLAG(std::string, format, "json",
+          "json (one line, the summary's contract) or text (the verdict first, angles in degrees, sigma in arcsec)");
 ABSL_FLAG(std::string, token_file, "", "remote commands: a file holding the bearer token");
 ABSL_FLAG(std::string, ca, "", "remote commands: PEM CA of the server's certificate (with it: TLS)");
 ABSL_FLAG(std::string, cert, "", "remote commands: PEM client certificate (mTLS; with --key)");
@@ -185,9 +192,7 @@ absl::StatusOr<v1::AssessmentSummary> Estimate() {
   options.time_scale = scales.ihdst;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop));
-  const v1::AssessmentSummary summary = SummaryToProto(result);
-  std::printf("%s\n", SummaryJson(summary).c_str());
-  return summary;
+  return SummaryToProto(result);
 }
 
 absl::Status Simulate() {
@@ -274,8 +279,12 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
   return options;
 }
 
-absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
+absl::StatusOr<OutputFormat> FormatFromFlags() { return ParseOutputFormat(absl::GetFlag(FLAGS_format)); }
+
+absl::StatusOr<RemoteFlight> RemoteFlightFromFlags(bool stream, int argc, char** argv) {
   RemoteFlight f;
+  f.command_line.assign(argv, argv + argc);
+  ASSIGN_OR_RETURN(f.format, FormatFromFlags());
   ASSIGN_OR_RETURN(f.server, ServerFlag());
   f.ihdst = absl::GetFlag(FLAGS_ihdst);
   f.ins = absl::GetFlag(FLAGS_ins);
@@ -287,18 +296,30 @@ absl::StatusOr<v1::AssessmentSummary> SubmitOrStreamCommand(bool stream) {
   ASSIGN_OR_RETURN(f.quaternion_norm, QuaternionNormRuleFromFlags());
   ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
   f.config.set_time_scale(TimeScaleToProto(f.scale));
+  for (absl::string_view reader : absl::StrSplit(absl::GetFlag(FLAGS_readers), ',', absl::SkipWhitespace())) {
+    f.config.add_readers(std::string(absl::StripAsciiWhitespace(reader)));
+  }
   ASSIGN_OR_RETURN(f.eop, EopFromFlags());
   f.rate = stream ? absl::GetFlag(FLAGS_rate) : 0;
   if (!(f.rate >= 0) || !std::isfinite(f.rate)) return absl::InvalidArgumentError("--rate must be 0 or positive");
   f.batch_samples = absl::GetFlag(FLAGS_batch_samples);
-  f.print_estimates = stream;
+  f.stream = stream;
   f.session_id = absl::GetFlag(FLAGS_session);
   const double retry_for = absl::GetFlag(FLAGS_retry_for);
   if (!(retry_for >= 0) || !std::isfinite(retry_for))
     return absl::InvalidArgumentError("--retry-for must be 0 or positive");
   ASSIGN_OR_RETURN(f.connection, ConnectionFromFlags());
   f.connection.retry_for = absl::Seconds(retry_for);
-  return SubmitOrStream(f);
+  return f;
+}
+
+void PrintSummary(const v1::AssessmentSummary& summary, OutputFormat format) {
+  if (format == OutputFormat::kText) {
+    std::fputs(SummaryText(summary).c_str(), stdout);
+  } else {
+    std::printf("%s\n", SummaryJson(summary).c_str());
+  }
+  std::fflush(stdout);
 }
 
 int Main(int argc, char** argv) {
@@ -333,52 +354,79 @@ int Main(int argc, char** argv) {
   absl::Status status;
   // Commands that print an assessment: its verdict sets the exit status.
   std::optional<absl::StatusOr<v1::AssessmentSummary>> assessed;
-  if (command == "convert") {
+  std::optional<v1::Verdict> verdict;  // of a watch's final estimate
+  bool interrupted = false;
+  const absl::StatusOr<OutputFormat> format = FormatFromFlags();
+  const auto remote = [&](const std::function<absl::Status(const std::string&, const ClientOptions&)>& run) {
+    const absl::StatusOr<std::string> server = ServerFlag();
+    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
+    return !server.ok() ? server.status() : !connection.ok() ? connection.status() : run(*server, *connection);
+  };
+  if (!format.ok()) {
+    status = format.status();
+  } else if (command == "convert") {
     status = Convert(&warnings);
   } else if (command == "estimate") {
     assessed = Estimate();
   } else if (command == "simulate") {
     status = Simulate();
   } else if (command == "submit" || command == "stream") {
-    assessed = SubmitOrStreamCommand(command == "stream");
-  } else if (command == "sessions") {
-    const absl::StatusOr<std::string> server = ServerFlag();
-    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
-    status = !server.ok()       ? server.status()
-             : !connection.ok() ? connection.status()
-             : positional.size() < 3
-                 ? absl::InvalidArgumentError("sessions needs list, get ID or delete ID")
-                 : SessionsCommand(*server, *connection, positional[2], positional.size() > 3 ? positional[3] : "");
-  } else if (command == "health") {
-    const absl::StatusOr<std::string> server = ServerFlag();
-    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
-    status = !server.ok()       ? server.status()
-             : !connection.ok() ? connection.status()
-                                : HealthCommand(*server, *connection, absl::GetFlag(FLAGS_service));
-  } else if (command == "summary" || command == "errors") {
-    const absl::StatusOr<std::string> server = ServerFlag();
-    const absl::StatusOr<ClientOptions> connection = ConnectionFromFlags();
-    status = !server.ok() ? server.status() : connection.status();
-    if (status.ok() && command == "summary") {
-      assessed = SummaryCommand(*server, *connection, absl::GetFlag(FLAGS_session));
-    } else if (status.ok()) {
-      status = ErrorsCommand(*server, *connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
+    absl::StatusOr<RemoteFlight> flight = RemoteFlightFromFlags(command == "stream", argc, argv);
+    if (flight.ok()) {
+      RemoteOutcome outcome = SubmitOrStream(*flight);
+      interrupted = outcome.interrupted;
+      assessed = std::move(outcome.summary);
+    } else {
+      assessed = flight.status();
     }
+  } else if (command == "sessions") {
+    status = remote([&](const std::string& server, const ClientOptions& connection) {
+      if (positional.size() < 3) return absl::InvalidArgumentError("sessions needs list, get ID or delete ID");
+      return SessionsCommand(server, connection, positional[2], positional.size() > 3 ? positional[3] : "", *format);
+    });
+  } else if (command == "health") {
+    status = remote([&](const std::string& server, const ClientOptions& connection) {
+      return HealthCommand(server, connection, absl::GetFlag(FLAGS_service));
+    });
+  } else if (command == "summary" || command == "finalize") {
+    status = remote([&](const std::string& server, const ClientOptions& connection) {
+      const std::string id = absl::GetFlag(FLAGS_session);
+      assessed =
+          command == "summary" ? SummaryCommand(server, connection, id) : FinalizeCommand(server, connection, id);
+      return absl::OkStatus();
+    });
+  } else if (command == "watch") {
+    status = remote([&](const std::string& server, const ClientOptions& connection) {
+      absl::StatusOr<v1::RunningEstimate> last =
+          WatchCommand(server, connection, absl::GetFlag(FLAGS_session), *format);
+      if (last.ok()) verdict = last->verdict();
+      return last.status();
+    });
+  } else if (command == "errors") {
+    status = remote([&](const std::string& server, const ClientOptions& connection) {
+      return ErrorsCommand(server, connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
+    });
   }
   if (assessed) status = assessed->status();
+  if (assessed && assessed->ok()) PrintSummary(**assessed, *format);
   for (const std::string& w : warnings.list()) std::fprintf(stderr, "warning: %s\n", w.c_str());
   if (assessed && assessed->ok()) {
     for (const std::string& w : (*assessed)->warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
   }
   if (!status.ok()) {
     std::fprintf(stderr, "starref %s: %s\n", command.c_str(), std::string(status.message()).c_str());
-    return 1;
+    return interrupted ? kExitInterrupted : 1;
   }
   if (assessed && (*assessed)->verdict() != v1::VERDICT_OK) {
     const v1::AssessmentSummary& s = **assessed;
     std::fprintf(stderr, "starref %s: %s; the numbers above are not to be trusted as they stand:\n", command.c_str(),
                  v1::Verdict_Name(s.verdict()).c_str());
     for (const std::string& r : s.verdict_reasons()) std::fprintf(stderr, "  - %s\n", r.c_str());
+    return kExitNotTrusted;
+  }
+  if (verdict && *verdict != v1::VERDICT_OK) {
+    std::fprintf(stderr, "starref watch: the final estimate is %s; not to be trusted as it stands\n",
+                 v1::Verdict_Name(*verdict).c_str());
     return kExitNotTrusted;
   }
   return 0;

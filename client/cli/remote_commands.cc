@@ -1,8 +1,14 @@
 #include "client/cli/remote_commands.h"
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <iostream>
 #include <mutex>
 #include <thread>
 
@@ -32,69 +38,230 @@ std::string JsonString(const std::string& text) {
   return MessageJson(value);
 }
 
+// A session as one JSON line: the listing's columns, without the configuration's details.
 std::string SessionLine(const v1::Session& s) {
-  return absl::StrCat("{\"session_id\":", JsonString(s.session_id()),
-                      ",\"flight_id\":", JsonString(s.config().flight_id()), ",\"state\":\"",
-                      v1::SessionState_Name(s.state()), "\",\"epochs\":", MessageJson(s.epochs()),
-                      ",\"ihdst_samples\":", s.ihdst_samples(), ",\"ins_samples\":", s.ins_samples(), "}");
+  return absl::StrCat(
+      "{\"session_id\":", JsonString(s.session_id()), ",\"flight_id\":", JsonString(s.config().flight_id()),
+      ",\"state\":\"", v1::SessionState_Name(s.state()), "\",\"created_utc\":", JsonString(s.config().created_utc()),
+      ",\"first_epoch_utc\":", JsonString(s.first_epoch_utc()), ",\"last_epoch_utc\":", JsonString(s.last_epoch_utc()),
+      ",\"epochs\":", MessageJson(s.epochs()), ",\"ihdst_samples\":", s.ihdst_samples(),
+      ",\"ins_samples\":", s.ins_samples(), ",\"verdict\":\"", v1::Verdict_Name(s.verdict()), "\",\"observability\":\"",
+      v1::Observability_Name(s.observability()), "\"}");
 }
 
 }  // namespace
 
-absl::StatusOr<v1::AssessmentSummary> SubmitOrStream(const RemoteFlight& f) {
+namespace {
+
+std::atomic<bool> interrupted{false};
+
+// The first SIGINT or SIGTERM asks the stream to stop after its acknowledged batches; the
+// handler then steps aside, so that a second one ends the program at once.
+void OnInterrupt(int signal_number) {
+  interrupted.store(true);
+  std::signal(signal_number, SIG_DFL);
+}
+
+// An argument as a shell reads it back.
+std::string ShellQuoted(const std::string& arg) {
+  if (!arg.empty() &&
+      arg.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_=.,:/+@%") ==
+          std::string::npos) {
+    return arg;
+  }
+  std::string quoted = "'";
+  for (char c : arg) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+
+// The flag name of `arg` in the underscore spelling ("--token-file=x" → "token_file"), or "".
+std::string FlagName(const std::string& arg) {
+  if (arg.size() < 3 || arg[0] != '-') return "";
+  std::string name = arg.substr(arg[1] == '-' ? 2 : 1);
+  name = name.substr(0, name.find('='));
+  std::replace(name.begin(), name.end(), '-', '_');
+  return name;
+}
+
+// The commands that take up a stopped session: the same stream with --session, and finalize
+// and delete with the connection options as given.
+std::string ResumeAdvice(const RemoteFlight& f, const std::string& id, bool stream) {
+  std::string resume = "starref", connection;
+  bool has_session = false;
+  const std::vector<std::string>& args = f.command_line;
+  for (size_t i = 1; i < args.size(); ++i) {
+    const std::string name = FlagName(args[i]);
+    const bool joined = args[i].find('=') != std::string::npos;
+    const bool takes_value = !name.empty() && !joined && i + 1 < args.size() && FlagName(args[i + 1]).empty() &&
+                             name != "estimate_time_offset" && name != "noestimate_time_offset";
+    if (name == "session") has_session = true;
+    absl::StrAppend(&resume, " ", ShellQuoted(args[i]));
+    if (takes_value) absl::StrAppend(&resume, " ", ShellQuoted(args[i + 1]));
+    if (name == "server" || name == "token_file" || name == "ca" || name == "cert" || name == "key" ||
+        name == "call_deadline_s") {
+      absl::StrAppend(&connection, " ", ShellQuoted(args[i]));
+      if (takes_value) absl::StrAppend(&connection, " ", ShellQuoted(args[i + 1]));
+    }
+    if (takes_value) ++i;
+  }
+  if (!has_session) absl::StrAppend(&resume, " --session ", id);
+  std::string text;
+  if (stream) absl::StrAppend(&text, "  resume:   ", resume, "\n");
+  absl::StrAppend(&text, "  finalize: starref finalize --session ", id, connection, "\n");
+  absl::StrAppend(&text, "  delete:   starref sessions delete ", id, connection, "\n");
+  return text;
+}
+
+// Progress on a terminal: the flight time sent, its share, the pace and the time left.
+class Progress {
+ public:
+  Progress(std::pair<TaiTime, TaiTime> span) : span_(span), start_(std::chrono::steady_clock::now()) {}
+
+  void Show(TaiTime reached, bool force = false) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!force && now - last_ < std::chrono::milliseconds(500)) return;
+    last_ = now;
+    const double total_s = std::max(1e-9, span_.second.SecondsSince(span_.first));
+    const double done_s = std::clamp(reached.SecondsSince(span_.first), 0.0, total_s);
+    const double wall_s = std::chrono::duration<double>(now - start_).count();
+    const double pace = wall_s > 0 ? done_s / wall_s : 0;
+    const std::string left = pace > 0 ? absl::StrFormat("%s left", Clock((total_s - done_s) / pace)) : "";
+    std::fprintf(stderr, "\r\033[Kflight %s of %s (%.0f%%), %.1f× real time, %s", Clock(done_s).c_str(),
+                 Clock(total_s).c_str(), 100 * done_s / total_s, pace, left.c_str());
+    std::fflush(stderr);
+  }
+  void Clear() { std::fprintf(stderr, "\r\033[K"); }
+
+ private:
+  static std::string Clock(double s) {
+    const int64_t whole = static_cast<int64_t>(std::llround(std::max(0.0, s)));
+    return absl::StrFormat("%d:%02d:%02d", whole / 3600, whole / 60 % 60, whole % 60);
+  }
+  std::pair<TaiTime, TaiTime> span_;
+  std::chrono::steady_clock::time_point start_, last_;
+};
+
+}  // namespace
+
+RemoteOutcome SubmitOrStream(const RemoteFlight& f) {
+  RemoteOutcome outcome;
+  const char* command = f.stream ? "stream" : "submit";
   v1::SessionConfig config = f.config;
+  std::optional<std::pair<TaiTime, TaiTime>> span;
+  if (f.eop.table || isatty(STDERR_FILENO)) {
+    absl::StatusOr<std::pair<TaiTime, TaiTime>> read = TimeSpan(f.ihdst, f.scale);
+    if (!read.ok()) return {.summary = read.status()};
+    span = *read;
+  }
   if (f.eop.table) {
     // The rows covering the flight travel with the session, so it carries its own data.
-    ASSIGN_OR_RETURN(const auto span, TimeSpan(f.ihdst, f.scale));
     const TaiTime day{kNanosPerDay};
-    EarthOrientationToProto(f.eop.table->RowsCovering({span.first.ns - day.ns}, {span.second.ns + day.ns}),
+    EarthOrientationToProto(f.eop.table->RowsCovering({span->first.ns - day.ns}, {span->second.ns + day.ns}),
                             f.eop.constants, config.mutable_earth_orientation());
   } else {
     EarthOrientationToProto({}, f.eop.constants, config.mutable_earth_orientation());
   }
   config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
-  const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.print_estimates ? 250 : 2000);
-  ASSIGN_OR_RETURN(std::unique_ptr<BatchReader> reader,
-                   BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.print_estimates ? 1.0 : 1e9,
-                                     f.quaternion_norm));
+  const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.stream ? 250 : 2000);
+  absl::StatusOr<std::unique_ptr<BatchReader>> reader =
+      BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.stream ? 1.0 : 1e9, f.quaternion_norm);
+  if (!reader.ok()) return {.summary = reader.status()};
   ClientOptions options = f.connection;
-  options.on_retry = [](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
+  std::optional<Progress> progress;
+  if (span && isatty(STDERR_FILENO)) progress.emplace(*span);
+  options.on_retry = [&](absl::string_view call, const absl::Status& failure, absl::Duration wait) {
+    if (progress) progress->Clear();
     std::fprintf(stderr, "starref: %s: %s (%s); retrying in %.1f s\n", std::string(call).c_str(),
                  std::string(failure.message()).c_str(), absl::StatusCodeToString(failure.code()).c_str(),
                  absl::ToDoubleSeconds(wait));
   };
   StarrefClient client(f.server, options);
-  absl::StatusOr<v1::Session> session =
-      f.session_id.empty() ? client.CreateSession(config) : client.GetSession(f.session_id);
-  RETURN_IF_ERROR(
-      Remote(absl::StrCat(f.session_id.empty() ? "CreateSession on " : "GetSession on ", f.server), session.status()));
+  const bool created = f.session_id.empty();
+  absl::StatusOr<v1::Session> session = created ? client.CreateSession(config) : client.GetSession(f.session_id);
+  if (!session.ok()) {
+    return {.summary =
+                Remote(absl::StrCat(created ? "CreateSession on " : "GetSession on ", f.server), session.status())};
+  }
   const std::string id = session->session_id();
+
   Warnings warnings;
   std::optional<TaiTime> first;
   const auto wall_start = std::chrono::steady_clock::now();
   std::mutex print_mu;
-  const absl::Status streamed = client.StreamBatches(
+  // A bad row or a signal ends the input here, so that the stream closes cleanly with every batch
+  // sent acknowledged; the row's error is reported after.
+  absl::Status source_error;
+  interrupted.store(false);
+  const auto previous_int = std::signal(SIGINT, OnInterrupt);
+  const auto previous_term = std::signal(SIGTERM, OnInterrupt);
+  absl::Status streamed = client.StreamBatches(
       id,
       [&]() -> absl::StatusOr<std::optional<v1::SampleBatch>> {
-        ASSIGN_OR_RETURN(std::optional<v1::SampleBatch> batch, reader->Next(&warnings));
-        if (batch && f.rate > 0) {
-          if (!first) first = reader->batch_start();
-          const double flight_s = reader->batch_start().SecondsSince(*first);
-          std::this_thread::sleep_until(wall_start + std::chrono::duration<double>(flight_s / f.rate));
+        if (interrupted.load()) return std::optional<v1::SampleBatch>();
+        absl::StatusOr<std::optional<v1::SampleBatch>> batch = (*reader)->Next(&warnings);
+        if (!batch.ok()) {
+          source_error = batch.status();
+          return std::optional<v1::SampleBatch>();
+        }
+        if (*batch) {
+          if (!first) first = (*reader)->batch_start();
+          if (f.rate > 0) {
+            const double flight_s = (*reader)->batch_start().SecondsSince(*first);
+            std::this_thread::sleep_until(wall_start + std::chrono::duration<double>(flight_s / f.rate));
+          }
+          if (progress) {
+            std::lock_guard<std::mutex> lock(print_mu);
+            progress->Show((*reader)->batch_start());
+          }
         }
         return batch;
       },
       [&](const v1::RunningEstimate& e) {
-        if (!f.print_estimates) return;
+        if (!f.stream) return;
         std::lock_guard<std::mutex> lock(print_mu);
-        std::printf("%s\n", MessageJson(e).c_str());
+        if (progress) progress->Clear();
+        const std::string line = f.format == OutputFormat::kText ? RunningEstimateLine(e) : MessageJson(e) + "\n";
+        std::fputs(line.c_str(), stdout);
         std::fflush(stdout);
       });
-  RETURN_IF_ERROR(Remote(absl::StrCat("StreamSamples to session ", id), streamed));
-  absl::StatusOr<v1::AssessmentSummary> summary = client.FinalizeSession(id);
-  RETURN_IF_ERROR(Remote(absl::StrCat("FinalizeSession ", id), summary.status()));
-  std::printf("%s\n", SummaryJson(*summary).c_str());
-  return summary;
+  std::signal(SIGINT, previous_int);
+  std::signal(SIGTERM, previous_term);
+  if (progress) progress->Clear();
+  for (const std::string& w : warnings.list()) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  outcome.interrupted = interrupted.load();
+  absl::Status failure =
+      !source_error.ok() ? source_error
+      : !streamed.ok()   ? Remote(absl::StrCat("StreamSamples to session ", id), streamed)
+      : outcome.interrupted
+          ? absl::CancelledError(absl::StrFormat("interrupted; session %s keeps the batches sent", id))
+          : absl::OkStatus();
+  if (failure.ok()) {
+    outcome.summary = client.FinalizeSession(id);
+    if (outcome.summary.ok()) return outcome;
+    failure = Remote(absl::StrCat("FinalizeSession ", id), outcome.summary.status());
+  }
+  outcome.summary = failure;
+  if (!f.stream && created) {
+    // A submit is whole or nothing: the session it made is not left behind half fed.
+    const absl::Status deleted = client.DeleteSession(id);
+    if (deleted.ok()) {
+      std::fprintf(stderr, "starref submit: deleted session %s, which this submit had created\n", id.c_str());
+    } else {
+      std::fprintf(stderr, "starref submit: could not delete session %s, which this submit had created (%s):\n%s",
+                   id.c_str(), std::string(deleted.message()).c_str(), ResumeAdvice(f, id, false).c_str());
+    }
+    return outcome;
+  }
+  // What the session holds now, if the server can say.
+  std::string held;
+  if (absl::StatusOr<v1::Session> now = client.GetSession(id); now.ok()) {
+    held = absl::StrFormat(" (%d IHDST and %d INS samples, %d paired epochs%s)", now->ihdst_samples(),
+                           now->ins_samples(), now->epochs().paired(),
+                           now->last_epoch_utc().empty() ? "" : ", up to " + now->last_epoch_utc());
+  }
+  std::fprintf(stderr, "starref %s: stopped; session %s is kept%s. To take it up:\n%s", command, id.c_str(),
+               held.c_str(), ResumeAdvice(f, id, f.stream).c_str());
+  return outcome;
 }
 
 RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, TimeScale scale, FrameModel model,
@@ -147,33 +314,32 @@ RemoteConverterFn MakeRemoteConverter(std::shared_ptr<StarrefClient> client, Tim
 }
 
 absl::Status SessionsCommand(const std::string& server, const ClientOptions& connection, const std::string& action,
-                             const std::string& id) {
+                             const std::string& id, OutputFormat format) {
   StarrefClient client(server, connection);
+  std::vector<v1::Session> shown;
   if (action == "list") {
     std::string token;
     do {
       absl::StatusOr<v1::ListSessionsResponse> page = client.ListSessions(token, 100);
       RETURN_IF_ERROR(Remote("ListSessions", page.status()));
-      for (const v1::Session& s : page->sessions()) std::printf("%s\n", SessionLine(s).c_str());
+      shown.insert(shown.end(), page->sessions().begin(), page->sessions().end());
       token = page->next_page_token();
     } while (!token.empty());
-    return absl::OkStatus();
-  }
-  if (id.empty()) return absl::InvalidArgumentError(absl::StrFormat("sessions %s needs a session id", action));
-  if (action == "get") {
+  } else if (action == "get" || action == "delete") {
+    if (id.empty()) return absl::InvalidArgumentError(absl::StrFormat("sessions %s needs a session id", action));
     absl::StatusOr<v1::Session> s = client.GetSession(id);
     RETURN_IF_ERROR(Remote("GetSession", s.status()));
-    std::printf("%s\n", SessionLine(*s).c_str());
-    return absl::OkStatus();
+    if (action == "delete") RETURN_IF_ERROR(Remote("DeleteSession", client.DeleteSession(id)));
+    shown.push_back(*s);
+  } else {
+    return absl::InvalidArgumentError(absl::StrFormat("sessions \"%s\"; must be list, get ID or delete ID", action));
   }
-  if (action == "delete") {
-    absl::StatusOr<v1::Session> s = client.GetSession(id);
-    RETURN_IF_ERROR(Remote("GetSession", s.status()));
-    RETURN_IF_ERROR(Remote("DeleteSession", client.DeleteSession(id)));
-    std::printf("%s\n", SessionLine(*s).c_str());
-    return absl::OkStatus();
+  if (format == OutputFormat::kText) {
+    std::fputs(SessionsText(shown).c_str(), stdout);
+  } else {
+    for (const v1::Session& s : shown) std::printf("%s\n", SessionLine(s).c_str());
   }
-  return absl::InvalidArgumentError(absl::StrFormat("sessions \"%s\"; must be list, get ID or delete ID", action));
+  return absl::OkStatus();
 }
 
 absl::StatusOr<v1::AssessmentSummary> SummaryCommand(const std::string& server, const ClientOptions& connection,
@@ -182,20 +348,58 @@ absl::StatusOr<v1::AssessmentSummary> SummaryCommand(const std::string& server, 
   StarrefClient client(server, connection);
   absl::StatusOr<v1::AssessmentSummary> summary = client.GetSummary(id);
   RETURN_IF_ERROR(Remote("GetSummary", summary.status()));
-  std::printf("%s\n", SummaryJson(*summary).c_str());
   return summary;
+}
+
+absl::StatusOr<v1::AssessmentSummary> FinalizeCommand(const std::string& server, const ClientOptions& connection,
+                                                      const std::string& id) {
+  if (id.empty()) return absl::InvalidArgumentError("--session is required");
+  StarrefClient client(server, connection);
+  absl::StatusOr<v1::AssessmentSummary> summary = client.FinalizeSession(id);
+  RETURN_IF_ERROR(Remote(absl::StrCat("FinalizeSession ", id), summary.status()));
+  return summary;
+}
+
+absl::StatusOr<v1::RunningEstimate> WatchCommand(const std::string& server, const ClientOptions& connection,
+                                                 const std::string& id, OutputFormat format) {
+  if (id.empty()) return absl::InvalidArgumentError("--session is required");
+  StarrefClient client(server, connection);
+  const bool redraw = format == OutputFormat::kText && isatty(STDOUT_FILENO);
+  std::optional<v1::RunningEstimate> last;
+  const absl::Status watched = client.WatchSession(id, [&](const v1::RunningEstimate& e) {
+    last = e;
+    if (format == OutputFormat::kJson) {
+      std::printf("%s\n", MessageJson(e).c_str());
+    } else {
+      // On a terminal the table is redrawn in place; into a file or a pipe, one after another.
+      std::printf("%s%s%s", redraw ? "\033[H\033[2J" : "", RunningEstimateText(e).c_str(), redraw ? "" : "\n");
+    }
+    std::fflush(stdout);
+  });
+  if (absl::IsNotFound(watched) && last) {
+    return absl::NotFoundError(absl::StrFormat("session %s was deleted while watched", id));
+  }
+  RETURN_IF_ERROR(Remote(absl::StrCat("WatchSession ", id), watched));
+  if (!last || !last->final()) {
+    return absl::UnavailableError(absl::StrFormat("the watch of session %s ended without a final estimate", id));
+  }
+  return *last;
 }
 
 absl::Status ErrorsCommand(const std::string& server, const ClientOptions& connection, const std::string& id,
                            const std::string& out_path) {
   if (id.empty()) return absl::InvalidArgumentError("--session is required");
-  if (out_path.empty()) return absl::InvalidArgumentError("--out is required");
   StarrefClient client(server, connection);
   absl::StatusOr<v1::Session> session = client.GetSession(id);
   RETURN_IF_ERROR(Remote("GetSession", session.status()));
   ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(session->config().time_scale(), "time_scale"));
-  std::ofstream out(out_path);
-  if (!out) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
+  const bool to_stdout = out_path.empty() || out_path == "-";
+  std::ofstream file;
+  if (!to_stdout) {
+    file.open(out_path);
+    if (!file) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
+  }
+  std::ostream& out = to_stdout ? std::cout : file;
   out << TimeScaleComment(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
   absl::Status page_status;
   RETURN_IF_ERROR(Remote("ListAttitudeErrors", client.ListAttitudeErrors(id, [&](const v1::AttitudeErrorColumns& c) {
@@ -211,7 +415,8 @@ absl::Status ErrorsCommand(const std::string& server, const ClientOptions& conne
       out << AttitudeErrorCsvRow(e, scale) << '\n';
     }
   })));
-  if (!out) return absl::DataLossError(absl::StrFormat("%s: write failed", out_path));
+  out.flush();
+  if (!out) return absl::DataLossError(absl::StrFormat("%s: write failed", to_stdout ? "stdout" : out_path));
   return absl::OkStatus();
 }
 
