@@ -73,6 +73,12 @@ add_test(NAME service_integration
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
 set_tests_properties(service_integration PROPERTIES TIMEOUT 600 LABELS integration)
 
+# The command line with live sessions: text, watch, interrupted streams taken up, cleanup.
+add_test(NAME cli_sessions
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli_sessions_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/cli_sessions)
+set_tests_properties(cli_sessions PROPERTIES TIMEOUT 600 LABELS integration)
+
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.
 add_test(NAME verdict

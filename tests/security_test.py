@@ -190,6 +190,28 @@ class TokensAndRoles(unittest.TestCase):
         self.assertNotEqual(r.returncode, 0)
         self.assertIn("UNAUTHENTICATED", r.stderr)
 
+    def test_readers_given_on_the_command_line_may_watch_and_others_may_not(self):
+        ihdst, ins = flight("figure8")
+        tokens = {}
+        for name in ("alice", "rex", "rita"):
+            tokens[name] = os.path.join(SCRATCH, f"{name}.token")
+            with open(tokens[name], "w") as f:
+                f.write(TOKENS[name][1] + "\n")
+        tls = ["--server", self.server.address, "--ca", pki("ca.pem")]
+        summary = json.loads(cli("submit", *tls, "--token-file", tokens["alice"], "--ihdst", ihdst, "--ins", ins,
+                                 "--eop", EOP, "--readers", "rex, ada").stdout)
+        sid = summary["session_id"]
+        watched = cli("watch", *tls, "--token-file", tokens["rex"], "--session", sid).stdout.splitlines()
+        final = json.loads(watched[-1])
+        self.assertTrue(final["final"])
+        self.assertEqual(final["installation_error_deg"], summary["installation_error_deg"])
+        r = cli("watch", *tls, "--token-file", tokens["rita"], "--session", sid, check=False)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("NOT_FOUND", r.stderr)
+        r = cli("sessions", "get", sid, *tls, "--token-file", tokens["rex"])
+        self.assertEqual(json.loads(r.stdout)["session_id"], sid)
+        cli("sessions", "delete", sid, *tls, "--token-file", tokens["alice"])  # the other tests count rex's
+
     def test_sighup_rereads_the_tokens(self):
         carol = ("writer", "carol-secret-6")
         TOKENS["carol"] = carol
