@@ -77,7 +77,7 @@ const std::vector<CommandSpec>& Commands() {
              kVerdict})},
       {"watch", "watch --session ID --server ADDR", "a session's running estimates until it is finalised",
        "starref watch --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79 --format text",
-       Join({kConnection, {"session", "format"}})},
+       Join({kConnection, {"session", "format", "retry_for"}})},
       {"finalize", "finalize --session ID --server ADDR", "ends a session's ingest; its summary",
        "starref finalize --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79",
        Join({kConnection, {"session", "format"}})},

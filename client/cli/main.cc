@@ -61,7 +61,7 @@ ABSL_FLAG(std::string, cert, "", "remote commands: PEM client certificate (mTLS;
 ABSL_FLAG(std::string, key, "", "remote commands: PEM private key of --cert");
 ABSL_FLAG(double, call_deadline_s, 60, "remote commands: deadline of each unary call, s (FinalizeSession: 10x)");
 ABSL_FLAG(double, retry_for, 0,
-          "submit, stream: ride through server restarts and broken links, each outage up to this many seconds");
+          "submit, stream, watch: ride through server restarts and broken links, each outage up to this many seconds");
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
 ABSL_FLAG(uint32_t, batch_samples, 0, "submit, stream: samples a batch (0: 2000 for submit, 250 for stream)");
 // simulate
@@ -396,7 +396,11 @@ int Main(int argc, char** argv) {
       return absl::OkStatus();
     });
   } else if (command == "watch") {
-    status = remote([&](const std::string& server, const ClientOptions& connection) {
+    status = remote([&](const std::string& server, ClientOptions connection) {
+      const double retry_for = absl::GetFlag(FLAGS_retry_for);
+      if (!(retry_for >= 0) || !std::isfinite(retry_for))
+        return absl::InvalidArgumentError("--retry-for must be 0 or positive");
+      connection.retry_for = absl::Seconds(retry_for);
       absl::StatusOr<v1::RunningEstimate> last =
           WatchCommand(server, connection, absl::GetFlag(FLAGS_session), *format);
       if (last.ok()) verdict = last->verdict();

@@ -119,6 +119,7 @@ class Progress {
 
   void Show(TaiTime reached, bool force = false) {
     const auto now = std::chrono::steady_clock::now();
+    reached_ = reached;
     if (!force && now - last_ < std::chrono::milliseconds(500)) return;
     last_ = now;
     const double total_s = std::max(1e-9, span_.second.SecondsSince(span_.first));
@@ -131,6 +132,10 @@ class Progress {
     std::fflush(stderr);
   }
   void Clear() { std::fprintf(stderr, "\r\033[K"); }
+  // After a line on the same terminal: the progress again below it.
+  void Redraw() {
+    if (reached_) Show(*reached_, true);
+  }
 
  private:
   static std::string Clock(double s) {
@@ -139,6 +144,7 @@ class Progress {
   }
   std::pair<TaiTime, TaiTime> span_;
   std::chrono::steady_clock::time_point start_, last_;
+  std::optional<TaiTime> reached_;
 };
 
 }  // namespace
@@ -219,10 +225,12 @@ RemoteOutcome SubmitOrStream(const RemoteFlight& f) {
       [&](const v1::RunningEstimate& e) {
         if (!f.stream) return;
         std::lock_guard<std::mutex> lock(print_mu);
-        if (progress) progress->Clear();
+        const bool shared_terminal = progress && isatty(STDOUT_FILENO);
+        if (shared_terminal) progress->Clear();
         const std::string line = f.format == OutputFormat::kText ? RunningEstimateLine(e) : MessageJson(e) + "\n";
         std::fputs(line.c_str(), stdout);
         std::fflush(stdout);
+        if (shared_terminal) progress->Redraw();
       });
   std::signal(SIGINT, previous_int);
   std::signal(SIGTERM, previous_term);
