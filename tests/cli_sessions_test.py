@@ -57,6 +57,17 @@ class LiveSessions(unittest.TestCase):
                                  self.ins, "--eop", EOP, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
 
+    def interrupted_stream(self, flight_id):
+        """A stream stopped by SIGINT after its first estimates: its session id and stderr."""
+        streaming = self.stream("--rate", REPLAY_RATE, "--flight-id", flight_id)
+        sid = json.loads(first_line(streaming))["session_id"]
+        time.sleep(1)
+        streaming.send_signal(signal.SIGINT)
+        _, err = streaming.communicate(timeout=60)
+        self.assertEqual(streaming.returncode, 130, err)
+        self.assertIn(f"session {sid} is kept", err)
+        return sid, err
+
     def sessions(self):
         return {s["session_id"]: s for s in map(json.loads, cli("sessions", "list", "--server",
                                                                  self.server.address).stdout.splitlines())}
@@ -115,13 +126,7 @@ class LiveSessions(unittest.TestCase):
         self.assertIn(f"Session {sid} — final estimate, verdict so far: OK", text)
 
     def test_an_interrupted_stream_keeps_its_batches_and_its_printed_commands_work(self):
-        streaming = self.stream("--rate", REPLAY_RATE, "--flight-id", "interrupted")
-        sid = json.loads(first_line(streaming))["session_id"]
-        time.sleep(1)
-        streaming.send_signal(signal.SIGINT)
-        out, err = streaming.communicate(timeout=60)
-        self.assertEqual(streaming.returncode, 130, err)
-        self.assertIn(f"session {sid} is kept", err)
+        sid, err = self.interrupted_stream("interrupted")
         kept = self.sessions()[sid]
         self.assertEqual(kept["state"], "SESSION_STATE_ACTIVE")
         self.assertGreater(kept["epochs"]["paired"], 0)
@@ -135,12 +140,7 @@ class LiveSessions(unittest.TestCase):
         self.assertEqual(without_ids(json.loads(r.stdout.splitlines()[-1])), self.offline)
 
         # Interrupted again, and finalised as printed: the summary of the epochs it holds.
-        streaming = self.stream("--rate", REPLAY_RATE, "--flight-id", "finalised-early")
-        sid = json.loads(first_line(streaming))["session_id"]
-        time.sleep(1)
-        streaming.send_signal(signal.SIGINT)
-        _, err = streaming.communicate(timeout=60)
-        self.assertEqual(streaming.returncode, 130, err)
+        sid, err = self.interrupted_stream("finalised-early")
         held = self.sessions()[sid]
         r = subprocess.run(printed_command(err, "finalize"), capture_output=True, text=True, timeout=120)
         self.assertIn(r.returncode, (0, 3), r.stderr)

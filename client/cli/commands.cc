@@ -36,6 +36,9 @@ const Flags kConnection = {"server", "token_file", "ca", "cert", "key", "call_de
 const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "session",    "readers",
                              "retry_for", "batch_samples", "frame_model", "aberration", "format"};
 
+// What every command that assesses a flight takes: how to read its files and how to judge it.
+Flags Assessment() { return Join({kFileTimeScales, kInputChecks, kEarthOrientation, kNoise, kEstimation, kVerdict}); }
+
 }  // namespace
 
 const std::vector<CommandSpec>& Commands() {
@@ -45,13 +48,7 @@ const std::vector<CommandSpec>& Commands() {
        Join({{"in", "out", "time_scale", "frame_model", "aberration"}, kInputChecks, kEarthOrientation, kConnection})},
       {"estimate", "estimate --ihdst F --ins F", "the attitude assessment; the summary on stdout",
        "starref estimate --ihdst ihdst.csv --ins ins.csv --eop eopc04.txt --errors-out errors.csv",
-       Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration", "format"},
-             kFileTimeScales,
-             kInputChecks,
-             kEarthOrientation,
-             kNoise,
-             kEstimation,
-             kVerdict})},
+       Join({{"ihdst", "ins", "errors_out", "frame_model", "aberration", "format"}, Assessment()})},
       {"simulate", "simulate --out DIR", "a simulated flight: ihdst.csv, ins.csv, truth.json",
        "starref simulate --out /tmp/flight --duration-s 600 --seed 11",
        Join({{"out", "profile", "duration_s", "ihdst_rate_hz", "ins_rate_hz", "seed", "installation_deg",
@@ -61,20 +58,11 @@ const std::vector<CommandSpec>& Commands() {
              kNoise})},
       {"submit", "submit --server ADDR --ihdst F --ins F", "the assessment through a server",
        "starref submit --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --flight-id F-042",
-       Join({kConnection, kRemoteFlight, kFileTimeScales, kInputChecks, kEarthOrientation, kNoise, kEstimation,
-             kVerdict})},
+       Join({kConnection, kRemoteFlight, Assessment()})},
       {"stream", "stream --server ADDR --ihdst F --ins F [--rate X] [--retry-for S] [--session ID]",
        "live replay, a JSON line per running estimate",
        "starref stream --server 127.0.0.1:50051 --ihdst ihdst.csv --ins ins.csv --rate 1 --retry-for 300",
-       Join({kConnection,
-             kRemoteFlight,
-             {"rate"},
-             kFileTimeScales,
-             kInputChecks,
-             kEarthOrientation,
-             kNoise,
-             kEstimation,
-             kVerdict})},
+       Join({kConnection, kRemoteFlight, {"rate"}, Assessment()})},
       {"watch", "watch --session ID --server ADDR", "a session's running estimates until it is finalised",
        "starref watch --server 127.0.0.1:50051 --session s0000000001-8f3a2c1d4e5b6a79 --format text",
        Join({kConnection, {"session", "format", "retry_for"}})},
