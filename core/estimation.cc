@@ -441,6 +441,7 @@ void DecouplingEstimator::MoveLinearPoint(const Eigen::Quaterniond& q_sg, const 
 
 void DecouplingEstimator::Refine() {
   constexpr double kRelinearizeRad = 1e-5;
+  ++refinements_;
   Estimate est;
   Eigen::MatrixXd information;
   if (!refined_) {

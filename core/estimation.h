@@ -176,6 +176,8 @@ class DecouplingEstimator {
   absl::StatusOr<Estimate> RunningEstimate() const;
   // The attitudes of RunningEstimate() (q_sg, q_nnp), without the uncertainty and observability that
   // cost most of it: for what needs only the estimate's rotations.
+  // How many times the running estimate was re-linearised over every epoch so far.
+  size_t refinements() const { return refinements_; }
   absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> RunningAttitudes() const;
 
   // The chosen method over every stored epoch, with outlier rejection; flags outliers.
@@ -198,6 +200,7 @@ class DecouplingEstimator {
   double Gate2() const;  // the outlier gate on eᵀ W e (infinite without rejection)
   std::optional<Estimate> refined_;
   size_t next_refinement_at_ = 50;
+  size_t refinements_ = 0;
   Eigen::MatrixXd running_h_;
   Eigen::VectorXd running_g_;
   Eigen::Quaterniond linear_x_ = Eigen::Quaterniond::Identity(), linear_y_ = Eigen::Quaterniond::Identity();

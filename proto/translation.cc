@@ -396,4 +396,14 @@ std::string MessageJson(const google::protobuf::Message& message) {
 
 std::string SummaryJson(const v1::AssessmentSummary& summary) { return MessageJson(summary); }
 
+absl::Status ParseMessageJson(absl::string_view json, google::protobuf::Message* message) {
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = false;
+  const auto status = google::protobuf::util::JsonStringToMessage(
+      google::protobuf::StringPiece(json.data(), json.size()), message, options);
+  if (status.ok()) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrFormat("the body is not a %s in proto3 JSON: %s", message->GetDescriptor()->name(), status.ToString()));
+}
+
 }  // namespace starref

@@ -69,6 +69,9 @@ void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeError
 std::string SummaryJson(const v1::AssessmentSummary& summary);
 // Any message as one line of proto3 JSON with the proto field names.
 std::string MessageJson(const google::protobuf::Message& message);
+// Proto3 JSON into `message` (field names as in the proto or lowerCamel; unknown fields refused):
+// INVALID_ARGUMENT naming what the parser found wrong.
+absl::Status ParseMessageJson(absl::string_view json, google::protobuf::Message* message);
 
 }  // namespace starref
 

@@ -1,10 +1,13 @@
-# starref_server_lib: sessions and the gRPC service; starref-server: the executable.
+# starref_server_lib: sessions, the gRPC service, its HTTP/JSON face and metrics; starref-server:
+# the executable.
 starref_library(starref_server_lib server
   access.cc
   attitude_errors_reactor.cc
   commit_queue.cc
   flight_session.cc
+  http_gateway.cc
   memory_store.cc
+  metrics.cc
   postgres_store.cc
   request_bounds.cc
   service.cc
@@ -14,7 +17,8 @@ starref_library(starref_server_lib server
   watch_reactor.cc
 )
 target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++
-                      PRIVATE absl::str_format SQLite::SQLite3 OpenSSL::Crypto PostgreSQL::PostgreSQL)
+                      PRIVATE starref_formats absl::str_format SQLite::SQLite3 OpenSSL::Crypto PostgreSQL::PostgreSQL
+                              PkgConfig::HTTPLIB prometheus-cpp::core)
 
 starref_program(starref-server main.cc)
 target_link_libraries(starref-server PRIVATE starref_server_lib starref_formats gRPC::grpc++_reflection

@@ -1,5 +1,9 @@
 #include "server/commit_queue.h"
 
+#include <chrono>
+
+#include "server/metrics.h"
+
 #include <pthread.h>
 
 #include <future>
@@ -129,7 +133,11 @@ void CommitQueue::CommitGroup(std::vector<CommitRequest>& group) {
       writes.push_back(std::move(group[i].write));
     }
   }
+  const auto started = std::chrono::steady_clock::now();
   absl::Status all = writes.empty() ? absl::OkStatus() : store_->Commit(writes);
+  if (Metrics* m = Metrics::Installed(); m != nullptr && !writes.empty()) {
+    m->Committed(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
+  }
   for (size_t k = 0; k < in_transaction.size(); ++k) group[in_transaction[k]].write = std::move(writes[k]);
   if (all.ok()) {
     for (size_t i = 0; i < group.size(); ++i) {

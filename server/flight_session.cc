@@ -1,5 +1,7 @@
 #include "server/flight_session.h"
 
+#include "server/metrics.h"
+
 #include <cmath>
 
 #include "absl/strings/escaping.h"
@@ -325,7 +327,10 @@ absl::StatusOr<CommitRequest> FlightSession::NewBatchLocked(const std::string& s
   // mu_), so each `after` includes every earlier one.
   request.committed = [this, generation, after = std::move(after)](const absl::Status& s) {
     std::lock_guard<std::mutex> lock(mu_);
-    if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) lease_.Lose();
+    if (!s.ok() && s.GetPayload(kLeaseLostPayload).has_value()) {
+      lease_.Lose();
+      if (Metrics* m = Metrics::Installed()) m->WriteFenced();
+    }
     if (s.ok()) {
       stored_ = after;
     } else if (generation == generation_) {
@@ -365,9 +370,14 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   BatchOutcome outcome;
   warnings_.Merge(decoded.warnings);
   const size_t epochs_before = live_->estimator().epochs().size();
+  const size_t refinements_before = live_->estimator().refinements();
   // Checked before it was stored; the live pass cannot refuse it.
   (void)live_->AddIns(decoded.ins);
   (void)live_->AddIhdst(decoded.ihdst);
+  if (Metrics* m = Metrics::Installed(); m != nullptr && notify != nullptr) {
+    m->SamplesIngested(decoded.ihdst.size(), decoded.ins.size());
+    if (live_->estimator().refinements() != refinements_before) m->EstimateRefined();
+  }
   applied_[stream_id] = sequence;
   outcome.highest_sequence = sequence;
   ++batches_;

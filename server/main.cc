@@ -22,6 +22,8 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <unistd.h>
 
@@ -29,7 +31,9 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/flags/usage_config.h"
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/status_macros.h"
@@ -41,7 +45,9 @@
 #include "server/access.h"
 #include "server/commit_queue.h"
 #include "server/flight_session.h"
+#include "server/http_gateway.h"
 #include "server/memory_store.h"
+#include "server/metrics.h"
 #include "server/postgres_store.h"
 #include "server/service.h"
 #include "server/session_registry.h"
@@ -86,6 +92,17 @@ ABSL_FLAG(double, default_deadline_s, 300,
           "deadline of the calls that end by themselves (all but StreamSamples and WatchSession) when the client "
           "gives none or a later one (0: none)");
 ABSL_FLAG(bool, insecure, false, "allow plaintext on a listen address that is not loopback");
+ABSL_FLAG(std::string, http_listen, "",
+          "the HTTP/JSON face, HOST:PORT (empty: none; port 0: any free port); TLS and tokens as for --listen");
+ABSL_FLAG(uint32_t, http_max_body_mb, 64, "largest HTTP request body, MiB (413 past it, refused before it is read)");
+ABSL_FLAG(std::string, http_cors_origin, "",
+          "origins that may call the HTTP API from a browser, comma-separated, or * (empty: no CORS headers)");
+ABSL_FLAG(uint32_t, http_threads, 0, "threads for HTTP requests other than watches (0: max(8, cores - 1))");
+ABSL_FLAG(uint32_t, http_max_watchers, 64,
+          "server-sent-event watchers at once, each holding a thread of its own (past it: 503)");
+ABSL_FLAG(uint32_t, http_max_requests_per_principal, 32,
+          "HTTP requests one principal may have in progress at once, watches included (past it: 429)");
+ABSL_FLAG(bool, metrics, true, "count calls and samples for GET /metrics (false: no interceptor on gRPC calls)");
 
 namespace {
 
@@ -244,9 +261,24 @@ int main(int argc, char** argv) {
                                        .default_deadline_s = default_deadline},
                                       table ? &*table : nullptr, auth->get());
 
+  starref::Metrics metrics;
+  const bool counted = absl::GetFlag(FLAGS_metrics);
+  if (counted) {
+    starref::Metrics::Install(&metrics);
+    metrics.SetScrapeHook([&registry, &store](starref::Metrics& m) {
+      m.SetSessions(registry.CountByState());
+      m.SetStoreBytes(static_cast<double>(store->SizeBytes()));
+    });
+  }
+
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  if (counted) {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+    interceptors.push_back(metrics.GrpcInterceptorFactory());
+    builder.experimental().SetInterceptorCreators(std::move(interceptors));
+  }
   int port = 0;
   builder.AddListeningPort(listen, *credentials, &port);
   builder.RegisterService(&service);
@@ -267,6 +299,38 @@ int main(int argc, char** argv) {
   // health checking configured ask about; both turn NOT_SERVING as soon as a drain begins.
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(starref::v1::StarrefService::service_full_name(), true);
+  std::unique_ptr<starref::HttpGateway> http;
+  if (const std::string http_listen = absl::GetFlag(FLAGS_http_listen); !http_listen.empty()) {
+    if (!tls && !IsLoopback(http_listen) && !absl::GetFlag(FLAGS_insecure)) {
+      return Fail(absl::StrFormat("--http-listen %s is not loopback: give --tls-cert and --tls-key, or --insecure",
+                                  http_listen));
+    }
+    if (tokens.empty() && !IsLoopback(http_listen)) {
+      return Fail(absl::StrFormat("--http-listen %s is not loopback: give --tokens (open access is for loopback only)",
+                                  http_listen));
+    }
+    starref::HttpOptions o;
+    o.listen = http_listen;
+    o.tls_cert_path = absl::GetFlag(FLAGS_tls_cert);
+    o.tls_key_path = absl::GetFlag(FLAGS_tls_key);
+    o.max_body_bytes = static_cast<size_t>(absl::GetFlag(FLAGS_http_max_body_mb)) << 20;
+    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    o.request_threads =
+        absl::GetFlag(FLAGS_http_threads) != 0 ? absl::GetFlag(FLAGS_http_threads) : std::max(8u, cores - 1);
+    o.max_watchers = absl::GetFlag(FLAGS_http_max_watchers);
+    o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
+    for (absl::string_view origin :
+         absl::StrSplit(absl::GetFlag(FLAGS_http_cors_origin), ',', absl::SkipWhitespace())) {
+      o.cors_origins.emplace_back(absl::StripAsciiWhitespace(origin));
+    }
+    http = std::make_unique<starref::HttpGateway>(
+        &service, auth->get(), o, [&store] { return store->CheckReachable(); }, counted ? &metrics : nullptr);
+    absl::StatusOr<int> http_port = http->Start();
+    if (!http_port.ok()) return Fail(std::string(http_port.status().message()));
+    const std::string http_host = http_listen.substr(0, http_listen.rfind(':'));
+    std::fprintf(stderr, "starref-server: HTTP on %s:%d%s (%zu request threads, %zu watchers at most)\n",
+                 http_host.c_str(), *http_port, tls ? " (TLS)" : " (plaintext)", o.request_threads, o.max_watchers);
+  }
   const std::string host = listen.substr(0, listen.rfind(':'));
   std::fprintf(stderr, "starref-server listening on %s:%d%s%s\n", host.c_str(), port, tls ? " (TLS)" : " (plaintext)",
                table ? "" : " (no --eop: sessions without their own Earth orientation assume UT1-UTC = 0)");
@@ -285,7 +349,10 @@ int main(int argc, char** argv) {
   }
   std::fprintf(stderr, "starref-server: signal %d, shutting down\n", signal_number);
   health->SetServingStatus(false);
-  const size_t drained = service.Drain();  // open streams end once their batches are acknowledged, with UNAVAILABLE
+  const size_t drained = service.Drain();
+  if (http)
+    http->Stop();  // its watchers end with UNAVAILABLE and reconnect elsewhere  // open streams end once their batches
+                   // are acknowledged, with UNAVAILABLE
   const double grace = absl::GetFlag(FLAGS_shutdown_grace_s);
   const auto grace_ends =
       std::chrono::system_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(grace * 1000));

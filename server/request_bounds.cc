@@ -55,4 +55,9 @@ absl::Status CheckBounds(const v1::StreamOpen& open) {
   return CheckName("open.stream_id", open.stream_id());
 }
 
+absl::Status CheckBounds(const v1::AppendBatchRequest& request) {
+  RETURN_IF_ERROR(CheckName("session_id", request.session_id()));
+  return CheckName("stream_id", request.stream_id());
+}
+
 }  // namespace starref

@@ -20,6 +20,7 @@ absl::Status CheckBounds(const v1::EarthOrientationConfig& config, absl::string_
 absl::Status CheckBounds(const v1::CreateSessionRequest& request);
 absl::Status CheckBounds(const v1::ListSessionsRequest& request);
 absl::Status CheckBounds(const v1::StreamOpen& open);
+absl::Status CheckBounds(const v1::AppendBatchRequest& request);
 
 }  // namespace starref
 

@@ -1,8 +1,10 @@
 #include "server/service.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -17,6 +19,7 @@
 #include "core/units.h"
 #include "proto/api_limits.h"
 #include "proto/translation.h"
+#include "server/metrics.h"
 #include "server/reactors.h"
 #include "server/request_bounds.h"
 
@@ -47,6 +50,11 @@ size_t StarrefServiceImpl::Drain() {
   // Under the lock: a call's OnDone unregisters first, so none is deleted while it is ended here.
   for (DrainableCall* call : open_calls_) call->EndForShutdown();
   return open_calls_.size();
+}
+
+bool StarrefServiceImpl::draining() const {
+  std::lock_guard<std::mutex> lock(calls_mu_);
+  return draining_;
 }
 
 bool StarrefServiceImpl::Register(DrainableCall* call) {
@@ -248,6 +256,52 @@ grpc::ServerUnaryReactor* StarrefServiceImpl::ConvertReference(grpc::CallbackSer
                                                                const v1::ConvertReferenceRequest* req,
                                                                v1::ConvertReferenceResponse* resp) {
   return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::ConvertReferenceAs);
+}
+
+grpc::ServerUnaryReactor* StarrefServiceImpl::AppendBatch(grpc::CallbackServerContext* ctx,
+                                                          const v1::AppendBatchRequest* req,
+                                                          v1::AppendBatchResponse* resp) {
+  return AsCaller(this, ctx, *req, resp, &StarrefServiceImpl::AppendBatchAs);
+}
+
+absl::Status StarrefServiceImpl::AdmitBatch(const Principal& who, const v1::SampleBatch& batch) {
+  const size_t n = std::max(batch.ihdst().time_ns_size(), batch.ins().time_ns_size());
+  if (n > limits_.max_batch_samples) {
+    return absl::ResourceExhaustedError(
+        absl::StrFormat("batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)", batch.sequence(),
+                        n, limits_.max_batch_samples));
+  }
+  return TakeSamples(who.name, batch.ihdst().time_ns_size() + batch.ins().time_ns_size());
+}
+
+absl::Status StarrefServiceImpl::AppendBatchAs(const Principal& who, const v1::AppendBatchRequest& req,
+                                               v1::AppendBatchResponse* resp) {
+  RETURN_IF_ERROR(CheckBounds(req));
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> visible, Visible(who, req.session_id()));
+  RETURN_IF_ERROR(CheckCanWrite(who, visible->config()));
+  if (!req.has_batch()) return absl::InvalidArgumentError("batch is missing");
+  RETURN_IF_ERROR(AdmitBatch(who, req.batch()));
+  const auto arrived = std::chrono::steady_clock::now();
+  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, registry_->Lease(visible->id()));
+  // A stream of one batch: the lease is held while it is open, as for StreamSamples.
+  session->StreamOpened();
+  struct Closer {
+    FlightSession* s;
+    ~Closer() { s->StreamClosed(); }
+  } closer{session.get()};
+  const StreamAttachment attachment = session->Attach(req.stream_id());
+  std::promise<absl::StatusOr<BatchOutcome>> done;
+  std::future<absl::StatusOr<BatchOutcome>> outcome = done.get_future();
+  RETURN_IF_ERROR(session->Submit(req.stream_id(), attachment.generation, req.batch(), false,
+                                  [&done](absl::StatusOr<BatchOutcome> o) { done.set_value(std::move(o)); }));
+  absl::StatusOr<BatchOutcome> o = outcome.get();
+  RETURN_IF_ERROR(o.status());
+  if (Metrics* m = Metrics::Installed()) {
+    m->BatchAcknowledged(std::chrono::duration<double>(std::chrono::steady_clock::now() - arrived).count());
+  }
+  resp->mutable_ack()->set_highest_sequence(o->highest_sequence);
+  if (o->estimate) *resp->mutable_estimate() = std::move(*o->estimate);
+  return absl::OkStatus();
 }
 
 grpc::ServerBidiReactor<v1::StreamSamplesRequest, v1::StreamSamplesResponse>* StarrefServiceImpl::StreamSamples(

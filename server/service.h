@@ -75,6 +75,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
       grpc::CallbackServerContext* ctx, const v1::ListAttitudeErrorsRequest* req) override;
   grpc::ServerUnaryReactor* ConvertReference(grpc::CallbackServerContext* ctx, const v1::ConvertReferenceRequest* req,
                                              v1::ConvertReferenceResponse* resp) override;
+  grpc::ServerUnaryReactor* AppendBatch(grpc::CallbackServerContext* ctx, const v1::AppendBatchRequest* req,
+                                        v1::AppendBatchResponse* resp) override;
 
   // The unary calls as `who` (authenticated already): what every face of the service calls.
   absl::Status CreateSessionAs(const Principal& who, const v1::CreateSessionRequest& req,
@@ -88,6 +90,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   absl::Status GetSummaryAs(const Principal& who, const v1::GetSummaryRequest& req, v1::GetSummaryResponse* resp);
   absl::Status ConvertReferenceAs(const Principal& who, const v1::ConvertReferenceRequest& req,
                                   v1::ConvertReferenceResponse* resp);
+  // Blocks until the batch is durable (or refused).
+  absl::Status AppendBatchAs(const Principal& who, const v1::AppendBatchRequest& req, v1::AppendBatchResponse* resp);
 
   SessionRegistry* registry() const { return registry_; }
 
@@ -104,6 +108,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   bool WaitDrained(std::chrono::milliseconds timeout);
   // False once draining: the call should end at once.
   bool Register(DrainableCall* call);
+  // Whether Drain has begun (health turns NOT_SERVING).
+  bool draining() const;
   void Unregister(DrainableCall* call);
 
   // A sample stream (or a watch) of `who` opens — RESOURCE_EXHAUSTED past
@@ -113,11 +119,13 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   void CloseCall(CallKind kind, const std::string& who);
   // Counts `samples` against `who`'s rate: RESOURCE_EXHAUSTED with a retry hint when over it.
   absl::Status TakeSamples(const std::string& who, size_t samples);
+  // A batch within --max-batch-samples, counted against its sender's rate (TakeSamples).
+  absl::Status AdmitBatch(const Principal& who, const v1::SampleBatch& batch);
   // When a call that started now must end under --default-deadline-s (nullopt: no default).
   std::optional<std::chrono::steady_clock::time_point> DefaultDeadline() const;
 
  private:
-  std::mutex calls_mu_;
+  mutable std::mutex calls_mu_;
   std::condition_variable calls_ended_;
   std::set<DrainableCall*> open_calls_;
   std::map<std::pair<CallKind, std::string>, size_t> calls_of_;

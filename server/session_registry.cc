@@ -1,5 +1,7 @@
 #include "server/session_registry.h"
 
+#include "server/metrics.h"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -177,6 +179,7 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Lease(const std:
     absl::StatusOr<uint64_t> still = store->TakeLease(id, *epoch);
     if (!still.ok() || *still != *epoch) continue;
     std::shared_ptr<FlightSession> s(std::move(restored));
+    if (Metrics* m = Metrics::Installed()) m->LeaseTakenOver();
     const v1::Session d = s->Describe();
     std::fprintf(stderr, "%s",
                  absl::StrFormat("starref-server: took over session %s (lease epoch %d; %d IHDST and "
@@ -187,6 +190,19 @@ absl::StatusOr<std::shared_ptr<FlightSession>> SessionRegistry::Lease(const std:
     sessions_[id] = s;
     return s;
   }
+}
+
+std::map<std::string, double> SessionRegistry::CountByState() const {
+  std::vector<std::shared_ptr<FlightSession>> held;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& [id, s] : sessions_) held.push_back(s);
+  }
+  std::map<std::string, double> by_state{{"active", 0}, {"finalized", 0}};
+  for (const std::shared_ptr<FlightSession>& s : held) {
+    by_state[s->Describe().state() == v1::SESSION_STATE_FINALIZED ? "finalized" : "active"] += 1;
+  }
+  return by_state;
 }
 
 absl::StatusOr<RecoveryReport> SessionRegistry::Recover(int threads) {

@@ -57,6 +57,8 @@ class SessionRegistry {
   absl::StatusOr<std::vector<std::shared_ptr<FlightSession>>> List(const std::string& after, size_t limit);
 
   CommitQueue* queue() const { return queue_; }
+  // The sessions held, by state name ("active", "finalized"), for the metrics.
+  std::map<std::string, double> CountByState() const;
 
   // Ends the shared-store sync (at shutdown, before the last commits and the release of leases,
   // which it could otherwise renew).

@@ -88,6 +88,10 @@ class SessionStore {
   // Several servers on one store (PostgreSQL): sessions are then loaded when asked for, and each
   // is written by one server at a time, the holder of its lease. Embedded stores have one server.
   virtual bool shared() const { return false; }
+  // Whether the store answers now (GET /readyz). An embedded store lives in the process: OK.
+  virtual absl::Status CheckReachable() { return absl::OkStatus(); }
+  // The store's size on this machine's disk, bytes (0: none here, as for memory or PostgreSQL).
+  virtual uint64_t SizeBytes() const { return 0; }
   // Shared stores: takes the lease on `session_id` for this server, as a new epoch, unless another
   // server's is still current (UNAVAILABLE naming it and when its lease ends, with "retry in S s");
   // NOT_FOUND for an unknown session. If `held` is this server's current epoch, renews it and

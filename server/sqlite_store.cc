@@ -1,5 +1,7 @@
 #include "server/sqlite_store.h"
 
+#include <filesystem>
+
 #include <fcntl.h>
 #include <sqlite3.h>
 #include <sys/file.h>
@@ -340,6 +342,16 @@ absl::Status SqliteSessionStore::ReadBatches(const std::string& session_id,
   if (rc != SQLITE_DONE)
     return StoreError(rc, reader, path_, absl::StrFormat("reading batches of session %s", session_id));
   return absl::OkStatus();
+}
+
+uint64_t SqliteSessionStore::SizeBytes() const {
+  uint64_t total = 0;
+  for (const std::string& file : {path_, path_ + "-wal"}) {
+    std::error_code error;
+    const uintmax_t size = std::filesystem::file_size(file, error);
+    if (!error) total += size;
+  }
+  return total;
 }
 
 }  // namespace starref

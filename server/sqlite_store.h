@@ -38,6 +38,8 @@ class SqliteSessionStore final : public SessionStore {
   std::string Describe() const override;
 
   const std::string& path() const { return path_; }
+  // The database and its write-ahead log.
+  uint64_t SizeBytes() const override;
 
  private:
   SqliteSessionStore() = default;

@@ -1,5 +1,6 @@
 #include "server/reactors.h"
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -11,6 +12,7 @@
 #include "core/status_macros.h"
 #include "proto/api_limits.h"
 #include "proto/translation.h"
+#include "server/metrics.h"
 #include "server/request_bounds.h"
 
 namespace starref {
@@ -144,16 +146,11 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     if (!request.has_batch()) return absl::InvalidArgumentError("request has neither open nor batch");
     if (!session_) return absl::FailedPreconditionError("send StreamOpen with the session_id before any batch");
     const v1::SampleBatch& batch = request.batch();
-    const size_t n = std::max(batch.ihdst().time_ns_size(), batch.ins().time_ns_size());
-    if (n > service_->limits().max_batch_samples) {
-      return absl::ResourceExhaustedError(
-          absl::StrFormat("batch %d has %d samples of one kind; the limit is %d (--max-batch-samples)",
-                          batch.sequence(), n, service_->limits().max_batch_samples));
-    }
-    RETURN_IF_ERROR(service_->TakeSamples(caller_->name, batch.ihdst().time_ns_size() + batch.ins().time_ns_size()));
+    RETURN_IF_ERROR(service_->AdmitBatch(*caller_, batch));
     {
       std::lock_guard<std::mutex> lock(mu_);
       ++in_flight_;
+      arrivals_.push_back(std::chrono::steady_clock::now());
     }
     const absl::Status submitted =
         session_->Submit(stream_id_, generation_, batch, send_references_,
@@ -161,6 +158,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
     if (!submitted.ok()) {
       std::lock_guard<std::mutex> lock(mu_);
       --in_flight_;
+      arrivals_.pop_back();
     }
     return submitted;
   }
@@ -169,6 +167,14 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   void OnBatchDone(absl::StatusOr<BatchOutcome> outcome) {
     Locked lock(this);
     --in_flight_;
+    // A session commits its batches in the order they came: the oldest arrival is this batch's.
+    if (!arrivals_.empty()) {
+      if (Metrics* m = Metrics::Installed()) {
+        m->BatchAcknowledged(
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - arrivals_.front()).count());
+      }
+      arrivals_.pop_front();
+    }
     if (!outcome.ok()) {
       MaybeFinishLocked(ToGrpcStatus(outcome.status()));
       return;
@@ -283,6 +289,7 @@ class StreamSamplesReactor final : public grpc::ServerBidiReactor<v1::StreamSamp
   bool counted_ = false;  // against the principal's open streams
   std::shared_ptr<FlightSession> session_;
   std::string stream_id_;
+  std::deque<std::chrono::steady_clock::time_point> arrivals_;  // of the batches in flight
   uint64_t generation_ = 0;
   bool send_references_ = false;
   v1::StreamSamplesRequest request_;  // the read in progress

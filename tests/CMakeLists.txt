@@ -79,6 +79,12 @@ add_test(NAME cli_sessions
                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/cli_sessions)
 set_tests_properties(cli_sessions PROPERTIES TIMEOUT 600 LABELS integration)
 
+# The HTTP/JSON face: a flight over HTTP only, server-sent events, bad requests, metrics.
+add_test(NAME http
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/http_test.py
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/http)
+set_tests_properties(http PROPERTIES TIMEOUT 600 LABELS integration)
+
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.
 add_test(NAME verdict

@@ -1,0 +1,100 @@
+// http_gateway.h — the service's HTTP/JSON face (starref-server --http-listen): the same calls,
+// sessions, durability and security as gRPC, for tools that speak HTTP and JSON (design §10).
+//
+// Every route calls the unary body the gRPC face calls (StarrefServiceImpl::…As); bodies and
+// answers are the proto3 JSON of the request and response messages, field names as in the proto
+// (the JSON the command line prints). Path parameters fill request fields, the body is the rest of
+// the request. Errors are {"code": N, "status": "NAME", "message": "…"} with the HTTP status of
+// the standard gRPC→HTTP mapping. Watches are server-sent events; attitude errors stream as NDJSON
+// pages or, with Accept: text/csv, as the CSV `starref errors` writes.
+//
+// cpp-httplib serves each connection on a thread of a fixed pool, and a watcher holds its thread
+// for as long as it watches: the pool is sized for the requests plus the watchers admitted, and a
+// watcher past that bound is refused (503) rather than left waiting for a thread.
+#ifndef STARREF_SERVER_HTTP_GATEWAY_H_
+#define STARREF_SERVER_HTTP_GATEWAY_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "server/access.h"
+#include "server/service.h"
+
+namespace httplib {
+class Server;
+struct Request;
+struct Response;
+}  // namespace httplib
+
+namespace starref {
+
+class Metrics;
+
+struct HttpOptions {
+  std::string listen;                       // HOST:PORT (port 0: any free port)
+  std::string tls_cert_path, tls_key_path;  // both set: HTTPS
+  size_t max_body_bytes = 64 << 20;         // larger bodies are refused (413) before they are read
+  size_t request_threads = 8;               // for requests other than watches
+  size_t max_watchers = 64;                 // SSE watchers at once, each holding a thread
+  size_t max_requests_per_principal = 32;   // a principal's requests in progress (watches included)
+  std::vector<std::string> cors_origins;    // empty: no CORS headers
+  int read_timeout_s = 10;                  // a request's headers and body must arrive within
+  int write_timeout_s = 10;                 // a client must take each write within
+  int keep_alive_timeout_s = 5;             // an idle kept-alive connection is closed after
+  std::chrono::seconds heartbeat{15};       // a watch sends a comment line this often when idle
+};
+
+class HttpGateway {
+ public:
+  // `ready` answers /readyz (store reachable, not draining); `metrics` (may be null) records each
+  // request and serves /metrics.
+  HttpGateway(StarrefServiceImpl* service, const Authenticator* auth, HttpOptions options,
+              std::function<absl::Status()> ready, Metrics* metrics);
+  ~HttpGateway();
+
+  // Binds and starts serving on a thread of its own; the bound port.
+  absl::StatusOr<int> Start();
+  // Ends open watches (their clients reconnect), stops accepting, waits for the threads.
+  void Stop();
+
+ private:
+  struct Route;
+  class Watch;
+  void AddRoutes();
+  void Handle(const Route& route, const httplib::Request& req, httplib::Response& res);
+  absl::Status Serve(const Route& route, const Principal& who, const httplib::Request& req, httplib::Response& res);
+  absl::Status ServeWatch(const Principal& who, const std::string& session_id, httplib::Response& res);
+  absl::Status ServeAttitudeErrors(const Principal& who, const httplib::Request& req, httplib::Response& res);
+  void AddCors(const httplib::Request& req, httplib::Response& res) const;
+  // A principal's requests in progress (RESOURCE_EXHAUSTED past the bound).
+  absl::Status Enter(const std::string& who);
+  void Leave(const std::string& who);
+
+  StarrefServiceImpl* service_;
+  const Authenticator* auth_;
+  HttpOptions options_;
+  std::function<absl::Status()> ready_;
+  Metrics* metrics_;
+  std::unique_ptr<httplib::Server> server_;
+  std::vector<Route> routes_;
+  std::thread thread_;
+
+  std::mutex mu_;
+  std::condition_variable changed_;
+  std::map<std::string, size_t> requests_of_;
+  size_t watchers_ = 0;
+  bool stopping_ = false;
+};
+
+}  // namespace starref
+
+#endif  // STARREF_SERVER_HTTP_GATEWAY_H_
