@@ -294,14 +294,12 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
   } else if (route.open) {
     status = route.serve(this, Principal{}, req, res);
   } else {
-    const std::optional<absl::string_view> authorization =
-        req.has_header("Authorization") ? std::optional<absl::string_view>(req.get_header_value("Authorization"))
-                                        : std::nullopt;
-    // get_header_value returns a copy: keep it alive for the view.
-    const std::string header = authorization ? std::string(*authorization) : "";
+    const bool has_authorization = req.has_header("Authorization");
+    const std::string authorization = has_authorization ? req.get_header_value("Authorization") : "";
     const absl::StatusOr<Principal> who =
-        auth_ != nullptr ? auth_->Authenticate(authorization ? std::optional<absl::string_view>(header) : std::nullopt)
-                         : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
+        auth_ != nullptr
+            ? auth_->Authenticate(has_authorization ? std::optional<absl::string_view>(authorization) : std::nullopt)
+            : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
     status = who.ok() ? Enter(who->name) : who.status();
     if (status.ok()) {
       status = route.serve(this, *who, req, res);

@@ -262,5 +262,131 @@ class BadRequests(unittest.TestCase):
         slow.close()
 
 
+class Metrics(unittest.TestCase):
+    def test_metrics_count_what_was_sent_and_the_calls_made(self):
+        server = start_server()
+        try:
+            api = Http(server.http_port)
+            ihdst, ins = flight("figure8")
+            batches = read_batches(ihdst, ins)
+            sid = api.request("POST", "/v1/sessions", {"config": {"flight_id": "counted"}})[2]["session"]["session_id"]
+            for b in batches[:5]:
+                self.assertEqual(api.request("POST", f"/v1/sessions/{sid}/batches", {"batch": batch_json(b)})[0], 200)
+            for b in batches[5:]:
+                server.stub.AppendBatch(pb.AppendBatchRequest(session_id=sid, batch=b), timeout=60)
+            self.assertEqual(api.request("GET", "/v1/sessions/nosuch")[0], 404)
+            with self.assertRaises(grpc.RpcError):
+                server.stub.GetSession(pb.GetSessionRequest(session_id="nosuch"), timeout=10)
+            status, headers, text = api.request("GET", "/metrics")
+            self.assertEqual(status, 200)
+            self.assertTrue(headers["Content-Type"].startswith("text/plain; version=0.0.4"))
+            families = {f.name: f for f in text_string_to_metric_families(text)}
+
+            def value(family, sample_name, **labels):
+                found = [s.value for s in families[family].samples
+                         if s.name == sample_name and all(s.labels.get(k) == v for k, v in labels.items())]
+                self.assertEqual(len(found), 1, (family, sample_name, labels))
+                return found[0]
+
+            sent_ihdst = sum(len(b.ihdst.time_ns) for b in batches)
+            sent_ins = sum(len(b.ins.time_ns) for b in batches)
+            self.assertEqual(value("starref_samples_ingested", "starref_samples_ingested_total", kind="ihdst"),
+                             sent_ihdst)
+            self.assertEqual(value("starref_samples_ingested", "starref_samples_ingested_total", kind="ins"), sent_ins)
+            service = "starref.v1.StarrefService"
+            self.assertEqual(value("grpc_server_handled", "grpc_server_handled_total", grpc_service=service,
+                                   grpc_method="AppendBatch", grpc_code="OK"), len(batches) - 5)
+            self.assertEqual(value("grpc_server_handled", "grpc_server_handled_total", grpc_service=service,
+                                   grpc_method="GetSession", grpc_code="NotFound"), 1)
+            self.assertEqual(value("grpc_server_started", "grpc_server_started_total", grpc_service=service,
+                                   grpc_method="AppendBatch"), len(batches) - 5)
+            self.assertEqual(value("http_requests", "http_requests_total", route="/v1/sessions/{session_id}/batches",
+                                   code="200"), 5)
+            self.assertEqual(value("http_requests", "http_requests_total", route="/v1/sessions/{session_id}",
+                                   code="404"), 1)
+            # Histograms well formed: cumulative buckets ending in +Inf equal to the count.
+            for family in ("starref_batch_ack_seconds", "starref_store_commit_seconds", "grpc_server_handling_seconds"):
+                buckets = [s for s in families[family].samples if s.name.endswith("_bucket")
+                           and s.labels.get("grpc_method", "AppendBatch") == "AppendBatch"]
+                counts = [s.value for s in buckets]
+                self.assertEqual(counts, sorted(counts), family)
+                self.assertEqual(buckets[-1].labels["le"], "+Inf")
+                total = [s.value for s in families[family].samples if s.name.endswith("_count")
+                         and s.labels.get("grpc_method", "AppendBatch") == "AppendBatch"]
+                self.assertEqual(buckets[-1].value, total[0], family)
+            self.assertEqual(value("starref_batch_ack_seconds", "starref_batch_ack_seconds_count"), len(batches))
+            self.assertEqual(value("starref_sessions", "starref_sessions", state="active"), 1)
+            self.assertGreater(value("process_resident_memory_bytes", "process_resident_memory_bytes"), 10e6)
+            self.assertGreater(value("process_open_fds", "process_open_fds"), 3)
+            self.assertGreater(value("starref_store_bytes", "starref_store_bytes"), 0)
+            # No flight data in the metrics.
+            self.assertNotIn(sid, text)
+            self.assertNotIn("counted", text)
+        finally:
+            server.stop()
+
+
+TOKENS = {"alice": ("writer", "alice-http-1"), "bob": ("writer", "bob-http-2"), "rita": ("reader", "rita-http-3")}
+
+
+class Security(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tokens = os.path.join(SCRATCH, "http-tokens")
+        with open(cls.tokens, "w") as f:
+            for name, (role, token) in TOKENS.items():
+                f.write(f"{name} {role} {hashlib.sha256(token.encode()).hexdigest()}\n")
+        cls.server = start_server("--tokens", cls.tokens)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.stop()
+
+    def as_(self, name):
+        return Http(self.server.http_port, TOKENS[name][1] if name else None)
+
+    def test_tokens_roles_and_ownership_as_on_grpc(self):
+        status, _, body = self.as_(None).request("GET", "/v1/sessions")
+        self.assertEqual((status, body["status"]), (401, "UNAUTHENTICATED"))
+        status, _, body = Http(self.server.http_port, "not-a-token").request("GET", "/v1/sessions")
+        self.assertEqual((status, body["status"]), (401, "UNAUTHENTICATED"))
+        status, _, body = self.as_("rita").request("POST", "/v1/sessions", {"config": {"flight_id": "r"}})
+        self.assertEqual((status, body["status"]), (403, "PERMISSION_DENIED"))
+        status, _, body = self.as_("alice").request("POST", "/v1/sessions",
+                                                    {"config": {"flight_id": "a", "readers": ["rita"]}})
+        self.assertEqual(status, 200, body)
+        sid = body["session"]["session_id"]
+        status, _, body = self.as_("bob").request("GET", f"/v1/sessions/{sid}")
+        self.assertEqual((status, body["status"]), (404, "NOT_FOUND"))
+        self.assertEqual(self.as_("rita").request("GET", f"/v1/sessions/{sid}")[0], 200)
+        status, _, body = self.as_("rita").request("POST", f"/v1/sessions/{sid}/batches",
+                                                   {"batch": {"sequence": 1}})
+        self.assertEqual((status, body["status"]), (403, "PERMISSION_DENIED"))
+        # Health, readiness and metrics answer without a token.
+        for path in ("/healthz", "/readyz", "/metrics"):
+            self.assertEqual(self.as_(None).request("GET", path)[0], 200, path)
+
+    def test_no_cors_headers_unless_origins_are_named(self):
+        _, headers, _ = self.as_("alice").request("GET", "/v1/sessions", headers={"Origin": "https://evil.example"})
+        self.assertNotIn("Access-Control-Allow-Origin", headers)
+        server = start_server("--tokens", self.tokens, "--http-cors-origin", "https://ops.example")
+        try:
+            api = Http(server.http_port, TOKENS["alice"][1])
+            _, headers, _ = api.request("GET", "/v1/sessions", headers={"Origin": "https://ops.example"})
+            self.assertEqual(headers.get("Access-Control-Allow-Origin"), "https://ops.example")
+            _, headers, _ = api.request("GET", "/v1/sessions", headers={"Origin": "https://evil.example"})
+            self.assertNotIn("Access-Control-Allow-Origin", headers)
+        finally:
+            server.stop()
+
+    def test_an_address_off_loopback_needs_tls_and_tokens(self):
+        for extra, needs in (([], "--tokens"), (["--tokens", self.tokens], "--tls-cert")):
+            server = Server("--http-listen", "0.0.0.0:0", *extra, wait=False)
+            code, out = server.failure()
+            self.assertEqual(code, 1, out)
+            self.assertIn("--http-listen 0.0.0.0:0 is not loopback", out)
+            self.assertIn(needs, out)
+
+
 if __name__ == "__main__":
     unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
