@@ -1,5 +1,10 @@
 #include "server/http_gateway.h"
 
+#include <arpa/inet.h>
+#include <dirent.h>
+#include <netdb.h>
+#include <sys/socket.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -287,6 +292,8 @@ void HttpGateway::AddCors(const httplib::Request& req, httplib::Response& res) c
 
 void HttpGateway::Handle(const Route& route, const httplib::Request& req, httplib::Response& res) {
   const auto start = std::chrono::steady_clock::now();
+  const std::string peer = absl::StrCat(req.remote_addr, ":", req.remote_port);
+  Busy(peer, 1);
   AddCors(req, res);
   absl::Status status;
   if (SuspiciousPath(req.path)) {
@@ -308,6 +315,16 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
     }
   }
   if (!status.ok()) SetError(res, status);
+  if (res.is_chunked_content_provider_) {
+    // Busy until its last byte: the stream's releaser runs then.
+    auto releaser = res.content_provider_resource_releaser_;
+    res.content_provider_resource_releaser_ = [this, peer, releaser](bool success) {
+      if (releaser) releaser(success);
+      Busy(peer, -1);
+    };
+  } else {
+    Busy(peer, -1);
+  }
   if (metrics_ != nullptr && !res.is_chunked_content_provider_) {
     metrics_->ObserveRequest(route.name, res.status,
                              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
@@ -444,6 +461,63 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
   return absl::OkStatus();
 }
 
+void HttpGateway::Busy(const std::string& peer, int delta) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if ((busy_peers_[peer] += delta) <= 0) busy_peers_.erase(peer);
+}
+
+void HttpGateway::ReapSlowConnections() {
+  struct Seen {
+    std::string peer;
+    std::chrono::steady_clock::time_point idle_since;
+  };
+  std::map<int, Seen> seen;
+  std::unique_lock<std::mutex> lock(mu_);
+  while (!stopping_) {
+    changed_.wait_for(lock, std::chrono::seconds(1));
+    if (stopping_) break;
+    const std::map<std::string, int> busy = busy_peers_;
+    lock.unlock();
+    const auto now = std::chrono::steady_clock::now();
+    std::map<int, Seen> still;
+    // The process's sockets whose local port is the HTTP port and that have a peer: its
+    // connections (the listening socket has none).
+    if (DIR* dir = opendir("/proc/self/fd")) {
+      while (dirent* e = readdir(dir)) {
+        int fd = 0;
+        if (!absl::SimpleAtoi(e->d_name, &fd)) continue;
+        sockaddr_storage local{}, remote{};
+        socklen_t local_size = sizeof(local), remote_size = sizeof(remote);
+        if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &local_size) != 0) continue;
+        if (local.ss_family != AF_INET && local.ss_family != AF_INET6) continue;
+        const int local_port = ntohs(local.ss_family == AF_INET ? reinterpret_cast<sockaddr_in*>(&local)->sin_port
+                                                                : reinterpret_cast<sockaddr_in6*>(&local)->sin6_port);
+        if (local_port != port_) continue;
+        if (getpeername(fd, reinterpret_cast<sockaddr*>(&remote), &remote_size) != 0) continue;
+        char host[NI_MAXHOST], service[NI_MAXSERV];
+        if (getnameinfo(reinterpret_cast<sockaddr*>(&remote), remote_size, host, sizeof(host), service, sizeof(service),
+                        NI_NUMERICHOST | NI_NUMERICSERV) != 0) {
+          continue;
+        }
+        const std::string peer = absl::StrCat(host, ":", service);
+        const auto known = seen.find(fd);
+        Seen s = known != seen.end() && known->second.peer == peer ? known->second : Seen{peer, now};
+        if (busy.count(peer) > 0) s.idle_since = now;
+        if (now - s.idle_since > std::chrono::seconds(options_.request_timeout_s)) {
+          std::fprintf(stderr, "starref-server: HTTP: closed the connection from %s: no whole request in %d s\n",
+                       peer.c_str(), options_.request_timeout_s);
+          shutdown(fd, SHUT_RDWR);
+          continue;
+        }
+        still[fd] = s;
+      }
+      closedir(dir);
+    }
+    seen = std::move(still);
+    lock.lock();
+  }
+}
+
 absl::StatusOr<int> HttpGateway::Start() {
   const size_t colon = options_.listen.rfind(':');
   if (colon == std::string::npos) {
@@ -530,7 +604,9 @@ absl::StatusOr<int> HttpGateway::Start() {
   const int bound = port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
   if (bound <= 0)
     return absl::UnavailableError(absl::StrFormat("--http-listen %s: cannot listen there", options_.listen));
+  port_ = bound;
   thread_ = std::thread([this] { server_->listen_after_bind(); });
+  reaper_ = std::thread([this] { ReapSlowConnections(); });
   return bound;
 }
 
@@ -540,8 +616,10 @@ void HttpGateway::Stop() {
     if (stopping_ && !thread_.joinable()) return;
     stopping_ = true;
   }
+  changed_.notify_all();
   if (server_) server_->stop();
   if (thread_.joinable()) thread_.join();
+  if (reaper_.joinable()) reaper_.join();
 }
 
 }  // namespace starref

@@ -50,7 +50,11 @@ struct HttpOptions {
   int read_timeout_s = 10;                  // a request's headers and body must arrive within
   int write_timeout_s = 10;                 // a client must take each write within
   int keep_alive_timeout_s = 5;             // an idle kept-alive connection is closed after
-  std::chrono::seconds heartbeat{15};       // a watch sends a comment line this often when idle
+  // A connection that has not brought a whole request (headers and body) this long after it
+  // opened or after its last answer is closed: a client that sends a byte at a time cannot keep
+  // a thread, which the per-read timeout alone would allow.
+  int request_timeout_s = 60;
+  std::chrono::seconds heartbeat{15};  // a watch sends a comment line this often when idle
 };
 
 class HttpGateway {
@@ -78,6 +82,10 @@ class HttpGateway {
   // A principal's requests in progress (RESOURCE_EXHAUSTED past the bound).
   absl::Status Enter(const std::string& who);
   void Leave(const std::string& who);
+  // A request of the peer "ADDR:PORT" is being answered (its connection is not reaped).
+  void Busy(const std::string& peer, int delta);
+  // Closes the connections to the HTTP port that have carried no request for request_timeout_s.
+  void ReapSlowConnections();
 
   StarrefServiceImpl* service_;
   const Authenticator* auth_;
@@ -86,11 +94,13 @@ class HttpGateway {
   Metrics* metrics_;
   std::unique_ptr<httplib::Server> server_;
   std::vector<Route> routes_;
-  std::thread thread_;
+  std::thread thread_, reaper_;
+  int port_ = 0;
 
   std::mutex mu_;
   std::condition_variable changed_;
   std::map<std::string, size_t> requests_of_;
+  std::map<std::string, int> busy_peers_;
   size_t watchers_ = 0;
   bool stopping_ = false;
 };

@@ -100,6 +100,9 @@ ABSL_FLAG(std::string, http_cors_origin, "",
 ABSL_FLAG(uint32_t, http_threads, 0, "threads for HTTP requests other than watches (0: max(8, cores - 1))");
 ABSL_FLAG(uint32_t, http_max_watchers, 64,
           "server-sent-event watchers at once, each holding a thread of its own (past it: 503)");
+ABSL_FLAG(int32_t, http_request_timeout_s, 60,
+          "a connection must bring a whole request (headers and body) within this many seconds of opening or of "
+          "its last answer, or it is closed");
 ABSL_FLAG(uint32_t, http_max_requests_per_principal, 32,
           "HTTP requests one principal may have in progress at once, watches included (past it: 429)");
 ABSL_FLAG(bool, metrics, true, "count calls and samples for GET /metrics (false: no interceptor on gRPC calls)");
@@ -318,6 +321,7 @@ int main(int argc, char** argv) {
     o.request_threads =
         absl::GetFlag(FLAGS_http_threads) != 0 ? absl::GetFlag(FLAGS_http_threads) : std::max(8u, cores - 1);
     o.max_watchers = absl::GetFlag(FLAGS_http_max_watchers);
+    o.request_timeout_s = std::max(1, absl::GetFlag(FLAGS_http_request_timeout_s));
     o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
     for (absl::string_view origin :
          absl::StrSplit(absl::GetFlag(FLAGS_http_cors_origin), ',', absl::SkipWhitespace())) {

@@ -24,6 +24,8 @@ from harness import EOP, SCRATCH, STARREF, Server, cli, flight, free_port, pb, r
 import grpc  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
+# A client that drips its request is closed after this long (--http-request-timeout-s).
+SLOW_CLIENT_TIMEOUT_S = 2
 # The summary through HTTP is the offline one: the same numbers, printed the same way; 1e-9 deg
 # allows only for JSON's round trip of doubles (exact in practice).
 SUMMARY_TOLERANCE_DEG = 1e-9
@@ -186,7 +188,7 @@ class BadRequests(unittest.TestCase):
 
     @classmethod
     def setUpClass(cls):
-        cls.server = start_server("--http-max-body-mb", "1")
+        cls.server = start_server("--http-max-body-mb", "1", "--http-request-timeout-s", str(SLOW_CLIENT_TIMEOUT_S))
         cls.http = Http(cls.server.http_port)
         status, _, body = cls.http.request("POST", "/v1/sessions", {"config": {"flight_id": "kept"}})
         cls.sid = body["session"]["session_id"]
@@ -251,15 +253,33 @@ class BadRequests(unittest.TestCase):
             s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 100_000 + b"\r\n\r\n")
             answer = s.recv(65536)
         self.assertTrue(answer == b"" or answer.split(b" ")[1] in (b"400", b"413", b"431"), answer[:80])
+        # Headers a byte at a time: the server answers others meanwhile, and closes the slow
+        # connection once it has gone --http-request-timeout-s without a whole request.
         slow = socket.create_connection(("127.0.0.1", self.server.http_port), timeout=30)
-        for c in b"GET /healthz HTTP/1.1\r\nHost: x\r\n":
-            slow.send(bytes([c]))
-            time.sleep(0.05)
-        # Meanwhile the server answers others at once.
         started = time.monotonic()
-        self.assertEqual(self.http.request("GET", "/healthz")[0], 200)
-        self.assertLess(time.monotonic() - started, 2)
+        closed_after = None
+        for n, c in enumerate(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: " + b"z" * 200):
+            try:
+                slow.send(bytes([c]))
+            except OSError:
+                closed_after = time.monotonic() - started
+                break
+            if n % 10 == 5:
+                self.assertEqual(self.http.request("GET", "/healthz")[0], 200)
+            time.sleep(0.1)
+            if time.monotonic() - started > 4 * SLOW_CLIENT_TIMEOUT_S:
+                break
+        if closed_after is None:
+            slow.settimeout(5)
+            try:
+                self.assertEqual(slow.recv(100), b"")  # closed by the server
+            except ConnectionResetError:
+                pass
+            closed_after = time.monotonic() - started
+        self.assertGreaterEqual(closed_after, SLOW_CLIENT_TIMEOUT_S - 0.5)
+        self.assertLess(closed_after, 4 * SLOW_CLIENT_TIMEOUT_S + 5)
         slow.close()
+        self.assertTrue(any("no whole request in" in line for line in self.server.log), self.server.log[-3:])
 
 
 class Metrics(unittest.TestCase):
