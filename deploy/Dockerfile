@@ -88,7 +88,9 @@ ENV FLAGS_listen=0.0.0.0:50051 \
 # the server refuses to start otherwise. For a quick try on the host's loopback:
 #   podman run --network=host IMAGE --listen 127.0.0.1:50051
 
-EXPOSE 50051
+# 50051: gRPC. 8080: the HTTP/JSON API, /healthz, /readyz and /metrics, when FLAGS_http_listen
+# (e.g. 0.0.0.0:8080) turns it on.
+EXPOSE 50051 8080
 # starref-server runs as PID 1 without an init: it blocks SIGTERM, SIGINT and SIGHUP in every
 # thread and takes them with sigwait(), so the kernel's PID-1 rule (no default action for a
 # signal without a handler) does not apply. SIGTERM drains: open streams end with UNAVAILABLE
@@ -111,5 +113,5 @@ HEALTHCHECK --interval=15s --timeout=5s --start-period=60s --retries=3 \
   CMD starref health --server "${STARREF_HEALTH_SERVER:-127.0.0.1:${FLAGS_listen##*:}}" --call-deadline-s 3 \
       ${STARREF_HEALTH_FLAGS:-}
 
-ENTRYPOINT ["starref-server", "--tryfromenv=listen,data_dir,store,sync,eop,tokens,tls_cert,tls_key,client_ca,insecure,replica_id,lease_s,default_deadline_s,max_sessions,max_store_mb,shutdown_grace_s"]
+ENTRYPOINT ["starref-server", "--tryfromenv=listen,data_dir,store,sync,eop,tokens,tls_cert,tls_key,client_ca,insecure,replica_id,lease_s,default_deadline_s,max_sessions,max_store_mb,shutdown_grace_s,http_listen,http_cors_origin,http_max_body_mb"]
 CMD []

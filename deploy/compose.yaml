@@ -1,6 +1,6 @@
 # starref scale-out with podman-compose 1.0 (or docker compose): PostgreSQL, two starref-server
 # replicas sharing their sessions through it, and nginx in front (gRPC over TLS, published on
-# 127.0.0.1:8443).
+# 127.0.0.1:8443; the HTTP/JSON API over HTTPS on 127.0.0.1:8444).
 #
 #   make container                       # starref-server:$STARREF_VERSION (and the base image)
 #   deploy/README.md, "Compose": make deploy/secrets/ (certificate, key, CA, tokens, passwords)
@@ -57,6 +57,9 @@ services:
       FLAGS_tls_key: /run/secrets/tls_key
       FLAGS_tokens: /run/secrets/tokens
       FLAGS_shutdown_grace_s: "5"
+      # The HTTP/JSON API and /metrics, HTTPS with the same certificate and tokens; nginx
+      # publishes it on 127.0.0.1:${STARREF_HTTP_PORT:-8444}.
+      FLAGS_http_listen: 0.0.0.0:8080
       # libpq reads the database password from this file (host:port:db:user:password).
       PGPASSFILE: /run/secrets/pgpass
       # The image's health check: TLS to this replica (the certificate names localhost).
@@ -76,7 +79,7 @@ services:
     image: starref-nginx:1.22
     restart: on-failure
     depends_on: [starref-a, starref-b]
-    ports: ["127.0.0.1:${STARREF_PORT:-8443}:8443"]
+    ports: ["127.0.0.1:${STARREF_PORT:-8443}:8443", "127.0.0.1:${STARREF_HTTP_PORT:-8444}:8444"]
     volumes: [./nginx.conf:/etc/nginx/nginx.conf:ro]
     secrets:
       - {source: tls_crt, target: /run/secrets/tls.crt}

@@ -10,6 +10,7 @@ import hashlib
 import http.client
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -20,7 +21,7 @@ import unittest
 from google.protobuf import json_format
 from prometheus_client.parser import text_string_to_metric_families
 
-from harness import EOP, SCRATCH, STARREF, Server, cli, flight, free_port, pb, read_batches, without_ids
+from harness import EOP, SCRATCH, SOURCE, STARREF, Server, cli, flight, free_port, pb, read_batches, without_ids
 import grpc  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
@@ -339,6 +340,14 @@ class Metrics(unittest.TestCase):
             self.assertGreater(value("process_resident_memory_bytes", "process_resident_memory_bytes"), 10e6)
             self.assertGreater(value("process_open_fds", "process_open_fds"), 3)
             self.assertGreater(value("starref_store_bytes", "starref_store_bytes"), 0)
+            # Every series the sample Grafana dashboard (deploy/grafana-dashboard.json) plots exists.
+            sample_names = {s.name for f in families.values() for s in f.samples}
+            with open(os.path.join(SOURCE, "deploy", "grafana-dashboard.json")) as f:
+                dashboard = json.load(f)
+            plotted = {name for p in dashboard["panels"] for t in p["targets"]
+                       for name in re.findall(r"\b((?:starref|grpc_server|http|process)_[a-z_]+)\b", t["expr"])}
+            self.assertGreater(len(plotted), 10)
+            self.assertEqual(plotted - sample_names, set())
             # No flight data in the metrics.
             self.assertNotIn(sid, text)
             self.assertNotIn("counted", text)

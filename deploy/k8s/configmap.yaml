@@ -13,6 +13,8 @@ metadata:
 data:
   # Every interface of the pod: not loopback, so TLS (FLAGS_tls_*) and tokens are required.
   FLAGS_listen: "0.0.0.0:50051"
+  # The HTTP/JSON API with /healthz, /readyz and /metrics (HTTPS, the same certificate and tokens).
+  FLAGS_http_listen: "0.0.0.0:8080"
   # Local scratch only (the lock file); sessions are in PostgreSQL. An emptyDir.
   FLAGS_data_dir: /data
   # The certificate, key and tokens file from the Secret, mounted at /run/secrets/starref.

@@ -17,6 +17,12 @@ spec:
   template:
     metadata:
       labels: {app.kubernetes.io/name: starref-server, app.kubernetes.io/part-of: starref}
+      # Prometheus' kubernetes_sd convention: scrape /metrics on the HTTP port (HTTPS, no token).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/scheme: https
+        prometheus.io/port: "8080"
+        prometheus.io/path: /metrics
     spec:
       # Longer than preStop (5 s) + FLAGS_shutdown_grace_s (20 s) + the final commit, so the
       # kubelet's SIGKILL never cuts a drain short.
@@ -44,6 +50,7 @@ spec:
           imagePullPolicy: IfNotPresent
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
+            - {name: http, containerPort: 8080, protocol: TCP}
           envFrom:
             - configMapRef: {name: starref-server}
           env:
@@ -86,17 +93,16 @@ spec:
             periodSeconds: 5
             timeoutSeconds: 5
             failureThreshold: 60
+          # Readiness and liveness over the HTTP port (FLAGS_http_listen): /readyz also fails when
+          # PostgreSQL does not answer or the server drains; /healthz only once it drains. The
+          # kubelet does not verify the certificate of an HTTPS probe.
           readinessProbe:
-            exec:
-              command: [starref, health, --server, "localhost:50051", --ca, /run/secrets/starref/ca.crt,
-                        --call-deadline-s, "3"]
+            httpGet: {path: /readyz, port: http, scheme: HTTPS}
             periodSeconds: 5
             timeoutSeconds: 5
             failureThreshold: 2
           livenessProbe:
-            exec:
-              command: [starref, health, --server, "localhost:50051", --ca, /run/secrets/starref/ca.crt,
-                        --call-deadline-s, "3"]
+            httpGet: {path: /healthz, port: http, scheme: HTTPS}
             periodSeconds: 10
             timeoutSeconds: 5
             failureThreshold: 3

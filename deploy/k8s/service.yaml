@@ -19,3 +19,8 @@ spec:
       targetPort: grpc
       protocol: TCP
       appProtocol: grpc
+    - name: http
+      port: 8080
+      targetPort: http
+      protocol: TCP
+      appProtocol: https
