@@ -28,15 +28,16 @@ add_library(starref_load_common STATIC load_common.cc)
 target_include_directories(starref_load_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(starref_load_common PUBLIC starref_core starref_load_flight starref_translation starref_proto gRPC::grpc++)
 
-foreach(driver ingest_load session_soak durable_ingest recovery_time secure_ingest replica_ingest)
+foreach(driver ingest_load session_soak durable_ingest recovery_time secure_ingest replica_ingest http_ingest)
   add_executable(${driver} ${driver}.cc)
   target_link_libraries(${driver} PRIVATE starref_load_common starref_server_lib starref_core)
 endforeach()
 target_link_libraries(secure_ingest PRIVATE starref_formats)
+target_link_libraries(http_ingest PRIVATE PkgConfig::HTTPLIB)
 
 # Ours: the project's warnings, and the source tree on the include path.
 foreach(target conversion_bench interpolation_error starref_load_flight estimator_bench clock_search_bench
                accuracy_table starref_load_common ingest_load session_soak durable_ingest recovery_time
-               secure_ingest replica_ingest)
+               secure_ingest replica_ingest http_ingest)
   target_link_libraries(${target} PRIVATE starref_warnings)
 endforeach()

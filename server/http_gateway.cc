@@ -543,6 +543,9 @@ absl::StatusOr<int> HttpGateway::Start() {
   const size_t threads = options_.request_threads + options_.max_watchers;
   server_->new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   server_->set_payload_max_length(options_.max_body_bytes);
+  // Small answers go out at once (Nagle's algorithm with the client's delayed ACK holds each
+  // one back by 40 ms).
+  server_->set_tcp_nodelay(true);
   server_->set_read_timeout(options_.read_timeout_s, 0);
   server_->set_write_timeout(options_.write_timeout_s, 0);
   server_->set_keep_alive_timeout(options_.keep_alive_timeout_s);
