@@ -12,6 +12,7 @@ import json
 import os
 import re
 import socket
+import ssl
 import subprocess
 import sys
 import threading
@@ -405,6 +406,46 @@ class Security(unittest.TestCase):
             self.assertEqual(headers.get("Access-Control-Allow-Origin"), "https://ops.example")
             _, headers, _ = api.request("GET", "/v1/sessions", headers={"Origin": "https://evil.example"})
             self.assertNotIn("Access-Control-Allow-Origin", headers)
+        finally:
+            server.stop()
+
+    def test_https_with_the_servers_certificate(self):
+        pki = os.path.join(SCRATCH, "http-pki")
+        os.makedirs(pki, exist_ok=True)
+        subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes",
+                        "-keyout", "key.pem", "-out", "cert.pem", "-days", "2", "-subj", "/CN=localhost",
+                        "-addext", "subjectAltName=IP:127.0.0.1"], check=True, capture_output=True, cwd=pki)
+        server = start_server("--tokens", self.tokens, "--tls-cert", os.path.join(pki, "cert.pem"),
+                              "--tls-key", os.path.join(pki, "key.pem"))
+        try:
+            context = ssl.create_default_context(cafile=os.path.join(pki, "cert.pem"))
+            conn = http.client.HTTPSConnection("127.0.0.1", server.http_port, context=context, timeout=30)
+            conn.request("GET", "/v1/sessions", headers={"Authorization": "Bearer " + TOKENS["alice"][1]})
+            r = conn.getresponse()
+            self.assertEqual(r.status, 200)
+            self.assertEqual(json.loads(r.read()), {"sessions": [], "next_page_token": ""})
+            conn.close()
+            # Plaintext to the TLS port gets no answer.
+            with self.assertRaises((http.client.HTTPException, ConnectionError, OSError)):
+                plain = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=5)
+                plain.request("GET", "/healthz")
+                plain.getresponse().read()
+        finally:
+            server.stop()
+
+    def test_sse_watchers_count_against_the_principals_watch_limit(self):
+        server = start_server("--tokens", self.tokens, "--max-watches-per-principal", "1")
+        try:
+            alice = Http(server.http_port, TOKENS["alice"][1])
+            sid = alice.request("POST", "/v1/sessions", {"config": {"flight_id": "w"}})[2]["session"]["session_id"]
+            first = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=30)
+            first.request("GET", f"/v1/sessions/{sid}/watch", headers={"Authorization": "Bearer " + TOKENS["alice"][1]})
+            self.assertEqual(first.getresponse().status, 200)
+            status, headers, body = alice.request("GET", f"/v1/sessions/{sid}/watch")
+            self.assertEqual((status, body["status"]), (429, "RESOURCE_EXHAUSTED"), body)
+            self.assertIn("--max-watches-per-principal", body["message"])
+            self.assertIn("Retry-After", headers)
+            first.close()
         finally:
             server.stop()
 
