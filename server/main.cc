@@ -100,6 +100,7 @@ ABSL_FLAG(std::string, http_cors_origin, "",
 ABSL_FLAG(uint32_t, http_threads, 0, "threads for HTTP requests other than watches (0: max(8, cores - 1))");
 ABSL_FLAG(uint32_t, http_max_watchers, 64,
           "server-sent-event watchers at once, each holding a thread of its own (past it: 503)");
+ABSL_FLAG(int32_t, http_heartbeat_s, 15, "a server-sent-event watch with nothing to send sends a comment this often");
 ABSL_FLAG(int32_t, http_request_timeout_s, 60,
           "a connection must bring a whole request (headers and body) within this many seconds of opening or of "
           "its last answer, or it is closed");
@@ -322,6 +323,7 @@ int main(int argc, char** argv) {
         absl::GetFlag(FLAGS_http_threads) != 0 ? absl::GetFlag(FLAGS_http_threads) : std::max(8u, cores - 1);
     o.max_watchers = absl::GetFlag(FLAGS_http_max_watchers);
     o.request_timeout_s = std::max(1, absl::GetFlag(FLAGS_http_request_timeout_s));
+    o.heartbeat = std::chrono::seconds(std::max(1, absl::GetFlag(FLAGS_http_heartbeat_s)));
     o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
     for (absl::string_view origin :
          absl::StrSplit(absl::GetFlag(FLAGS_http_cors_origin), ',', absl::SkipWhitespace())) {

@@ -8,10 +8,12 @@ Needs root (podman's and buildah's storage). `make container` builds the image; 
 the host's network on 127.0.0.1 and a free port, and are removed afterwards with their volumes.
 """
 import hashlib
+import http.client
 import json
 import os
 import re
 import shutil
+import ssl
 import subprocess
 import time
 import unittest
@@ -136,9 +138,10 @@ class Compose(unittest.TestCase):
         os.chown(os.path.join(self.secrets, "tls.key"), 0, 10001)
         os.chmod(os.path.join(self.secrets, "tls.key"), 0o640)
         self.port = free_port()
+        self.http_port = free_port()
         self.project = f"starref-test-{os.getpid()}"
         self.env = dict(os.environ, STARREF_SECRETS=self.secrets, STARREF_PORT=str(self.port),
-                        STARREF_VERSION=VERSION)
+                        STARREF_HTTP_PORT=str(self.http_port), STARREF_VERSION=VERSION)
 
     def compose(self, *args, timeout=900):
         r = subprocess.run(["podman-compose", "-p", self.project, "-f", os.path.join(SOURCE, "deploy", "compose.yaml"),
@@ -168,6 +171,19 @@ class Compose(unittest.TestCase):
         r = cli("sessions", "list", "--server", address, "--ca", ca, check=False)
         self.assertNotEqual(r.returncode, 0)
         self.assertIn("UNAUTHENTICATED", r.stderr)
+        # The HTTP/JSON API through nginx over HTTPS: the sessions just made, with the token.
+        context = ssl.create_default_context(cafile=ca)
+        with open(self.token_file) as f:
+            token = f.read().strip()
+        conn = http.client.HTTPSConnection("localhost", self.http_port, context=context, timeout=30)
+        conn.request("GET", "/v1/sessions", headers={"Authorization": "Bearer " + token})
+        r = conn.getresponse()
+        self.assertEqual(r.status, 200)
+        self.assertGreaterEqual(len(json.loads(r.read())["sessions"]), 2)
+        conn.request("GET", "/readyz")
+        r = conn.getresponse()
+        self.assertEqual((r.status, json.loads(r.read())), (200, {"status": "READY"}))
+        conn.close()
 
 
 if __name__ == "__main__":

@@ -184,6 +184,31 @@ class AFlightOverHttp(unittest.TestCase):
         self.assertEqual(paired, sorted(paired))
 
 
+class Heartbeat(unittest.TestCase):
+    def test_an_idle_watch_sends_a_comment_every_heartbeat(self):
+        server = start_server("--http-heartbeat-s", "1")
+        try:
+            api = Http(server.http_port)
+            sid = api.request("POST", "/v1/sessions", {"config": {"flight_id": "idle"}})[2]["session"]["session_id"]
+            conn = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=10)
+            conn.request("GET", f"/v1/sessions/{sid}/watch")
+            r = conn.getresponse()
+            self.assertEqual(r.status, 200)
+            self.assertEqual(r.getheader("Cache-Control"), "no-cache")
+            started = time.monotonic()
+            beats = []
+            while len(beats) < 3:
+                line = r.fp.readline().decode()
+                if line.startswith(": heartbeat"):
+                    beats.append(time.monotonic() - started)
+            conn.close()
+            # A session with no estimate yet: nothing but heartbeats, about a second apart.
+            self.assertGreater(beats[2] - beats[0], 1.5)
+            self.assertLess(beats[2] - beats[0], 3.5)
+        finally:
+            server.stop()
+
+
 class BadRequests(unittest.TestCase):
     """Each answered with its status and a JSON error; the server healthy and the session as it
     was after every one."""
