@@ -196,7 +196,7 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
                          .Help("Resident memory size in bytes.")
                          .Register(r)
                          .Add({});
-  cpu_seconds_ = &prometheus::BuildGauge()
+  cpu_seconds_ = &prometheus::BuildCounter()
                       .Name("process_cpu_seconds_total")
                       .Help("Total user and system CPU time spent in seconds.")
                       .Register(r)
@@ -219,13 +219,14 @@ void Metrics::SetScrapeHook(std::function<void(Metrics&)> hook) {
 }
 
 std::string Metrics::Text() {
-  {
-    std::lock_guard<std::mutex> lock(hook_mu_);
-    if (hook_) hook_(*this);
-  }
+  std::lock_guard<std::mutex> lock(hook_mu_);  // one scrape at a time: the CPU counter's delta
+  if (hook_) hook_(*this);
   const ProcessFigures p = ReadProcess();
   resident_bytes_->Set(p.resident_bytes);
-  cpu_seconds_->Set(p.cpu_seconds);
+  if (p.cpu_seconds > cpu_seconds_counted_) {
+    cpu_seconds_->Increment(p.cpu_seconds - cpu_seconds_counted_);
+    cpu_seconds_counted_ = p.cpu_seconds;
+  }
   open_fds_->Set(p.open_fds);
   return prometheus::TextSerializer().Serialize(registry_->Collect());
 }

@@ -81,9 +81,10 @@ class Metrics {
   prometheus::Family<prometheus::Gauge>* sessions_;
   prometheus::Gauge* store_bytes_;
   prometheus::Gauge* resident_bytes_;
-  prometheus::Gauge* cpu_seconds_;
+  prometheus::Counter* cpu_seconds_;  // advanced at each scrape by the CPU time since the last
+  double cpu_seconds_counted_ = 0;
   prometheus::Gauge* open_fds_;
-  std::mutex hook_mu_;
+  std::mutex hook_mu_;  // the hook, and one scrape at a time
   std::function<void(Metrics&)> hook_;
 };
 
