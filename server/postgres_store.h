@@ -32,8 +32,8 @@ class PostgresSessionStore final : public SessionStore {
   absl::Status Commit(absl::Span<const StoreWrite> writes) override;
   absl::StatusOr<std::vector<StoredSession>> LoadSessions() override;
   absl::StatusOr<std::optional<StoredSession>> LoadSession(const std::string& session_id) override;
-  // A query of the sessions table by a key no session has.
-  absl::Status CheckReachable() override { return LoadSession("").status(); }
+  // A query of the sessions table by a key no session id can be (ids start with a letter).
+  absl::Status CheckReachable() override { return LoadSession("-readyz-probe-").status(); }
   absl::Status ReadBatches(const std::string& session_id,
                            const std::function<absl::Status(const StoredBatch&)>& visit) override;
   bool shared() const override { return true; }

@@ -22,7 +22,7 @@ import unittest
 from google.protobuf import json_format
 from prometheus_client.parser import text_string_to_metric_families
 
-from harness import EOP, SCRATCH, SOURCE, STARREF, Server, cli, flight, free_port, pb, read_batches, without_ids
+from harness import EOP, SCRATCH, SOURCE, STARREF, Postgres, Server, cli, flight, free_port, pb, read_batches, without_ids
 import grpc  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
@@ -207,6 +207,25 @@ class Heartbeat(unittest.TestCase):
             self.assertLess(beats[2] - beats[0], 3.5)
         finally:
             server.stop()
+
+
+class Readiness(unittest.TestCase):
+    def test_readyz_follows_the_shared_store_and_healthz_the_process(self):
+        pg = Postgres()
+        server = start_server("--store", pg.uri)
+        try:
+            api = Http(server.http_port)
+            status, _, body = api.request("GET", "/readyz")
+            self.assertEqual((status, body), (200, {"status": "READY"}))
+            pg.stop()
+            status, _, body = api.request("GET", "/readyz")
+            self.assertEqual((status, body["status"]), (503, "UNAVAILABLE"), body)
+            self.assertIn("postgres", body["message"])
+            status, _, body = api.request("GET", "/healthz")
+            self.assertEqual((status, body), (200, {"status": "SERVING"}))
+        finally:
+            server.stop()
+            pg.stop()
 
 
 class BadRequests(unittest.TestCase):
