@@ -39,14 +39,11 @@ absl::Status BatchReader::Fill(bool ins, Warnings* warnings) {
 // Quaternions travel as printed unless only the file's looser tolerance (by decimals) admits them.
 absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
   const CsvReader& csv = ihdst_->csv();
-  ASSIGN_OR_RETURN(const IhdstSample s, IhdstSampleFromRow(csv, *next_ihdst_, ihdst_q_, ihdst_valid_, rule_));
+  std::array<double, 4> printed;
+  ASSIGN_OR_RETURN(const IhdstSample s, IhdstSampleFromRow(csv, *next_ihdst_, ihdst_q_, ihdst_valid_, rule_, &printed));
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ihdst_, nullptr));
   out->add_time_ns(ns);
-  std::array<double, 4> q;
-  for (int k = 0; k < 4; ++k) {
-    ASSIGN_OR_RETURN(q[k], csv.Number(ihdst_q_[k]));
-  }
-  q = ComponentsForUnitNormCheck(q, s.q_is);
+  const std::array<double, 4> q = ComponentsForUnitNormCheck(printed, s.q_is);
   out->add_q_is_w(q[0]);
   out->add_q_is_x(q[1]);
   out->add_q_is_y(q[2]);
@@ -62,30 +59,21 @@ absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
 
 absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
   const CsvReader& csv = ins_->csv();
-  ASSIGN_OR_RETURN(const InsSample s, InsSampleFromRow(csv, *next_ins_, ins_cols_, rule_));
+  InsValues printed;
+  ASSIGN_OR_RETURN(const InsSample s, InsSampleFromRow(csv, *next_ins_, ins_cols_, rule_, &printed));
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ins_, nullptr));
   out->add_time_ns(ns);
-  // As printed, so that the server computes from the file's values (the row parsed above).
-  ASSIGN_OR_RETURN(const double lat, csv.Number(ins_cols_.lat));
-  ASSIGN_OR_RETURN(const double lon, csv.Number(ins_cols_.lon));
-  ASSIGN_OR_RETURN(const double alt, csv.Number(ins_cols_.alt));
-  out->add_lat_deg(lat);
-  out->add_lon_deg(lon);
-  out->add_alt_m(alt);
-  if (ins_cols_.euler) {
-    std::array<double, 3> e;
-    for (int k = 0; k < 3; ++k) {
-      ASSIGN_OR_RETURN(e[k], csv.Number((*ins_cols_.euler)[k]));
-    }
-    out->add_roll_deg(e[0]);
-    out->add_pitch_deg(e[1]);
-    out->add_yaw_deg(e[2]);
+  // As printed, so that the server computes from the file's values.
+  out->add_lat_deg(printed.lat_deg);
+  out->add_lon_deg(printed.lon_deg);
+  out->add_alt_m(printed.alt_m);
+  const std::array<double, 4>& a = printed.attitude;
+  if (printed.euler) {
+    out->add_roll_deg(a[0]);
+    out->add_pitch_deg(a[1]);
+    out->add_yaw_deg(a[2]);
   } else {
-    std::array<double, 4> q;
-    for (int k = 0; k < 4; ++k) {
-      ASSIGN_OR_RETURN(q[k], csv.Number((*ins_cols_.q)[k]));
-    }
-    q = ComponentsForUnitNormCheck(q, s.q_ng);
+    const std::array<double, 4> q = ComponentsForUnitNormCheck(a, s.q_ng);
     out->add_q_ng_w(q[0]);
     out->add_q_ng_x(q[1]);
     out->add_q_ng_y(q[2]);

@@ -12,6 +12,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "core/retry_hint.h"
 #include "core/status_macros.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
@@ -23,14 +24,9 @@ namespace {
 // RESOURCE_EXHAUSTED "…; retry in 0.250 s": a rate limit, to be waited out.
 std::optional<absl::Duration> RetryHint(const absl::Status& s) {
   if (s.code() != absl::StatusCode::kResourceExhausted) return std::nullopt;
-  constexpr absl::string_view kMarker = "; retry in ";
-  const size_t at = s.message().rfind(kMarker);
-  if (at == absl::string_view::npos) return std::nullopt;
-  double seconds = 0;
-  absl::string_view rest = s.message().substr(at + kMarker.size());
-  rest = rest.substr(0, rest.find(' '));
-  if (!absl::SimpleAtod(rest, &seconds) || !(seconds >= 0)) return std::nullopt;
-  return absl::Seconds(seconds);
+  const std::optional<double> seconds = RetryHintSeconds(s.message());
+  if (!seconds) return std::nullopt;
+  return absl::Seconds(*seconds);
 }
 
 bool Retryable(const absl::Status& s) {

@@ -113,10 +113,12 @@ absl::Status QuaternionNormRule::Explain(const absl::Status& refused) const {
 }
 
 absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
-                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule) {
+                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule,
+                                               std::array<double, 4>* q_is_as_printed) {
   absl::StatusOr<std::array<double, 4>> numbers = ReadNumbers(csv, q_columns, 4);
   RETURN_IF_ERROR(numbers.status());
   const std::array<double, 4>& q = *numbers;
+  if (q_is_as_printed != nullptr) *q_is_as_printed = q;
   bool valid = true;
   if (valid_column && !csv.Field(*valid_column).empty()) {
     const absl::string_view v = csv.Field(*valid_column);
@@ -129,7 +131,7 @@ absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, 
 }
 
 absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& cols,
-                                           const QuaternionNormRule& rule) {
+                                           const QuaternionNormRule& rule, InsValues* as_printed) {
   InsValues v;
   v.t = t;
   ASSIGN_OR_RETURN(v.lat_deg, csv.Number(cols.lat));
@@ -140,6 +142,7 @@ absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, cons
       v.euler ? std::array<int, 4>{(*cols.euler)[0], (*cols.euler)[1], (*cols.euler)[2], -1} : *cols.q;
   ASSIGN_OR_RETURN(v.attitude, ReadNumbers(csv, attitude_columns, v.euler ? 3 : 4));
   if (!v.euler) v.quaternion_norm_tolerance = rule.ToleranceFor(csv, *cols.q);
+  if (as_printed != nullptr) *as_printed = v;
   SampleValue bad = SampleValue::kNone;
   absl::StatusOr<InsSample> sample = InsSampleFromValues(v, &bad);
   if (!sample.ok()) {

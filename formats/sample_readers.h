@@ -15,6 +15,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/align.h"
+#include "core/samples.h"
 #include "core/time.h"
 #include "core/warnings.h"
 #include "formats/csv_reader.h"
@@ -43,10 +44,12 @@ struct QuaternionNormRule {
 };
 
 // The current row of a file as a sample, every field checked; errors name file:line:column.
+// `as_printed`, when given, receives the numbers as the file has them (what a client sends on).
 absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
-                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule);
+                                               const std::optional<int>& valid_column, const QuaternionNormRule& rule,
+                                               std::array<double, 4>* q_is_as_printed = nullptr);
 absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& columns,
-                                           const QuaternionNormRule& rule);
+                                           const QuaternionNormRule& rule, InsValues* as_printed = nullptr);
 
 // Shared by both readers: the time column, its order, and the UTC leap-second rule.
 class TimedCsv {

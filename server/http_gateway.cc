@@ -18,6 +18,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/checks.h"
+#include "core/retry_hint.h"
 #include "core/status_macros.h"
 #include "formats/attitude_error_csv.h"
 #include "formats/time_scale_header.h"
@@ -63,14 +64,10 @@ std::string ErrorJson(absl::StatusCode code, absl::string_view message) {
 void SetError(httplib::Response& res, const absl::Status& status, int http_status = 0) {
   res.status = http_status != 0 ? http_status : HttpStatusFor(status.code());
   res.set_content(ErrorJson(status.code(), status.message()), kJson);
-  if (status.code() == absl::StatusCode::kResourceExhausted) {
-    // "…; retry in 0.250 s" (the rate limiter's hint), else a second.
-    double seconds = 1;
-    const size_t at = status.message().rfind("; retry in ");
-    if (at != absl::string_view::npos) {
-      absl::string_view rest = status.message().substr(at + 11);
-      if (!absl::SimpleAtod(rest.substr(0, rest.find(' ')), &seconds)) seconds = 1;
-    }
+  if (status.code() == absl::StatusCode::kResourceExhausted ||
+      (status.code() == absl::StatusCode::kUnavailable && RetryHintSeconds(status.message()))) {
+    // The refusal's own hint (whole seconds, at least one), else a second.
+    const double seconds = RetryHintSeconds(status.message()).value_or(1);
     res.set_header("Retry-After", absl::StrCat(std::max<int64_t>(1, std::llround(std::ceil(seconds)))));
   }
 }
@@ -294,8 +291,10 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
   const auto start = std::chrono::steady_clock::now();
   const std::string peer = absl::StrCat(req.remote_addr, ":", req.remote_port);
   Busy(peer, 1);
+  res.status = 200;  // what a route that sets none answers (cpp-httplib's own default is -1 until it writes)
   AddCors(req, res);
   absl::Status status;
+  std::string principal;  // entered (Enter), so to leave
   if (SuspiciousPath(req.path)) {
     status = absl::InvalidArgumentError("the path holds a control byte or a \"..\" segment");
   } else if (route.open) {
@@ -308,26 +307,28 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
             ? auth_->Authenticate(has_authorization ? std::optional<absl::string_view>(authorization) : std::nullopt)
             : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
     status = who.ok() ? Enter(who->name) : who.status();
-    if (status.ok()) {
-      status = route.serve(this, *who, req, res);
-      // A watch or an error stream keeps its place until its last byte (its releaser leaves).
-      if (!res.is_chunked_content_provider_) Leave(who->name);
-    }
+    if (status.ok()) principal = who->name;
+    if (status.ok()) status = route.serve(this, *who, req, res);
   }
   if (!status.ok()) SetError(res, status);
+  // The request ends now, or for a streamed answer (a watch, the attitude errors) with its last
+  // byte, when cpp-httplib calls the stream's releaser.
+  const auto finish = [this, peer, principal, name = route.name, start, http_status = res.status] {
+    Busy(peer, -1);
+    if (!principal.empty()) Leave(principal);
+    if (metrics_ != nullptr) {
+      metrics_->ObserveRequest(name, http_status,
+                               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    }
+  };
   if (res.is_chunked_content_provider_) {
-    // Busy until its last byte: the stream's releaser runs then.
     auto releaser = res.content_provider_resource_releaser_;
-    res.content_provider_resource_releaser_ = [this, peer, releaser](bool success) {
+    res.content_provider_resource_releaser_ = [releaser, finish](bool success) {
       if (releaser) releaser(success);
-      Busy(peer, -1);
+      finish();
     };
   } else {
-    Busy(peer, -1);
-  }
-  if (metrics_ != nullptr && !res.is_chunked_content_provider_) {
-    metrics_->ObserveRequest(route.name, res.status,
-                             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    finish();
   }
 }
 
@@ -379,11 +380,7 @@ absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& se
         std::unique_lock<std::mutex> lock(watch->mu);
         // In slices, so that a stopping server is noticed within a quarter second.
         const auto until = std::chrono::steady_clock::now() + heartbeat;
-        while (!watch->pending && !watch->ended && std::chrono::steady_clock::now() < until) {
-          {
-            std::lock_guard<std::mutex> g(mu_);
-            if (stopping_) break;
-          }
+        while (!watch->pending && !watch->ended && !stopping_ && std::chrono::steady_clock::now() < until) {
           watch->changed.wait_for(lock, std::chrono::milliseconds(250));
         }
         std::string event;
@@ -398,12 +395,7 @@ absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& se
           }
           last = true;
         } else {
-          bool stopping;
-          {
-            std::lock_guard<std::mutex> g(mu_);
-            stopping = stopping_;
-          }
-          if (stopping) {
+          if (stopping_) {
             event = absl::StrCat(
                 "event: error\ndata: ",
                 ErrorJson(absl::StatusCode::kUnavailable, "the server is stopping; watch again on its return"), "\n\n");
@@ -420,12 +412,8 @@ absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& se
       [this, session, handle, who = who.name](bool) {
         session->RemoveWatcher(handle);
         service_->CloseCall(StarrefServiceImpl::CallKind::kWatch, who);
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          --watchers_;
-        }
-        Leave(who);
-        if (metrics_ != nullptr) metrics_->ObserveRequest("/v1/sessions/{session_id}/watch", 200, 0);
+        std::lock_guard<std::mutex> lock(mu_);
+        --watchers_;
       });
   return absl::OkStatus();
 }
@@ -456,8 +444,7 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
         if (!chunk.empty() && !sink.write(chunk.data(), chunk.size())) return false;
         if (next >= errors->size()) sink.done();
         return true;
-      },
-      [this, who = who.name](bool) { Leave(who); });
+      });
   return absl::OkStatus();
 }
 

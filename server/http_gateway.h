@@ -102,7 +102,7 @@ class HttpGateway {
   std::map<std::string, size_t> requests_of_;
   std::map<std::string, int> busy_peers_;
   size_t watchers_ = 0;
-  bool stopping_ = false;
+  std::atomic<bool> stopping_{false};  // set under mu_ (the reaper waits on it), read by watches without
 };
 
 }  // namespace starref

@@ -152,7 +152,7 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
                         .Register(r);
   http_seconds_ = &prometheus::BuildHistogram()
                        .Name("http_request_duration_seconds")
-                       .Help("Time to answer an HTTP request, seconds (a watch: none is recorded).")
+                       .Help("Time to answer an HTTP request, to its last byte (a watch: the whole watch), seconds.")
                        .Register(r);
   auto& samples = prometheus::BuildCounter()
                       .Name("starref_samples_ingested_total")

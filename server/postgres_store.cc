@@ -10,6 +10,7 @@
 #include "absl/strings/cord.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/retry_hint.h"
 
 namespace starref {
 namespace {
@@ -420,9 +421,9 @@ absl::StatusOr<uint64_t> PostgresSessionStore::TakeLease(const std::string& sess
   const uint64_t bits = BigEndian64(PQgetvalue(holder.get(), 0, 2));
   std::memcpy(&wait, &bits, sizeof wait);
   return absl::UnavailableError(
-      absl::StrFormat("session %s is written by server %s (lease epoch %d) for up to %.3f s more; retry in %.3f s",
-                      session_id, std::string(PQgetvalue(holder.get(), 0, 0), PQgetlength(holder.get(), 0, 0)),
-                      BigEndian64(PQgetvalue(holder.get(), 0, 1)), wait, std::max(wait, 0.05)));
+      absl::StrFormat("session %s is written by server %s (lease epoch %d) for up to %.3f s more%s", session_id,
+                      std::string(PQgetvalue(holder.get(), 0, 0), PQgetlength(holder.get(), 0, 0)),
+                      BigEndian64(PQgetvalue(holder.get(), 0, 1)), wait, RetryInSuffix(std::max(wait, 0.05))));
 }
 
 absl::StatusOr<std::map<std::string, uint64_t>> PostgresSessionStore::LeaseEpochs() {

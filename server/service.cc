@@ -13,6 +13,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/frames.h"
+#include "core/retry_hint.h"
 #include "core/rotation.h"
 #include "core/samples.h"
 #include "core/status_macros.h"
@@ -106,8 +107,8 @@ absl::Status StarrefServiceImpl::TakeSamples(const std::string& who, size_t samp
         who, rate_.rate()));
   }
   return absl::ResourceExhaustedError(
-      absl::StrFormat("principal %s is over its rate of %.0f samples/s (--max-samples-per-second); retry in %.3f s",
-                      who, rate_.rate(), *wait));
+      absl::StrFormat("principal %s is over its rate of %.0f samples/s (--max-samples-per-second)%s", who, rate_.rate(),
+                      RetryInSuffix(*wait)));
 }
 
 std::optional<std::chrono::steady_clock::time_point> StarrefServiceImpl::DefaultDeadline() const {

@@ -26,6 +26,19 @@ function(starref_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${T_LABEL} ${T_PROPERTIES})
 endfunction()
 
+# starref_python_test(NAME SCRIPT SCRATCH TIMEOUT [LABEL L] [PROPERTIES ...]): a Python test of
+# the real binaries and server, run with Debian's Python as SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR.
+function(starref_python_test name script scratch timeout)
+  cmake_parse_arguments(PARSE_ARGV 4 T "" "LABEL" "PROPERTIES")
+  if(NOT T_LABEL)
+    set(T_LABEL integration)
+  endif()
+  add_test(NAME ${name}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${script}
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/${scratch})
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout} LABELS ${T_LABEL} ${T_PROPERTIES})
+endfunction()
+
 # A private PostgreSQL, started once for the tests that need one (tests/postgres_fixture).
 set(STARREF_TEST_POSTGRES_DIR ${PROJECT_BINARY_DIR}/test-scratch/postgres)
 add_test(NAME postgres_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/postgres_fixture start ${STARREF_TEST_POSTGRES_DIR})
@@ -68,72 +81,42 @@ add_test(NAME estimate_cli
 set_tests_properties(estimate_cli PROPERTIES TIMEOUT 600 LABELS integration)
 
 # The real server on loopback, driven by the real client and by Python stubs from the proto.
-add_test(NAME service_integration
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/service_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/service)
-set_tests_properties(service_integration PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(service_integration service_test.py service 600)
 
 # The command line with live sessions: text, watch, interrupted streams taken up, cleanup.
-add_test(NAME cli_sessions
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli_sessions_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/cli_sessions)
-set_tests_properties(cli_sessions PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(cli_sessions cli_sessions_test.py cli_sessions 600)
 
 # The HTTP/JSON face: a flight over HTTP only, server-sent events, bad requests, metrics.
-add_test(NAME http
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/http_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/http)
-set_tests_properties(http PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(http http_test.py http 600)
 
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.
-add_test(NAME verdict
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/verdict_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/verdict)
-set_tests_properties(verdict PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(verdict verdict_test.py verdict 600)
 
 # Durability: kill -9 during a live stream, restarts, a full disk, refused data directories.
-add_test(NAME durability
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/durability_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/durability)
-set_tests_properties(durability PROPERTIES TIMEOUT 900 LABELS integration)
+starref_python_test(durability durability_test.py durability 900)
 
 # Security: TLS, mTLS, bearer tokens, per-session authorisation, listen-address rules.
-add_test(NAME security
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/security_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/security)
-set_tests_properties(security PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(security security_test.py security 600)
 
 # Scale-out: two replicas on a private PostgreSQL behind nginx; kill -9 and SIGSTOP of the writer.
-add_test(NAME scaleout
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scaleout_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/scaleout)
-set_tests_properties(scaleout PROPERTIES TIMEOUT 600 LABELS integration)
+starref_python_test(scaleout scaleout_test.py scaleout 600)
 
 # Containers: `make container`, the image run with podman, and the compose deployment. Once, in
 # the main build (the image builds its own binaries; a sanitizer pass adds nothing); started
 # first, since building the image takes longest.
 if(NOT STARREF_SANITIZE)
-  add_test(NAME container
-           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/container_test.py
-                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/container)
-  set_tests_properties(container PROPERTIES TIMEOUT 1800 COST 100000 LABELS container)
+  starref_python_test(container container_test.py container 1800 LABEL container PROPERTIES COST 100000)
 endif()
 
 # The API's promises to third-party clients: acks and sequence gaps on every store engine, 4 MiB
 # responses, request bounds, health by name, idempotent creates, watches that end.
-add_test(NAME api_contract
-         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api_contract_test.py
-                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/api_contract)
-set_tests_properties(api_contract PROPERTIES TIMEOUT 900 LABELS integration)
+starref_python_test(api_contract api_contract_test.py api_contract 900)
 
 # The installed package: `cmake --install` into a temporary prefix, and an outside CMake project
 # built on it. Not under the sanitizers (the outside project is an ordinary build).
 if(NOT STARREF_SANITIZE)
-  add_test(NAME package
-           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/package_test.py
-                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/package)
-  set_tests_properties(package PROPERTIES TIMEOUT 600 LABELS integration)
+  starref_python_test(package package_test.py package 600)
 endif()
 
 # The server's, the client's, the translation's and the flight assessment's parts on their own;

@@ -341,9 +341,22 @@ class Metrics(unittest.TestCase):
             for b in batches[5:]:
                 server.stub.AppendBatch(pb.AppendBatchRequest(session_id=sid, batch=b), timeout=60)
             self.assertEqual(api.request("GET", "/v1/sessions/nosuch")[0], 404)
+            # Streamed answers are counted once they end: the errors' CSV, and a watch of the
+            # finalised session (its final estimate, then the end).
+            self.assertEqual(api.request("POST", f"/v1/sessions/{sid}:finalize")[0], 200)
+            self.assertEqual(api.request("GET", f"/v1/sessions/{sid}/attitude-errors",
+                                         headers={"Accept": "text/csv"})[0], 200)
+            self.assertEqual(api.request("GET", f"/v1/sessions/{sid}/watch")[0], 200)
             with self.assertRaises(grpc.RpcError):
                 server.stub.GetSession(pb.GetSessionRequest(session_id="nosuch"), timeout=10)
-            status, headers, text = api.request("GET", "/metrics")
+            # A streamed answer is counted when the server lets go of it, a moment after the
+            # client has read its last byte: scrape until the watch is counted (at most 5 s).
+            deadline = time.monotonic() + 5
+            while True:
+                status, headers, text = api.request("GET", "/metrics")
+                if 'route="/v1/sessions/{session_id}/watch"' in text or time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
             self.assertEqual(status, 200)
             self.assertTrue(headers["Content-Type"].startswith("text/plain; version=0.0.4"))
             families = {f.name: f for f in text_string_to_metric_families(text)}
@@ -370,6 +383,11 @@ class Metrics(unittest.TestCase):
                                    code="200"), 5)
             self.assertEqual(value("http_requests", "http_requests_total", route="/v1/sessions/{session_id}",
                                    code="404"), 1)
+            for route in ("/v1/sessions/{session_id}/attitude-errors", "/v1/sessions/{session_id}/watch",
+                          "/v1/sessions/{session_id}:finalize"):
+                self.assertEqual(value("http_requests", "http_requests_total", route=route, code="200"), 1, route)
+            self.assertEqual(value("http_request_duration_seconds", "http_request_duration_seconds_count",
+                                   route="/v1/sessions/{session_id}/attitude-errors"), 1)
             # Histograms well formed: cumulative buckets ending in +Inf equal to the count.
             for family in ("starref_batch_ack_seconds", "starref_store_commit_seconds", "grpc_server_handling_seconds"):
                 buckets = [s for s in families[family].samples if s.name.endswith("_bucket")
@@ -381,7 +399,7 @@ class Metrics(unittest.TestCase):
                          and s.labels.get("grpc_method", "AppendBatch") == "AppendBatch"]
                 self.assertEqual(buckets[-1].value, total[0], family)
             self.assertEqual(value("starref_batch_ack_seconds", "starref_batch_ack_seconds_count"), len(batches))
-            self.assertEqual(value("starref_sessions", "starref_sessions", state="active"), 1)
+            self.assertEqual(value("starref_sessions", "starref_sessions", state="finalized"), 1)
             self.assertGreater(value("process_resident_memory_bytes", "process_resident_memory_bytes"), 10e6)
             self.assertGreater(value("process_open_fds", "process_open_fds"), 3)
             self.assertGreater(value("starref_store_bytes", "starref_store_bytes"), 0)

@@ -41,6 +41,8 @@ Flags Assessment() { return Join({kFileTimeScales, kInputChecks, kEarthOrientati
 
 }  // namespace
 
+const std::vector<absl::string_view>& ConnectionFlags() { return kConnection; }
+
 const std::vector<CommandSpec>& Commands() {
   static const std::vector<CommandSpec>* commands = new std::vector<CommandSpec>{
       {"convert", "convert --in F [--out F] [--server ADDR]", "inertial -> NED conversion of a CSV file",

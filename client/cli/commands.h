@@ -21,6 +21,9 @@ struct CommandSpec {
 };
 
 const std::vector<CommandSpec>& Commands();
+// The options of every remote command that say how to reach the server (--server, TLS, token,
+// deadline), in Abseil's spelling.
+const std::vector<absl::string_view>& ConnectionFlags();
 // Null for a name that is not a command.
 const CommandSpec* FindCommand(absl::string_view name);
 

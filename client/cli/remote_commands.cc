@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -12,9 +13,11 @@
 #include <mutex>
 #include <thread>
 
+#include "absl/flags/reflection.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/batch_reader.h"
+#include "client/cli/commands.h"
 #include "client/cli/estimate_command.h"
 #include "client/starref_client.h"
 #include "core/status_macros.h"
@@ -74,11 +77,13 @@ std::string ShellQuoted(const std::string& arg) {
   return quoted + "'";
 }
 
-// The flag name of `arg` in the underscore spelling ("--token-file=x" → "token_file"), or "".
+// The flag `arg` names in the underscore spelling ("--token-file=x" → "token_file"), or "" for a
+// value ("-0.4" and "-78,-60,3000" are values: no flag starts with a digit).
 std::string FlagName(const std::string& arg) {
-  if (arg.size() < 3 || arg[0] != '-') return "";
+  if (arg.size() < 2 || arg[0] != '-') return "";
   std::string name = arg.substr(arg[1] == '-' ? 2 : 1);
   name = name.substr(0, name.find('='));
+  if (name.empty() || !std::isalpha(static_cast<unsigned char>(name[0]))) return "";
   std::replace(name.begin(), name.end(), '-', '_');
   return name;
 }
@@ -91,14 +96,16 @@ std::string ResumeAdvice(const RemoteFlight& f, const std::string& id, bool stre
   const std::vector<std::string>& args = f.command_line;
   for (size_t i = 1; i < args.size(); ++i) {
     const std::string name = FlagName(args[i]);
-    const bool joined = args[i].find('=') != std::string::npos;
-    const bool takes_value = !name.empty() && !joined && i + 1 < args.size() && FlagName(args[i + 1]).empty() &&
-                             name != "estimate_time_offset" && name != "noestimate_time_offset";
+    // The next argument is this flag's value unless it was joined ("--rate=10") or the flag is a
+    // boolean (which takes none), as the flag parser itself reads them.
+    const absl::CommandLineFlag* flag = name.empty() ? nullptr : absl::FindCommandLineFlag(name);
+    const bool takes_value =
+        flag != nullptr && !flag->IsOfType<bool>() && args[i].find('=') == std::string::npos && i + 1 < args.size();
     if (name == "session") has_session = true;
     absl::StrAppend(&resume, " ", ShellQuoted(args[i]));
     if (takes_value) absl::StrAppend(&resume, " ", ShellQuoted(args[i + 1]));
-    if (name == "server" || name == "token_file" || name == "ca" || name == "cert" || name == "key" ||
-        name == "call_deadline_s") {
+    const std::vector<absl::string_view>& connection_flags = ConnectionFlags();
+    if (std::find(connection_flags.begin(), connection_flags.end(), name) != connection_flags.end()) {
       absl::StrAppend(&connection, " ", ShellQuoted(args[i]));
       if (takes_value) absl::StrAppend(&connection, " ", ShellQuoted(args[i + 1]));
     }
