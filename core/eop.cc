@@ -99,7 +99,9 @@ absl::StatusOr<EopTable> EopTable::ParseFinals2000A(absl::string_view text, absl
     const std::optional<double> xb = FixedField(line, 135, 10, &malformed);
     const std::optional<double> yb = FixedField(line, 145, 10, &malformed);
     const std::optional<double> ub = FixedField(line, 155, 11, &malformed);
-    if (malformed || !mjd.has_value() || *mjd != std::floor(*mjd)) {
+    // The field is F8.2, so a whole MJD from 0 to 99999; the range check also keeps the
+    // conversion to an integer defined for any number the field can be made to hold.
+    if (malformed || !mjd.has_value() || *mjd != std::floor(*mjd) || *mjd < 0 || *mjd > 99999) {
       return LineError(source, line_number,
                        "cannot read a finals2000A row (fixed columns: MJD 8-15, PM-x 19-27, "
                        "PM-y 38-46, UT1-UTC 59-68)");

@@ -160,6 +160,12 @@ TEST(EopTable, RefusesMalformedFilesNamingTheLine) {
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("does not match MJD 57388")));
   EXPECT_THAT(EopTable::ParseFinals2000A("161215 5773x.00 I\n", "bad.finals"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("bad.finals:1:")));
+  // An MJD in exponent form far beyond any integer (found by the fuzzer: its conversion was undefined).
+  EXPECT_THAT(
+      EopTable::ParseFinals2000A("461215 576E216 I  0.114806 0.000030  0.260560 0.000010  I 0.1\n", "big.finals"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("big.finals:1:")));
+  EXPECT_THAT(EopTable::ParseFinals2000A("161215 -5773.00 I\n", "negative.finals"),
+              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("negative.finals:1:")));
   EXPECT_THAT(EopTable::FromRows({{57000, 0.1, 0, 0, false}, {56999, 0.1, 0, 0, false}}, "rows"),
               StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("increasing order")));
   EXPECT_THAT(EopTable::FromRows({{57000, 1.5, 0, 0, false}}, "rows"),
