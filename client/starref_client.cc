@@ -185,9 +185,11 @@ absl::StatusOr<v1::ConvertReferenceResponse> StarrefClient::ConvertReference(
 }
 
 absl::Status StarrefClient::ListAttitudeErrors(const std::string& id,
-                                               const std::function<void(const v1::AttitudeErrorColumns&)>& page) {
+                                               const std::function<void(const v1::AttitudeErrorColumns&)>& page,
+                                               uint32_t max_points) {
   v1::ListAttitudeErrorsRequest req;
   req.set_session_id(id);
+  req.set_max_points(max_points);
   size_t pages = 0;
   return WithRetry("ListAttitudeErrors", [&](grpc::ClientContext& ctx) {
     std::unique_ptr<grpc::ClientReader<v1::ListAttitudeErrorsResponse>> reader = stub_->ListAttitudeErrors(&ctx, req);

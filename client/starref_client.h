@@ -59,9 +59,11 @@ class StarrefClient {
   // grpc.health.v1 Check of `service` ("" : the server as a whole): the status's name (SERVING,
   // NOT_SERVING, SERVICE_UNKNOWN, UNKNOWN). One attempt, never retried: it is a probe.
   absl::StatusOr<std::string> CheckHealth(const std::string& service);
-  // Calls `page` for every page of the per-epoch errors.
+  // Calls `page` for every page of the per-epoch errors (`max_points` > 0: at most that many,
+  // evenly spaced, for display).
   absl::Status ListAttitudeErrors(const std::string& id,
-                                  const std::function<void(const v1::AttitudeErrorColumns&)>& page);
+                                  const std::function<void(const v1::AttitudeErrorColumns&)>& page,
+                                  uint32_t max_points = 0);
 
   // Calls `on_estimate` for each running estimate of session `id`, the latest at once, until the
   // session is finalised (OK after a last estimate with `final` set) or deleted (NOT_FOUND). A

@@ -5,6 +5,9 @@
 # and includes <starref/core/rotation.h>.
 
 install(TARGETS starref starref-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The pages the server's HTTP listener serves and `starref report` builds on (web/web_assets.h).
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/starref/web
+        FILES_MATCHING PATTERN "*.html" PATTERN "*.js" PATTERN "*.css")
 
 set(STARREF_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/starref)
 install(TARGETS starref_core starref_formats starref_proto starref_translation starref_client

@@ -10,6 +10,7 @@ starref_library(starref_core core
   estimation.cc
   flight_assessment.cc
   noise_model.cc
+  observability_advice.cc
   retry_hint.cc
   checks.cc
   eop.cc

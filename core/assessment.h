@@ -31,6 +31,26 @@ struct EpochError {
 EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
                              const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
 
+// For display: at most `max_points` of `all` (0: all), evenly spaced in index, the first and the
+// last kept. Statistics are never taken from what it keeps.
+template <class T>
+std::vector<T> KeepEvenlySpaced(std::vector<T> all, size_t max_points) {
+  const size_t n = all.size();
+  if (max_points == 0 || n <= max_points) return all;
+  std::vector<T> kept;
+  kept.reserve(max_points);
+  if (max_points == 1) {
+    kept.push_back(std::move(all.front()));
+    return kept;
+  }
+  for (size_t k = 0; k < max_points; ++k) {
+    // round(k (n − 1) / (max − 1)): strictly increasing because n > max_points.
+    const size_t i = (2 * k * (n - 1) + (max_points - 1)) / (2 * (max_points - 1));
+    kept.push_back(std::move(all[i]));
+  }
+  return kept;
+}
+
 // Only the after-compensation Euler difference of ComputeEpochError (half its cost).
 EulerZyx AfterCompensationError(const Eigen::Quaterniond& q_ns, const Eigen::Quaterniond& q_npg,
                                 const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);

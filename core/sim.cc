@@ -35,6 +35,7 @@ EulerZyx ProfileEuler(SimProfile profile, double t, double speed) {
   switch (profile) {
     case SimProfile::kConstant: return {2 * kDegToRad, 3 * kDegToRad, 40 * kDegToRad};
     case SimProfile::kYawOnly: return {0, 0, AircraftYaw(t)};
+    case SimProfile::kPitchOnly: return {0, 6 * kDegToRad * std::sin(2 * kPi * t / 23), 40 * kDegToRad};
     case SimProfile::kDither:
       return {0.1 * kDegToRad * std::sin(2 * kPi * t / 7.0), 0.1 * kDegToRad * std::sin(2 * kPi * t / 11.0),
               AircraftYaw(t)};
@@ -112,8 +113,9 @@ absl::StatusOr<SimProfile> ParseSimProfile(absl::string_view name) {
   if (name == "yaw-only") return SimProfile::kYawOnly;
   if (name == "constant") return SimProfile::kConstant;
   if (name == "dither") return SimProfile::kDither;
+  if (name == "pitch-only") return SimProfile::kPitchOnly;
   return absl::InvalidArgumentError(
-      absl::StrFormat("profile = \"%s\"; must be aircraft, yaw-only, constant or dither", name));
+      absl::StrFormat("profile = \"%s\"; must be aircraft, yaw-only, constant, dither or pitch-only", name));
 }
 
 absl::string_view SimProfileName(SimProfile p) {
@@ -122,6 +124,7 @@ absl::string_view SimProfileName(SimProfile p) {
     case SimProfile::kYawOnly: return "yaw-only";
     case SimProfile::kConstant: return "constant";
     case SimProfile::kDither: return "dither";
+    case SimProfile::kPitchOnly: return "pitch-only";
   }
   return "unknown";
 }

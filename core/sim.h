@@ -22,13 +22,14 @@
 namespace starref {
 
 enum class SimProfile {
-  kAircraft,  // climb, figure-8 turns with coordinated banking, pitch oscillation, a sideward segment
-  kYawOnly,   // level flight with yaw-only turns
-  kConstant,  // constant attitude
-  kDither,    // yaw-only turns with ±0.1° roll and pitch dithering
+  kAircraft,   // climb, figure-8 turns with coordinated banking, pitch oscillation, a sideward segment
+  kYawOnly,    // level flight with yaw-only turns
+  kConstant,   // constant attitude
+  kDither,     // yaw-only turns with ±0.1° roll and pitch dithering
+  kPitchOnly,  // a constant heading, wings level, pitching ±6° (period 23 s)
 };
 
-absl::StatusOr<SimProfile> ParseSimProfile(absl::string_view name);  // aircraft|yaw-only|constant|dither
+absl::StatusOr<SimProfile> ParseSimProfile(absl::string_view name);  // aircraft|yaw-only|constant|dither|pitch-only
 absl::string_view SimProfileName(SimProfile p);
 
 struct SimulationConfig {

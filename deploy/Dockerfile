@@ -38,6 +38,7 @@ COPY proto/ proto/
 COPY formats/ formats/
 COPY client/ client/
 COPY server/ server/
+COPY web/ web/
 
 ARG JOBS=2
 ENV CCACHE_DIR=/root/.cache/ccache CCACHE_MAXSIZE=2G
@@ -64,9 +65,12 @@ RUN apt-get update -qq \
       libgrpc++1.51 libgrpc29 libprotobuf32 libre2-9 \
       libsqlite3-0 libssl3 libpq5 zlib1g \
       libcpp-httplib0.11 libbrotli1 libprometheus-cpp-core1.0 \
+      libjs-dygraphs \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log
 
 COPY --from=build /opt/starref/bin/starref-server /opt/starref/bin/starref /usr/local/bin/
+# The web pages, where the programs look for them: <bin>/../share/starref/web.
+COPY --from=build /opt/starref/share/starref/web/ /usr/local/share/starref/web/
 # Fail the build, not the first start, if a shared library is missing.
 RUN if ldd /usr/local/bin/starref-server /usr/local/bin/starref | grep 'not found'; then exit 1; fi
 

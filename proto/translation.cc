@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
+#include "core/observability_advice.h"
 #include "core/rotation.h"
 #include "core/samples.h"
 #include "core/status_macros.h"
@@ -15,6 +16,16 @@
 
 namespace starref {
 namespace {
+
+// RunningEstimate and AssessmentSummary carry the same three fields.
+template <class Message>
+void SetWeakestDirection(const Estimate& e, Message* out) {
+  if (e.covariance.rows() < 6) return;  // no covariance yet (a running estimate before its first)
+  const WeakestDirection weakest = DescribeWeakestDirection(e.covariance.block<6, 6>(0, 0), e.observability);
+  out->set_weakest_direction(weakest.name);
+  out->set_weakest_direction_sigma_deg(weakest.sigma_rad * kRadToDeg);
+  out->set_observability_advice(weakest.advice);
+}
 
 // Prefixes an error from a sample's check with the sample's place, built only on failure.
 absl::Status AtSample(absl::string_view field, int i, const absl::Status& s) {
@@ -308,6 +319,7 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   s.set_time_offset_s(e.time_offset_s);
   s.set_time_offset_sigma_s(e.time_offset_sigma_s);
   s.set_observability(ObservabilityToProto(e.observability));
+  SetWeakestDirection(e, &s);
   *s.mutable_ame_before_deg() = StatisticsToProto(r.before);
   *s.mutable_ame_after_deg() = StatisticsToProto(r.after);
   s.set_frame_model(FrameModelToProto(r.frame_model));
@@ -364,6 +376,7 @@ void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {
       AnglesToProto(e.y_euler_sigma_rad[0], e.y_euler_sigma_rad[1], e.y_euler_sigma_rad[2]);
   out->set_time_offset_s(e.time_offset_s);
   out->set_observability(ObservabilityToProto(e.observability));
+  SetWeakestDirection(e, out);
 }
 
 void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out) {

@@ -16,7 +16,7 @@ starref_library(starref_server_lib server
   sqlite_store.cc
   watch_reactor.cc
 )
-target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++
+target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++ starref_web
                       PRIVATE starref_formats absl::str_format SQLite::SQLite3 OpenSSL::Crypto PostgreSQL::PostgreSQL
                               PkgConfig::HTTPLIB prometheus-cpp::core)
 

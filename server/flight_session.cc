@@ -154,6 +154,26 @@ v1::Session FlightSession::Describe() const {
   return s;
 }
 
+void FlightSession::AddRecentErrorsLocked(v1::RunningEstimate* running) {
+  const EpochLog& epochs = live_->estimator().epochs();
+  const auto session_ns = [this](int64_t tai_ns) {
+    absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{tai_ns}, nullptr);
+    return ns.ok() ? *ns : tai_ns;
+  };
+  running->set_first_epoch_utc(FormatIsoUtc(TaiTime{epochs[0].t_ns}));
+  running->set_last_epoch_utc(FormatIsoUtc(TaiTime{epochs[epochs.size() - 1].t_ns}));
+  running->set_first_epoch_time_ns(session_ns(epochs[0].t_ns));
+  running->set_last_epoch_time_ns(session_ns(epochs[epochs.size() - 1].t_ns));
+  v1::AttitudeErrorColumns& recent = *running->mutable_recent_errors();
+  for (const auto& [t_ns, after] : KeepEvenlySpaced(std::move(recent_after_), kRecentErrorsPerEstimate)) {
+    recent.add_time_ns(session_ns(t_ns));
+    recent.add_after_roll_deg(after.roll * kRadToDeg);
+    recent.add_after_pitch_deg(after.pitch * kRadToDeg);
+    recent.add_after_yaw_deg(after.yaw * kRadToDeg);
+  }
+  recent_after_.clear();
+}
+
 void FlightSession::DescribeProgressLocked(v1::Session* s) const {
   if (summary_) {
     s->set_first_epoch_utc(summary_->first_epoch_utc());
@@ -392,7 +412,11 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   // The new epochs' errors at this estimate, into the running statistics.
   for (; errors_seen_ < estimator.epochs().size(); ++errors_seen_) {
     const EstimationEpoch& ep = estimator.epochs()[errors_seen_];
-    running_after_.Add(AfterCompensationError(ep.q_ns, ep.q_npg, q_sg, q_nnp));
+    const EulerZyx after = AfterCompensationError(ep.q_ns, ep.q_npg, q_sg, q_nnp);
+    running_after_.Add(after);
+    if (recent_after_.size() >= kMaxRecentErrorsHeld)
+      recent_after_ = KeepEvenlySpaced(std::move(recent_after_), kMaxRecentErrorsHeld / 2);
+    recent_after_.push_back({ep.t_ns, after});
   }
   if (want_references) {
     for (size_t i = epochs_before; i < estimator.epochs().size(); ++i) {
@@ -428,6 +452,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
   running.mutable_epochs()->set_paired(static_cast<uint32_t>(estimator.epochs().size()));
   running.mutable_epochs()->set_unpaired(static_cast<uint32_t>(live_->unpaired()));
   *running.mutable_ame_after_deg() = StatisticsToProto(running_after_.Summarize());
+  AddRecentErrorsLocked(&running);
   running.set_highest_sequence(sequence);
   running.set_stream_id(stream_id);
   latest_ = running;
@@ -596,7 +621,15 @@ v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSumma
   *e.mutable_verdict_reasons() = summary.verdict_reasons();
   if (summary.has_fit_chi2_per_dof()) e.set_fit_chi2_per_dof(summary.fit_chi2_per_dof());
   *e.mutable_warnings() = summary.warnings();
+  e.set_weakest_direction(summary.weakest_direction());
+  if (summary.has_weakest_direction_sigma_deg())
+    e.set_weakest_direction_sigma_deg(summary.weakest_direction_sigma_deg());
+  e.set_observability_advice(summary.observability_advice());
+  e.set_first_epoch_utc(summary.first_epoch_utc());
+  e.set_last_epoch_utc(summary.last_epoch_utc());
   if (latest_) {
+    e.set_first_epoch_time_ns(latest_->first_epoch_time_ns());
+    e.set_last_epoch_time_ns(latest_->last_epoch_time_ns());
     e.set_highest_sequence(latest_->highest_sequence());
     e.set_stream_id(latest_->stream_id());
   }

@@ -20,6 +20,7 @@
 #include "core/checks.h"
 #include "core/retry_hint.h"
 #include "core/status_macros.h"
+#include "core/version.h"
 #include "formats/attitude_error_csv.h"
 #include "formats/time_scale_header.h"
 #include "google/protobuf/wrappers.pb.h"
@@ -27,6 +28,7 @@
 #include "proto/api_limits.h"
 #include "proto/translation.h"
 #include "server/metrics.h"
+#include "web/web_assets.h"
 
 namespace starref {
 namespace {
@@ -255,6 +257,19 @@ void HttpGateway::AddRoutes() {
             res.set_content(g->metrics_->Text(), "text/plain; version=0.0.4; charset=utf-8");
             return absl::OkStatus();
           });
+  // The pages: static files that hold no flight data (they fetch it from /v1 with the viewer's
+  // token), so served without one, like the health routes.
+  const auto page = [special](std::string pattern, std::string name,
+                              std::function<std::string(const httplib::Request&)> file) {
+    special("GET", std::move(pattern), std::move(name), true,
+            [file = std::move(file)](HttpGateway* g, const Principal&, const httplib::Request& req,
+                                     httplib::Response& res) { return g->ServePageFile(file(req), res); });
+  };
+  page("/", "/", [](const httplib::Request&) { return std::string("index.html"); });
+  page(R"(/sessions/[^/:]+)", "/sessions/{session_id}",
+       [](const httplib::Request&) { return std::string("session.html"); });
+  page(R"(/web/([a-z]+\.(?:js|css|html)|lib/dygraph\.min\.(?:js|css)))", "/web/{file}",
+       [](const httplib::Request& req) { return std::string(req.matches[1]); });
   for (Route& r : routes_) r.compiled = std::regex(r.pattern);
 }
 
@@ -292,6 +307,7 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
   const std::string peer = absl::StrCat(req.remote_addr, ":", req.remote_port);
   Busy(peer, 1);
   res.status = 200;  // what a route that sets none answers (cpp-httplib's own default is -1 until it writes)
+  res.set_header("Server", absl::StrCat("starref-server/", kVersion));
   AddCors(req, res);
   absl::Status status;
   std::string principal;  // entered (Enter), so to leave
@@ -423,7 +439,9 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
   ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, service_->Visible(who, req.matches[1]));
   ASSIGN_OR_RETURN(const uint32_t asked, QueryUint(req, "page_size"));
   auto errors = std::make_shared<std::vector<EpochError>>();
-  ASSIGN_OR_RETURN(*errors, session->AttitudeErrors());
+  ASSIGN_OR_RETURN(const uint32_t max_points, QueryUint(req, "max_points"));
+  ASSIGN_OR_RETURN(std::vector<EpochError> all, session->AttitudeErrors());
+  *errors = KeepEvenlySpaced(std::move(all), max_points);
   const TimeScale scale = session->time_scale();
   const size_t page = asked == 0 ? 10000 : std::min<size_t>(asked, kMaxErrorsPerPage);
   const bool csv = absl::StrContains(req.get_header_value("Accept"), "text/csv");
@@ -445,6 +463,20 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
         if (next >= errors->size()) sink.done();
         return true;
       });
+  return absl::OkStatus();
+}
+
+absl::Status HttpGateway::ServePageFile(const std::string& name, httplib::Response& res) const {
+  if (options_.web_root.empty()) return absl::NotFoundError("this server serves no pages");
+  ASSIGN_OR_RETURN(const WebAsset asset, ReadWebAsset(options_.web_root, name));
+  // Nothing from another origin, ever: the pages carry their scripts and styles, and talk only
+  // to this server. Inline styles are allowed because the chart library sets them.
+  res.set_header("Content-Security-Policy",
+                 "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+                 "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'");
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("Cache-Control", "no-cache");
+  res.set_content(asset.bytes, asset.content_type);
   return absl::OkStatus();
 }
 

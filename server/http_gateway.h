@@ -55,6 +55,7 @@ struct HttpOptions {
   // a thread, which the per-read timeout alone would allow.
   int request_timeout_s = 60;
   std::chrono::seconds heartbeat{15};  // a watch sends a comment line this often when idle
+  std::string web_root;                // the pages' folder (web/web_assets.h); empty: no pages
 };
 
 class HttpGateway {
@@ -78,6 +79,8 @@ class HttpGateway {
   absl::Status Serve(const Route& route, const Principal& who, const httplib::Request& req, httplib::Response& res);
   absl::Status ServeWatch(const Principal& who, const std::string& session_id, httplib::Response& res);
   absl::Status ServeAttitudeErrors(const Principal& who, const httplib::Request& req, httplib::Response& res);
+  // A file of the pages (web/web_assets.h), with the headers that keep a page to this origin.
+  absl::Status ServePageFile(const std::string& name, httplib::Response& res) const;
   void AddCors(const httplib::Request& req, httplib::Response& res) const;
   // A principal's requests in progress (RESOURCE_EXHAUSTED past the bound).
   absl::Status Enter(const std::string& who);

@@ -52,6 +52,7 @@
 #include "server/service.h"
 #include "server/session_registry.h"
 #include "server/sqlite_store.h"
+#include "web/web_assets.h"
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PORT (port 0: any free port)");
 ABSL_FLAG(std::string, data_dir, "", "directory for the server's store (created if missing)");
@@ -101,6 +102,9 @@ ABSL_FLAG(uint32_t, http_threads, 0, "threads for HTTP requests other than watch
 ABSL_FLAG(uint32_t, http_max_watchers, 64,
           "server-sent-event watchers at once, each holding a thread of its own (past it: 503)");
 ABSL_FLAG(int32_t, http_heartbeat_s, 15, "a server-sent-event watch with nothing to send sends a comment this often");
+ABSL_FLAG(std::string, web_root, "",
+          "the folder of the web pages served at / and /sessions/ID (empty: the source tree's web/ for a server run "
+          "from the build tree, else <prefix>/share/starref/web)");
 ABSL_FLAG(int32_t, http_request_timeout_s, 60,
           "a connection must bring a whole request (headers and body) within this many seconds of opening or of "
           "its last answer, or it is closed");
@@ -325,6 +329,7 @@ int main(int argc, char** argv) {
     o.request_timeout_s = std::max(1, absl::GetFlag(FLAGS_http_request_timeout_s));
     o.heartbeat = std::chrono::seconds(std::max(1, absl::GetFlag(FLAGS_http_heartbeat_s)));
     o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
+    o.web_root = starref::WebRoot(absl::GetFlag(FLAGS_web_root));
     for (absl::string_view origin :
          absl::StrSplit(absl::GetFlag(FLAGS_http_cors_origin), ',', absl::SkipWhitespace())) {
       o.cors_origins.emplace_back(absl::StripAsciiWhitespace(origin));
@@ -334,8 +339,9 @@ int main(int argc, char** argv) {
     absl::StatusOr<int> http_port = http->Start();
     if (!http_port.ok()) return Fail(std::string(http_port.status().message()));
     const std::string http_host = http_listen.substr(0, http_listen.rfind(':'));
-    std::fprintf(stderr, "starref-server: HTTP on %s:%d%s (%zu request threads, %zu watchers at most)\n",
-                 http_host.c_str(), *http_port, tls ? " (TLS)" : " (plaintext)", o.request_threads, o.max_watchers);
+    std::fprintf(stderr, "starref-server: HTTP on %s:%d%s (%zu request threads, %zu watchers at most; pages from %s)\n",
+                 http_host.c_str(), *http_port, tls ? " (TLS)" : " (plaintext)", o.request_threads, o.max_watchers,
+                 o.web_root.c_str());
   }
   const std::string host = listen.substr(0, listen.rfind(':'));
   std::fprintf(stderr, "starref-server listening on %s:%d%s%s\n", host.c_str(), port, tls ? " (TLS)" : " (plaintext)",

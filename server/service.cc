@@ -332,8 +332,8 @@ grpc::ServerWriteReactor<v1::ListAttitudeErrorsResponse>* StarrefServiceImpl::Li
   if (!errors.ok()) return new Failed(ToGrpcStatus(errors.status()));
   // A larger page_size is read as the largest (a page must fit a default client's 4 MiB).
   const size_t page = req->page_size() == 0 ? 10000 : std::min<size_t>(req->page_size(), kMaxErrorsPerPage);
-  return NewAttitudeErrorsReactor(ctx, std::move(*errors), (*session)->time_scale(), page, DefaultDeadline(),
-                                  limits_.default_deadline_s);
+  return NewAttitudeErrorsReactor(ctx, KeepEvenlySpaced(std::move(*errors), req->max_points()),
+                                  (*session)->time_scale(), page, DefaultDeadline(), limits_.default_deadline_s);
 }
 
 absl::Status StarrefServiceImpl::ConvertReferenceAs(const Principal&, const v1::ConvertReferenceRequest& request,

@@ -56,6 +56,7 @@ starref_test(eop_test)
 starref_test(frames_test)
 starref_test(aberration_test)
 starref_test(estimation_test)
+starref_test(observability_advice_test)
 starref_test(align_test)
 starref_test(assessment_test)
 starref_test(commit_queue_test)
@@ -88,6 +89,9 @@ starref_python_test(cli_sessions cli_sessions_test.py cli_sessions 600)
 
 # The HTTP/JSON face: a flight over HTTP only, server-sent events, bad requests, metrics.
 starref_python_test(http http_test.py http 600)
+# The pages in headless Chromium (Selenium); screenshots and the printed report in
+# test-artifacts/web.
+starref_python_test(web web_test.py web 600)
 
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.

@@ -317,7 +317,7 @@ class BadInput(unittest.TestCase):
 
 class Usage(unittest.TestCase):
     COMMANDS = ("convert", "estimate", "simulate", "submit", "stream", "watch", "finalize", "sessions", "summary",
-                "health", "errors")
+                "health", "report", "errors")
 
     def test_no_command_lists_every_command_and_exits_2(self):
         # The program checks its command table at start (exit 70 on a flag no command takes):

@@ -8,7 +8,8 @@ starref_program(starref
   estimate_command.cc
   assessment_text.cc
   remote_commands.cc
+  report_command.cc
   simulate_command.cc
 )
-target_link_libraries(starref PRIVATE starref_client starref_formats starref_translation starref_core
+target_link_libraries(starref PRIVATE starref_web starref_client starref_formats starref_translation starref_core
                       absl::flags absl::flags_reflection absl::flags_config absl::flags_parse absl::flags_usage absl::str_format)

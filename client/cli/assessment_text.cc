@@ -95,6 +95,20 @@ absl::StatusOr<OutputFormat> ParseOutputFormat(const std::string& text) {
   return absl::InvalidArgumentError(absl::StrFormat("--format = \"%s\"; must be json or text", text));
 }
 
+namespace {
+
+// "Least determined: the common yaw of X and Y, σ 0.67° — fly a bank or a pitch manoeuvre".
+std::string Advice(const std::string& direction, bool has_sigma, double sigma_deg, const std::string& advice) {
+  if (direction.empty()) return "";
+  std::string sigma = "unknown";
+  if (has_sigma && sigma_deg < 180) {
+    sigma = sigma_deg >= 0.1 ? absl::StrFormat("%.2f°", sigma_deg) : absl::StrFormat("%.2f″", sigma_deg * kDegToArcsec);
+  }
+  return absl::StrFormat("Least determined: %s, σ %s — %s\n", direction, sigma, advice);
+}
+
+}  // namespace
+
 std::string SummaryText(const v1::AssessmentSummary& s) {
   std::string text = absl::StrFormat("Verdict: %s%s\n", VerdictName(s.verdict()),
                                      s.verdict() == v1::VERDICT_OK ? "" : " — not to be trusted as it stands:");
@@ -108,7 +122,10 @@ std::string SummaryText(const v1::AssessmentSummary& s) {
   absl::StrAppendFormat(&text, "Observability: %s", ObservabilityName(s.observability()));
   if (s.has_fit_chi2_per_dof())
     absl::StrAppendFormat(&text, "   fit chi2/dof: %.3f (%d dof)", s.fit_chi2_per_dof(), s.fit_dof());
-  text += "\n\n";
+  text += "\n";
+  text += Advice(s.weakest_direction(), s.has_weakest_direction_sigma_deg(), s.weakest_direction_sigma_deg(),
+                 s.observability_advice());
+  text += "\n";
   text += AnglesRow("X installation (C_g^s)", s.installation_error_deg(), s.installation_error_sigma_deg());
   text += AnglesRow("Y misalignment (C_n'^n)", s.misalignment_error_deg(), s.misalignment_error_sigma_deg());
   if (s.has_installation_error_sigma_scaled_deg()) {
@@ -132,6 +149,8 @@ std::string RunningEstimateText(const v1::RunningEstimate& e) {
                         e.epochs().unpaired(), ObservabilityName(e.observability()));
   if (e.has_fit_chi2_per_dof()) absl::StrAppendFormat(&text, "   fit chi2/dof: %.3f", e.fit_chi2_per_dof());
   text += "\n";
+  text += Advice(e.weakest_direction(), e.has_weakest_direction_sigma_deg(), e.weakest_direction_sigma_deg(),
+                 e.observability_advice());
   text += AnglesRow("X installation (C_g^s)", e.installation_error_deg(), e.installation_error_sigma_deg());
   text += AnglesRow("Y misalignment (C_n'^n)", e.misalignment_error_deg(), e.misalignment_error_sigma_deg());
   absl::StrAppendFormat(&text, "  %-24s %+.3f ms\n", "INS time offset", e.time_offset_s() * 1e3);

@@ -162,9 +162,6 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   c.set_flight_id(flight_id);
   c.set_time_scale(TimeScaleToProto(scale));
   c.set_frame_model(FrameModelToProto(checked.frame_model));
-  if (checked.aberration.any()) {
-    return absl::InvalidArgumentError("--aberration is not available through the service yet");
-  }
   ASSIGN_OR_RETURN(const std::vector<double> ihdst,
                    NumberList(absl::GetFlag(FLAGS_ihdst_noise_arcsec), 2, "ihdst-noise-arcsec"));
   ASSIGN_OR_RETURN(const std::vector<double> ins, NumberList(absl::GetFlag(FLAGS_ins_noise_deg), 3, "ins-noise-deg"));

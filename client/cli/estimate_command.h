@@ -3,6 +3,7 @@
 #ifndef STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 #define STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 
+#include <functional>
 #include <ostream>
 #include <string>
 
@@ -22,8 +23,16 @@ struct EstimateFiles {
   QuaternionNormRule quaternion_norm;
 };
 
+// The samples the last pass read from each file.
+struct InputCounts {
+  int64_t ihdst = 0, ins = 0;
+};
+
+// `on_error` (optional) also receives each epoch's errors; `counts` (optional) the samples read.
 absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& options,
-                                             const EopChoice& eop);
+                                             const EopChoice& eop,
+                                             const std::function<void(const EpochError&)>& on_error = {},
+                                             InputCounts* counts = nullptr);
 
 }  // namespace starref
 

@@ -25,6 +25,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "client/cli/assessment_text.h"
 #include "client/cli/cli_options.h"
@@ -32,6 +33,7 @@
 #include "client/cli/convert_command.h"
 #include "client/cli/estimate_command.h"
 #include "client/cli/remote_commands.h"
+#include "client/cli/report_command.h"
 #include "client/cli/simulate_command.h"
 #include "client/starref_client.h"
 #include "core/status_macros.h"
@@ -40,9 +42,14 @@
 #include "formats/file_util.h"
 #include "formats/time_scale_header.h"
 #include "proto/translation.h"
+#include "web/web_assets.h"
 
 ABSL_FLAG(std::string, in, "", "input CSV file (convert)");
-ABSL_FLAG(std::string, out, "", "convert, errors: output CSV ('-' or empty: stdout); simulate: output directory");
+ABSL_FLAG(std::string, out, "",
+          "convert, errors: output CSV ('-' or empty: stdout); simulate: output directory; report: the HTML file");
+ABSL_FLAG(std::string, web_root, "",
+          "report: the folder of starref's web pages (empty: the installed one, or the source tree's web/ for a "
+          "program run from the build tree)");
 ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
 ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
 ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this CSV");
@@ -65,7 +72,7 @@ ABSL_FLAG(double, retry_for, 0,
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
 ABSL_FLAG(uint32_t, batch_samples, 0, "submit, stream: samples a batch (0: 2000 for submit, 250 for stream)");
 // simulate
-ABSL_FLAG(std::string, profile, "aircraft", "simulate: aircraft, yaw-only, constant or dither");
+ABSL_FLAG(std::string, profile, "aircraft", "simulate: aircraft, yaw-only, constant, dither or pitch-only");
 ABSL_FLAG(double, duration_s, 300, "simulate: flight duration, s");
 ABSL_FLAG(double, ihdst_rate_hz, 25, "simulate: IHDST rate, Hz");
 ABSL_FLAG(double, ins_rate_hz, 100, "simulate: INS rate, Hz");
@@ -180,7 +187,8 @@ absl::Status Convert(Warnings* warnings) {
   return converted;
 }
 
-absl::StatusOr<v1::AssessmentSummary> Estimate() {
+absl::StatusOr<v1::AssessmentSummary> Estimate(const std::function<void(const EpochError&)>& on_error = {},
+                                               InputCounts* counts = nullptr) {
   EstimateFiles files{absl::GetFlag(FLAGS_ihdst), absl::GetFlag(FLAGS_ins), absl::GetFlag(FLAGS_errors_out)};
   if (files.ihdst.empty()) return absl::InvalidArgumentError("--ihdst is required");
   if (files.ins.empty()) return absl::InvalidArgumentError("--ins is required");
@@ -191,8 +199,46 @@ absl::StatusOr<v1::AssessmentSummary> Estimate() {
   ASSIGN_OR_RETURN(AssessmentOptions options, AssessmentOptionsFromFlags());
   options.time_scale = scales.ihdst;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
-  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop));
+  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop, on_error, counts));
   return SummaryToProto(result);
+}
+
+std::string EopSourceInWords(const EopChoice& eop) {
+  std::vector<std::string> parts;
+  if (eop.table) parts.push_back(absl::StrCat("the table ", eop.table->source()));
+  if (eop.constants.ut1_minus_utc_s)
+    parts.push_back(absl::StrFormat("UT1 - UTC = %g s", *eop.constants.ut1_minus_utc_s));
+  if (eop.constants.xp_arcsec) parts.push_back(absl::StrFormat("xp = %g arcsec", *eop.constants.xp_arcsec));
+  if (eop.constants.yp_arcsec) parts.push_back(absl::StrFormat("yp = %g arcsec", *eop.constants.yp_arcsec));
+  if (parts.empty()) return "none (UT1 - UTC = 0, no polar motion)";
+  return absl::StrJoin(parts, "; ");
+}
+
+// The report offline: the estimate of `estimate`, with its errors and the session it would be.
+absl::StatusOr<ReportData> OfflineReportData() {
+  ReportData data;
+  std::vector<EpochError> errors;
+  InputCounts counts;
+  ASSIGN_OR_RETURN(data.summary, Estimate([&](const EpochError& e) { errors.push_back(e); }, &counts));
+  ASSIGN_OR_RETURN(const TimeScale scale, TimeScaleFromProto(data.summary.time_scale(), "time_scale"));
+  data.errors_total = errors.size();
+  v1::AttitudeErrorColumns all;
+  for (const EpochError& e : KeepEvenlySpaced(std::move(errors), kReportMaxPoints)) AppendAttitudeError(e, scale, &all);
+  AppendShownErrors(all, &data.errors);
+  v1::Session& session = data.session;
+  ASSIGN_OR_RETURN(*session.mutable_config(), SessionConfigFromFlags(absl::GetFlag(FLAGS_flight_id)));
+  session.mutable_config()->set_time_scale(data.summary.time_scale());
+  session.set_state(v1::SESSION_STATE_FINALIZED);
+  *session.mutable_epochs() = data.summary.epochs();
+  session.set_ihdst_samples(static_cast<uint32_t>(counts.ihdst));
+  session.set_ins_samples(static_cast<uint32_t>(counts.ins));
+  session.set_first_epoch_utc(data.summary.first_epoch_utc());
+  session.set_last_epoch_utc(data.summary.last_epoch_utc());
+  session.set_verdict(data.summary.verdict());
+  session.set_observability(data.summary.observability());
+  ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
+  data.eop_source = EopSourceInWords(eop);
+  return data;
 }
 
 absl::Status Simulate() {
@@ -294,6 +340,8 @@ absl::StatusOr<RemoteFlight> RemoteFlightFromFlags(bool stream, int argc, char**
   f.scale = scales.ihdst;  // the session's: the INS times are sent in it too
   f.ins_scale = scales.ins;
   ASSIGN_OR_RETURN(f.quaternion_norm, QuaternionNormRuleFromFlags());
+  ASSIGN_OR_RETURN(const AberrationTerms aberration, AberrationFromFlags());
+  if (aberration.any()) return absl::InvalidArgumentError("--aberration is not available through the service yet");
   ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
   f.config.set_time_scale(TimeScaleToProto(f.scale));
   for (absl::string_view reader : absl::StrSplit(absl::GetFlag(FLAGS_readers), ',', absl::SkipWhitespace())) {
@@ -406,6 +454,23 @@ int Main(int argc, char** argv) {
       if (last.ok()) verdict = last->verdict();
       return last.status();
     });
+  } else if (command == "report") {
+    absl::StatusOr<ReportData> data =
+        absl::GetFlag(FLAGS_session).empty() ? OfflineReportData() : [&]() -> absl::StatusOr<ReportData> {
+      absl::StatusOr<ReportData> remote_data = absl::InternalError("not run");
+      const absl::Status connected = remote([&](const std::string& server, const ClientOptions& connection) {
+        remote_data = RemoteReportData(server, connection, absl::GetFlag(FLAGS_session));
+        return absl::OkStatus();
+      });
+      return connected.ok() ? remote_data : absl::StatusOr<ReportData>(connected);
+    }();
+    status = data.ok() ? WriteReport(*data, WebRoot(absl::GetFlag(FLAGS_web_root)), absl::GetFlag(FLAGS_out))
+                       : data.status();
+    if (status.ok()) {
+      std::fprintf(stderr, "starref report: wrote %s (%s, %lld epochs)\n", absl::GetFlag(FLAGS_out).c_str(),
+                   v1::Verdict_Name(data->summary.verdict()).c_str(), static_cast<long long>(data->errors_total));
+      if (data->summary.verdict() != v1::VERDICT_OK) verdict = data->summary.verdict();
+    }
   } else if (command == "errors") {
     status = remote([&](const std::string& server, const ClientOptions& connection) {
       return ErrorsCommand(server, connection, absl::GetFlag(FLAGS_session), absl::GetFlag(FLAGS_out));
@@ -429,8 +494,8 @@ int Main(int argc, char** argv) {
     return kExitNotTrusted;
   }
   if (verdict && *verdict != v1::VERDICT_OK) {
-    std::fprintf(stderr, "starref watch: the final estimate is %s; not to be trusted as it stands\n",
-                 v1::Verdict_Name(*verdict).c_str());
+    std::fprintf(stderr, "starref %s: the %s is %s; not to be trusted as it stands\n", command.c_str(),
+                 command == "report" ? "flight's verdict" : "final estimate", v1::Verdict_Name(*verdict).c_str());
     return kExitNotTrusted;
   }
   return 0;

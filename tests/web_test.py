@@ -1,0 +1,390 @@
+#!/usr/bin/python3
+"""The dashboard and the flight report in a real browser: Debian's headless Chromium driven by
+Selenium against the real server on 127.0.0.1. The sessions page lists a flight being streamed;
+its live page follows the running estimates the gRPC stream receives and turns into the report
+at finalisation; the report's values are the summary's; its charts are drawn with every epoch;
+nothing is fetched from another origin and the console stays clean; `starref report` writes a
+file that opens from file:// with the same values; printing gives a PDF holding the X/Y table.
+Screenshots and the PDF's pages are kept in BUILD_DIR/test-artifacts/web.
+
+  web_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
+"""
+import hashlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+import time
+import unittest
+import base64
+
+from selenium import webdriver
+from selenium.webdriver.chrome.service import Service
+
+from harness import BUILD, EOP, SCRATCH, STARREF, Server, cli, free_port, simulated
+
+ARTIFACTS = os.path.join(BUILD, "test-artifacts", "web")
+AXES = ("roll", "pitch", "yaw")
+# How long a page may take to show what the server has (polls every 2 s, redraws within 0.25 s).
+PAGE_WAIT_S = 30
+# Flight of the live tests: 240 s at 25 Hz streamed at 8x, so about 30 s live with 6,000 epochs
+# (fewer than the 10,000 the report draws before it spaces them out).
+FLIGHT_S = 240
+STREAM_RATE = 8
+
+
+def browser():
+    options = webdriver.ChromeOptions()
+    profile = tempfile.mkdtemp(prefix="chromium-", dir=SCRATCH)
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1280,800",
+                "--no-first-run", "--disable-extensions", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}"):
+        options.add_argument(arg)
+    options.binary_location = "/usr/bin/chromium"
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=options)
+    driver.set_page_load_timeout(60)
+    return driver
+
+
+def wait_for(what, check, timeout=PAGE_WAIT_S, every=0.2):
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        last = check()
+        if last:
+            return last
+        time.sleep(every)
+    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+
+
+FIELDS_JS = """
+return [...document.querySelectorAll('[data-field][data-value]')]
+  .filter(e => e.offsetParent !== null || e.closest('.report-only,.live-only') === null)
+  .map(e => ({field: e.getAttribute('data-field'), value: e.getAttribute('data-value'), text: e.textContent}));
+"""
+
+# A chart is drawn when its canvas holds pixels of the series' colours.
+CANVAS_INKED_JS = """
+const g = window.starrefCharts[arguments[0]];
+if (!g) return -1;
+const c = g.hidden_;
+const data = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+let inked = 0;
+for (let i = 3; i < data.length; i += 4) if (data[i] > 0) inked++;
+return inked;
+"""
+
+
+def fields(driver):
+    return driver.execute_script(FIELDS_JS)
+
+
+def field(driver, path):
+    for f in fields(driver):
+        if f["field"] == path:
+            return f
+    return None
+
+
+def get(obj, path):
+    for part in path.split("."):
+        if not isinstance(obj, dict) or part not in obj:
+            return None
+        obj = obj[part]
+    return obj
+
+
+def decimals_for(sigma):
+    """The page's rule, from the issue: as many decimals as σ warrants, down to a tenth of σ."""
+    return max(0, min(9, math.ceil(-math.log10(sigma)) + 1))
+
+
+def console_errors(driver):
+    return [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def requested_urls(driver):
+    urls = []
+    for entry in driver.get_log("performance"):
+        message = json.loads(entry["message"])["message"]
+        # The browser's own pages (its new-tab page, loading as it starts) are not ours.
+        if message["method"] == "Network.requestWillBeSent" and \
+                not message["params"].get("documentURL", "").startswith("chrome://"):
+            urls.append(message["params"]["request"]["url"])
+    return urls
+
+
+def save_screenshot(driver, name):
+    os.makedirs(ARTIFACTS, exist_ok=True)
+    height = driver.execute_script("return document.documentElement.scrollHeight")
+    driver.set_window_size(1280, max(800, height))
+    driver.save_screenshot(os.path.join(ARTIFACTS, name + ".png"))
+    driver.set_window_size(1280, 800)
+
+
+class TheDashboardAndTheReport(unittest.TestCase):
+    """One flight streamed through one server, watched in the browser from start to report."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.http_port = free_port()
+        cls.server = Server("--http-listen", f"127.0.0.1:{cls.http_port}")
+        cls.origin = f"http://127.0.0.1:{cls.http_port}"
+        cls.ihdst, cls.ins = simulated("web-aircraft", "--duration-s", str(FLIGHT_S), "--seed", "19")
+        cls.driver = browser()
+        cls.stream_lines = []
+        cls.stream = subprocess.Popen([STARREF, "stream", "--server", cls.server.address, "--ihdst", cls.ihdst,
+                                       "--ins", cls.ins, "--eop", EOP, "--rate", str(STREAM_RATE), "--flight-id",
+                                       "WEB-1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cls.reader = threading.Thread(target=lambda: cls.stream_lines.extend(cls.stream.stdout), daemon=True)
+        cls.reader.start()
+        cls.session_id = wait_for("the session", cls.first_session_id)
+
+    @classmethod
+    def first_session_id(cls):
+        for line in list(cls.stream_lines):
+            return json.loads(line)["session_id"]
+        return None
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.driver.quit()
+        if cls.stream.poll() is None:
+            cls.stream.kill()
+        cls.stream.wait()
+        cls.server.stop()
+
+    def elsewhere(self, urls):
+        """What the page asked for outside its origin (the empty favicon is a data: URL)."""
+        return [u for u in urls if not u.startswith((self.origin + "/", "data:"))]
+
+    def running_estimates(self):
+        return [json.loads(line) for line in list(self.stream_lines)]
+
+    def test_1_the_sessions_page_lists_the_streamed_flight_and_updates_it(self):
+        d = self.driver
+        d.get_log("performance")  # what the browser did before this page (its new-tab page)
+        d.get_log("browser")
+        d.get(self.origin + "/")
+        row = f'[data-session-id="{self.session_id}"]'
+        wait_for("the flight's row", lambda: d.find_elements("css selector", row))
+        paired = lambda: int(d.find_element("css selector", row + ' [data-field="epochs.paired"]')
+                             .get_attribute("data-value") or 0)
+        first = wait_for("paired epochs", paired)
+        self.assertEqual(d.find_element("css selector", row + ' [data-field="state"]').get_attribute("data-value"),
+                         "SESSION_STATE_ACTIVE")
+        self.assertEqual(d.find_element("css selector", row + ' [data-field="config.flight_id"]').text, "WEB-1")
+        wait_for("the row to update", lambda: paired() > first)
+        save_screenshot(d, "sessions")
+        self.assertEqual(console_errors(d), [])
+        self.assertEqual(self.elsewhere(requested_urls(d)), [])
+
+    def test_2_the_live_page_follows_the_running_estimates_then_becomes_the_report(self):
+        d = self.driver
+        d.get_log("browser")
+        d.get_log("performance")
+        d.get(f"{self.origin}/sessions/{self.session_id}")
+        wait_for("live mode", lambda: d.execute_script("return document.body.classList.contains('live')"))
+        seen = set()
+
+        def compared_with_grpc():
+            page = {f["field"]: f for f in fields(d)}
+            paired = page.get("epochs.paired")
+            if paired is None:
+                return False
+            by_epochs = {e["epochs"]["paired"]: e for e in self.running_estimates()}
+            e = by_epochs.get(int(paired["value"]))
+            if e is None:
+                return False
+            for block, sigma_block in (("installation_error_deg", "installation_error_sigma_deg"),
+                                       ("misalignment_error_deg", "misalignment_error_sigma_deg")):
+                for a in AXES:
+                    value, sigma = e[block][a], e[sigma_block][a]
+                    shown = page[f"{block}.{a}"]
+                    self.assertEqual(float(shown["value"]), value)  # the JSON's double, exactly
+                    self.assertEqual(shown["text"], f"{value:.{decimals_for(sigma)}f}")
+                    self.assertEqual(float(page[f"{sigma_block}.{a}"]["value"]), sigma)
+            for a in AXES:
+                self.assertEqual(float(page[f"ame_after_deg.{a}.std"]["value"]), e["ame_after_deg"][a]["std"])
+            self.assertEqual(page["observability"]["value"], e["observability"])
+            self.assertEqual(page["verdict"]["value"], e["verdict"])
+            self.assertEqual(page.get("observability_advice", {}).get("value", ""), e["observability_advice"])
+            seen.add(int(paired["value"]))
+            return len(seen) >= 3  # three different estimates, each shown as it came
+
+        wait_for("three running estimates shown as gRPC sent them", compared_with_grpc, timeout=60, every=0.5)
+        wait_for("the convergence chart", lambda: d.execute_script(CANVAS_INKED_JS, "convergence-x") > 500)
+        wait_for("the recent errors trace", lambda: d.execute_script(CANVAS_INKED_JS, "recent-after") > 500)
+        # No layout jumps while live: the charts keep their place between estimates.
+        top = lambda: d.execute_script(
+            "return document.querySelector('[data-chart=\"recent-after\"]').getBoundingClientRect().top")
+        before = top()
+        time.sleep(2)
+        self.assertEqual(top(), before)
+        save_screenshot(d, "session-live")
+
+        # The stream ends by finalising: the same page, never reloaded, turns into the report.
+        self.assertEqual(self.stream.wait(timeout=120), 0, self.stream.stderr.read())
+        wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report",
+                 timeout=60)
+        self.assertEqual(console_errors(d), [])  # the event stream was closed, not broken
+        urls = requested_urls(d)
+        self.assertTrue(urls)
+        self.assertEqual(self.elsewhere(urls), [])
+        self.assertEqual(len([u for u in urls if u.endswith("/watch")]), 1)  # opened once, never reopened
+        save_screenshot(d, "session-report")
+
+    def summary(self):
+        return json.loads(cli("summary", "--server", self.server.address, "--session", self.session_id).stdout)
+
+    def assertPageShowsSummary(self, d, summary):
+        checked = 0
+        for f in fields(d):
+            expected = get(summary, f["field"])
+            if expected is None:
+                continue
+            if isinstance(expected, (int, float)) and not isinstance(expected, bool):
+                self.assertEqual(float(f["value"]), float(expected), f["field"])
+            elif isinstance(expected, (list, dict)):
+                self.assertEqual(json.loads(f["value"]), expected, f["field"])
+            else:
+                self.assertEqual(f["value"], str(expected), f["field"])
+            checked += 1
+        # X, Y and their σ (12), the AME statistics before and after (42), verdict, observability,
+        # epochs, fit, time offset, warnings...
+        self.assertGreaterEqual(checked, 60)
+        paired = summary["epochs"]["paired"]
+        for chart in ("errors-before", "errors-after"):
+            self.assertEqual(d.execute_script("return window.starrefCharts[arguments[0]].numRows()", chart), paired)
+            self.assertGreater(d.execute_script(CANVAS_INKED_JS, chart), 2000, chart)
+        for chart in ("histogram-before", "histogram-after"):
+            self.assertGreater(d.execute_script(CANVAS_INKED_JS, chart), 2000, chart)
+        # The table in words: X roll to the decimals its σ warrants, σ in arcseconds.
+        x = summary["installation_error_deg"]["roll"]
+        sigma = summary["installation_error_sigma_deg"]["roll"]
+        self.assertEqual(field(d, "installation_error_deg.roll")["text"], f"{x:.{decimals_for(sigma)}f}")
+
+    def test_3_the_report_shows_the_summary_and_every_epoch(self):
+        self.assertEqual(self.stream.wait(timeout=120), 0)
+        d = self.driver
+        d.get_log("browser")
+        d.get_log("performance")
+        d.get(f"{self.origin}/sessions/{self.session_id}")
+        wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+        summary = self.summary()
+        self.assertPageShowsSummary(d, summary)
+        self.assertEqual(console_errors(d), [])
+        self.assertEqual(self.elsewhere(requested_urls(d)), [])
+
+        # Printing (what "print to PDF" gives): A4 pages whose text holds the X/Y table.
+        pdf = base64.b64decode(d.execute_cdp_cmd("Page.printToPDF", {
+            "paperWidth": 8.27, "paperHeight": 11.69, "printBackground": False, "preferCSSPageSize": True})["data"])
+        os.makedirs(ARTIFACTS, exist_ok=True)
+        pdf_path = os.path.join(ARTIFACTS, "report.pdf")
+        with open(pdf_path, "wb") as f:
+            f.write(pdf)
+        text = subprocess.run(["pdftotext", "-layout", pdf_path, "-"], capture_output=True, text=True, check=True).stdout
+        self.assertIn("X, installation error", text)
+        self.assertIn("Y, INS misalignment", text)
+        self.assertIn(field(d, "installation_error_deg.roll")["text"], text)
+        self.assertIn(field(d, "misalignment_error_deg.yaw")["text"], text)
+        info = subprocess.run(["pdfinfo", pdf_path], capture_output=True, text=True, check=True).stdout
+        pages = int(next(line.split()[-1] for line in info.splitlines() if line.startswith("Pages:")))
+        size = next(line for line in info.splitlines() if line.startswith("Page size:"))
+        self.assertIn("(A4)", size)
+        self.assertGreaterEqual(pages, 3)  # the tables, then four figures at two per page
+        subprocess.run(["pdftoppm", "-png", "-r", "60", pdf_path, os.path.join(ARTIFACTS, "report-page")], check=True)
+
+    def test_4_the_report_file_opens_alone_with_the_same_values(self):
+        self.assertEqual(self.stream.wait(timeout=120), 0)
+        path = os.path.join(SCRATCH, "WEB-1.html")
+        r = cli("report", "--server", self.server.address, "--session", self.session_id, "--out", path, check=False)
+        self.assertIn(r.returncode, (0, 3), r.stderr)  # 3: the verdict is not OK, said on stderr
+        self.assertIn("wrote " + path, r.stderr)
+        d = self.driver
+        d.get_log("browser")
+        d.get_log("performance")
+        d.get("file://" + path)
+        wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+        self.assertPageShowsSummary(d, self.summary())
+        self.assertEqual(console_errors(d), [])
+        self.assertEqual([u for u in requested_urls(d) if not u.startswith(("file://", "data:", "blob:"))], [])
+        save_screenshot(d, "report-file")
+
+
+class TheOfflineReport(unittest.TestCase):
+    def test_the_report_of_the_files_is_the_estimate_of_the_files(self):
+        ihdst, ins = simulated("web-offline", "--duration-s", "120", "--seed", "23")
+        estimate = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        path = os.path.join(SCRATCH, "offline.html")
+        r = cli("report", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--out", path, "--flight-id", "OFF-1")
+        self.assertIn("wrote", r.stderr)
+        d = browser()
+        try:
+            d.get("file://" + path)
+            wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+            for path_ in ("installation_error_deg.roll", "misalignment_error_deg.pitch", "ame_after_deg.yaw.std",
+                          "ame_before_deg.roll.p95_abs", "epochs.paired", "verdict", "observability"):
+                shown = field(d, path_)
+                expected = get(estimate, path_)
+                self.assertEqual(float(shown["value"]) if isinstance(expected, (int, float)) else shown["value"],
+                                 expected, path_)
+            self.assertEqual(field(d, "config.flight_id")["value"], "OFF-1")
+            self.assertEqual(d.execute_script("return window.starrefCharts['errors-after'].numRows()"),
+                             estimate["epochs"]["paired"])
+            provenance = d.find_element("id", "provenance").text
+            self.assertIn("eopc04_IAU2000.2015-2022", provenance)
+            self.assertIn("3,000 / 12,001", provenance)  # input samples: 120 s at 25 Hz and at 100 Hz
+            self.assertEqual(console_errors(d), [])
+        finally:
+            d.quit()
+
+    def test_a_long_flight_is_drawn_evenly_spaced_with_exact_statistics(self):
+        ihdst, ins = simulated("web-long", "--duration-s", "500", "--seed", "29")  # 12,500 epochs
+        path = os.path.join(SCRATCH, "long.html")
+        cli("report", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--out", path)
+        estimate = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP).stdout)
+        d = browser()
+        try:
+            d.get("file://" + path)
+            wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+            self.assertEqual(d.execute_script("return window.starrefCharts['errors-before'].numRows()"), 10000)
+            self.assertEqual(float(field(d, "ame_after_deg.roll.rms")["value"]), estimate["ame_after_deg"]["roll"]["rms"])
+            self.assertIn("10,000 of 12,500 epochs", d.find_element("id", "points-note").text)
+        finally:
+            d.quit()
+
+
+TOKEN = "web-viewer-token-7"
+
+
+class ATokenServer(unittest.TestCase):
+    def test_the_page_asks_for_the_token_and_then_lists(self):
+        tokens = os.path.join(SCRATCH, "web-tokens")
+        with open(tokens, "w") as f:
+            f.write(f"viewer reader {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
+        port = free_port()
+        server = Server("--http-listen", f"127.0.0.1:{port}", "--tokens", tokens)
+        d = browser()
+        try:
+            d.get(f"http://127.0.0.1:{port}/")
+            form = wait_for("the token form", lambda: [e for e in d.find_elements("id", "token-form") if e.is_displayed()])
+            d.find_element("id", "token-input").send_keys(TOKEN)
+            d.find_element("id", "token-save").click()
+            wait_for("the list", lambda: "updated" in d.find_element("id", "connection").text)
+            self.assertFalse(form[0].is_displayed())
+            # The 401 before the token is the server's answer, not a fault of the page.
+            errors = [e for e in console_errors(d) if "401" not in e["message"]]
+            self.assertEqual(errors, [])
+        finally:
+            d.quit()
+            server.stop()
+
+
+if __name__ == "__main__":
+    shutil.rmtree(ARTIFACTS, ignore_errors=True)
+    unittest.main(argv=[__file__], verbosity=2)

@@ -1,0 +1,451 @@
+// session.js — one session: live while it is ACTIVE (the estimate converging, what motion is
+// missing, the recent errors), the report once it is FINALIZED (the paper's figures, the tables,
+// provenance), and the same report from the data a `starref report` file carries inline.
+"use strict";
+
+(() => {
+  const MAX_POINTS = 10000;          // errors drawn in the report (evenly spaced beyond)
+  const RECENT_POINTS = 3000;        // the live trace's window
+  const CONVERGENCE_POINTS = 5000;   // running estimates kept for the convergence charts
+  const REDRAW_MS = 250;             // live charts are redrawn at most this often
+  const page = {session: null, firstUtc: "", firstNs: null, graphs: {}, convergenceX: [], convergenceY: [],
+                recent: [], redrawPending: false, watch: null, version: "", reportShown: false};
+  window.starrefCharts = page.graphs;  // for tests and the curious: name → Dygraph
+
+  const $ = (id) => document.getElementById(id);
+  const fixed = (v, d) => (v === undefined || v === null ? "—" : Number(v).toFixed(d));
+
+  function setStatus(text, cls) {
+    const el = $("connection");
+    el.textContent = text;
+    el.className = "status " + (cls || "");
+  }
+  function showError(text) {
+    const el = $("page-error");
+    el.textContent = text;
+    el.hidden = !text;
+  }
+
+  // ---- values -------------------------------------------------------------------------------
+  function showAngles(a, block, sigmaBlock) {
+    for (const axis of starref.AXES) {
+      const value = starref.get(a, block + "." + axis);
+      const sigma = starref.get(a, sigmaBlock + "." + axis);
+      const d = starref.decimalsFor(sigma, 6);
+      starref.showIn(document, block + "." + axis, value, fixed(value, d));
+      starref.showIn(document, sigmaBlock + "." + axis, sigma, starref.arcsecText(sigma));
+    }
+  }
+
+  function showList(el, path, items, emptyText) {
+    el.setAttribute("data-field", path);
+    el.setAttribute("data-value", JSON.stringify(items || []));
+    el.replaceChildren();
+    const list = items && items.length ? items : [emptyText];
+    for (const text of list) {
+      const li = document.createElement("li");
+      li.textContent = text;
+      if (!(items && items.length)) li.className = "none";
+      el.appendChild(li);
+    }
+  }
+
+  // What a RunningEstimate and an AssessmentSummary have in common, shown the same way.
+  function showAssessment(a, isSummary) {
+    const verdict = a.verdict && a.verdict !== "VERDICT_UNSPECIFIED" ? a.verdict : undefined;
+    const verdictEl = $("verdict");
+    starref.show(verdictEl, "verdict", verdict, verdict ? starref.words(verdict) : "—");
+    verdictEl.className = "verdict " + (verdict || "");
+    $("verdict-panel").className = "verdict-panel " + (verdict || "");
+    showList($("verdict-reasons"), "verdict_reasons", a.verdict_reasons,
+             verdict === "VERDICT_OK" ? "every check passed" : "no reasons yet");
+    const obs = a.observability && a.observability !== "OBSERVABILITY_UNSPECIFIED" ? a.observability : undefined;
+    const obsEl = $("observability");
+    starref.show(obsEl, "observability", obs, obs ? starref.words(obs) : "—");
+    obsEl.className = "badge " + (obs || "");
+    starref.show($("observability-advice"), "observability_advice", a.observability_advice || undefined,
+                 a.observability_advice ? "— " + a.observability_advice : "");
+    starref.show($("weakest-direction"), "weakest_direction", a.weakest_direction || undefined,
+                 a.weakest_direction || "—");
+    const ws = a.weakest_direction_sigma_deg;
+    starref.show($("weakest-sigma"), "weakest_direction_sigma_deg", ws,
+                 ws === undefined ? "—" : ws >= 180 ? "unknown (≥ 180°)" : ws >= 0.1 ? fixed(ws, 2) + "°" : starref.arcsecText(ws) + "″");
+    showAngles(a, "installation_error_deg", "installation_error_sigma_deg");
+    showAngles(a, "misalignment_error_deg", "misalignment_error_sigma_deg");
+    starref.show($("time-offset"), "time_offset_s", a.time_offset_s, fixed(a.time_offset_s * 1000, 3));
+    if (isSummary) {
+      const given = a.time_offset_sigma_s === 0;
+      starref.show($("time-offset-sigma"), "time_offset_sigma_s", a.time_offset_sigma_s,
+                   given ? "given, not estimated" : fixed(a.time_offset_sigma_s * 1000, 3));
+      starref.showIn(document, "fit_dof", a.fit_dof, String(a.fit_dof));
+    }
+    for (const k of ["paired", "unpaired", "outliers"]) {
+      const v = starref.get(a, "epochs." + k);
+      starref.showIn(document, "epochs." + k, v, Number(v || 0).toLocaleString("en-US"));
+    }
+    starref.show($("chi2"), "fit_chi2_per_dof", a.fit_chi2_per_dof, fixed(a.fit_chi2_per_dof, 2));
+    showList($("warnings"), "warnings", a.warnings, "none");
+    showStatistics(a, isSummary);
+  }
+
+  const STAT_COLUMNS = ["mean", "std", "rms", "max_abs", "p50_abs", "p95_abs", "p99_abs", "count"];
+  function buildStatisticsTable() {
+    const body = $("stats-body");
+    for (const which of ["ame_before_deg", "ame_after_deg"]) {
+      starref.AXES.forEach((axis, i) => {
+        const tr = document.createElement("tr");
+        const th = document.createElement("th");
+        th.textContent = i === 0 ? (which === "ame_before_deg" ? "before compensation" : "after compensation") : "";
+        tr.appendChild(th);
+        const name = document.createElement("th");
+        name.textContent = axis;
+        tr.appendChild(name);
+        for (const c of STAT_COLUMNS) {
+          const td = document.createElement("td");
+          td.className = "num";
+          td.setAttribute("data-field", which + "." + axis + "." + c);
+          td.textContent = "—";
+          tr.appendChild(td);
+        }
+        if (which === "ame_before_deg") tr.className = "report-only";
+        body.appendChild(tr);
+      });
+    }
+  }
+  function showStatistics(a, isSummary) {
+    for (const which of isSummary ? ["ame_before_deg", "ame_after_deg"] : ["ame_after_deg"]) {
+      for (const axis of starref.AXES) {
+        for (const c of STAT_COLUMNS) {
+          const path = which + "." + axis + "." + c;
+          const v = starref.get(a, path);
+          starref.showIn(document, path, v,
+                         c === "count" ? Number(v || 0).toLocaleString("en-US") : starref.arcsecText(v));
+        }
+      }
+    }
+  }
+
+  function showSession(s) {
+    page.session = s;
+    const flight = s.config && s.config.flight_id ? s.config.flight_id : "";
+    document.title = "starref — " + (flight || s.session_id || "report");
+    $("title").textContent = flight || s.session_id || "offline assessment";
+    starref.show($("flight-id"), "config.flight_id", flight, flight || "(none)");
+    starref.show($("session-id"), "session_id", s.session_id || undefined, s.session_id || "offline (starref report)");
+    starref.show($("state"), "state", s.state, starref.words(s.state));
+    showSpan(s.first_epoch_utc, s.last_epoch_utc);
+  }
+  function showSpan(first, last) {
+    if (first) page.firstUtc = first;
+    starref.show($("first-epoch"), "first_epoch_utc", first || undefined, starref.utcText(first));
+    starref.show($("last-epoch"), "last_epoch_utc", last || undefined, starref.utcText(last));
+    $("span").textContent = starref.spanText(first, last);
+  }
+
+  // ---- charts -------------------------------------------------------------------------------
+  function utcAt(t) {
+    if (!page.firstUtc) return "";
+    const ms = Date.parse(page.firstUtc) + t * 1000;
+    return isFinite(ms) ? new Date(ms).toISOString().slice(11, 23) + " UTC" : "";
+  }
+  function timeAxisLabel() {
+    return "flight time (s) since " + (page.firstUtc ? starref.utcText(page.firstUtc) + " UTC" : "the first epoch");
+  }
+  function chart(name, data, options) {
+    const el = document.querySelector('[data-chart="' + name + '"]');
+    const base = {
+      labels: ["t", "roll", "pitch", "yaw"],
+      colors: starref.AXIS_COLOURS,
+      strokeWidth: 1.2,
+      legend: "always",
+      labelsSeparateLines: false,
+      xlabel: timeAxisLabel(),
+      axes: {x: {valueFormatter: (t) => Number(t).toFixed(2) + " s  " + utcAt(t)}},
+      gridLineColor: "#d0d0d0",
+    };
+    if (page.graphs[name]) {
+      page.graphs[name].updateOptions(Object.assign({file: data}, options));
+    } else {
+      page.graphs[name] = new Dygraph(el, data, Object.assign(base, options));
+    }
+    el.setAttribute("data-points", String(data.length));
+    return page.graphs[name];
+  }
+
+  const nsSince = (ns) => Number(BigInt(ns) - page.firstNs) / 1e9;
+
+  function histogram(columns, bins) {
+    let lo = Infinity, hi = -Infinity;
+    for (const c of columns) for (const v of c) { if (v < lo) lo = v; if (v > hi) hi = v; }
+    if (!(hi > lo)) { lo -= 1; hi += 1; }
+    const width = (hi - lo) / bins;
+    const rows = [];
+    for (let i = 0; i < bins; ++i) rows.push([lo + (i + 0.5) * width, 0, 0, 0]);
+    columns.forEach((c, k) => {
+      for (const v of c) rows[Math.min(bins - 1, Math.floor((v - lo) / width))][k + 1] += 1;
+    });
+    return rows;
+  }
+  // ±1σ about the mean of each axis (the summary's, over every epoch), dashed in its colour.
+  function sigmaMarks(stats, scale) {
+    return (canvas, area, g) => {
+      starref.AXES.forEach((axis, k) => {
+        const s = stats && stats[axis];
+        if (!s) return;
+        canvas.save();
+        canvas.strokeStyle = starref.AXIS_COLOURS[k];
+        canvas.setLineDash([6, 4]);
+        canvas.lineWidth = 1.5;
+        for (const x of [s.mean - s.std, s.mean + s.std]) {
+          const px = g.toDomXCoord(x * scale);
+          canvas.beginPath();
+          canvas.moveTo(px, area.y);
+          canvas.lineTo(px, area.y + area.h);
+          canvas.stroke();
+        }
+        canvas.restore();
+      });
+    };
+  }
+
+  function drawReportCharts(summary, errors, total) {
+    const times = errors.time_ns || [];
+    if (!times.length) return;
+    page.firstNs = BigInt(times[0]);
+    const t = times.map(nsSince);
+    const series = (prefix, scale) => starref.AXES.map((a) => (errors[prefix + a + "_deg"] || []).map((v) => v * scale));
+    const before = series("before_", 1), after = series("after_", 3600);
+    const rows = (cols) => t.map((x, i) => [x, cols[0][i], cols[1][i], cols[2][i]]);
+    chart("errors-before", rows(before), {ylabel: "error before compensation (°)"});
+    chart("errors-after", rows(after), {ylabel: "error after compensation (″)"});
+    const bins = Math.max(20, Math.min(80, Math.round(Math.sqrt(t.length))));
+    const histOptions = (unit) => ({labels: ["error", "roll", "pitch", "yaw"], stepPlot: true, fillGraph: true,
+                                    fillAlpha: 0.15, xlabel: "error (" + unit + ")", ylabel: "epochs per bin",
+                                    axes: {x: {valueFormatter: (v) => Number(v).toPrecision(4) + " " + unit}}});
+    chart("histogram-before", histogram(before, bins),
+          Object.assign(histOptions("°"), {underlayCallback: sigmaMarks(summary.ame_before_deg, 1)}));
+    chart("histogram-after", histogram(after, bins),
+          Object.assign(histOptions("″"), {underlayCallback: sigmaMarks(summary.ame_after_deg, 3600)}));
+    $("points-note").textContent = t.length < total
+        ? "The figures show " + t.length.toLocaleString("en-US") + " of " + total.toLocaleString("en-US") +
+          " epochs, evenly spaced; the tables are over every epoch."
+        : "The figures show every one of the " + total.toLocaleString("en-US") + " epochs.";
+  }
+
+  // Each running estimate's distance from the latest, in arcseconds, with its σ: the estimate
+  // converges as the distances and the bands shrink to zero.
+  function relativeToLatest(points) {
+    const latest = points[points.length - 1];
+    return points.map((p) => [p[0]].concat([1, 2, 3].map((k) => [(p[k][0] - latest[k][0]) * 3600, p[k][1] * 3600])));
+  }
+
+  function scheduleLiveRedraw() {
+    if (page.redrawPending) return;
+    page.redrawPending = true;
+    setTimeout(() => {
+      page.redrawPending = false;
+      if (page.convergenceX.length) {
+        chart("convergence-x", relativeToLatest(page.convergenceX),
+              {errorBars: true, sigma: 1, ylabel: "X − latest X (″)"});
+        chart("convergence-y", relativeToLatest(page.convergenceY),
+              {errorBars: true, sigma: 1, ylabel: "Y − latest Y (″)"});
+      }
+      if (page.recent.length) chart("recent-after", page.recent, {ylabel: "error after compensation (″)"});
+      for (const name of ["convergence-x", "convergence-y", "recent-after"]) {
+        if (page.graphs[name]) page.graphs[name].updateOptions({xlabel: timeAxisLabel()});
+      }
+    }, REDRAW_MS);
+  }
+
+  // ---- live ---------------------------------------------------------------------------------
+  function onEstimate(e) {
+    if (e.final) return;  // the report follows, from the summary
+    showAssessment(e, false);
+    showSpan(e.first_epoch_utc, e.last_epoch_utc);
+    if (e.first_epoch_time_ns !== undefined && page.firstNs === null) page.firstNs = BigInt(e.first_epoch_time_ns);
+    if (page.firstNs === null) return;
+    const t = nsSince(e.last_epoch_time_ns);
+    const point = (block, sigma) => [t].concat(starref.AXES.map((a) => [starref.get(e, block + "." + a),
+                                                                       starref.get(e, sigma + "." + a)]));
+    const last = page.convergenceX.length ? page.convergenceX[page.convergenceX.length - 1][0] : -Infinity;
+    if (t > last) {
+      page.convergenceX.push(point("installation_error_deg", "installation_error_sigma_deg"));
+      page.convergenceY.push(point("misalignment_error_deg", "misalignment_error_sigma_deg"));
+      if (page.convergenceX.length > CONVERGENCE_POINTS) {
+        // Keep every other of the older half: the start of the convergence stays in view.
+        const thin = (a) => a.filter((_, i) => i >= a.length / 2 || i % 2 === 0);
+        page.convergenceX = thin(page.convergenceX);
+        page.convergenceY = thin(page.convergenceY);
+      }
+    }
+    const r = e.recent_errors || {};
+    const times = r.time_ns || [];
+    const lastRecent = page.recent.length ? page.recent[page.recent.length - 1][0] : -Infinity;
+    times.forEach((ns, i) => {
+      const x = nsSince(ns);
+      if (x <= lastRecent) return;
+      page.recent.push([x, r.after_roll_deg[i] * 3600, r.after_pitch_deg[i] * 3600, r.after_yaw_deg[i] * 3600]);
+    });
+    if (page.recent.length > RECENT_POINTS) page.recent.splice(0, page.recent.length - RECENT_POINTS);
+    scheduleLiveRedraw();
+  }
+
+  function startLive(id) {
+    document.body.classList.add("live");
+    page.watch = starref.watch(id, onEstimate, (state, detail) => {
+      if (state === "live") setStatus("live", "ok");
+      else if (state === "reconnecting") setStatus("reconnecting…" + (detail ? " (" + detail + ")" : ""), "warn");
+      else if (state === "gone") { setStatus("the session is gone", "bad"); showError(detail || ""); }
+      else if (state === "token") starref.askForToken(() => startLive(id));
+      else if (state === "final") { setStatus("finalised", "ok"); load(id); }
+    });
+  }
+
+  // ---- the report ---------------------------------------------------------------------------
+  function provenanceRows(data) {
+    const s = data.session || {}, c = s.config || {}, sum = data.summary || {};
+    const e = c.estimator || {}, n = c.noise || {}, v = c.verdict_thresholds || {};
+    const orDefault = (x, d) => (x ? String(x) : d + " (default)");
+    return [
+      ["starref version", "starref_version", data.starref_version || "unknown"],
+      ["session", "session.session_id", s.session_id || "offline (starref report)"],
+      ["owner", "session.config.owner", c.owner || "—"],
+      ["created (UTC)", "session.config.created_utc", starref.utcText(c.created_utc)],
+      ["time scale of the input", "summary.time_scale", starref.words(sum.time_scale)],
+      ["frame model", "summary.frame_model", starref.words(sum.frame_model)],
+      ["Earth orientation", "eop_source", data.eop_source || "—"],
+      ["estimation method", "session.config.estimator.method", starref.words(e.method || "MLE")],
+      ["time offset estimated", "session.config.estimator.estimate_time_offset", e.estimate_time_offset ? "yes" : "no"],
+      ["INS time offset applied (s)", "session.config.estimator.time_offset_s", String(e.time_offset_s || 0)],
+      ["max gap for pairing (s)", "session.config.estimator.max_gap_s", orDefault(e.max_gap_s, "0.05")],
+      ["outlier gate (σ)", "session.config.estimator.outlier_sigma",
+       e.outlier_sigma < 0 ? "off" : orDefault(e.outlier_sigma, "5")],
+      ["clock offset search (± s)", "session.config.estimator.time_offset_search_s",
+       e.time_offset_search_s < 0 ? "off" : orDefault(e.time_offset_search_s, "1")],
+      ["IHDST noise across / about boresight (″)", "session.config.noise",
+       orDefault(n.ihdst_cross_arcsec, "1") + " / " + orDefault(n.ihdst_about_arcsec, "10")],
+      ["INS noise roll / pitch / yaw (°)", "session.config.noise",
+       [n.ins_roll_deg, n.ins_pitch_deg, n.ins_yaw_deg].map((x) => orDefault(x, "0.01")).join(" / ")],
+      ["verdict thresholds", "session.config.verdict_thresholds",
+       "χ²/dof ≤ " + orDefault(v.max_chi2_per_dof, "4") + ", outliers ≤ " + orDefault(v.max_outlier_fraction, "0.05") +
+       ", |Y| ≤ " + orDefault(v.max_misalignment_deg, "2") + "°, epochs ≥ " + orDefault(v.min_epochs, "100")],
+      ["flight span (UTC)", "summary.first_epoch_utc",
+       starref.utcText(sum.first_epoch_utc) + " to " + starref.utcText(sum.last_epoch_utc) + " (" +
+       starref.spanText(sum.first_epoch_utc, sum.last_epoch_utc) + ")"],
+      ["input samples IHDST / INS", "session.ihdst_samples",
+       Number(s.ihdst_samples || 0).toLocaleString("en-US") + " / " + Number(s.ins_samples || 0).toLocaleString("en-US")],
+    ];
+  }
+
+  function showProvenance(data) {
+    const body = document.querySelector("#provenance tbody");
+    body.replaceChildren();
+    for (const [label, path, text] of provenanceRows(data)) {
+      const tr = document.createElement("tr");
+      const th = document.createElement("th");
+      th.textContent = label;
+      const td = document.createElement("td");
+      td.setAttribute("data-field", path);
+      td.textContent = text;
+      tr.append(th, td);
+      body.appendChild(tr);
+    }
+  }
+
+  function download(name, type, text) {
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(new Blob([text], {type}));
+    a.download = name;
+    document.body.appendChild(a);
+    a.click();
+    setTimeout(() => { URL.revokeObjectURL(a.href); a.remove(); }, 1000);
+  }
+
+  function showReport(data, offline) {
+    page.reportShown = true;
+    document.body.classList.remove("live");
+    document.body.classList.add("report");
+    showSession(data.session || {});
+    const summary = data.summary || {};
+    showSpan(summary.first_epoch_utc, summary.last_epoch_utc);
+    showAssessment(summary, true);
+    showProvenance(data);
+    drawReportCharts(summary, data.errors || {}, Number(data.errors_total || 0));
+    const base = (data.session && data.session.config && data.session.config.flight_id) || data.session.session_id || "flight";
+    $("download-summary").onclick = async () => {
+      // The summary as the command line prints it (one line); from the server, its own bytes.
+      let text = JSON.stringify(summary);
+      if (!offline) {
+        const answer = await (await starref.api("/v1/sessions/" + encodeURIComponent(data.session.session_id) +
+                                                "/summary")).text();
+        const inner = answer.match(/^\{"summary":(.*)\}\s*$/s);
+        text = inner ? inner[1] : answer;
+      }
+      download(base + "-summary.json", "application/json", text);
+    };
+    if (offline) {
+      $("download-errors").disabled = true;
+      $("download-hint").textContent = "The errors CSV of every epoch: starref estimate --errors-out F, " +
+                                       "or starref errors --session ID.";
+    } else {
+      $("download-errors").onclick = async () => {
+        const res = await starref.api("/v1/sessions/" + encodeURIComponent(data.session.session_id) +
+                                      "/attitude-errors", {headers: {"Accept": "text/csv"}});
+        download(base + "-errors.csv", "text/csv", await res.text());
+      };
+    }
+    setStatus(offline ? "report (from the file)" : "report", "ok");
+    document.body.setAttribute("data-ready", "report");
+  }
+
+  async function readErrors(id) {
+    const res = await starref.api("/v1/sessions/" + encodeURIComponent(id) + "/attitude-errors?page_size=30000&max_points=" +
+                                  MAX_POINTS, {headers: {"Accept": "application/x-ndjson"}});
+    const merged = {};
+    for (const line of (await res.text()).split("\n")) {
+      if (!line.trim()) continue;
+      const errors = JSON.parse(line).errors || {};
+      for (const [k, v] of Object.entries(errors)) (merged[k] = merged[k] || []).push(...v);
+    }
+    return merged;
+  }
+
+  async function load(id) {
+    try {
+      const res = await starref.api("/v1/sessions/" + encodeURIComponent(id));
+      const server = res.headers.get("Server") || "";
+      page.version = server.startsWith("starref-server/") ? server.slice("starref-server/".length) : "";
+      const session = (await res.json()).session;
+      showSession(session);
+      if (session.state === "SESSION_STATE_FINALIZED") {
+        const [answer, errors] = await Promise.all([starref.json("/v1/sessions/" + encodeURIComponent(id) + "/summary"),
+                                                    readErrors(id)]);
+        const summary = answer.summary;
+        const rows = session.config.earth_orientation && session.config.earth_orientation.rows;
+        showReport({starref_version: page.version, session, summary, errors,
+                    errors_total: summary.epochs.paired,
+                    eop_source: rows && rows.length ? rows.length + " daily rows sent with the session (MJD " +
+                                                      rows[0].mjd + " to " + rows[rows.length - 1].mjd + ")"
+                                                    : "the server's table, if it has one (a warning says if none)"},
+                   false);
+      } else if (!page.watch) {
+        startLive(id);
+      }
+    } catch (e) {
+      if (e.httpStatus === 401) { starref.askForToken(() => load(id)); return; }
+      setStatus("error", "bad");
+      showError(e.message);
+    }
+  }
+
+  buildStatisticsTable();
+  const inline = document.getElementById("starref-report-data");
+  if (inline) {
+    $("home-link").removeAttribute("href");
+    showReport(JSON.parse(inline.textContent), true);
+  } else {
+    const match = location.pathname.match(/^\/sessions\/([^/]+)$/);
+    if (match) load(decodeURIComponent(match[1]));
+    else showError("no session id in " + location.pathname);
+  }
+})();
