@@ -36,6 +36,27 @@ class InstalledPackageTest(unittest.TestCase):
             out = run(os.path.join(self.prefix, "bin", program), "--version")
             self.assertEqual(out.strip(), "starref 0.1.0", program)
 
+    def test_the_installed_programs_find_the_installed_pages(self):
+        web = os.path.join(self.prefix, "share", "starref", "web")
+        for page in ("index.html", "session.html", "starref.css", "common.js", "sessions.js", "session.js"):
+            self.assertTrue(os.path.isfile(os.path.join(web, page)), page)
+        # A report written by the installed program is built from the installed pages (not the
+        # source tree's), found beside its bin/.
+        moved = os.path.join(SCRATCH, "moved-prefix")
+        shutil.copytree(self.prefix, moved, dirs_exist_ok=True)
+        with open(os.path.join(moved, "share", "starref", "web", "session.html")) as f:
+            page = f.read()
+        with open(os.path.join(moved, "share", "starref", "web", "session.html"), "w") as f:
+            f.write(page.replace("<title>", "<title>installed copy "))
+        sim = os.path.join(SCRATCH, "sim")
+        run(os.path.join(moved, "bin", "starref"), "simulate", "--out", sim, "--duration-s", "30")
+        out = os.path.join(SCRATCH, "report.html")
+        r = subprocess.run([os.path.join(moved, "bin", "starref"), "report", "--ihdst", os.path.join(sim, "ihdst.csv"),
+                            "--ins", os.path.join(sim, "ins.csv"), "--out", out], capture_output=True, text=True)
+        self.assertIn(r.returncode, (0, 3), r.stderr)  # 3: no Earth orientation given, so not OK
+        with open(out) as f:
+            self.assertIn("<title>installed copy ", f.read())
+
     def test_headers_keep_their_folders(self):
         include = os.path.join(self.prefix, "include", "starref")
         for header in ("core/rotation.h", "core/version.h", "formats/csv_reader.h", "client/starref_client.h",

@@ -41,7 +41,10 @@ def browser():
     profile = tempfile.mkdtemp(prefix="chromium-", dir=SCRATCH)
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1280,800",
                 "--no-first-run", "--disable-extensions", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}"):
+                "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+                # Every tab renders as a screen of its own would (a hidden tab's timers are slowed).
+                "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+                "--disable-backgrounding-occluded-windows"):
         options.add_argument(arg)
     options.binary_location = "/usr/bin/chromium"
     options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
@@ -357,6 +360,53 @@ class TheOfflineReport(unittest.TestCase):
             self.assertIn("10,000 of 12,500 epochs", d.find_element("id", "points-note").text)
         finally:
             d.quit()
+
+
+class TheAdviceOnObservability(unittest.TestCase):
+    """The motion still missing, named for the profiles that miss one, offline and live."""
+
+    CASES = {
+        "yaw-only": ("the common yaw of X and Y", "fly a bank or a pitch manoeuvre"),
+        "pitch-only": ("the common pitch of X and Y", "fly a banked turn or a roll manoeuvre"),
+        "constant": ("the common rotation of X and Y about every axis",
+                     "the attitude hardly changes: fly banked turns and pitch manoeuvres"),
+        "aircraft": (None, "none: the motion determines X and Y"),
+    }
+
+    def test_each_profile_names_what_is_missing(self):
+        for profile, (direction, advice) in self.CASES.items():
+            with self.subTest(profile=profile):
+                ihdst, ins = simulated("advice-" + profile, "--profile", profile, "--duration-s", "120")
+                not_ok = profile != "aircraft"
+                summary = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP,
+                                         exit_code=3 if not_ok else 0).stdout)
+                self.assertEqual(summary["observability_advice"], advice)
+                if direction:
+                    self.assertEqual(summary["weakest_direction"], direction)
+                    self.assertGreater(summary["weakest_direction_sigma_deg"], 0.1)  # past OK's bound
+                else:
+                    self.assertLess(summary["weakest_direction_sigma_deg"], 0.1)
+                text = cli("estimate", "--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--format", "text",
+                           exit_code=3 if not_ok else 0).stdout
+                self.assertIn(f"Least determined: {summary['weakest_direction']}", text)
+                self.assertIn(advice, text)
+
+    def test_running_estimates_carry_the_advice(self):
+        ihdst, ins = simulated("advice-live", "--profile", "yaw-only", "--duration-s", "60")
+        server = Server()
+        try:
+            r = cli("stream", "--server", server.address, "--ihdst", ihdst, "--ins", ins, "--eop", EOP, exit_code=3)
+            running = [json.loads(line) for line in r.stdout.splitlines()[:-1]]
+            self.assertTrue(running)
+            last = running[-1]
+            self.assertEqual(last["weakest_direction"], "the common yaw of X and Y")
+            self.assertEqual(last["observability_advice"], "fly a bank or a pitch manoeuvre")
+            # The flight time so far and the recent errors, for a live page's charts.
+            self.assertEqual(last["last_epoch_utc"][:19], "2019-08-20T20:00:59")
+            self.assertLessEqual(len(last["recent_errors"]["time_ns"]), 64)
+            self.assertGreater(len(last["recent_errors"]["after_roll_deg"]), 0)
+        finally:
+            server.stop()
 
 
 TOKEN = "web-viewer-token-7"

@@ -7,10 +7,12 @@
   const MAX_POINTS = 10000;          // errors drawn in the report (evenly spaced beyond)
   const RECENT_POINTS = 3000;        // the live trace's window
   const CONVERGENCE_POINTS = 5000;   // running estimates kept for the convergence charts
-  const REDRAW_MS = 250;             // live charts are redrawn at most this often
+  const REDRAW_MS = 1000;            // live charts are redrawn at most this often (the numbers at once)
   const page = {session: null, firstUtc: "", firstNs: null, graphs: {}, convergenceX: [], convergenceY: [],
                 recent: [], redrawPending: false, watch: null, version: "", reportShown: false};
+  page.shown = [];
   window.starrefCharts = page.graphs;  // for tests and the curious: name → Dygraph
+  window.starrefShown = page.shown;    // [highest_sequence, Date.now()] of each estimate shown
 
   const $ = (id) => document.getElementById(id);
   const fixed = (v, d) => (v === undefined || v === null ? "—" : Number(v).toFixed(d));
@@ -261,6 +263,10 @@
   function onEstimate(e) {
     if (e.final) return;  // the report follows, from the summary
     showAssessment(e, false);
+    // When each estimate was shown (wall clock, ms), for whoever measures the page's delay.
+    page.shown.push([Number(e.highest_sequence), Date.now()]);
+    if (page.shown.length > 10000) page.shown.splice(0, 5000);
+    document.body.setAttribute("data-highest-sequence", String(e.highest_sequence));
     showSpan(e.first_epoch_utc, e.last_epoch_utc);
     if (e.first_epoch_time_ns !== undefined && page.firstNs === null) page.firstNs = BigInt(e.first_epoch_time_ns);
     if (page.firstNs === null) return;
@@ -290,8 +296,28 @@
     scheduleLiveRedraw();
   }
 
+  // A browser opens at most six HTTP/1.1 connections to one server, and a watch holds one: a
+  // hidden tab gives its connection back and takes the watch up again when it is shown (the
+  // watch sends the latest estimate at once).
+  function pauseWhileHidden(id) {
+    document.addEventListener("visibilitychange", () => {
+      if (page.reportShown) return;
+      if (document.hidden && page.watch) {
+        page.watch.close();
+        page.watch = null;
+        setStatus("paused while hidden", "warn");
+      } else if (!document.hidden && !page.watch) {
+        startLive(id);
+      }
+    });
+  }
+
   function startLive(id) {
     document.body.classList.add("live");
+    if (!page.pausing) {
+      page.pausing = true;
+      pauseWhileHidden(id);
+    }
     page.watch = starref.watch(id, onEstimate, (state, detail) => {
       if (state === "live") setStatus("live", "ok");
       else if (state === "reconnecting") setStatus("reconnecting…" + (detail ? " (" + detail + ")" : ""), "warn");
@@ -396,6 +422,7 @@
     }
     setStatus(offline ? "report (from the file)" : "report", "ok");
     document.body.setAttribute("data-ready", "report");
+    document.body.setAttribute("data-ready-ms", String(Math.round(performance.now())));
   }
 
   async function readErrors(id) {
