@@ -183,6 +183,15 @@ class Compose(unittest.TestCase):
         conn.request("GET", "/readyz")
         r = conn.getresponse()
         self.assertEqual((r.status, json.loads(r.read())), (200, {"status": "READY"}))
+        # The pages are in the image: the dashboard and the chart library, from the image's files.
+        for path, kind, mark in (("/", "text/html", b'class="sessions"'), ("/web/lib/dygraph.min.js",
+                                                                          "text/javascript", b"Dygraph")):
+            conn.request("GET", path)
+            r = conn.getresponse()
+            body = r.read()
+            self.assertEqual(r.status, 200, path)
+            self.assertTrue(r.getheader("Content-Type", "").startswith(kind), path)
+            self.assertIn(mark, body, path)
         conn.close()
 
 
