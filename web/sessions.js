@@ -16,13 +16,16 @@
      cls: (s) => "verdict " + s.verdict},
     {path: "observability",
      text: (s) => (s.observability === "OBSERVABILITY_UNSPECIFIED" ? "—" : starref.words(s.observability)),
-     cls: (s) => "badge " + s.observability},
+     cls: (s) => "obs " + s.observability},
     {path: "epochs.paired", text: (s) => Number(s.epochs.paired).toLocaleString("en-US"), num: true},
-    {path: "first_epoch_utc", text: (s) => starref.utcText(s.first_epoch_utc)},
+    {path: "first_epoch_utc", text: (s) => secondsText(s.first_epoch_utc)},
     {path: "last_epoch_utc", text: (s) => starref.spanText(s.first_epoch_utc, s.last_epoch_utc), num: true},
-    {path: "config.created_utc", text: (s) => starref.utcText(s.config.created_utc)},
+    {path: "config.created_utc", text: (s) => secondsText(s.config.created_utc)},
     {path: null},  // last update, seen from here
   ];
+
+  // To the second: the table has to fit a 1280-pixel screen (the session page has the rest).
+  const secondsText = (iso) => starref.utcText(iso).replace(/\.\d+$/, "");
 
   function makeRow(id) {
     const tr = document.createElement("tr");
