@@ -89,6 +89,8 @@ starref_python_test(cli_sessions cli_sessions_test.py cli_sessions 600)
 
 # The HTTP/JSON face: a flight over HTTP only, server-sent events, bad requests, metrics.
 starref_python_test(http http_test.py http 600)
+# The Python package (client/python) as a notebook uses it, against the real server.
+starref_python_test(python_client python_client_test.py python_client 600)
 # The pages in headless Chromium (Selenium); screenshots and the printed report in
 # test-artifacts/web.
 starref_python_test(web web_test.py web 600)
