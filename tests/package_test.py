@@ -57,6 +57,15 @@ class InstalledPackageTest(unittest.TestCase):
         with open(out) as f:
             self.assertIn("<title>installed copy ", f.read())
 
+    def test_the_python_package_is_installed_with_its_stubs(self):
+        site = os.path.join(self.prefix, "lib", "python3", "dist-packages")
+        out = run("/usr/bin/python3", "-c", "import starref, starref.v1.starref_pb2 as pb; "
+                  "print(starref.__file__); print(pb.AssessmentSummary.DESCRIPTOR.full_name)",
+                  env=dict(os.environ, PYTHONPATH=site))
+        path, name = out.split()
+        self.assertTrue(path.startswith(site), path)
+        self.assertEqual(name, "starref.v1.AssessmentSummary")
+
     def test_headers_keep_their_folders(self):
         include = os.path.join(self.prefix, "include", "starref")
         for header in ("core/rotation.h", "core/version.h", "formats/csv_reader.h", "client/starref_client.h",
