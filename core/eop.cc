@@ -8,6 +8,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/checks.h"
 #include "core/status_macros.h"
@@ -37,6 +38,19 @@ std::optional<double> FixedField(absl::string_view line, size_t first_col, size_
 }
 
 }  // namespace
+
+std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants) {
+  std::vector<std::string> parts;
+  if (table != nullptr && !table->rows().empty()) {
+    parts.push_back(absl::StrFormat("the table %s (MJD %d to %d)", table->source(), table->rows().front().mjd,
+                                    table->rows().back().mjd));
+  }
+  if (constants.ut1_minus_utc_s) parts.push_back(absl::StrFormat("UT1 - UTC = %g s", *constants.ut1_minus_utc_s));
+  if (constants.xp_arcsec) parts.push_back(absl::StrFormat("xp = %g arcsec", *constants.xp_arcsec));
+  if (constants.yp_arcsec) parts.push_back(absl::StrFormat("yp = %g arcsec", *constants.yp_arcsec));
+  if (parts.empty()) return "none (UT1 - UTC = 0, no polar motion)";
+  return absl::StrJoin(parts, "; ");
+}
 
 absl::StatusOr<EopOutsidePolicy> ParseEopOutsidePolicy(absl::string_view name) {
   if (name == "nearest") return EopOutsidePolicy::kNearestWithWarning;

@@ -93,6 +93,10 @@ struct EopConstants {
 // as eraUtcut1 does, so an instant inside a leap second takes the day's value before it).
 absl::StatusOr<double> Ut1MinusTai(TaiTime t, double ut1_minus_utc_s, Warnings* warnings);
 
+// Where Earth orientation comes from, in words for a report's provenance: "the table F (MJD a
+// to b)", the constants that override it, or "none (UT1 - UTC = 0, no polar motion)".
+std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants);
+
 class EarthOrientationProvider {
  public:
   // `table` may be null and must outlive the provider.

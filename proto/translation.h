@@ -38,6 +38,9 @@ struct SessionEarthOrientation {
   EarthOrientationProvider Provider() const {
     return EarthOrientationProvider(own_table ? &*own_table : server_table, constants, outside);
   }
+  std::string SourceText() const {
+    return EarthOrientationSourceText(own_table ? &*own_table : server_table, constants);
+  }
 };
 absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::EarthOrientationConfig& config,
                                                                   const EopTable* server_table,

@@ -9,11 +9,26 @@
 #include "absl/strings/str_format.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
+#include "core/version.h"
 #include "core/units.h"
 #include "proto/api_limits.h"
 
 namespace starref {
 namespace {
+
+// What a replay must rebuild exactly: the estimate without what is there for display (the recent
+// errors, the span, the advice), which a snapshot of an earlier version may lack.
+v1::RunningEstimate ComparableEstimate(v1::RunningEstimate e) {
+  e.clear_recent_errors();
+  e.clear_first_epoch_utc();
+  e.clear_last_epoch_utc();
+  e.clear_first_epoch_time_ns();
+  e.clear_last_epoch_time_ns();
+  e.clear_weakest_direction();
+  e.clear_weakest_direction_sigma_deg();
+  e.clear_observability_advice();
+  return e;
+}
 
 absl::Status CheckOrder(const std::vector<TaiTime>& times, std::optional<TaiTime> last, absl::string_view field) {
   for (size_t i = 0; i < times.size(); ++i) {
@@ -112,7 +127,8 @@ absl::StatusOr<std::unique_ptr<FlightSession>> FlightSession::Restore(const Stor
   }));
   if (stored.snapshot && snapshot.has_estimate() && s->latest_ &&
       snapshot.estimate().highest_sequence() == s->latest_->highest_sequence() &&
-      snapshot.estimate().SerializeAsString() != s->latest_->SerializeAsString()) {
+      ComparableEstimate(snapshot.estimate()).SerializeAsString() !=
+          ComparableEstimate(*s->latest_).SerializeAsString()) {
     s->warnings_.Add("the running estimate rebuilt from the stored batches differs from the stored snapshot");
   }
   return s;
@@ -124,6 +140,13 @@ void FlightSession::StartLivePass() {
 
 v1::Session FlightSession::Describe() const {
   std::lock_guard<std::mutex> lock(mu_);
+  v1::Session s = DescribeLocked();
+  s.set_server_version(kVersion);
+  s.set_earth_orientation_source(eop_.SourceText());
+  return s;
+}
+
+v1::Session FlightSession::DescribeLocked() const {
   if (lease_.role() == SessionLease::Role::kFollower) {
     v1::Session s = observed_.session();
     s.set_session_id(id_);
@@ -165,11 +188,11 @@ void FlightSession::AddRecentErrorsLocked(v1::RunningEstimate* running) {
   running->set_first_epoch_time_ns(session_ns(epochs[0].t_ns));
   running->set_last_epoch_time_ns(session_ns(epochs[epochs.size() - 1].t_ns));
   v1::AttitudeErrorColumns& recent = *running->mutable_recent_errors();
-  for (const auto& [t_ns, after] : KeepEvenlySpaced(std::move(recent_after_), kRecentErrorsPerEstimate)) {
-    recent.add_time_ns(session_ns(t_ns));
-    recent.add_after_roll_deg(after.roll * kRadToDeg);
-    recent.add_after_pitch_deg(after.pitch * kRadToDeg);
-    recent.add_after_yaw_deg(after.yaw * kRadToDeg);
+  for (const RecentError& e : KeepEvenlySpaced(std::move(recent_after_), kRecentErrorsPerEstimate)) {
+    recent.add_time_ns(session_ns(e.tai_ns));
+    recent.add_after_roll_deg(e.after_rad.roll * kRadToDeg);
+    recent.add_after_pitch_deg(e.after_rad.pitch * kRadToDeg);
+    recent.add_after_yaw_deg(e.after_rad.yaw * kRadToDeg);
   }
   recent_after_.clear();
 }
@@ -472,7 +495,10 @@ store::SessionSnapshot FlightSession::SnapshotLocked() const {
   s.set_ihdst_samples(static_cast<uint32_t>(stored_.ihdst));
   s.set_ins_samples(static_cast<uint32_t>(stored_.ins));
   DescribeProgressLocked(&s);
-  if (latest_) *snapshot.mutable_estimate() = *latest_;
+  if (latest_) {
+    *snapshot.mutable_estimate() = *latest_;
+    snapshot.mutable_estimate()->clear_recent_errors();  // a live page's trace, not state
+  }
   for (const auto& [stream, seq] : applied_) (*snapshot.mutable_highest_sequence())[stream] = seq;
   return snapshot;
 }
@@ -548,7 +574,10 @@ void FlightSession::BecomeFollower() {
   std::lock_guard<std::mutex> lock(mu_);
   lease_.Follow();
   observed_ = SnapshotLocked();
-  StartLivePass();  // its epochs are of no more use here
+  StartLivePass();  // its epochs are of no more use here, nor the errors taken from them
+  running_after_ = RunningAttitudeErrorStatistics();
+  errors_seen_ = 0;
+  recent_after_.clear();
 }
 
 absl::StatusOr<v1::RunningEstimate> FlightSession::Latest() const {

@@ -164,9 +164,12 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   void MaybeSnapshotLocked();
   // The summary as the last estimate a watch gets.
   v1::RunningEstimate FinalEstimateLocked(const v1::AssessmentSummary& summary) const;
-  // The span of the paired epochs, the verdict and the observability so far.
+  // Describe() but the fields every answer carries (the server's version, the Earth orientation's
+  // source).
+  v1::Session DescribeLocked() const;
   // The epochs' span and the recent per-epoch errors, into a running estimate about to be sent.
   void AddRecentErrorsLocked(v1::RunningEstimate* running);
+  // The span of the paired epochs, the verdict and the observability so far.
   void DescribeProgressLocked(v1::Session* s) const;
   // Finalised: every watch gets the final estimate and ends with OK (called without mu_).
   void EndWatchesWithSummary(const v1::AssessmentSummary& summary);
@@ -206,7 +209,11 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   // few evenly spaced go with the next one, for a live page's trace.
   static constexpr size_t kRecentErrorsPerEstimate = 64;
   static constexpr size_t kMaxRecentErrorsHeld = 65536;
-  std::vector<std::pair<int64_t, EulerZyx>> recent_after_;
+  struct RecentError {
+    int64_t tai_ns;
+    EulerZyx after_rad;
+  };
+  std::vector<RecentError> recent_after_;
   size_t errors_seen_ = 0;
   std::chrono::steady_clock::time_point last_snapshot_{};
   bool snapshot_pending_ = false;  // an estimate newer than the last snapshot

@@ -4,6 +4,7 @@
 #include "core/observability_advice.h"
 
 #include <cmath>
+#include <random>
 
 #include "core/estimation.h"
 #include "core/sim.h"
@@ -99,17 +100,23 @@ TEST(WeakestDirection, AConstantAttitudeLeavesEveryCommonRotation) {
   EXPECT_EQ(w.advice, "the attitude hardly changes: fly banked turns and pitch manoeuvres");
 }
 
-TEST(WeakestDirection, TheAircraftProfileNeedsNothingAndItsSigmaBoundsEveryAngle) {
+TEST(WeakestDirection, TheAircraftProfileNeedsNothingAndNoCombinationIsLessDetermined) {
   const Estimate e = SolvedFlight(SimProfile::kAircraft);
   ASSERT_EQ(e.observability, Observability::kOk);
   const WeakestDirection w = Describe(e);
   EXPECT_EQ(w.advice, "none: the motion determines X and Y");
   EXPECT_LT(w.sigma_rad, 0.1 * kDegToRad);
-  // No single angle is less determined than the least-determined direction (Euler angles of
-  // sub-degree rotations map δ almost one to one: 2% for that).
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_LE(e.x_euler_sigma_rad[i], 1.02 * w.sigma_rad) << i;
-    EXPECT_LE(e.y_euler_sigma_rad[i], 1.02 * w.sigma_rad) << i;
+  // The direction given is the least determined: its variance is σ², and no other combination of
+  // the six angles (2,000 random ones) has more. Another eigenvector would fail the second.
+  const Matrix6d p = e.covariance.block<6, 6>(0, 0);
+  EXPECT_NEAR(w.direction.dot(p * w.direction), w.sigma_rad * w.sigma_rad, 1e-9 * w.sigma_rad * w.sigma_rad);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n;
+  for (int k = 0; k < 2000; ++k) {
+    Vector6d u;
+    for (int i = 0; i < 6; ++i) u[i] = n(rng);
+    u.normalize();
+    EXPECT_LE(u.dot(p * u), w.sigma_rad * w.sigma_rad * (1 + 1e-9)) << k;
   }
 }
 

@@ -166,7 +166,8 @@ class TheDashboardAndTheReport(unittest.TestCase):
         return [u for u in urls if not u.startswith((self.origin + "/", "data:"))]
 
     def running_estimates(self):
-        return [json.loads(line) for line in list(self.stream_lines)]
+        """As the gRPC stream gave them, each number as the text the command line printed."""
+        return [json.loads(line, parse_float=str, parse_int=str) for line in list(self.stream_lines)]
 
     def test_1_the_sessions_page_lists_the_streamed_flight_and_updates_it(self):
         d = self.driver
@@ -200,7 +201,7 @@ class TheDashboardAndTheReport(unittest.TestCase):
             if paired is None:
                 return False
             by_epochs = {e["epochs"]["paired"]: e for e in self.running_estimates()}
-            e = by_epochs.get(int(paired["value"]))
+            e = by_epochs.get(paired["value"])
             if e is None:
                 return False
             for block, sigma_block in (("installation_error_deg", "installation_error_sigma_deg"),
@@ -208,11 +209,13 @@ class TheDashboardAndTheReport(unittest.TestCase):
                 for a in AXES:
                     value, sigma = e[block][a], e[sigma_block][a]
                     shown = page[f"{block}.{a}"]
-                    self.assertEqual(float(shown["value"]), value)  # the JSON's double, exactly
-                    self.assertEqual(shown["text"], f"{value:.{decimals_for(sigma)}f}")
-                    self.assertEqual(float(page[f"{sigma_block}.{a}"]["value"]), sigma)
+                    self.assertEqual(shown["value"], value)  # the JSON's text, character for character
+                    self.assertEqual(shown["text"], f"{float(value):.{decimals_for(float(sigma))}f}")
+                    self.assertEqual(page[f"{sigma_block}.{a}"]["value"], sigma)
             for a in AXES:
-                self.assertEqual(float(page[f"ame_after_deg.{a}.std"]["value"]), e["ame_after_deg"][a]["std"])
+                self.assertEqual(page[f"ame_after_deg.{a}.std"]["value"], e["ame_after_deg"][a]["std"])
+            # A running estimate has no outlier count: none is shown.
+            self.assertNotIn("epochs.outliers", page)
             self.assertEqual(page["observability"]["value"], e["observability"])
             self.assertEqual(page["verdict"]["value"], e["verdict"])
             self.assertEqual(page.get("observability_advice", {}).get("value", ""), e["observability_advice"])
@@ -242,33 +245,38 @@ class TheDashboardAndTheReport(unittest.TestCase):
         save_screenshot(d, "session-report")
 
     def summary(self):
-        return json.loads(cli("summary", "--server", self.server.address, "--session", self.session_id).stdout)
+        """The summary over gRPC, each number as the text the command line printed."""
+        out = cli("summary", "--server", self.server.address, "--session", self.session_id).stdout
+        return json.loads(out, parse_float=str, parse_int=str)
+
+    # Every value of the summary the report must show (with the statistics' 42 below).
+    REPORT_FIELDS = (["verdict", "verdict_reasons", "observability", "observability_advice", "weakest_direction",
+                      "weakest_direction_sigma_deg", "time_offset_s", "time_offset_sigma_s", "fit_chi2_per_dof",
+                      "fit_dof", "epochs.paired", "epochs.unpaired", "epochs.outliers", "warnings"] +
+                     [f"{b}.{a}" for b in ("installation_error_deg", "installation_error_sigma_deg",
+                                           "misalignment_error_deg", "misalignment_error_sigma_deg") for a in AXES] +
+                     [f"{w}.{a}.{c}" for w in ("ame_before_deg", "ame_after_deg") for a in AXES
+                      for c in ("mean", "std", "rms", "max_abs", "p50_abs", "p95_abs", "p99_abs")])
 
     def assertPageShowsSummary(self, d, summary):
-        checked = 0
-        for f in fields(d):
-            expected = get(summary, f["field"])
-            if expected is None:
-                continue
-            if isinstance(expected, (int, float)) and not isinstance(expected, bool):
-                self.assertEqual(float(f["value"]), float(expected), f["field"])
-            elif isinstance(expected, (list, dict)):
-                self.assertEqual(json.loads(f["value"]), expected, f["field"])
+        shown = {f["field"]: f for f in fields(d)}
+        for path in self.REPORT_FIELDS:
+            self.assertIn(path, shown, path)
+            expected = get(summary, path)
+            value = shown[path]["value"]
+            if isinstance(expected, (list, dict)):
+                self.assertEqual(json.loads(value), json.loads(json.dumps(expected)), path)
             else:
-                self.assertEqual(f["value"], str(expected), f["field"])
-            checked += 1
-        # X, Y and their σ (12), the AME statistics before and after (42), verdict, observability,
-        # epochs, fit, time offset, warnings...
-        self.assertGreaterEqual(checked, 60)
-        paired = summary["epochs"]["paired"]
+                self.assertEqual(value, str(expected), path)  # numbers: the JSON's text exactly
+        paired = int(summary["epochs"]["paired"])
         for chart in ("errors-before", "errors-after"):
             self.assertEqual(d.execute_script("return window.starrefCharts[arguments[0]].numRows()", chart), paired)
             self.assertGreater(d.execute_script(CANVAS_INKED_JS, chart), 2000, chart)
         for chart in ("histogram-before", "histogram-after"):
             self.assertGreater(d.execute_script(CANVAS_INKED_JS, chart), 2000, chart)
         # The table in words: X roll to the decimals its σ warrants, σ in arcseconds.
-        x = summary["installation_error_deg"]["roll"]
-        sigma = summary["installation_error_sigma_deg"]["roll"]
+        x = float(summary["installation_error_deg"]["roll"])
+        sigma = float(summary["installation_error_sigma_deg"]["roll"])
         self.assertEqual(field(d, "installation_error_deg.roll")["text"], f"{x:.{decimals_for(sigma)}f}")
 
     def test_3_the_report_shows_the_summary_and_every_epoch(self):
@@ -282,6 +290,9 @@ class TheDashboardAndTheReport(unittest.TestCase):
         self.assertPageShowsSummary(d, summary)
         self.assertEqual(console_errors(d), [])
         self.assertEqual(self.elsewhere(requested_urls(d)), [])
+        # Provenance from the session as the server describes it.
+        self.assertEqual(field(d, "session.server_version")["value"], "0.1.0")
+        self.assertIn("rows", field(d, "session.earth_orientation_source")["value"])  # sent with the session
 
         # Printing (what "print to PDF" gives): A4 pages whose text holds the X/Y table.
         pdf = base64.b64decode(d.execute_cdp_cmd("Page.printToPDF", {
@@ -341,7 +352,10 @@ class TheOfflineReport(unittest.TestCase):
                              estimate["epochs"]["paired"])
             provenance = d.find_element("id", "provenance").text
             self.assertIn("eopc04_IAU2000.2015-2022", provenance)
-            self.assertIn("3,000 / 12,001", provenance)  # input samples: 120 s at 25 Hz and at 100 Hz
+            self.assertEqual(field(d, "session.ihdst_samples")["value"], "3000")  # 120 s at 25 Hz
+            self.assertEqual(field(d, "session.ins_samples")["value"], "12001")   # and at 100 Hz
+            self.assertEqual(field(d, "session.server_version")["value"], "0.1.0")
+            self.assertEqual(field(d, "session.config.estimator.method")["text"], "MLE")  # as --method [mle] set it
             self.assertEqual(console_errors(d), [])
         finally:
             d.quit()

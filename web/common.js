@@ -25,7 +25,6 @@ const starref = (() => {
     }
   }
 
-  let onUnauthenticated = () => {};
   function askForToken(retry) {
     const form = document.getElementById("token-form");
     if (!form) return;
@@ -46,12 +45,40 @@ const starref = (() => {
     if (!res.ok) {
       let body = null;
       try { body = await res.json(); } catch (e) { body = null; }
-      if (res.status === 401) onUnauthenticated();
       throw new ApiError(res.status, body);
     }
     return res;
   }
-  async function json(path, options) { return (await api(path, options)).json(); }
+  // Proto3 JSON parsed, with each number's text as the server wrote it kept beside it (JSON.parse
+  // source text access): data-value shows "2.8e-05", not JavaScript's "0.000028".
+  const rawNumbers = new WeakMap();  // holder object → {key: source text}
+  function parse(text) {
+    return JSON.parse(text, function (key, value, context) {
+      if (typeof value === "number" && context && typeof context.source === "string") {
+        let texts = rawNumbers.get(this);
+        if (!texts) rawNumbers.set(this, (texts = {}));
+        texts[key] = context.source;
+      }
+      return value;
+    });
+  }
+  async function json(path, options) { return parse(await (await api(path, options)).text()); }
+
+  // The value at `path` of `root` as its JSON text: a number as written, a string or an enum's
+  // name as it is, anything else as JSON.
+  function rawAt(root, path) {
+    const parts = path.split(".");
+    const last = parts.pop();
+    const holder = parts.length ? get(root, parts.join(".")) : root;
+    if (holder === undefined || holder === null) return undefined;
+    const value = holder[last];
+    if (value === undefined || value === null) return undefined;
+    if (typeof value === "number") {
+      const texts = rawNumbers.get(holder);
+      return texts && texts[last] !== undefined ? texts[last] : String(value);
+    }
+    return typeof value === "object" ? JSON.stringify(value) : String(value);
+  }
 
   // WatchSession as server-sent events, read with fetch so that the token goes in a header
   // (EventSource cannot send one). `onEstimate` for each RunningEstimate; the stream is closed
@@ -94,9 +121,14 @@ const starref = (() => {
           onState("reconnecting");
         } catch (e) {
           if (ended) return;
-          if (e instanceof ApiError && (e.httpStatus === 404 || e.httpStatus === 403)) {
+          if (e instanceof ApiError && e.httpStatus === 404) {
             ended = true;
             onState("gone", e.message);
+            return;
+          }
+          if (e instanceof ApiError && e.httpStatus === 403) {
+            ended = true;
+            onState("forbidden", e.message);
             return;
           }
           if (e instanceof ApiError && e.httpStatus === 401) { ended = true; onState("token"); return; }
@@ -114,7 +146,7 @@ const starref = (() => {
         onState("reconnecting", body.message || "");
         return;
       }
-      const estimate = JSON.parse(text);
+      const estimate = parse(text);
       onEstimate(estimate);
       if (estimate.final) {
         ended = true;
@@ -150,20 +182,22 @@ const starref = (() => {
   const words = (name) => (name || "").replace(/^(VERDICT|OBSERVABILITY|SESSION_STATE|TIME_SCALE|FRAME_MODEL|ESTIMATION_METHOD)_/, "")
                                      .replace(/_/g, " ");
 
-  // Shows `value` (as in the JSON) in `el` with the text `text`.
-  function show(el, path, value, text) {
+  // Shows the value at `path` of the message `root` in `el`: data-value as in the JSON, the text
+  // `text` for people ("—" when the message does not have the value).
+  function show(el, root, path, text) {
     if (!el) return;
     el.setAttribute("data-field", path);
-    if (value === undefined || value === null) {
+    const raw = root === undefined ? undefined : rawAt(root, path);
+    if (raw === undefined) {
       el.removeAttribute("data-value");
       el.textContent = "—";
       return;
     }
-    el.setAttribute("data-value", typeof value === "object" ? JSON.stringify(value) : String(value));
+    el.setAttribute("data-value", raw);
     el.textContent = text;
   }
-  function showIn(root, path, value, text) {
-    root.querySelectorAll('[data-field="' + path + '"]').forEach((el) => show(el, path, value, text));
+  function showIn(root, path, text) {
+    document.querySelectorAll('[data-field="' + path + '"]').forEach((el) => show(el, root, path, text));
   }
 
   function spanText(firstUtc, lastUtc) {
@@ -178,6 +212,6 @@ const starref = (() => {
   // "2019-08-20T20:00:00.003100000Z" → "2019-08-20 20:00:00.003" (milliseconds are enough to read).
   const utcText = (iso) => (iso ? iso.replace("T", " ").replace(/(\.\d{3})\d*/, "$1").replace("Z", "") : "—");
 
-  return {AXES, AXIS_COLOURS, ApiError, api, json, watch, get, decimalsFor, arcsecText, words, show, showIn,
-          spanText, utcText, askForToken, setOnUnauthenticated(f) { onUnauthenticated = f; }, token};
+  return {AXES, AXIS_COLOURS, ApiError, api, json, parse, watch, get, decimalsFor, arcsecText, words, show, showIn,
+          spanText, utcText, askForToken, token};
 })();

@@ -44,6 +44,18 @@ std::string InlineSafe(absl::string_view text) {
   return out;
 }
 
+// A source-map comment names a file the report does not hold (and a browser would ask for it).
+std::string WithoutSourceMap(std::string text) {
+  for (const auto& [open, close] : {std::pair<std::string, std::string>{"//# sourceMappingURL=", "\n"},
+                                    std::pair<std::string, std::string>{"/*# sourceMappingURL=", "*/"}}) {
+    for (size_t at = text.find(open); at != std::string::npos; at = text.find(open, at)) {
+      const size_t end = text.find(close, at);
+      text.erase(at, end == std::string::npos ? std::string::npos : end + close.size() - at);
+    }
+  }
+  return text;
+}
+
 // JSON inside <script>: every "</" and "<!" written with JSON's escapes, which read back the same.
 std::string JsonInlineSafe(absl::string_view json) {
   return absl::StrReplaceAll(json, {{"</", "<\\/"}, {"<!", "\\u003c!"}});
@@ -59,7 +71,7 @@ absl::StatusOr<std::string> SelfContainedReport(const std::string& web_root, abs
     const std::string link = absl::StrCat(R"(<link rel="stylesheet" href="/web/)", name, R"(">)");
     if (html.find(link) == std::string::npos) continue;
     ASSIGN_OR_RETURN(const WebAsset css, ReadWebAsset(web_root, name));
-    absl::StrReplaceAll({{link, absl::StrCat("<style>\n", InlineSafe(css.bytes), "\n</style>")}}, &html);
+    absl::StrReplaceAll({{link, absl::StrCat("<style>\n", InlineSafe(WithoutSourceMap(css.bytes)), "\n</style>")}}, &html);
   }
   for (absl::string_view name : {"lib/dygraph.min.js", "common.js", "session.js"}) {
     const std::string tag = absl::StrCat(R"(<script src="/web/)", name, R"("></script>)");
@@ -67,7 +79,7 @@ absl::StatusOr<std::string> SelfContainedReport(const std::string& web_root, abs
       return absl::InternalError(absl::StrFormat("%s/session.html does not load /web/%s", web_root, name));
     }
     ASSIGN_OR_RETURN(const WebAsset js, ReadWebAsset(web_root, name));
-    absl::StrReplaceAll({{tag, absl::StrCat("<script>\n", InlineSafe(js.bytes), "\n</script>")}}, &html);
+    absl::StrReplaceAll({{tag, absl::StrCat("<script>\n", InlineSafe(WithoutSourceMap(js.bytes)), "\n</script>")}}, &html);
   }
   const size_t marker = html.find(kDataMarker);
   if (marker == std::string::npos) {

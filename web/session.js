@@ -29,13 +29,16 @@
   }
 
   // ---- values -------------------------------------------------------------------------------
+  // Each value shown with starref.show(element, message, path, text): data-value is the
+  // message's JSON text at `path`; `undefined` as the message when there is nothing to show.
+  const present = (a, path, empty) => (starref.get(a, path) !== undefined && starref.get(a, path) !== empty ? a : undefined);
+
   function showAngles(a, block, sigmaBlock) {
     for (const axis of starref.AXES) {
       const value = starref.get(a, block + "." + axis);
       const sigma = starref.get(a, sigmaBlock + "." + axis);
-      const d = starref.decimalsFor(sigma, 6);
-      starref.showIn(document, block + "." + axis, value, fixed(value, d));
-      starref.showIn(document, sigmaBlock + "." + axis, sigma, starref.arcsecText(sigma));
+      starref.showIn(a, block + "." + axis, fixed(value, starref.decimalsFor(sigma, 6)));
+      starref.showIn(a, sigmaBlock + "." + axis, starref.arcsecText(sigma));
     }
   }
 
@@ -54,38 +57,37 @@
 
   // What a RunningEstimate and an AssessmentSummary have in common, shown the same way.
   function showAssessment(a, isSummary) {
-    const verdict = a.verdict && a.verdict !== "VERDICT_UNSPECIFIED" ? a.verdict : undefined;
-    const verdictEl = $("verdict");
-    starref.show(verdictEl, "verdict", verdict, verdict ? starref.words(verdict) : "—");
-    verdictEl.className = "verdict " + (verdict || "");
-    $("verdict-panel").className = "verdict-panel " + (verdict || "");
+    const verdict = present(a, "verdict", "VERDICT_UNSPECIFIED") ? a.verdict : "";
+    starref.show($("verdict"), present(a, "verdict", "VERDICT_UNSPECIFIED"), "verdict", starref.words(verdict));
+    $("verdict").className = "verdict " + verdict;
+    $("verdict-panel").className = "verdict-panel " + verdict;
     showList($("verdict-reasons"), "verdict_reasons", a.verdict_reasons,
              verdict === "VERDICT_OK" ? "every check passed" : "no reasons yet");
-    const obs = a.observability && a.observability !== "OBSERVABILITY_UNSPECIFIED" ? a.observability : undefined;
-    const obsEl = $("observability");
-    starref.show(obsEl, "observability", obs, obs ? starref.words(obs) : "—");
-    obsEl.className = "badge " + (obs || "");
-    starref.show($("observability-advice"), "observability_advice", a.observability_advice || undefined,
-                 a.observability_advice ? "— " + a.observability_advice : "");
-    starref.show($("weakest-direction"), "weakest_direction", a.weakest_direction || undefined,
-                 a.weakest_direction || "—");
+    const obs = present(a, "observability", "OBSERVABILITY_UNSPECIFIED") ? a.observability : "";
+    starref.show($("observability"), present(a, "observability", "OBSERVABILITY_UNSPECIFIED"), "observability",
+                 starref.words(obs));
+    $("observability").className = "badge " + obs;
+    starref.show($("observability-advice"), present(a, "observability_advice", ""), "observability_advice",
+                 "— " + a.observability_advice);
+    starref.show($("weakest-direction"), present(a, "weakest_direction", ""), "weakest_direction",
+                 a.weakest_direction);
     const ws = a.weakest_direction_sigma_deg;
-    starref.show($("weakest-sigma"), "weakest_direction_sigma_deg", ws,
-                 ws === undefined ? "—" : ws >= 180 ? "unknown (≥ 180°)" : ws >= 0.1 ? fixed(ws, 2) + "°" : starref.arcsecText(ws) + "″");
+    starref.show($("weakest-sigma"), a, "weakest_direction_sigma_deg",
+                 ws >= 180 ? "unknown (≥ 180°)" : ws >= 0.1 ? fixed(ws, 2) + "°" : starref.arcsecText(ws) + "″");
     showAngles(a, "installation_error_deg", "installation_error_sigma_deg");
     showAngles(a, "misalignment_error_deg", "misalignment_error_sigma_deg");
-    starref.show($("time-offset"), "time_offset_s", a.time_offset_s, fixed(a.time_offset_s * 1000, 3));
+    starref.show($("time-offset"), a, "time_offset_s", fixed(a.time_offset_s * 1000, 3));
     if (isSummary) {
-      const given = a.time_offset_sigma_s === 0;
-      starref.show($("time-offset-sigma"), "time_offset_sigma_s", a.time_offset_sigma_s,
-                   given ? "given, not estimated" : fixed(a.time_offset_sigma_s * 1000, 3));
-      starref.showIn(document, "fit_dof", a.fit_dof, String(a.fit_dof));
+      starref.show($("time-offset-sigma"), a, "time_offset_sigma_s",
+                   a.time_offset_sigma_s === 0 ? "given, not estimated" : fixed(a.time_offset_sigma_s * 1000, 3));
+      starref.showIn(a, "fit_dof", String(a.fit_dof));
     }
-    for (const k of ["paired", "unpaired", "outliers"]) {
-      const v = starref.get(a, "epochs." + k);
-      starref.showIn(document, "epochs." + k, v, Number(v || 0).toLocaleString("en-US"));
+    // A running estimate counts no outliers (the gate runs on the final pass): not shown as 0.
+    for (const k of isSummary ? ["paired", "unpaired", "outliers"] : ["paired", "unpaired"]) {
+      starref.showIn(a, "epochs." + k, Number(starref.get(a, "epochs." + k) || 0).toLocaleString("en-US"));
     }
-    starref.show($("chi2"), "fit_chi2_per_dof", a.fit_chi2_per_dof, fixed(a.fit_chi2_per_dof, 2));
+    if (!isSummary) starref.showIn(undefined, "epochs.outliers", "");
+    starref.show($("chi2"), a, "fit_chi2_per_dof", fixed(a.fit_chi2_per_dof, 2));
     showList($("warnings"), "warnings", a.warnings, "none");
     showStatistics(a, isSummary);
   }
@@ -120,8 +122,7 @@
         for (const c of STAT_COLUMNS) {
           const path = which + "." + axis + "." + c;
           const v = starref.get(a, path);
-          starref.showIn(document, path, v,
-                         c === "count" ? Number(v || 0).toLocaleString("en-US") : starref.arcsecText(v));
+          starref.showIn(a, path, c === "count" ? Number(v || 0).toLocaleString("en-US") : starref.arcsecText(v));
         }
       }
     }
@@ -129,19 +130,23 @@
 
   function showSession(s) {
     page.session = s;
-    const flight = s.config && s.config.flight_id ? s.config.flight_id : "";
+    const flight = starref.get(s, "config.flight_id") || "";
     document.title = "starref — " + (flight || s.session_id || "report");
     $("title").textContent = flight || s.session_id || "offline assessment";
-    starref.show($("flight-id"), "config.flight_id", flight, flight || "(none)");
-    starref.show($("session-id"), "session_id", s.session_id || undefined, s.session_id || "offline (starref report)");
-    starref.show($("state"), "state", s.state, starref.words(s.state));
-    showSpan(s.first_epoch_utc, s.last_epoch_utc);
+    starref.show($("flight-id"), s, "config.flight_id", flight || "(none)");
+    starref.show($("session-id"), present(s, "session_id", ""), "session_id", s.session_id);
+    if (!s.session_id) $("session-id").textContent = "offline (starref report)";
+    starref.show($("state"), s, "state", starref.words(s.state));
+    showSpan(s);
   }
-  function showSpan(first, last) {
-    if (first) page.firstUtc = first;
-    starref.show($("first-epoch"), "first_epoch_utc", first || undefined, starref.utcText(first));
-    starref.show($("last-epoch"), "last_epoch_utc", last || undefined, starref.utcText(last));
-    $("span").textContent = starref.spanText(first, last);
+  // `m`: a Session, a RunningEstimate or a summary, each with first_epoch_utc and last_epoch_utc.
+  function showSpan(m) {
+    if (m.first_epoch_utc) page.firstUtc = m.first_epoch_utc;
+    starref.show($("first-epoch"), present(m, "first_epoch_utc", ""), "first_epoch_utc",
+                 starref.utcText(m.first_epoch_utc));
+    starref.show($("last-epoch"), present(m, "last_epoch_utc", ""), "last_epoch_utc",
+                 starref.utcText(m.last_epoch_utc));
+    $("span").textContent = starref.spanText(m.first_epoch_utc, m.last_epoch_utc);
   }
 
   // ---- charts -------------------------------------------------------------------------------
@@ -263,11 +268,11 @@
   function onEstimate(e) {
     if (e.final) return;  // the report follows, from the summary
     showAssessment(e, false);
+    showSpan(e);
     // When each estimate was shown (wall clock, ms), for whoever measures the page's delay.
     page.shown.push([Number(e.highest_sequence), Date.now()]);
     if (page.shown.length > 10000) page.shown.splice(0, 5000);
     document.body.setAttribute("data-highest-sequence", String(e.highest_sequence));
-    showSpan(e.first_epoch_utc, e.last_epoch_utc);
     if (e.first_epoch_time_ns !== undefined && page.firstNs === null) page.firstNs = BigInt(e.first_epoch_time_ns);
     if (page.firstNs === null) return;
     const t = nsSince(e.last_epoch_time_ns);
@@ -323,43 +328,60 @@
       else if (state === "reconnecting") setStatus("reconnecting…" + (detail ? " (" + detail + ")" : ""), "warn");
       else if (state === "gone") { setStatus("the session is gone", "bad"); showError(detail || ""); }
       else if (state === "token") starref.askForToken(() => startLive(id));
-      else if (state === "final") { setStatus("finalised", "ok"); load(id); }
+      else if (state === "forbidden") { setStatus("not allowed", "bad"); showError(detail || ""); }
+      else if (state === "final") {
+        page.watch = null;
+        page.finalSeen = true;
+        setStatus("finalised", "ok");
+        load(id);
+      }
     });
   }
 
   // ---- the report ---------------------------------------------------------------------------
+  // Each row one value of the report's data ({session, summary, ...}) by its JSON path; a value
+  // the server leaves at 0 means its default, which the text names.
   function provenanceRows(data) {
-    const s = data.session || {}, c = s.config || {}, sum = data.summary || {};
+    const s = data.session || {}, c = s.config || {};
     const e = c.estimator || {}, n = c.noise || {}, v = c.verdict_thresholds || {};
-    const orDefault = (x, d) => (x ? String(x) : d + " (default)");
+    const orDefault = (x, d, unit) => (x ? String(x) + unit : d + unit + " (default)");
+    const words = (name, d) => (!name || /_UNSPECIFIED$/.test(name) ? d + " (default)" : starref.words(name));
     return [
-      ["starref version", "starref_version", data.starref_version || "unknown"],
+      ["starref version", "session.server_version", s.server_version || "unknown"],
       ["session", "session.session_id", s.session_id || "offline (starref report)"],
       ["owner", "session.config.owner", c.owner || "—"],
       ["created (UTC)", "session.config.created_utc", starref.utcText(c.created_utc)],
-      ["time scale of the input", "summary.time_scale", starref.words(sum.time_scale)],
-      ["frame model", "summary.frame_model", starref.words(sum.frame_model)],
-      ["Earth orientation", "eop_source", data.eop_source || "—"],
-      ["estimation method", "session.config.estimator.method", starref.words(e.method || "MLE")],
+      ["time scale of the input", "summary.time_scale", starref.words(data.summary.time_scale)],
+      ["frame model", "summary.frame_model", starref.words(data.summary.frame_model)],
+      ["Earth orientation", "session.earth_orientation_source", s.earth_orientation_source || "—"],
+      ["estimation method", "session.config.estimator.method", words(e.method, "MLE")],
       ["time offset estimated", "session.config.estimator.estimate_time_offset", e.estimate_time_offset ? "yes" : "no"],
-      ["INS time offset applied (s)", "session.config.estimator.time_offset_s", String(e.time_offset_s || 0)],
-      ["max gap for pairing (s)", "session.config.estimator.max_gap_s", orDefault(e.max_gap_s, "0.05")],
-      ["outlier gate (σ)", "session.config.estimator.outlier_sigma",
-       e.outlier_sigma < 0 ? "off" : orDefault(e.outlier_sigma, "5")],
-      ["clock offset search (± s)", "session.config.estimator.time_offset_search_s",
-       e.time_offset_search_s < 0 ? "off" : orDefault(e.time_offset_search_s, "1")],
-      ["IHDST noise across / about boresight (″)", "session.config.noise",
-       orDefault(n.ihdst_cross_arcsec, "1") + " / " + orDefault(n.ihdst_about_arcsec, "10")],
-      ["INS noise roll / pitch / yaw (°)", "session.config.noise",
-       [n.ins_roll_deg, n.ins_pitch_deg, n.ins_yaw_deg].map((x) => orDefault(x, "0.01")).join(" / ")],
-      ["verdict thresholds", "session.config.verdict_thresholds",
-       "χ²/dof ≤ " + orDefault(v.max_chi2_per_dof, "4") + ", outliers ≤ " + orDefault(v.max_outlier_fraction, "0.05") +
-       ", |Y| ≤ " + orDefault(v.max_misalignment_deg, "2") + "°, epochs ≥ " + orDefault(v.min_epochs, "100")],
-      ["flight span (UTC)", "summary.first_epoch_utc",
-       starref.utcText(sum.first_epoch_utc) + " to " + starref.utcText(sum.last_epoch_utc) + " (" +
-       starref.spanText(sum.first_epoch_utc, sum.last_epoch_utc) + ")"],
-      ["input samples IHDST / INS", "session.ihdst_samples",
-       Number(s.ihdst_samples || 0).toLocaleString("en-US") + " / " + Number(s.ins_samples || 0).toLocaleString("en-US")],
+      ["INS time offset applied", "session.config.estimator.time_offset_s", String(e.time_offset_s || 0) + " s"],
+      ["largest gap to pair across", "session.config.estimator.max_gap_s", orDefault(e.max_gap_s, "0.05", " s")],
+      ["outlier gate", "session.config.estimator.outlier_sigma",
+       e.outlier_sigma < 0 ? "off" : orDefault(e.outlier_sigma, "5", " σ")],
+      ["clock offset search", "session.config.estimator.time_offset_search_s",
+       e.time_offset_search_s < 0 ? "off" : "± " + orDefault(e.time_offset_search_s, "1", " s")],
+      ["IHDST noise across the boresight", "session.config.noise.ihdst_cross_arcsec",
+       orDefault(n.ihdst_cross_arcsec, "1", "″")],
+      ["IHDST noise about the boresight", "session.config.noise.ihdst_about_arcsec",
+       orDefault(n.ihdst_about_arcsec, "10", "″")],
+      ["INS noise, roll", "session.config.noise.ins_roll_deg", orDefault(n.ins_roll_deg, "0.01", "°")],
+      ["INS noise, pitch", "session.config.noise.ins_pitch_deg", orDefault(n.ins_pitch_deg, "0.01", "°")],
+      ["INS noise, yaw", "session.config.noise.ins_yaw_deg", orDefault(n.ins_yaw_deg, "0.01", "°")],
+      ["verdict: largest χ²/dof", "session.config.verdict_thresholds.max_chi2_per_dof",
+       orDefault(v.max_chi2_per_dof, "4", "")],
+      ["verdict: largest outlier share", "session.config.verdict_thresholds.max_outlier_fraction",
+       orDefault(v.max_outlier_fraction, "0.05", "")],
+      ["verdict: largest |Y|", "session.config.verdict_thresholds.max_misalignment_deg",
+       orDefault(v.max_misalignment_deg, "2", "°")],
+      ["verdict: fewest epochs", "session.config.verdict_thresholds.min_epochs",
+       orDefault(v.min_epochs, "100", "")],
+      ["first paired epoch (UTC)", "summary.first_epoch_utc", starref.utcText(data.summary.first_epoch_utc)],
+      ["last paired epoch (UTC)", "summary.last_epoch_utc", starref.utcText(data.summary.last_epoch_utc) + "  (" +
+       starref.spanText(data.summary.first_epoch_utc, data.summary.last_epoch_utc) + " after the first)"],
+      ["IHDST samples received", "session.ihdst_samples", Number(s.ihdst_samples || 0).toLocaleString("en-US")],
+      ["INS samples received", "session.ins_samples", Number(s.ins_samples || 0).toLocaleString("en-US")],
     ];
   }
 
@@ -371,8 +393,7 @@
       const th = document.createElement("th");
       th.textContent = label;
       const td = document.createElement("td");
-      td.setAttribute("data-field", path);
-      td.textContent = text;
+      starref.show(td, data, path, text);
       tr.append(th, td);
       body.appendChild(tr);
     }
@@ -393,12 +414,14 @@
     document.body.classList.add("report");
     showSession(data.session || {});
     const summary = data.summary || {};
-    showSpan(summary.first_epoch_utc, summary.last_epoch_utc);
+    showSpan(summary);
     showAssessment(summary, true);
     showProvenance(data);
     drawReportCharts(summary, data.errors || {}, Number(data.errors_total || 0));
     const base = (data.session && data.session.config && data.session.config.flight_id) || data.session.session_id || "flight";
-    $("download-summary").onclick = async () => {
+    // A failed download says why in the page, rather than in the console only.
+    const guarded = (f) => () => f().catch((e) => showError("download failed: " + e.message));
+    $("download-summary").onclick = guarded(async () => {
       // The summary as the command line prints it (one line); from the server, its own bytes.
       let text = JSON.stringify(summary);
       if (!offline) {
@@ -408,17 +431,17 @@
         text = inner ? inner[1] : answer;
       }
       download(base + "-summary.json", "application/json", text);
-    };
+    });
     if (offline) {
       $("download-errors").disabled = true;
       $("download-hint").textContent = "The errors CSV of every epoch: starref estimate --errors-out F, " +
                                        "or starref errors --session ID.";
     } else {
-      $("download-errors").onclick = async () => {
+      $("download-errors").onclick = guarded(async () => {
         const res = await starref.api("/v1/sessions/" + encodeURIComponent(data.session.session_id) +
                                       "/attitude-errors", {headers: {"Accept": "text/csv"}});
         download(base + "-errors.csv", "text/csv", await res.text());
-      };
+      });
     }
     setStatus(offline ? "report (from the file)" : "report", "ok");
     document.body.setAttribute("data-ready", "report");
@@ -437,31 +460,30 @@
     return merged;
   }
 
-  async function load(id) {
+  // The session once finalised may not read so at once (a replica that has not caught up, a
+  // network error): asked again, more slowly each time, until it does.
+  async function load(id, attempt = 0) {
     try {
-      const res = await starref.api("/v1/sessions/" + encodeURIComponent(id));
-      const server = res.headers.get("Server") || "";
-      page.version = server.startsWith("starref-server/") ? server.slice("starref-server/".length) : "";
-      const session = (await res.json()).session;
+      const session = (await starref.json("/v1/sessions/" + encodeURIComponent(id))).session;
       showSession(session);
       if (session.state === "SESSION_STATE_FINALIZED") {
         const [answer, errors] = await Promise.all([starref.json("/v1/sessions/" + encodeURIComponent(id) + "/summary"),
                                                     readErrors(id)]);
-        const summary = answer.summary;
-        const rows = session.config.earth_orientation && session.config.earth_orientation.rows;
-        showReport({starref_version: page.version, session, summary, errors,
-                    errors_total: summary.epochs.paired,
-                    eop_source: rows && rows.length ? rows.length + " daily rows sent with the session (MJD " +
-                                                      rows[0].mjd + " to " + rows[rows.length - 1].mjd + ")"
-                                                    : "the server's table, if it has one (a warning says if none)"},
-                   false);
+        showReport({session, summary: answer.summary, errors, errors_total: answer.summary.epochs.paired}, false);
+      } else if (page.finalSeen) {
+        setTimeout(() => load(id, attempt + 1), Math.min(10000, 500 * 2 ** attempt));
       } else if (!page.watch) {
         startLive(id);
       }
     } catch (e) {
       if (e.httpStatus === 401) { starref.askForToken(() => load(id)); return; }
-      setStatus("error", "bad");
-      showError(e.message);
+      if (e.httpStatus === 404 || e.httpStatus === 403) {
+        setStatus("error", "bad");
+        showError(e.message);
+        return;
+      }
+      setStatus("retrying…", "warn");
+      setTimeout(() => load(id, attempt + 1), Math.min(10000, 500 * 2 ** attempt));
     }
   }
 
@@ -469,7 +491,7 @@
   const inline = document.getElementById("starref-report-data");
   if (inline) {
     $("home-link").removeAttribute("href");
-    showReport(JSON.parse(inline.textContent), true);
+    showReport(starref.parse(inline.textContent), true);
   } else {
     const match = location.pathname.match(/^\/sessions\/([^/]+)$/);
     if (match) load(decodeURIComponent(match[1]));

@@ -9,7 +9,7 @@
   let timer = null;
 
   const COLUMNS = [
-    {path: "config.flight_id", text: (s) => s.config.flight_id || "(none)"},
+    {path: "config.flight_id", text: (s) => starref.get(s, "config.flight_id") || "(none)"},
     {path: "session_id", link: true},
     {path: "state", text: (s) => starref.words(s.state), cls: (s) => "state " + s.state},
     {path: "verdict", text: (s) => (s.verdict === "VERDICT_UNSPECIFIED" ? "—" : starref.words(s.verdict)),
@@ -17,10 +17,12 @@
     {path: "observability",
      text: (s) => (s.observability === "OBSERVABILITY_UNSPECIFIED" ? "—" : starref.words(s.observability)),
      cls: (s) => "obs " + s.observability},
-    {path: "epochs.paired", text: (s) => Number(s.epochs.paired).toLocaleString("en-US"), num: true},
+    {path: "epochs.paired", text: (s) => Number(starref.get(s, "epochs.paired") || 0).toLocaleString("en-US"),
+     num: true},
     {path: "first_epoch_utc", text: (s) => secondsText(s.first_epoch_utc)},
+    // The span's end is the value; the text is how long after the start it is.
     {path: "last_epoch_utc", text: (s) => starref.spanText(s.first_epoch_utc, s.last_epoch_utc), num: true},
-    {path: "config.created_utc", text: (s) => secondsText(s.config.created_utc)},
+    {path: "config.created_utc", text: (s) => secondsText(starref.get(s, "config.created_utc"))},
     {path: null},  // last update, seen from here
   ];
 
@@ -47,9 +49,9 @@
     const cells = entry.tr.children;
     COLUMNS.forEach((c, i) => {
       if (c.path === null) return;
-      const value = starref.get(s, c.path);
       const el = c.link ? cells[i].firstChild : cells[i];
-      starref.show(el, c.path, value, c.text ? c.text(s) : String(value));
+      starref.show(el, s, c.path, c.text ? c.text(s) : String(starref.get(s, c.path)));
+      if (c.path === "last_epoch_utc") el.title = "last epoch " + starref.utcText(s.last_epoch_utc) + " UTC";
       if (c.cls) el.className = c.cls(s) + (c.num ? " num" : "");
     });
   }
@@ -75,7 +77,8 @@
     const status = document.getElementById("connection");
     try {
       const sessions = await listAll();
-      sessions.sort((a, b) => (b.config.created_utc || "").localeCompare(a.config.created_utc || "") ||
+      const created = (x) => starref.get(x, "config.created_utc") || "";
+      sessions.sort((a, b) => created(b).localeCompare(created(a)) ||
                               b.session_id.localeCompare(a.session_id));
       const now = Date.now();
       const seen = new Set();

@@ -23,6 +23,7 @@ struct EopChoice {
   EarthOrientationProvider Provider() const {
     return EarthOrientationProvider(table ? &*table : nullptr, constants, outside);
   }
+  std::string SourceText() const { return EarthOrientationSourceText(table ? &*table : nullptr, constants); }
 };
 
 absl::StatusOr<TimeScale> TimeScaleFromFlags();

@@ -203,17 +203,6 @@ absl::StatusOr<v1::AssessmentSummary> Estimate(const std::function<void(const Ep
   return SummaryToProto(result);
 }
 
-std::string EopSourceInWords(const EopChoice& eop) {
-  std::vector<std::string> parts;
-  if (eop.table) parts.push_back(absl::StrCat("the table ", eop.table->source()));
-  if (eop.constants.ut1_minus_utc_s)
-    parts.push_back(absl::StrFormat("UT1 - UTC = %g s", *eop.constants.ut1_minus_utc_s));
-  if (eop.constants.xp_arcsec) parts.push_back(absl::StrFormat("xp = %g arcsec", *eop.constants.xp_arcsec));
-  if (eop.constants.yp_arcsec) parts.push_back(absl::StrFormat("yp = %g arcsec", *eop.constants.yp_arcsec));
-  if (parts.empty()) return "none (UT1 - UTC = 0, no polar motion)";
-  return absl::StrJoin(parts, "; ");
-}
-
 // The report offline: the estimate of `estimate`, with its errors and the session it would be.
 absl::StatusOr<ReportData> OfflineReportData() {
   ReportData data;
@@ -237,7 +226,8 @@ absl::StatusOr<ReportData> OfflineReportData() {
   session.set_verdict(data.summary.verdict());
   session.set_observability(data.summary.observability());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
-  data.eop_source = EopSourceInWords(eop);
+  session.set_earth_orientation_source(eop.SourceText());
+  session.set_server_version(kVersion);  // offline: this program computed it
   return data;
 }
 

@@ -8,12 +8,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
-#include "core/version.h"
 #include "proto/translation.h"
 #include "web/report_page.h"
 
 namespace starref {
-namespace {}  // namespace
 
 void AppendShownErrors(const v1::AttitudeErrorColumns& page, v1::AttitudeErrorColumns* out) {
   out->mutable_time_ns()->MergeFrom(page.time_ns());
@@ -26,24 +24,6 @@ void AppendShownErrors(const v1::AttitudeErrorColumns& page, v1::AttitudeErrorCo
   out->mutable_outlier()->MergeFrom(page.outlier());
 }
 
-namespace {
-
-std::string JsonString(absl::string_view text) {
-  std::string out = "\"";
-  for (const char c : text) {
-    if (c == '"' || c == '\\') {
-      absl::StrAppend(&out, "\\", std::string(1, c));
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      absl::StrAppendFormat(&out, "\\u%04x", static_cast<unsigned char>(c));
-    } else {
-      out.push_back(c);
-    }
-  }
-  return out + "\"";
-}
-
-}  // namespace
-
 absl::StatusOr<ReportData> RemoteReportData(const std::string& server, const ClientOptions& connection,
                                             const std::string& session_id) {
   if (session_id.empty()) return absl::InvalidArgumentError("--session is required (or --ihdst and --ins)");
@@ -55,20 +35,14 @@ absl::StatusOr<ReportData> RemoteReportData(const std::string& server, const Cli
       session_id, [&](const v1::AttitudeErrorColumns& page) { AppendShownErrors(page, &data.errors); },
       kReportMaxPoints));
   data.errors_total = data.summary.epochs().paired();
-  const v1::EarthOrientationConfig& eop = data.session.config().earth_orientation();
-  data.eop_source = eop.rows_size() > 0
-                        ? absl::StrFormat("%d daily rows sent with the session (MJD %d to %d)", eop.rows_size(),
-                                          eop.rows(0).mjd(), eop.rows(eop.rows_size() - 1).mjd())
-                        : absl::StrCat("the server's table (", server, ")");
   return data;
 }
 
 absl::Status WriteReport(const ReportData& data, const std::string& web_root, const std::string& out_path) {
   if (out_path.empty()) return absl::InvalidArgumentError("--out is required (the report's HTML file)");
-  const std::string json =
-      absl::StrCat(R"({"starref_version":)", JsonString(kVersion), R"(,"session":)", MessageJson(data.session),
-                   R"(,"summary":)", MessageJson(data.summary), R"(,"errors":)", MessageJson(data.errors),
-                   R"(,"errors_total":)", data.errors_total, R"(,"eop_source":)", JsonString(data.eop_source), "}");
+  const std::string json = absl::StrCat(R"({"session":)", MessageJson(data.session), R"(,"summary":)",
+                                        MessageJson(data.summary), R"(,"errors":)", MessageJson(data.errors),
+                                        R"(,"errors_total":)", data.errors_total, "}");
   ASSIGN_OR_RETURN(const std::string html, SelfContainedReport(web_root, json));
   const std::string partial = out_path + ".partial";
   {

@@ -17,11 +17,12 @@ namespace starref {
 inline constexpr uint32_t kReportMaxPoints = 10000;
 
 struct ReportData {
-  v1::Session session;  // its config is the provenance: options, noise model, frame model, time scale
+  // Its config, server_version and earth_orientation_source are the provenance: options, noise
+  // model, frame model, time scale, version, Earth orientation.
+  v1::Session session;
   v1::AssessmentSummary summary;
   v1::AttitudeErrorColumns errors;  // time_ns, before_* and after_* Euler errors, outlier
   uint64_t errors_total = 0;        // epochs in the flight (errors holds at most kReportMaxPoints)
-  std::string eop_source;           // where the Earth orientation came from, in words
 };
 
 // The columns of `page` the report draws, appended to `out` (the rotation vectors would double
