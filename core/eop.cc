@@ -7,6 +7,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
@@ -39,11 +40,13 @@ std::optional<double> FixedField(absl::string_view line, size_t first_col, size_
 
 }  // namespace
 
-std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants) {
+std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants,
+                                       absl::string_view table_words) {
   std::vector<std::string> parts;
   if (table != nullptr && !table->rows().empty()) {
-    parts.push_back(absl::StrFormat("the table %s (MJD %d to %d)", table->source(), table->rows().front().mjd,
-                                    table->rows().back().mjd));
+    parts.push_back(absl::StrFormat("%s (MJD %d to %d)",
+                                    table_words.empty() ? absl::StrCat("the table ", table->source()) : table_words,
+                                    table->rows().front().mjd, table->rows().back().mjd));
   }
   if (constants.ut1_minus_utc_s) parts.push_back(absl::StrFormat("UT1 - UTC = %g s", *constants.ut1_minus_utc_s));
   if (constants.xp_arcsec) parts.push_back(absl::StrFormat("xp = %g arcsec", *constants.xp_arcsec));

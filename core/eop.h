@@ -94,8 +94,10 @@ struct EopConstants {
 absl::StatusOr<double> Ut1MinusTai(TaiTime t, double ut1_minus_utc_s, Warnings* warnings);
 
 // Where Earth orientation comes from, in words for a report's provenance: "the table F (MJD a
-// to b)", the constants that override it, or "none (UT1 - UTC = 0, no polar motion)".
-std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants);
+// to b)" (`table_words` instead of "the table F" when given), the constants that override it, or
+// "none (UT1 - UTC = 0, no polar motion)".
+std::string EarthOrientationSourceText(const EopTable* table, const EopConstants& constants,
+                                       absl::string_view table_words = "");
 
 class EarthOrientationProvider {
  public:

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
 #include "core/align.h"
 #include "core/assessment.h"
 #include "core/eop.h"
@@ -39,7 +40,11 @@ struct SessionEarthOrientation {
     return EarthOrientationProvider(own_table ? &*own_table : server_table, constants, outside);
   }
   std::string SourceText() const {
-    return EarthOrientationSourceText(own_table ? &*own_table : server_table, constants);
+    if (own_table) {
+      return EarthOrientationSourceText(
+          &*own_table, constants, absl::StrCat("the ", own_table->rows().size(), " daily rows sent with the session"));
+    }
+    return EarthOrientationSourceText(server_table, constants);
   }
 };
 absl::StatusOr<SessionEarthOrientation> EarthOrientationFromProto(const v1::EarthOrientationConfig& config,

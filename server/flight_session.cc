@@ -9,8 +9,8 @@
 #include "absl/strings/str_format.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
-#include "core/version.h"
 #include "core/units.h"
+#include "core/version.h"
 #include "proto/api_limits.h"
 
 namespace starref {

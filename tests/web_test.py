@@ -292,7 +292,7 @@ class TheDashboardAndTheReport(unittest.TestCase):
         self.assertEqual(self.elsewhere(requested_urls(d)), [])
         # Provenance from the session as the server describes it.
         self.assertEqual(field(d, "session.server_version")["value"], "0.1.0")
-        self.assertIn("rows", field(d, "session.earth_orientation_source")["value"])  # sent with the session
+        self.assertIn("daily rows sent with the session (MJD", field(d, "session.earth_orientation_source")["value"])
 
         # Printing (what "print to PDF" gives): A4 pages whose text holds the X/Y table.
         pdf = base64.b64decode(d.execute_cdp_cmd("Page.printToPDF", {

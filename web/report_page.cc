@@ -71,7 +71,8 @@ absl::StatusOr<std::string> SelfContainedReport(const std::string& web_root, abs
     const std::string link = absl::StrCat(R"(<link rel="stylesheet" href="/web/)", name, R"(">)");
     if (html.find(link) == std::string::npos) continue;
     ASSIGN_OR_RETURN(const WebAsset css, ReadWebAsset(web_root, name));
-    absl::StrReplaceAll({{link, absl::StrCat("<style>\n", InlineSafe(WithoutSourceMap(css.bytes)), "\n</style>")}}, &html);
+    absl::StrReplaceAll({{link, absl::StrCat("<style>\n", InlineSafe(WithoutSourceMap(css.bytes)), "\n</style>")}},
+                        &html);
   }
   for (absl::string_view name : {"lib/dygraph.min.js", "common.js", "session.js"}) {
     const std::string tag = absl::StrCat(R"(<script src="/web/)", name, R"("></script>)");
@@ -79,7 +80,8 @@ absl::StatusOr<std::string> SelfContainedReport(const std::string& web_root, abs
       return absl::InternalError(absl::StrFormat("%s/session.html does not load /web/%s", web_root, name));
     }
     ASSIGN_OR_RETURN(const WebAsset js, ReadWebAsset(web_root, name));
-    absl::StrReplaceAll({{tag, absl::StrCat("<script>\n", InlineSafe(WithoutSourceMap(js.bytes)), "\n</script>")}}, &html);
+    absl::StrReplaceAll({{tag, absl::StrCat("<script>\n", InlineSafe(WithoutSourceMap(js.bytes)), "\n</script>")}},
+                        &html);
   }
   const size_t marker = html.find(kDataMarker);
   if (marker == std::string::npos) {

@@ -40,9 +40,9 @@ absl::StatusOr<ReportData> RemoteReportData(const std::string& server, const Cli
 
 absl::Status WriteReport(const ReportData& data, const std::string& web_root, const std::string& out_path) {
   if (out_path.empty()) return absl::InvalidArgumentError("--out is required (the report's HTML file)");
-  const std::string json = absl::StrCat(R"({"session":)", MessageJson(data.session), R"(,"summary":)",
-                                        MessageJson(data.summary), R"(,"errors":)", MessageJson(data.errors),
-                                        R"(,"errors_total":)", data.errors_total, "}");
+  const std::string json =
+      absl::StrCat(R"({"session":)", MessageJson(data.session), R"(,"summary":)", MessageJson(data.summary),
+                   R"(,"errors":)", MessageJson(data.errors), R"(,"errors_total":)", data.errors_total, "}");
   ASSIGN_OR_RETURN(const std::string html, SelfContainedReport(web_root, json));
   const std::string partial = out_path + ".partial";
   {
