@@ -177,19 +177,20 @@ v1::Session FlightSession::DescribeLocked() const {
   return s;
 }
 
+int64_t FlightSession::SessionTimeNs(int64_t tai_ns) const {
+  absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{tai_ns}, nullptr);
+  return ns.ok() ? *ns : tai_ns;  // a UTC instant inside a leap second has none: TAI, as the errors do
+}
+
 void FlightSession::AddRecentErrorsLocked(v1::RunningEstimate* running) {
   const EpochLog& epochs = live_->estimator().epochs();
-  const auto session_ns = [this](int64_t tai_ns) {
-    absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{tai_ns}, nullptr);
-    return ns.ok() ? *ns : tai_ns;
-  };
   running->set_first_epoch_utc(FormatIsoUtc(TaiTime{epochs[0].t_ns}));
   running->set_last_epoch_utc(FormatIsoUtc(TaiTime{epochs[epochs.size() - 1].t_ns}));
-  running->set_first_epoch_time_ns(session_ns(epochs[0].t_ns));
-  running->set_last_epoch_time_ns(session_ns(epochs[epochs.size() - 1].t_ns));
+  running->set_first_epoch_time_ns(SessionTimeNs(epochs[0].t_ns));
+  running->set_last_epoch_time_ns(SessionTimeNs(epochs[epochs.size() - 1].t_ns));
   v1::AttitudeErrorColumns& recent = *running->mutable_recent_errors();
   for (const RecentError& e : KeepEvenlySpaced(std::move(recent_after_), kRecentErrorsPerEstimate)) {
-    recent.add_time_ns(session_ns(e.tai_ns));
+    recent.add_time_ns(SessionTimeNs(e.tai_ns));
     recent.add_after_roll_deg(e.after_rad.roll * kRadToDeg);
     recent.add_after_pitch_deg(e.after_rad.pitch * kRadToDeg);
     recent.add_after_yaw_deg(e.after_rad.yaw * kRadToDeg);
@@ -446,8 +447,7 @@ BatchOutcome FlightSession::ApplyLocked(const std::string& stream_id, uint64_t s
       if ((i - epochs_before) % kMaxReferencesPerResponse == 0) outcome.references.emplace_back();
       v1::ReferenceColumns& refs = outcome.references.back();
       const EstimationEpoch& ep = estimator.epochs()[i];
-      absl::StatusOr<int64_t> ns = FromTai(time_scale_, TaiTime{ep.t_ns}, nullptr);
-      refs.add_time_ns(ns.ok() ? *ns : ep.t_ns);
+      refs.add_time_ns(SessionTimeNs(ep.t_ns));
       const Eigen::Quaterniond q_ns = Canonical(ep.q_ns);
       refs.add_q_ns_w(q_ns.w());
       refs.add_q_ns_x(q_ns.x());

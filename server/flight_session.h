@@ -167,6 +167,8 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   // Describe() but the fields every answer carries (the server's version, the Earth orientation's
   // source).
   v1::Session DescribeLocked() const;
+  // A TAI instant as the session's time_ns.
+  int64_t SessionTimeNs(int64_t tai_ns) const;
   // The epochs' span and the recent per-epoch errors, into a running estimate about to be sent.
   void AddRecentErrorsLocked(v1::RunningEstimate* running);
   // The span of the paired epochs, the verdict and the observability so far.

@@ -20,7 +20,6 @@
 #include "core/checks.h"
 #include "core/retry_hint.h"
 #include "core/status_macros.h"
-#include "core/version.h"
 #include "formats/attitude_error_csv.h"
 #include "formats/time_scale_header.h"
 #include "google/protobuf/wrappers.pb.h"
@@ -307,7 +306,6 @@ void HttpGateway::Handle(const Route& route, const httplib::Request& req, httpli
   const std::string peer = absl::StrCat(req.remote_addr, ":", req.remote_port);
   Busy(peer, 1);
   res.status = 200;  // what a route that sets none answers (cpp-httplib's own default is -1 until it writes)
-  res.set_header("Server", absl::StrCat("starref-server/", kVersion));
   AddCors(req, res);
   absl::Status status;
   std::string principal;  // entered (Enter), so to leave

@@ -213,5 +213,5 @@ const starref = (() => {
   const utcText = (iso) => (iso ? iso.replace("T", " ").replace(/(\.\d{3})\d*/, "$1").replace("Z", "") : "—");
 
   return {AXES, AXIS_COLOURS, ApiError, api, json, parse, watch, get, decimalsFor, arcsecText, words, show, showIn,
-          spanText, utcText, askForToken, token};
+          spanText, utcText, askForToken};
 })();

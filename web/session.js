@@ -9,7 +9,7 @@
   const CONVERGENCE_POINTS = 5000;   // running estimates kept for the convergence charts
   const REDRAW_MS = 1000;            // live charts are redrawn at most this often (the numbers at once)
   const page = {session: null, firstUtc: "", firstNs: null, graphs: {}, convergenceX: [], convergenceY: [],
-                recent: [], redrawPending: false, watch: null, version: "", reportShown: false};
+                recent: [], redrawPending: false, watch: null, reportShown: false};
   page.shown = [];
   window.starrefCharts = page.graphs;  // for tests and the curious: name → Dygraph
   window.starrefShown = page.shown;    // [highest_sequence, Date.now()] of each estimate shown

@@ -262,7 +262,7 @@ class Client:
         last_progress = time.monotonic()
         attempt = 0
         while acked < total:
-            state = {"acked": acked, "sent": acked, "opened": False}
+            state = {"acked": acked, "opened": False}
             cv = threading.Condition()
             started = time.monotonic()
 
@@ -283,7 +283,6 @@ class Client:
                         due = started + (batches.first_time_ns(seq) - batches.first_time_ns(first)) / 1e9 / rate
                         time.sleep(max(0.0, due - time.monotonic()))
                     yield pb.StreamSamplesRequest(batch=batches.batch(seq))
-                    state["sent"] = seq
 
             call = self._stub.StreamSamples(requests(), metadata=self._metadata)
             try:
