@@ -1,5 +1,6 @@
 #include "client/batch_reader.h"
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
 #include "core/samples.h"
@@ -15,40 +16,45 @@ absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string
   r->rule_ = rule;
   r->max_samples_ = std::max<size_t>(1, max_samples);
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
-  ASSIGN_OR_RETURN(r->ihdst_, TimedCsv::Open(ihdst_path, scale));
+  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(ihdst_path, scale, rule));
+  r->ihdst_.emplace(std::move(ihdst));
+  if (IsAemFile(ins_path)) RETURN_IF_ERROR(InsReader::Open(ins_path, ins_scale).status());  // says why not
   ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, ins_scale));
-  ASSIGN_OR_RETURN(r->ihdst_q_, QuaternionColumns(r->ihdst_->csv()));
-  r->ihdst_valid_ = r->ihdst_->csv().Column("valid");
   ASSIGN_OR_RETURN(r->ins_cols_, FindInsColumns(r->ins_->csv()));
   return r;
 }
 
 absl::Status BatchReader::Fill(bool ins, Warnings* warnings) {
-  std::optional<TaiTime>& slot = ins ? next_ins_ : next_ihdst_;
-  if (slot) return absl::OkStatus();
+  if (!ins) {
+    if (next_ihdst_) return absl::OkStatus();
+    ASSIGN_OR_RETURN(next_ihdst_sample_, ihdst_->Next(warnings, &next_ihdst_printed_));
+    if (next_ihdst_sample_) next_ihdst_ = next_ihdst_sample_->t;
+    return absl::OkStatus();
+  }
+  if (next_ins_) return absl::OkStatus();
   absl::Status status;
   TaiTime t;
-  if ((ins ? ins_ : ihdst_)->Next(&status, &t, warnings)) {
+  if (ins_->Next(&status, &t, warnings)) {
     RETURN_IF_ERROR(status);
-    slot = t;
+    next_ins_ = t;
   }
   return absl::OkStatus();
 }
 
-// Each row is checked here, so that a bad one is named by file, line and column, not by batch.
-// Quaternions travel as printed unless only the file's looser tolerance (by decimals) admits them.
+// Each row is checked as it is read, so that a bad one is named by file, line and column, not by
+// batch. Quaternions travel as printed unless only the file's looser tolerance (by decimals)
+// admits them.
 absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
-  const CsvReader& csv = ihdst_->csv();
-  std::array<double, 4> printed;
-  ASSIGN_OR_RETURN(const IhdstSample s, IhdstSampleFromRow(csv, *next_ihdst_, ihdst_q_, ihdst_valid_, rule_, &printed));
-  ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ihdst_, nullptr));
-  out->add_time_ns(ns);
-  const std::array<double, 4> q = ComponentsForUnitNormCheck(printed, s.q_is);
+  const IhdstSample& s = *next_ihdst_sample_;
+  absl::StatusOr<int64_t> ns = FromTai(scale_, s.t, nullptr);
+  if (!ns.ok()) return absl::Status(ns.status().code(), absl::StrCat(ihdst_->Where(), ": ", ns.status().message()));
+  out->add_time_ns(*ns);
+  const std::array<double, 4> q = ComponentsForUnitNormCheck(next_ihdst_printed_, s.q_is);
   out->add_q_is_w(q[0]);
   out->add_q_is_x(q[1]);
   out->add_q_is_y(q[2]);
   out->add_q_is_z(q[3]);
-  if (ihdst_valid_) {
+  if (ihdst_->has_valid_column()) {
     while (out->valid_size() < out->time_ns_size() - 1) out->add_valid(true);
     out->add_valid(s.valid);
   } else if (out->valid_size() > 0) {
@@ -110,6 +116,18 @@ absl::StatusOr<std::optional<v1::SampleBatch>> BatchReader::Next(Warnings* warni
 }
 
 absl::StatusOr<std::pair<TaiTime, TaiTime>> TimeSpan(const std::string& path, TimeScale scale) {
+  if (IsAemFile(path)) {
+    ASSIGN_OR_RETURN(const std::unique_ptr<AemReader> aem, AemReader::Open(path));
+    std::optional<TaiTime> first, last;
+    while (true) {
+      ASSIGN_OR_RETURN(const std::optional<AemAttitude> a, aem->Next(nullptr));
+      if (!a) break;
+      if (!first) first = a->t;
+      last = a->t;
+    }
+    if (!first) return absl::InvalidArgumentError(absl::StrFormat("%s: no useable attitudes", path));
+    return std::make_pair(*first, *last);
+  }
   ASSIGN_OR_RETURN(std::unique_ptr<TimedCsv> csv, TimedCsv::Open(path, scale));
   absl::Status status;
   TaiTime t, first, last;

@@ -1,5 +1,5 @@
-// batch_reader.h — reads an IHDST and an INS CSV file (design §9) into the service's sample
-// batches, merged in time order and numbered from 1. Values go out as written in the files
+// batch_reader.h — reads an IHDST file (CSV or CCSDS AEM) and an INS CSV file (design §9) into
+// the service's sample batches, merged in time order and numbered from 1. Values go out as written in the files
 // (degrees, raw quaternions), so the server computes exactly what `starref estimate` computes.
 #ifndef STARREF_CLIENT_BATCH_READER_H_
 #define STARREF_CLIENT_BATCH_READER_H_
@@ -34,21 +34,22 @@ class BatchReader {
   absl::Status AppendIhdst(v1::IhdstColumns* out);
   absl::Status AppendIns(v1::InsColumns* out);
 
-  std::unique_ptr<TimedCsv> ihdst_, ins_;
+  std::optional<IhdstReader> ihdst_;
+  std::optional<IhdstSample> next_ihdst_sample_;
+  std::array<double, 4> next_ihdst_printed_{};
+  std::unique_ptr<TimedCsv> ins_;
   TimeScale scale_ = TimeScale::kGps;
   size_t max_samples_ = 0;
   QuaternionNormRule rule_;
   int64_t max_span_ns_ = 0;
   uint64_t sequence_ = 0;
   std::optional<TaiTime> next_ihdst_, next_ins_;
-  std::array<int, 4> ihdst_q_{};
-  std::optional<int> ihdst_valid_;
   InsColumnSet ins_cols_;
   TaiTime batch_start_;
 };
 
-// The first and last time of a CSV file's time column (for the Earth orientation rows a session
-// needs), reading the whole file.
+// The first and last time of a CSV file's time column, or of an AEM's useable epochs (for the
+// Earth orientation rows a session needs), reading the whole file.
 absl::StatusOr<std::pair<TaiTime, TaiTime>> TimeSpan(const std::string& path, TimeScale scale);
 
 }  // namespace starref

@@ -37,6 +37,7 @@ EpochError ComputeEpochError(int64_t t_ns, const Eigen::Quaterniond& q_ns, const
   e.after = AfterCompensationError(q_ns, q_npg, q_sg, q_nnp);
   e.rotation_before = LogSo3(q_ns.conjugate() * q_npg);
   e.rotation_after = LogSo3(reference.conjugate() * measured);
+  e.q_ng_reference = reference;
   return e;
 }
 

@@ -25,6 +25,9 @@ struct EpochError {
   EulerZyx after;                   // Euler(Ŷ B) − Euler(A X̂), rad
   Eigen::Vector3d rotation_before;  // Log(Aᵀ B), rad
   Eigen::Vector3d rotation_after;   // Log((A X̂)ᵀ Ŷ B), rad
+  // A X̂ = C_g^n: the INS body in the true navigation frame as the tracker, through the estimated
+  // installation, shows it (the reference the INS is judged against).
+  Eigen::Quaterniond q_ng_reference = Eigen::Quaterniond::Identity();
   bool outlier = false;
 };
 

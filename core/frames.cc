@@ -57,6 +57,12 @@ absl::StatusOr<GeodeticPosition> GeodeticFromDegrees(double lat_deg, double lon_
   return p;
 }
 
+Eigen::Quaterniond QGcrsJ2000() {
+  double rb[3][3], rp[3][3], rbp[3][3];
+  eraBp06(kJ2000, 0.0, rb, rp, rbp);  // rb maps GCRS vectors to J2000 mean ones: C_GCRS^J2000
+  return QuaternionFromErfa(rb).conjugate();
+}
+
 Eigen::Quaterniond Qne(const GeodeticPosition& position) {
   // GeographicLib's M is row-major and maps local ENU to geocentric: v_e = M · v_enu. Its columns
   // are E, N, U in Earth coordinates; C_n^e has columns N, E, D = M₁, M₀, −M₂.

@@ -57,6 +57,10 @@ Eigen::Quaterniond Qne(const GeodeticPosition& position);
 // The Earth-fixed position of `position` in metres (ITRS/WGS84), from GeographicLib.
 Eigen::Vector3d EcefPosition(const GeodeticPosition& position);
 
+// q_(GCRS, J2000): the attitude of the J2000 mean equator and equinox (EME2000) relative to GCRS
+// axes, C_J2000^GCRS = rbᵀ with rb the IAU 2006 frame bias of eraBp06 (about 23 mas; constant).
+Eigen::Quaterniond QGcrsJ2000();
+
 // q_ei by ERFA directly for every call (eraC2t06a, or eraPnm00b with eraGst00b): the reference
 // path the interpolated one is measured against. About 40 µs a call.
 Eigen::Quaterniond QeiDirect(FrameModel model, TaiTime t, const EarthOrientation& eo);

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
@@ -284,18 +285,103 @@ absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) 
   return TaiFromUtc({mjd, ns_of_day}, warnings);
 }
 
-std::string FormatIsoUtc(TaiTime t) {
-  absl::StatusOr<UtcDayTime> utc = UtcFromTai(t, nullptr);
-  if (!utc.ok()) return absl::StrFormat("TAI+%.9fs", t.ns * 1e-9);
-  const CalendarDate c = CalendarFromMjd(utc->mjd);
-  int64_t rest = utc->ns_of_day;
-  int64_t hour = std::min<int64_t>(rest / (3600 * kNanosPerSecond), 23);
+namespace {
+
+// Nanoseconds from 1958-01-01T00:00:00 of `scale`'s own calendar to the instant `t` (not UTC).
+int64_t UniformCalendarOffsetNs(TimeScale scale) {
+  switch (scale) {
+    case TimeScale::kGps: return kGpsMinusTaiNs;
+    case TimeScale::kTt: return kTtMinusTaiNs;
+    default: return 0;
+  }
+}
+
+}  // namespace
+
+absl::StatusOr<TaiTime> ParseCalendarTime(TimeScale scale, absl::string_view text, Warnings* warnings) {
+  const auto bad = [&](absl::string_view why) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "epoch \"%s\"; %s (expected YYYY-MM-DDThh:mm:ss[.d][Z] or YYYY-DDDThh:mm:ss[.d][Z])", Excerpt(text), why));
+  };
+  absl::string_view s = absl::StripAsciiWhitespace(text);
+  int year, month = 1, day = 1, day_of_year = 0, hour, minute, second;
+  if (!ConsumeDigits(s, 4, &year) || !ConsumeChar(s, '-')) return bad("cannot read the year");
+  // "DDD" has a digit where "MM-DD" has its '-'.
+  const bool by_day_of_year = s.size() > 2 && absl::ascii_isdigit(static_cast<unsigned char>(s[2]));
+  if (by_day_of_year) {
+    if (!ConsumeDigits(s, 3, &day_of_year)) return bad("cannot read the day of the year");
+  } else if (!ConsumeDigits(s, 2, &month) || !ConsumeChar(s, '-') || !ConsumeDigits(s, 2, &day)) {
+    return bad("cannot read the date");
+  }
+  if (!(ConsumeChar(s, 'T') || ConsumeChar(s, 't'))) return bad("no 'T' between date and time");
+  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) || !ConsumeChar(s, ':') ||
+      !ConsumeDigits(s, 2, &second)) {
+    return bad("cannot read the time of day");
+  }
+  int64_t fraction_ns = 0;
+  if (ConsumeChar(s, '.')) {
+    size_t n = 0;
+    while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
+    if (n == 0) return bad("no digits after the decimal point");
+    fraction_ns = FractionToNanos(s.substr(0, n));
+    s.remove_prefix(n);
+  }
+  if (!(s.empty() || s == "Z" || s == "z")) return bad("unexpected text after the time");
+  double djm0 = 0, djm = 0;
+  if (eraCal2jd(year, month, day, &djm0, &djm) != 0) return bad("no such calendar date");
+  int64_t mjd = static_cast<int64_t>(djm);
+  if (by_day_of_year) {
+    double next0 = 0, next = 0;
+    eraCal2jd(year + 1, 1, 1, &next0, &next);
+    if (day_of_year < 1 || mjd + day_of_year - 1 >= static_cast<int64_t>(next)) return bad("no such day of the year");
+    mjd += day_of_year - 1;
+  }
+  if (hour > 23 || minute > 59 || second > 60) return bad("time of day out of range");
+  const int64_t ns_of_day = ((hour * 60 + minute) * 60 + second) * kNanosPerSecond + fraction_ns;
+  if (scale == TimeScale::kUtc) {
+    ASSIGN_OR_RETURN(const int64_t day_length, UtcDayLengthNs(mjd, warnings));
+    if (second == 60 && !(hour == 23 && minute == 59 && day_length > kNanosPerDay)) {
+      return bad("second 60 exists only in the last minute of a UTC day that ends in a leap second");
+    }
+    if (ns_of_day >= day_length) return bad("time of day past the end of the day");
+    return TaiFromUtc({mjd, ns_of_day}, warnings);
+  }
+  if (second == 60) {
+    return bad(absl::StrFormat("second 60 exists only in UTC, and this epoch is %s", TimeScaleName(scale)));
+  }
+  if (mjd - kMjdTaiEpoch > kMaxDaysFromEpoch || kMjdTaiEpoch - mjd > kMaxDaysFromEpoch) {
+    return bad("too far from 1958 for the instants starref represents");
+  }
+  return TaiTime{(mjd - kMjdTaiEpoch) * kNanosPerDay + ns_of_day - UniformCalendarOffsetNs(scale)};
+}
+
+std::string FormatCalendarTime(TimeScale scale, TaiTime t) {
+  int64_t mjd = 0, ns_of_day = 0;
+  if (scale == TimeScale::kUtc) {
+    absl::StatusOr<UtcDayTime> utc = UtcFromTai(t, nullptr);
+    if (!utc.ok()) return absl::StrFormat("TAI+%.9fs", t.ns * 1e-9);
+    mjd = utc->mjd;
+    ns_of_day = utc->ns_of_day;
+  } else {
+    const int64_t ns = t.ns + UniformCalendarOffsetNs(scale);
+    const int64_t day = FloorDiv(ns, kNanosPerDay);
+    mjd = kMjdTaiEpoch + day;
+    ns_of_day = ns - day * kNanosPerDay;
+  }
+  const CalendarDate c = CalendarFromMjd(mjd);
+  int64_t rest = ns_of_day;
+  const int64_t hour = std::min<int64_t>(rest / (3600 * kNanosPerSecond), 23);
   rest -= hour * 3600 * kNanosPerSecond;
-  int64_t minute = std::min<int64_t>(rest / (60 * kNanosPerSecond), 59);
+  const int64_t minute = std::min<int64_t>(rest / (60 * kNanosPerSecond), 59);
   rest -= minute * 60 * kNanosPerSecond;
-  const int64_t second = rest / kNanosPerSecond;  // 60 inside a leap second
-  const int64_t nanos = rest % kNanosPerSecond;
-  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%09dZ", c.year, c.month, c.day, hour, minute, second, nanos);
+  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%09d", c.year, c.month, c.day, hour, minute,
+                         rest / kNanosPerSecond, rest % kNanosPerSecond);
+}
+
+std::string FormatIsoUtc(TaiTime t) {
+  std::string text = FormatCalendarTime(TimeScale::kUtc, t);
+  if (!absl::StartsWith(text, "TAI+")) text.push_back('Z');
+  return text;
 }
 
 absl::StatusOr<int64_t> ParseDecimalSeconds(absl::string_view text) {

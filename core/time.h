@@ -81,6 +81,16 @@ absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings);
 // its release year + 5, 2027 for Debian's ERFA 2.0). Times after it are most likely misread.
 int FirstDubiousYear();
 
+// Parses a calendar epoch read on `scale` (CCSDS ASCII time codes A and B): "YYYY-MM-DDThh:mm:ss[.f…][Z]"
+// or, by day of the year, "YYYY-DDDThh:mm:ss[.f…][Z]". A GPS, TAI or TT calendar counts that
+// scale's own days (GPS = TAI − 19 s, TT = TAI + 32.184 s); second 60 exists only in UTC, in the
+// last minute of a day that ends in a leap second. Fractions beyond 1 ns are rounded.
+absl::StatusOr<TaiTime> ParseCalendarTime(TimeScale scale, absl::string_view text, Warnings* warnings);
+
+// The calendar reading of `t` on `scale` with nanoseconds and no zone letter,
+// e.g. "2016-12-31T23:59:60.250000000" (UTC) or "2017-01-01T00:00:36.250000000" (TAI).
+std::string FormatCalendarTime(TimeScale scale, TaiTime t);
+
 // Formats a TAI instant as ISO 8601 UTC with nanoseconds, e.g. "2016-12-31T23:59:60.250000000Z".
 std::string FormatIsoUtc(TaiTime t);
 

@@ -3,7 +3,9 @@
 #ifndef STARREF_FORMATS_ATTITUDE_ERROR_CSV_H_
 #define STARREF_FORMATS_ATTITUDE_ERROR_CSV_H_
 
+#include <ostream>
 #include <string>
+#include <vector>
 
 #include "core/assessment.h"
 #include "core/time.h"
@@ -19,6 +21,10 @@ inline constexpr char kAttitudeErrorCsvHeader[] =
 // One row, without its newline; the time is written in `scale` (ISO 8601 for UTC), angles in
 // degrees with 9 decimals.
 std::string AttitudeErrorCsvRow(const EpochError& e, TimeScale scale);
+
+// The same columns as JSON (formats/json_columns.h), angles in degrees at full precision and
+// `outlier` as true/false.
+void WriteAttitudeErrorsJson(std::ostream& out, TimeScale scale, const std::vector<EpochError>& errors);
 
 }  // namespace starref
 

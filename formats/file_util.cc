@@ -6,10 +6,39 @@
 #include <fstream>
 #include <sstream>
 
+#include <unistd.h>
+
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
 
 namespace starref {
+
+absl::StatusOr<std::unique_ptr<OutputFile>> OutputFile::Open(const std::string& path) {
+  auto f = std::unique_ptr<OutputFile>(new OutputFile());
+  f->path_ = path;
+  f->partial_ = absl::StrFormat("%s.partial-%d", path, static_cast<int>(getpid()));
+  f->out_.open(f->partial_);
+  if (!f->out_) {
+    return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", path, std::strerror(errno)));
+  }
+  return f;
+}
+
+OutputFile::~OutputFile() {
+  if (committed_) return;
+  out_.close();
+  std::remove(partial_.c_str());
+}
+
+absl::Status OutputFile::Commit() {
+  out_.close();
+  if (!out_) return absl::DataLossError(absl::StrFormat("%s: writing failed", path_));
+  if (std::rename(partial_.c_str(), path_.c_str()) != 0) {
+    return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", path_, std::strerror(errno)));
+  }
+  committed_ = true;
+  return absl::OkStatus();
+}
 
 absl::Status CheckReadableFile(const std::string& path) {
   std::error_code ec;

@@ -6,6 +6,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/checks.h"
+#include "core/frames.h"
+#include "core/rotation.h"
 #include "core/samples.h"
 #include "core/status_macros.h"
 #include "core/units.h"
@@ -98,10 +100,13 @@ bool TimedCsv::Next(absl::Status* status, TaiTime* t, Warnings* warnings) {
 }
 
 double QuaternionNormRule::ToleranceFor(const CsvReader& csv, const std::array<int, 4>& columns) const {
-  if (fixed_tolerance) return *fixed_tolerance;
   int fewest = DecimalPlaces(csv.Field(columns[0]));
   for (int k = 1; k < 4; ++k) fewest = std::min(fewest, DecimalPlaces(csv.Field(columns[k])));
-  return QuaternionNormTolerance(fewest);
+  return ToleranceForDecimals(fewest);
+}
+
+double QuaternionNormRule::ToleranceForDecimals(int fewest_decimals) const {
+  return fixed_tolerance ? *fixed_tolerance : QuaternionNormTolerance(fewest_decimals);
 }
 
 absl::Status QuaternionNormRule::Explain(const absl::Status& refused) const {
@@ -157,25 +162,97 @@ absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, cons
   return sample;
 }
 
+namespace {
+
+// q_(GCRS, F) for an inertial AEM frame F, or nullopt for any other frame. ICRF (any realisation)
+// and GCRF share the GCRS axes; EME2000 (J2000) is the mean equator and equinox of J2000.
+std::optional<Eigen::Quaterniond> InertialFrameInGcrs(const std::string& name) {
+  if (name == "GCRF" || absl::StartsWith(name, "ICRF")) return Eigen::Quaterniond::Identity();
+  if (name == "EME2000" || name == "J2000") return QGcrsJ2000();
+  return std::nullopt;
+}
+
+}  // namespace
+
 absl::StatusOr<IhdstReader> IhdstReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
   IhdstReader r;
+  r.rule_ = rule;
+  if (IsAemFile(path)) {
+    ASSIGN_OR_RETURN(r.aem_, AemReader::Open(path));
+    return r;
+  }
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.q_, QuaternionColumns(r.file_->csv()));
   r.valid_ = r.file_->csv().Column("valid");
-  r.rule_ = rule;
   return r;
 }
 
-absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings) {
+std::string IhdstReader::Where() const {
+  if (aem_) return aem_->Where(aem_line_);
+  return absl::StrFormat("%s:%d", file_->csv().name(), file_->csv().line_number());
+}
+
+absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings,
+                                                             std::array<double, 4>* q_is_as_printed) {
+  if (aem_) return NextFromAem(warnings, q_is_as_printed);
   absl::Status status;
   TaiTime t;
   if (!file_->Next(&status, &t, warnings)) return std::optional<IhdstSample>();
   RETURN_IF_ERROR(status);
-  ASSIGN_OR_RETURN(IhdstSample s, IhdstSampleFromRow(file_->csv(), t, q_, valid_, rule_));
+  ASSIGN_OR_RETURN(IhdstSample s, IhdstSampleFromRow(file_->csv(), t, q_, valid_, rule_, q_is_as_printed));
   return std::optional<IhdstSample>(s);
 }
 
+absl::StatusOr<std::optional<IhdstSample>> IhdstReader::NextFromAem(Warnings* warnings,
+                                                                    std::array<double, 4>* q_is_as_printed) {
+  ASSIGN_OR_RETURN(const std::optional<AemAttitude> a, aem_->Next(warnings));
+  if (!a) return std::optional<IhdstSample>();
+  aem_line_ = a->line;
+  const AemSegment& segment = aem_->segment();
+  if (aem_frames_of_segment_ != segment.number) {
+    const std::optional<Eigen::Quaterniond> a_in_gcrs = InertialFrameInGcrs(segment.ref_frame_a);
+    const std::optional<Eigen::Quaterniond> b_in_gcrs = InertialFrameInGcrs(segment.ref_frame_b);
+    if (a_in_gcrs.has_value() == b_in_gcrs.has_value()) {
+      const bool both = a_in_gcrs.has_value();
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: REF_FRAME_A = %s and REF_FRAME_B = %s: %s; a star tracker's attitude is given relative to an "
+          "inertial frame, ICRF, GCRF, EME2000 or J2000, as REF_FRAME_A, with the tracker as REF_FRAME_B",
+          aem_->Where(segment.ref_frame_a_line), segment.ref_frame_a, segment.ref_frame_b,
+          both ? "both are inertial" : "neither is an inertial frame starref knows"));
+    }
+    tracker_is_frame_b_ = a_in_gcrs.has_value();
+    q_i_inertial_ = tracker_is_frame_b_ ? *a_in_gcrs : *b_in_gcrs;
+    aem_frames_of_segment_ = segment.number;
+  }
+  const std::array<double, 4>& q = a->q_ab_wxyz;
+  absl::StatusOr<Eigen::Quaterniond> q_ab = NormalizedUnitQuaternion(
+      q[0], q[1], q[2], q[3], "quaternion (QC, Q1, Q2, Q3)", rule_.ToleranceForDecimals(a->fewest_decimals));
+  if (!q_ab.ok()) {
+    return absl::InvalidArgumentError(absl::StrFormat("%s: %s", Where(), rule_.Explain(q_ab.status()).message()));
+  }
+  // As the file prints it when no rotation is needed (the server then normalises the same numbers
+  // this does), else the rotated unit quaternion.
+  const bool identity = q_i_inertial_.w() == 1.0;
+  Eigen::Quaterniond q_is;
+  if (identity) {
+    q_is = tracker_is_frame_b_ ? *q_ab : q_ab->conjugate();
+    if (q_is_as_printed != nullptr) {
+      *q_is_as_printed = tracker_is_frame_b_ ? q : std::array<double, 4>{q[0], -q[1], -q[2], -q[3]};
+    }
+  } else {
+    q_is = (q_i_inertial_ * (tracker_is_frame_b_ ? *q_ab : q_ab->conjugate())).normalized();
+    if (q_is_as_printed != nullptr) *q_is_as_printed = {q_is.w(), q_is.x(), q_is.y(), q_is.z()};
+  }
+  return std::optional<IhdstSample>(IhdstSample{.t = a->t, .q_is = q_is, .valid = true});
+}
+
 absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
+  if (IsAemFile(path)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s is a CCSDS AEM, which holds attitudes only: the INS file needs positions too, as CSV (time, lat_deg, "
+        "lon_deg, alt_m and the attitude)",
+        path));
+  }
   InsReader r;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.cols_, FindInsColumns(r.file_->csv()));

@@ -2,7 +2,9 @@
 // a time, checking every field (finite numbers, unit quaternions, positions, strictly increasing
 // times, no UTC stream across a leap second). Errors name file:line:column (field).
 //
-// IHDST file: time, qw, qx, qy, qz (q_is); optional valid (1/0).
+// IHDST file: time, qw, qx, qy, qz (q_is); optional valid (1/0). Or a CCSDS AEM
+// (formats/aem_reader.h) whose one inertial frame (ICRF, GCRF, EME2000/J2000) is REF_FRAME_A (or
+// REF_FRAME_B) and whose other frame is the tracker.
 // INS file: time, lat_deg, lon_deg, alt_m and either roll_deg, pitch_deg, yaw_deg (Z-Y-X) or
 // qw, qx, qy, qz (q_n'g, any sign).
 #ifndef STARREF_FORMATS_SAMPLE_READERS_H_
@@ -18,6 +20,7 @@
 #include "core/samples.h"
 #include "core/time.h"
 #include "core/warnings.h"
+#include "formats/aem_reader.h"
 #include "formats/csv_reader.h"
 
 namespace starref {
@@ -39,6 +42,8 @@ struct QuaternionNormRule {
   std::optional<double> fixed_tolerance;
   // The tolerance for the current row of `csv`, whose quaternion is in `columns` (w, x, y, z).
   double ToleranceFor(const CsvReader& csv, const std::array<int, 4>& columns) const;
+  // The tolerance for components printed with at least `fewest_decimals` decimals.
+  double ToleranceForDecimals(int fewest_decimals) const;
   // A refused norm's message with where its tolerance came from and how to set another.
   absl::Status Explain(const absl::Status& refused) const;
 };
@@ -70,12 +75,26 @@ class TimedCsv {
 
 class IhdstReader {
  public:
+  // A CSV file read in `scale`, or an AEM (IsAemFile), whose epochs carry their own scale.
   static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {});
-  // The next sample, nullopt at the end, or an error naming the row.
-  absl::StatusOr<std::optional<IhdstSample>> Next(Warnings* warnings);
+  // The next sample, nullopt at the end, or an error naming the row. `q_is_as_printed`, when
+  // given, receives q_is [w, x, y, z] as the file prints it (for an AEM whose frames need a
+  // rotation, the normalised q_is).
+  absl::StatusOr<std::optional<IhdstSample>> Next(Warnings* warnings, std::array<double, 4>* q_is_as_printed = nullptr);
+  // Whether the samples carry a valid flag of their own (a CSV `valid` column).
+  bool has_valid_column() const { return valid_.has_value(); }
+  // "file:line" of the sample last returned.
+  std::string Where() const;
 
  private:
+  absl::StatusOr<std::optional<IhdstSample>> NextFromAem(Warnings* warnings, std::array<double, 4>* q_is_as_printed);
+
   std::unique_ptr<TimedCsv> file_;
+  std::unique_ptr<AemReader> aem_;
+  int aem_line_ = 0;
+  int aem_frames_of_segment_ = 0;                                     // the segment the two below were worked out for
+  Eigen::Quaterniond q_i_inertial_ = Eigen::Quaterniond::Identity();  // GCRS axes ← the inertial frame
+  bool tracker_is_frame_b_ = true;
   std::array<int, 4> q_{};
   std::optional<int> valid_;
   QuaternionNormRule rule_;

@@ -7,10 +7,15 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/strip.h"
 #include "core/status_macros.h"
+#include "core/version.h"
 
 namespace starref {
 
 std::string TimeScaleComment(TimeScale scale) { return absl::StrFormat("# time_scale: %s", TimeScaleName(scale)); }
+
+std::string CsvPreamble(TimeScale scale) {
+  return absl::StrFormat("%s\n# written_by: %s", TimeScaleComment(scale), kVersionLine);
+}
 
 absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& path) {
   std::ifstream in(path);

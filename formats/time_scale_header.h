@@ -1,7 +1,7 @@
 // time_scale_header.h — a CSV file says in which time scale its times are, in a comment line
 // before its header: "# time_scale: gps" (or utc, tai, tt). Every CSV starref writes carries
-// one; a file that declares its scale is read in it, and a command-line scale that contradicts it
-// is refused (a POSIX UTC log read as GPS lands ten years later and fits nothing).
+// one, and a "# written_by: starref VERSION" line; a file that declares its scale is read in it, and a command-line
+// scale that contradicts it is refused (a POSIX UTC log read as GPS lands ten years later and fits nothing).
 #ifndef STARREF_FORMATS_TIME_SCALE_HEADER_H_
 #define STARREF_FORMATS_TIME_SCALE_HEADER_H_
 
@@ -16,6 +16,10 @@ namespace starref {
 
 // "# time_scale: gps"
 std::string TimeScaleComment(TimeScale scale);
+
+// The comment lines every CSV starref writes starts with, without a final newline:
+// "# time_scale: gps\n# written_by: starref 0.1.0".
+std::string CsvPreamble(TimeScale scale);
 
 // What `path` declares among the comment lines before its header, if anything; an unknown scale
 // is an error naming the file and line.

@@ -448,7 +448,7 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
       csv ? "text/csv; charset=utf-8" : "application/x-ndjson",
       [errors, scale, page, csv, next = size_t{0}](size_t, httplib::DataSink& sink) mutable {
         std::string chunk;
-        if (csv && next == 0) absl::StrAppend(&chunk, TimeScaleComment(scale), "\n", kAttitudeErrorCsvHeader, "\n");
+        if (csv && next == 0) absl::StrAppend(&chunk, CsvPreamble(scale), "\n", kAttitudeErrorCsvHeader, "\n");
         const size_t end = std::min(errors->size(), next + page);
         if (csv) {
           for (; next < end; ++next) absl::StrAppend(&chunk, AttitudeErrorCsvRow((*errors)[next], scale), "\n");

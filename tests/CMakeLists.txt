@@ -70,6 +70,8 @@ target_link_libraries(frames_test PRIVATE starref_formats)
 target_link_libraries(eop_test PRIVATE starref_formats)
 starref_test(csv_reader_test)
 target_link_libraries(csv_reader_test PRIVATE starref_formats)
+starref_test(aem_test)
+target_link_libraries(aem_test PRIVATE starref_formats)
 starref_test(convert_cli_test LABEL integration)
 target_link_libraries(convert_cli_test PRIVATE starref_formats)
 add_dependencies(convert_cli_test starref)
@@ -91,6 +93,8 @@ starref_python_test(cli_sessions cli_sessions_test.py cli_sessions 600)
 starref_python_test(http http_test.py http 600)
 # The Python package (client/python) as a notebook uses it, against the real server.
 starref_python_test(python_client python_client_test.py python_client 600)
+# CCSDS AEM in (estimate, submit, stream, convert) and out (--reference-out), and JSON exports.
+starref_python_test(aem_cli aem_cli_test.py aem_cli 600)
 # The pages in headless Chromium (Selenium); screenshots and the printed report in
 # test-artifacts/web.
 starref_python_test(web web_test.py web 600)

@@ -95,6 +95,7 @@ class ReferenceFlights(unittest.TestCase):
         s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, "--errors-out", path)
         with open(path) as f:
             self.assertEqual(f.readline(), "# time_scale: gps\n")  # the scale of its times
+            self.assertTrue(f.readline().startswith("# written_by: starref "))  # and what wrote it
             rows = list(csv.DictReader(f))
         self.assertEqual(len(rows), s["epochs"]["paired"])
         after = [float(r["after_roll_deg"]) for r in rows if r["outlier"] == "0"]

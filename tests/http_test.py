@@ -140,7 +140,7 @@ class AFlightOverHttp(unittest.TestCase):
         times = [t for p in pages for t in p["errors"]["time_ns"]]
         self.assertEqual(len(times), self.offline["epochs"]["paired"])
         after_yaw = [v for p in pages for v in p["errors"]["after_yaw_deg"]]
-        csv_after_yaw = [float(r.split(",")[6]) for r in expected.splitlines()[2:]]
+        csv_after_yaw = [float(r.split(",")[6]) for r in expected.splitlines()[3:]]  # two comments, a header
         for a, b in zip(after_yaw, csv_after_yaw):
             self.assertAlmostEqual(a, b, delta=1e-9)  # the CSV prints 9 decimals
 

@@ -8,6 +8,7 @@ starref_program(starref
   estimate_command.cc
   assessment_text.cc
   remote_commands.cc
+  reference_export.cc
   report_command.cc
   simulate_command.cc
 )

@@ -8,6 +8,7 @@
 #include "absl/strings/str_split.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/aem_reader.h"
 #include "formats/file_util.h"
 #include "formats/time_scale_header.h"
 
@@ -95,10 +96,16 @@ absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_
   ASSIGN_OR_RETURN(const std::optional<TimeScale> common, GivenTimeScaleFromFlags());
   const auto one = [&](const std::string& path, const std::string& own,
                        const char* own_flag) -> absl::StatusOr<TimeScale> {
-    if (own.empty()) return FileTimeScale(path, common, "--time-scale");
-    absl::StatusOr<TimeScale> scale = ParseTimeScale(own);
-    if (!scale.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s: %s", own_flag, scale.status().message()));
-    return FileTimeScale(path, *scale, own_flag);
+    std::optional<TimeScale> own_scale;
+    if (!own.empty()) {
+      absl::StatusOr<TimeScale> scale = ParseTimeScale(own);
+      if (!scale.ok()) return absl::InvalidArgumentError(absl::StrFormat("%s: %s", own_flag, scale.status().message()));
+      own_scale = *scale;
+    }
+    // An AEM names its own TIME_SYSTEM: --time-scale is for CSV files.
+    if (IsAemFile(path)) return AemFileTimeScale(path, own_scale, own_flag);
+    if (!own_scale) return FileTimeScale(path, common, "--time-scale");
+    return FileTimeScale(path, *own_scale, own_flag);
   };
   FileTimeScales s;
   ASSIGN_OR_RETURN(s.ihdst, one(ihdst_path, absl::GetFlag(FLAGS_ihdst_time_scale), "--ihdst-time-scale"));

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <charconv>
+#include <functional>
 #include <optional>
 
 #include "absl/strings/str_cat.h"
@@ -169,30 +170,18 @@ void WriteRow(const ParsedRow& r, const Eigen::Quaterniond& q_ni, const std::opt
   out << *row;
 }
 
-}  // namespace
-
-absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name, std::ostream& out,
-                        Warnings* warnings) {
-  ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&in, in_name));
-  ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv, options.aberration));
-  const bool remote = options.remote != nullptr;
-  if (remote && (options.aberration.any() || cols.dut1 || cols.xp || cols.yp)) {
-    return absl::InvalidArgumentError(
-        "convert --server takes neither --aberration nor per-row dut1_s, xp_arcsec, yp_arcsec: convert offline");
-  }
-  std::string header;
-  for (const std::string& h : csv.header()) {
-    if (!header.empty()) header.push_back(',');
-    header += h;
-  }
+// Converts the rows `next` gives (nullopt at the end) under the header `header` (the input's
+// columns). `locate` adds where a row came from to a conversion's error.
+absl::Status ConvertRows(const ConvertOptions& options, std::string header, bool with_q_is,
+                         const std::function<absl::StatusOr<std::optional<ParsedRow>>()>& next,
+                         const std::function<absl::Status(const absl::Status&)>& locate, std::ostream& out,
+                         Warnings* warnings) {
   header += ",ni_qw,ni_qx,ni_qy,ni_qz";
-  if (cols.q_is) header += ",ns_qw,ns_qx,ns_qy,ns_qz,roll_deg,pitch_deg,yaw_deg";
+  if (with_q_is) header += ",ns_qw,ns_qx,ns_qy,ns_qz,roll_deg,pitch_deg,yaw_deg";
   if (options.aberration.any()) header += ",aberration_arcsec";
-  out << TimeScaleComment(options.time_scale) << '\n' << header << '\n';
-
-  RowParser parser(&csv, &cols, &options);
+  out << CsvPreamble(options.time_scale) << '\n' << header << '\n';
   std::string row;
-  if (remote) {
+  if (options.remote) {
     // Chunks of rows to the server's ConvertReference; the same computation as below.
     constexpr size_t kChunk = 10000;
     std::vector<ParsedRow> chunk;
@@ -200,13 +189,13 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
     while (more) {
       chunk.clear();
       while (chunk.size() < kChunk) {
-        ASSIGN_OR_RETURN(std::optional<ParsedRow> r, parser.Next(warnings));
+        ASSIGN_OR_RETURN(std::optional<ParsedRow> r, next());
         if (!r) {
           more = false;
           break;
         }
         absl::StatusOr<int64_t> ns = FromTai(options.time_scale, r->sample.t, nullptr);
-        if (!ns.ok()) return csv.Locate(parser.time_column(), ns.status());
+        if (!ns.ok()) return locate(ns.status());
         r->time_ns = *ns;
         chunk.push_back(std::move(*r));
       }
@@ -231,15 +220,88 @@ absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const s
     ReferenceConverter converter(options.frame_model, options.aberration);
     const EarthOrientationProvider eop(options.eop_table, options.eop_constants, options.eop_outside);
     while (true) {
-      ASSIGN_OR_RETURN(std::optional<ParsedRow> r, parser.Next(warnings));
+      ASSIGN_OR_RETURN(std::optional<ParsedRow> r, next());
       if (!r) break;
       absl::StatusOr<ReferenceAttitudes> a = ConvertReferenceSample(converter, eop, r->sample, warnings);
-      if (!a.ok()) return csv.Locate(parser.time_column(), a.status());
+      if (!a.ok()) return locate(a.status());
       WriteRow(*r, a->q_ni, a->q_ns, a->aberration_rad, &row, out);
     }
   }
   if (!out) return absl::DataLossError("writing the output failed");
   return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name, std::ostream& out,
+                        Warnings* warnings) {
+  if (options.position) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--position is for a CCSDS AEM input, which has no positions; %s is CSV: give its "
+                        "positions as lat_deg, lon_deg, alt_m columns",
+                        in_name));
+  }
+  ASSIGN_OR_RETURN(CsvReader csv, CsvReader::Open(&in, in_name));
+  ASSIGN_OR_RETURN(const Columns cols, FindColumns(csv, options.aberration));
+  if (options.remote && (options.aberration.any() || cols.dut1 || cols.xp || cols.yp)) {
+    return absl::InvalidArgumentError(
+        "convert --server takes neither --aberration nor per-row dut1_s, xp_arcsec, yp_arcsec: convert offline");
+  }
+  std::string header;
+  for (const std::string& h : csv.header()) {
+    if (!header.empty()) header.push_back(',');
+    header += h;
+  }
+  RowParser parser(&csv, &cols, &options);
+  return ConvertRows(
+      options, header, cols.q_is.has_value(), [&] { return parser.Next(warnings); },
+      [&](const absl::Status& s) { return csv.Locate(parser.time_column(), s); }, out, warnings);
+}
+
+absl::Status RunConvertAem(const ConvertOptions& options, const std::string& path, std::ostream& out,
+                           Warnings* warnings) {
+  if (!options.position) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s is a CCSDS AEM, which has no positions: give the site with --position LAT_DEG,LON_DEG,ALT_M", path));
+  }
+  if (options.aberration.vehicle) {
+    return absl::InvalidArgumentError("--aberration vehicle needs the vehicle's velocity, which an AEM does not hold");
+  }
+  if (options.remote && options.aberration.any()) {
+    return absl::InvalidArgumentError("convert --server takes no --aberration: convert offline");
+  }
+  ASSIGN_OR_RETURN(IhdstReader reader, IhdstReader::Open(path, options.time_scale, options.quaternion_norm));
+  const FixedPosition& site = *options.position;
+  std::string site_text;
+  for (const double v : {site.lat_deg, site.lon_deg, site.alt_m}) AppendNumber(&site_text, v);
+  const auto next = [&]() -> absl::StatusOr<std::optional<ParsedRow>> {
+    std::array<double, 4> printed;
+    ASSIGN_OR_RETURN(const std::optional<IhdstSample> s, reader.Next(warnings, &printed));
+    if (!s) return std::optional<ParsedRow>();
+    ParsedRow r;
+    r.lat_deg = site.lat_deg;
+    r.lon_deg = site.lon_deg;
+    r.alt_m = site.alt_m;
+    r.q_is_as_given = printed;
+    const std::array<double, 4> q_is{s->q_is.w(), s->q_is.x(), s->q_is.y(), s->q_is.z()};
+    ASSIGN_OR_RETURN(r.sample,
+                     ReferenceSampleFromValues(s->t, r.lat_deg, r.lon_deg, r.alt_m, q_is, kUnitNormTolerance));
+    if (options.time_scale == TimeScale::kUtc) {
+      r.text = FormatIsoUtc(s->t);
+    } else {
+      ASSIGN_OR_RETURN(const int64_t ns, FromTai(options.time_scale, s->t, nullptr));
+      r.text = FormatDecimalSeconds(ns);
+    }
+    r.text += site_text;
+    for (const double c : printed) AppendNumber(&r.text, c);
+    return std::optional<ParsedRow>(std::move(r));
+  };
+  return ConvertRows(
+      options, "time,lat_deg,lon_deg,alt_m,qw,qx,qy,qz", true, next,
+      [&](const absl::Status& s) {
+        return absl::Status(s.code(), absl::StrFormat("%s: %s", reader.Where(), s.message()));
+      },
+      out, warnings);
 }
 
 }  // namespace starref

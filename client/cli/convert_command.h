@@ -1,4 +1,5 @@
-// convert_command.h — `starref convert` (design §9): inertial → NED conversion of a CSV file.
+// convert_command.h — `starref convert` (design §9): inertial → NED conversion of a CSV file or
+// of a CCSDS AEM at a fixed site.
 //
 // Input columns: time, lat_deg, lon_deg, alt_m; optionally qw, qx, qy, qz (q_is) and per-row
 // dut1_s, xp_arcsec, yp_arcsec (override the table and the constants for that row).
@@ -42,6 +43,11 @@ struct RemoteConversion {
 using RemoteConverterFn =
     std::function<absl::StatusOr<RemoteConversion>(size_t n, const std::function<RemoteRow(size_t)>& row)>;
 
+// A fixed site for attitudes that come without positions (a ground test): degrees and metres.
+struct FixedPosition {
+  double lat_deg = 0, lon_deg = 0, alt_m = 0;
+};
+
 struct ConvertOptions {
   TimeScale time_scale = TimeScale::kGps;
   FrameModel frame_model = FrameModel::kIau2006;
@@ -50,13 +56,20 @@ struct ConvertOptions {
   EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
   AberrationTerms aberration;
   QuaternionNormRule quaternion_norm;
-  RemoteConverterFn remote;  // set: convert on a server (convert --server)
+  RemoteConverterFn remote;               // set: convert on a server (convert --server)
+  std::optional<FixedPosition> position;  // --position: the site of every row of an AEM
 };
 
 // Converts every row of `in` (named `in_name` in messages) to `out`. Stops at the first bad row
 // with a status naming file, line, column and value. Warnings go to `warnings`.
 absl::Status RunConvert(const ConvertOptions& options, std::istream& in, const std::string& in_name, std::ostream& out,
                         Warnings* warnings);
+
+// The same for a CCSDS AEM of tracker attitudes (formats/aem_reader.h) at the fixed site
+// `options.position`: the output's input columns are time (in the AEM's TIME_SYSTEM), lat_deg,
+// lon_deg, alt_m and qw, qx, qy, qz (q_is, on GCRS axes).
+absl::Status RunConvertAem(const ConvertOptions& options, const std::string& path, std::ostream& out,
+                           Warnings* warnings);
 
 }  // namespace starref
 

@@ -2,10 +2,12 @@
 
 #include <fstream>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/status_macros.h"
 #include "core/units.h"
+#include "formats/file_util.h"
 #include "formats/sample_readers.h"
 #include "formats/time_scale_header.h"
 
@@ -42,12 +44,16 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const A
                                              InputCounts* counts) {
   InputCounts read;
   const TimeScale scale = files.ihdst_scale;
-  std::ofstream errors;
+  const bool errors_json = absl::EndsWithIgnoreCase(files.errors_out, ".json");
+  std::unique_ptr<OutputFile> errors;
   if (!files.errors_out.empty()) {
-    errors.open(files.errors_out);
-    if (!errors) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", files.errors_out));
-    errors << TimeScaleComment(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
+    ASSIGN_OR_RETURN(errors, OutputFile::Open(files.errors_out));
+    if (!errors_json) errors->stream() << CsvPreamble(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
   }
+  const bool reference = !files.reference_out.path.empty();
+  if (reference) RETURN_IF_ERROR(CheckReferenceRequest(files.reference_out));
+  std::vector<EpochError> kept;  // for the JSON errors
+  std::vector<TimedAttitude> q_ng_reference;
   Warnings reader_warnings;
   const EarthOrientationProvider provider = eop.Provider();
   ASSIGN_OR_RETURN(AssessmentResult result, AssessFlight(
@@ -59,11 +65,23 @@ absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const A
                                                                    &reader_warnings, &read);
                                                 },
                                                 [&](const EpochError& e) {
-                                                  if (errors.is_open()) errors << AttitudeErrorCsvRow(e, scale) << '\n';
+                                                  if (errors && !errors_json) {
+                                                    errors->stream() << AttitudeErrorCsvRow(e, scale) << '\n';
+                                                  }
+                                                  if (errors_json) kept.push_back(e);
+                                                  if (reference)
+                                                    q_ng_reference.push_back({TaiTime{e.t_ns}, e.q_ng_reference});
                                                   if (on_error) on_error(e);
                                                 }));
   if (counts != nullptr) *counts = read;
-  if (errors.is_open() && !errors) return absl::DataLossError(absl::StrFormat("%s: write failed", files.errors_out));
+  if (errors) {
+    if (errors_json) WriteAttitudeErrorsJson(errors->stream(), scale, kept);
+    RETURN_IF_ERROR(errors->Commit());
+  }
+  if (reference) {
+    RETURN_IF_ERROR(WriteReference(files.reference_out, q_ng_reference, files.ihdst, scale, files.quaternion_norm,
+                                   options, provider, result, &reader_warnings));
+  }
   reader_warnings.Merge(result.warnings);
   result.warnings = std::move(reader_warnings);
   return result;

@@ -1,5 +1,5 @@
-// estimate_command.h — `starref estimate --ihdst F --ins F [--errors-out F]` (design §9): the
-// whole assessment offline, printing the summary JSON on one line.
+// estimate_command.h — `starref estimate --ihdst F --ins F [--errors-out F] [--reference-out F]`
+// (design §9): the whole assessment offline, printing the summary JSON on one line.
 #ifndef STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 #define STARREF_CLIENT_CLI_ESTIMATE_COMMAND_H_
 
@@ -9,6 +9,7 @@
 
 #include "absl/status/status.h"
 #include "client/cli/cli_options.h"
+#include "client/cli/reference_export.h"
 #include "core/flight_assessment.h"
 #include "formats/attitude_error_csv.h"
 #include "formats/sample_readers.h"
@@ -18,7 +19,8 @@ namespace starref {
 struct EstimateFiles {
   std::string ihdst;
   std::string ins;
-  std::string errors_out;  // empty: no per-epoch CSV, written with the IHDST file's times
+  std::string errors_out;          // empty: none; F.json: JSON columns; else CSV. Times in the IHDST file's scale
+  ReferenceRequest reference_out;  // path empty: none
   TimeScale ihdst_scale = TimeScale::kGps, ins_scale = TimeScale::kGps;
   QuaternionNormRule quaternion_norm;
 };

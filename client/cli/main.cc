@@ -44,7 +44,13 @@
 #include "proto/translation.h"
 #include "web/web_assets.h"
 
-ABSL_FLAG(std::string, in, "", "input CSV file (convert)");
+ABSL_FLAG(std::string, in, "", "input file (convert): CSV, or a CCSDS AEM of tracker attitudes with --position");
+ABSL_FLAG(std::string, position, "", "convert: LAT_DEG,LON_DEG,ALT_M, the fixed site of an AEM input's attitudes");
+ABSL_FLAG(std::string, reference_out, "",
+          "estimate: write the reference attitude of the INS body at each paired epoch: .aem (CCSDS AEM 2.0), "
+          ".csv or .json (NED)");
+ABSL_FLAG(std::string, reference_frame, "",
+          "estimate: REF_FRAME_A of --reference-out F.aem: ITRF, GCRF or EME2000 [ITRF]");
 ABSL_FLAG(std::string, out, "",
           "convert, errors: output CSV ('-' or empty: stdout); simulate: output directory; report: the HTML file");
 ABSL_FLAG(std::string, web_root, "",
@@ -52,7 +58,7 @@ ABSL_FLAG(std::string, web_root, "",
           "program run from the build tree)");
 ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
 ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
-ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this CSV");
+ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this file (.csv, or .json)");
 // remote commands
 ABSL_FLAG(std::string, server, "", "submit, stream, sessions, summary, errors: the server's HOST:PORT");
 ABSL_FLAG(std::string, flight_id, "", "submit, stream: the flight's name");
@@ -152,7 +158,17 @@ absl::Status Convert(Warnings* warnings) {
   const std::string in_path = absl::GetFlag(FLAGS_in);
   if (in_path.empty()) return absl::InvalidArgumentError("--in is required");
   ASSIGN_OR_RETURN(const std::optional<TimeScale> given, GivenTimeScaleFromFlags());
-  ASSIGN_OR_RETURN(options.time_scale, FileTimeScale(in_path, given, "--time-scale"));
+  const bool aem = IsAemFile(in_path);
+  if (aem) {
+    ASSIGN_OR_RETURN(options.time_scale, AemFileTimeScale(in_path, std::nullopt, "--time-scale"));
+  } else {
+    ASSIGN_OR_RETURN(options.time_scale, FileTimeScale(in_path, given, "--time-scale"));
+  }
+  if (const std::string where = absl::GetFlag(FLAGS_position); !where.empty()) {
+    ASSIGN_OR_RETURN(const std::vector<double> p, NumberList(where, 3, "position"));
+    RETURN_IF_ERROR(GeodeticFromDegrees(p[0], p[1], p[2], "--position").status());
+    options.position = FixedPosition{p[0], p[1], p[2]};
+  }
   ASSIGN_OR_RETURN(options.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(options.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(options.quaternion_norm, QuaternionNormRuleFromFlags());
@@ -169,27 +185,26 @@ absl::Status Convert(Warnings* warnings) {
   std::ifstream in(in_path);
   if (!in) return absl::UnavailableError(absl::StrFormat("%s: cannot open", in_path));
   const std::string out_path = absl::GetFlag(FLAGS_out);
-  if (out_path.empty() || out_path == "-") return RunConvert(options, in, in_path, std::cout, warnings);
-  // Written aside and renamed at the end, so that a failure leaves no half-written output (and
-  // an earlier output of the same name stays as it was).
-  const std::string partial = absl::StrFormat("%s.partial-%d", out_path, static_cast<int>(getpid()));
-  std::ofstream file(partial);
-  if (!file) {
-    return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", out_path, std::strerror(errno)));
-  }
-  absl::Status converted = RunConvert(options, in, in_path, file, warnings);
-  file.close();
-  if (converted.ok() && !file) converted = absl::DataLossError(absl::StrFormat("%s: writing failed", out_path));
-  if (converted.ok() && std::rename(partial.c_str(), out_path.c_str()) != 0) {
-    converted = absl::PermissionDeniedError(absl::StrFormat("%s: cannot write (%s)", out_path, std::strerror(errno)));
-  }
-  if (!converted.ok()) std::remove(partial.c_str());
-  return converted;
+  const auto run = [&](std::ostream& out) {
+    return aem ? RunConvertAem(options, in_path, out, warnings) : RunConvert(options, in, in_path, out, warnings);
+  };
+  if (out_path.empty() || out_path == "-") return run(std::cout);
+  ASSIGN_OR_RETURN(const std::unique_ptr<OutputFile> file, OutputFile::Open(out_path));
+  RETURN_IF_ERROR(run(file->stream()));
+  return file->Commit();
 }
 
 absl::StatusOr<v1::AssessmentSummary> Estimate(const std::function<void(const EpochError&)>& on_error = {},
                                                InputCounts* counts = nullptr) {
   EstimateFiles files{absl::GetFlag(FLAGS_ihdst), absl::GetFlag(FLAGS_ins), absl::GetFlag(FLAGS_errors_out)};
+  files.reference_out.path = absl::GetFlag(FLAGS_reference_out);
+  files.reference_out.object_name = absl::GetFlag(FLAGS_flight_id);
+  if (const std::string frame = absl::GetFlag(FLAGS_reference_frame); !frame.empty()) {
+    ASSIGN_OR_RETURN(files.reference_out.frame, ParseReferenceFrame(frame));
+    if (files.reference_out.path.empty()) {
+      return absl::InvalidArgumentError("--reference-frame sets the frame of --reference-out F.aem; give that too");
+    }
+  }
   if (files.ihdst.empty()) return absl::InvalidArgumentError("--ihdst is required");
   if (files.ins.empty()) return absl::InvalidArgumentError("--ins is required");
   ASSIGN_OR_RETURN(const FileTimeScales scales, FileTimeScalesFromFlags(files.ihdst, files.ins));

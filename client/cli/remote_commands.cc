@@ -415,7 +415,7 @@ absl::Status ErrorsCommand(const std::string& server, const ClientOptions& conne
     if (!file) return absl::PermissionDeniedError(absl::StrFormat("%s: cannot write", out_path));
   }
   std::ostream& out = to_stdout ? std::cout : file;
-  out << TimeScaleComment(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
+  out << CsvPreamble(scale) << '\n' << kAttitudeErrorCsvHeader << '\n';
   absl::Status page_status;
   RETURN_IF_ERROR(Remote("ListAttitudeErrors", client.ListAttitudeErrors(id, [&](const v1::AttitudeErrorColumns& c) {
     for (int i = 0; i < c.time_ns_size(); ++i) {

@@ -43,7 +43,7 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ihdst.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: IHDST q_is (Hamilton, scalar first), time = " << scale_name
       << " seconds since the scale's epoch\n"
-      << TimeScaleComment(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
+      << CsvPreamble(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
     for (const IhdstSample& s : flight.ihdst) {
       ASSIGN_OR_RETURN(const std::string t, time_text(s.t));
       f << t << ',' << Q(s.q_is) << '\n';
@@ -54,7 +54,7 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ins.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: INS attitude of g relative to n', time = " << scale_name
       << " seconds since the scale's epoch\n"
-      << TimeScaleComment(output.time_scale) << "\n";
+      << CsvPreamble(output.time_scale) << "\n";
     f << (output.ins_quaternion ? "time,qw,qx,qy,qz,lat_deg,lon_deg,alt_m\n"
                                 : "time,roll_deg,pitch_deg,yaw_deg,lat_deg,lon_deg,alt_m\n");
     for (const InsSample& s : flight.ins) {
