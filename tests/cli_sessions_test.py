@@ -192,7 +192,7 @@ class LiveSessions(unittest.TestCase):
         printed = cli("errors", "--server", self.server.address, "--session", summary["session_id"]).stdout
         with open(path) as f:
             self.assertEqual(printed, f.read())
-        self.assertEqual(len(printed.splitlines()), 2 + 7475)
+        self.assertEqual(len(printed.splitlines()), 3 + 7475)  # the scale and version lines, the header
 
 
 class ServerGone(unittest.TestCase):

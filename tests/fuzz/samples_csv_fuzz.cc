@@ -1,4 +1,4 @@
-// libFuzzer target: the IHDST and INS CSV readers on arbitrary bytes. Every outcome must be a
+// libFuzzer target: the IHDST (CSV or CCSDS AEM) and INS CSV readers on arbitrary bytes. Every outcome must be a
 // sample that passed the readers' checks or a status; never a crash, a hang or a NaN let through.
 #include <unistd.h>
 
