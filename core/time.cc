@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <optional>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -109,6 +110,24 @@ int64_t FractionToNanos(absl::string_view digits) {
   }
   if (digits.size() > 9 && digits[9] >= '5') ++ns;
   return ns;
+}
+
+// "hh:mm:ss[.f…]" at the start of `s`, consumed; why it cannot be read, or nullopt.
+std::optional<absl::string_view> ConsumeTimeOfDay(absl::string_view& s, int* hour, int* minute, int* second,
+                                                  int64_t* fraction_ns) {
+  if (!ConsumeDigits(s, 2, hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, minute) || !ConsumeChar(s, ':') ||
+      !ConsumeDigits(s, 2, second)) {
+    return "cannot read the time of day";
+  }
+  *fraction_ns = 0;
+  if (ConsumeChar(s, '.')) {
+    size_t n = 0;
+    while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
+    if (n == 0) return "no digits after the decimal point";
+    *fraction_ns = FractionToNanos(s.substr(0, n));
+    s.remove_prefix(n);
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -257,17 +276,9 @@ absl::StatusOr<TaiTime> ParseIsoUtc(absl::string_view text, Warnings* warnings) 
   if (!(ConsumeChar(s, 'T') || ConsumeChar(s, 't') || ConsumeChar(s, ' '))) {
     return bad("no 'T' between date and time");
   }
-  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) || !ConsumeChar(s, ':') ||
-      !ConsumeDigits(s, 2, &second)) {
-    return bad("cannot read the time of day");
-  }
   int64_t fraction_ns = 0;
-  if (ConsumeChar(s, '.')) {
-    size_t n = 0;
-    while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
-    if (n == 0) return bad("no digits after the decimal point");
-    fraction_ns = FractionToNanos(s.substr(0, n));
-    s.remove_prefix(n);
+  if (const std::optional<absl::string_view> why = ConsumeTimeOfDay(s, &hour, &minute, &second, &fraction_ns)) {
+    return bad(*why);
   }
   if (!(s.empty() || s == "Z" || s == "z" || s == "+00:00" || s == "+0000")) {
     return bad("only UTC (a trailing 'Z' or nothing) is accepted");
@@ -314,17 +325,9 @@ absl::StatusOr<TaiTime> ParseCalendarTime(TimeScale scale, absl::string_view tex
     return bad("cannot read the date");
   }
   if (!(ConsumeChar(s, 'T') || ConsumeChar(s, 't'))) return bad("no 'T' between date and time");
-  if (!ConsumeDigits(s, 2, &hour) || !ConsumeChar(s, ':') || !ConsumeDigits(s, 2, &minute) || !ConsumeChar(s, ':') ||
-      !ConsumeDigits(s, 2, &second)) {
-    return bad("cannot read the time of day");
-  }
   int64_t fraction_ns = 0;
-  if (ConsumeChar(s, '.')) {
-    size_t n = 0;
-    while (n < s.size() && absl::ascii_isdigit(static_cast<unsigned char>(s[n]))) ++n;
-    if (n == 0) return bad("no digits after the decimal point");
-    fraction_ns = FractionToNanos(s.substr(0, n));
-    s.remove_prefix(n);
+  if (const std::optional<absl::string_view> why = ConsumeTimeOfDay(s, &hour, &minute, &second, &fraction_ns)) {
+    return bad(*why);
   }
   if (!(s.empty() || s == "Z" || s == "z")) return bad("unexpected text after the time");
   double djm0 = 0, djm = 0;

@@ -82,8 +82,8 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
   std::ofstream f(output.dir + "/truth.json");
   if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/truth.json: cannot write", output.dir));
   const EulerZyx x = EulerFromQuaternion(flight.q_sg), y = EulerFromQuaternion(flight.q_nnp);
-  f << "{\n \"written_by\": " << JsonString(kVersionLine) << ",\n \"time_scale\": "
-    << JsonString(absl::AsciiStrToUpper(scale_name))
+  f << "{\n \"written_by\": " << JsonString(kVersionLine)
+    << ",\n \"time_scale\": " << JsonString(absl::AsciiStrToUpper(scale_name))
     << ",\n \"model\": " << JsonString(FrameModelName(c.frame_model)) << ",\n \"seed\": " << c.seed
     << ",\n \"profile\": " << JsonString(SimProfileName(c.profile))
     << ",\n \"start_utc\": " << JsonString(FormatIsoUtc(c.start)) << ",\n \"duration_s\": " << JsonNumber(c.duration_s)
