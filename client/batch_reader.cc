@@ -18,7 +18,6 @@ absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
   ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(ihdst_path, scale, rule));
   r->ihdst_.emplace(std::move(ihdst));
-  if (IsAemFile(ins_path)) RETURN_IF_ERROR(InsReader::Open(ins_path, ins_scale).status());  // says why not
   ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, ins_scale));
   ASSIGN_OR_RETURN(r->ins_cols_, FindInsColumns(r->ins_->csv()));
   return r;

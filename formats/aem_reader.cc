@@ -208,13 +208,11 @@ absl::Status AemReader::ReadMetadata() {
   };
   AemSegment s;
   s.number = segment_.number + 1;
-  s.version_major = version_major_;
   ASSIGN_OR_RETURN(const Assignment* a, required("REF_FRAME_A"));
   s.ref_frame_a = NormalizedValue(a->value);
   s.ref_frame_a_line = a->line;
   ASSIGN_OR_RETURN(const Assignment* b, required("REF_FRAME_B"));
   s.ref_frame_b = NormalizedValue(b->value);
-  s.ref_frame_b_line = b->line;
   ASSIGN_OR_RETURN(const Assignment* ts, required("TIME_SYSTEM"));
   absl::StatusOr<TimeScale> scale = TimeSystemScale(ts->value);
   if (!scale.ok()) {
@@ -224,7 +222,8 @@ absl::Status AemReader::ReadMetadata() {
   s.time_system_line = ts->line;
   ASSIGN_OR_RETURN(const Assignment* type, required("ATTITUDE_TYPE"));
   s.attitude_type = NormalizedValue(type->value);
-  if (QuaternionLineValues(s.attitude_type, version_major_) == 0) {
+  s.values_per_line = QuaternionLineValues(s.attitude_type, version_major_);
+  if (s.values_per_line == 0) {
     return Error(type->line,
                  absl::StrFormat("ATTITUDE_TYPE = %s: starref reads quaternion attitudes (%s), what a star tracker "
                                  "solves for",
@@ -277,7 +276,6 @@ absl::Status AemReader::ExpectDataStart() {
 }
 
 absl::StatusOr<std::optional<AemAttitude>> AemReader::Next(Warnings* warnings) {
-  const int values = QuaternionLineValues(segment_.attitude_type, version_major_);
   while (!at_end_) {
     if (!ReadLine()) {
       if (in_data_) return Error(line_number_, "the message ends inside a data block, without DATA_STOP");
@@ -299,9 +297,10 @@ absl::StatusOr<std::optional<AemAttitude>> AemReader::Next(Warnings* warnings) {
       continue;
     }
     std::vector<absl::string_view> fields = absl::StrSplit(line_, absl::ByAnyChar(" \t"), absl::SkipEmpty());
-    if (static_cast<int>(fields.size()) != values + 1) {
+    if (static_cast<int>(fields.size()) != segment_.values_per_line + 1) {
       return Error(line_number_, absl::StrFormat("%d values after the epoch; ATTITUDE_TYPE = %s has %d",
-                                                 static_cast<int>(fields.size()) - 1, segment_.attitude_type, values));
+                                                 static_cast<int>(fields.size()) - 1, segment_.attitude_type,
+                                                 segment_.values_per_line));
     }
     absl::StatusOr<TaiTime> t = ParseCalendarTime(segment_.time_scale, fields[0], warnings);
     if (!t.ok()) return Error(line_number_, t.status().message());

@@ -33,12 +33,12 @@ namespace starref {
 // A segment's metadata as it matters for the attitudes.
 struct AemSegment {
   int number = 0;                        // 1, 2, … in file order
-  int version_major = 2;                 // of the message: 1 or 2
   std::string ref_frame_a, ref_frame_b;  // upper case, blanks as underscores
-  int ref_frame_a_line = 0, ref_frame_b_line = 0;
+  int ref_frame_a_line = 0;
   TimeScale time_scale = TimeScale::kUtc;
   int time_system_line = 0;
   std::string attitude_type;  // upper case
+  int values_per_line = 4;    // after the epoch, by attitude_type
   std::optional<TaiTime> useable_start, useable_stop;
   bool scalar_first = false;  // version 1, QUATERNION_TYPE = FIRST
   bool b_to_a = false;        // version 1, ATTITUDE_DIR = B2A
@@ -66,7 +66,6 @@ class AemReader {
 
   // The segment of the attitude last returned (the first one before any).
   const AemSegment& segment() const { return segment_; }
-  const std::string& path() const { return path_; }
   // "path:line": where the attitude last returned was read.
   std::string Where(int line) const;
 

@@ -25,7 +25,7 @@ void WriteAttitudeErrorsJson(std::ostream& out, TimeScale scale, const std::vect
   columns.push_back({"time", [&](size_t i, std::string* o) { AppendJsonTime(TaiTime{errors[i].t_ns}, scale, o); }});
   const auto degrees = [&](const char* name, double (*get)(const EpochError&)) {
     columns.push_back(
-        {name, [&errors, get](size_t i, std::string* o) { AppendJsonNumber(get(errors[i]) * kRadToDeg, o); }});
+        {name, [&errors, get](size_t i, std::string* o) { AppendShortestNumber(get(errors[i]) * kRadToDeg, o); }});
   };
   degrees("before_roll_deg", [](const EpochError& e) { return e.before.roll; });
   degrees("before_pitch_deg", [](const EpochError& e) { return e.before.pitch; });

@@ -26,7 +26,6 @@ class OutputFile {
   static absl::StatusOr<std::unique_ptr<OutputFile>> Open(const std::string& path);
   ~OutputFile();
   std::ostream& stream() { return out_; }
-  const std::string& path() const { return path_; }
   // Flushes, checks every write, and renames the file into place.
   absl::Status Commit();
 

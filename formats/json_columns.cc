@@ -8,10 +8,15 @@
 
 namespace starref {
 
-void AppendJsonNumber(double v, std::string* out) {
+void AppendShortestNumber(double v, std::string* out) {
   std::array<char, 32> buf;
   const auto [end, ec] = std::to_chars(buf.data(), buf.data() + buf.size(), v);
   out->append(buf.data(), end);
+}
+
+void AppendCsvNumber(double v, std::string* out) {
+  out->push_back(',');
+  AppendShortestNumber(v, out);
 }
 
 std::string JsonString(absl::string_view text) {

@@ -58,6 +58,12 @@ absl::StatusOr<std::array<double, 4>> ReadNumbers(const CsvReader& csv, const st
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<TimedCsv>> TimedCsv::Open(const std::string& path, TimeScale scale) {
+  if (IsAemFile(path)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "%s is a CCSDS AEM, which holds attitudes only: it can stand for the tracker file; this one needs CSV "
+        "columns (an INS file: time, lat_deg, lon_deg, alt_m and the attitude)",
+        path));
+  }
   auto f = std::unique_ptr<TimedCsv>(new TimedCsv());
   f->in_.open(path);
   RETURN_IF_ERROR(CheckReadableFile(path));
@@ -221,7 +227,8 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::NextFromAem(Warnings* wa
           both ? "both are inertial" : "neither is an inertial frame starref knows"));
     }
     tracker_is_frame_b_ = a_in_gcrs.has_value();
-    q_i_inertial_ = tracker_is_frame_b_ ? *a_in_gcrs : *b_in_gcrs;
+    const Eigen::Quaterniond q = tracker_is_frame_b_ ? *a_in_gcrs : *b_in_gcrs;
+    q_i_inertial_ = q.w() == 1.0 ? std::nullopt : std::optional<Eigen::Quaterniond>(q);
     aem_frames_of_segment_ = segment.number;
   }
   const std::array<double, 4>& q = a->q_ab_wxyz;
@@ -232,27 +239,20 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::NextFromAem(Warnings* wa
   }
   // As the file prints it when no rotation is needed (the server then normalises the same numbers
   // this does), else the rotated unit quaternion.
-  const bool identity = q_i_inertial_.w() == 1.0;
   Eigen::Quaterniond q_is;
-  if (identity) {
+  if (!q_i_inertial_) {
     q_is = tracker_is_frame_b_ ? *q_ab : q_ab->conjugate();
     if (q_is_as_printed != nullptr) {
       *q_is_as_printed = tracker_is_frame_b_ ? q : std::array<double, 4>{q[0], -q[1], -q[2], -q[3]};
     }
   } else {
-    q_is = (q_i_inertial_ * (tracker_is_frame_b_ ? *q_ab : q_ab->conjugate())).normalized();
+    q_is = (*q_i_inertial_ * (tracker_is_frame_b_ ? *q_ab : q_ab->conjugate())).normalized();
     if (q_is_as_printed != nullptr) *q_is_as_printed = {q_is.w(), q_is.x(), q_is.y(), q_is.z()};
   }
   return std::optional<IhdstSample>(IhdstSample{.t = a->t, .q_is = q_is, .valid = true});
 }
 
 absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
-  if (IsAemFile(path)) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s is a CCSDS AEM, which holds attitudes only: the INS file needs positions too, as CSV (time, lat_deg, "
-        "lon_deg, alt_m and the attitude)",
-        path));
-  }
   InsReader r;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.cols_, FindInsColumns(r.file_->csv()));

@@ -92,8 +92,8 @@ class IhdstReader {
   std::unique_ptr<TimedCsv> file_;
   std::unique_ptr<AemReader> aem_;
   int aem_line_ = 0;
-  int aem_frames_of_segment_ = 0;                                     // the segment the two below were worked out for
-  Eigen::Quaterniond q_i_inertial_ = Eigen::Quaterniond::Identity();  // GCRS axes ← the inertial frame
+  int aem_frames_of_segment_ = 0;                   // the segment the two below were worked out for
+  std::optional<Eigen::Quaterniond> q_i_inertial_;  // GCRS axes ← the inertial frame; none: the same axes
   bool tracker_is_frame_b_ = true;
   std::array<int, 4> q_{};
   std::optional<int> valid_;

@@ -190,6 +190,10 @@ class AemFlights(harness.OneServer):
         r = cli("estimate", "--ihdst", self.ihdst, "--ins", self.v2, "--eop", EOP, check=False)
         self.assertEqual(r.returncode, 1)
         self.assertIn("is a CCSDS AEM, which holds attitudes only", r.stderr)
+        r = cli("submit", "--server", self.server.address, "--ihdst", self.ihdst, "--ins", self.v2, "--eop", EOP,
+                check=False)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("is a CCSDS AEM, which holds attitudes only", r.stderr)
 
     def test_convert_an_aem_at_a_fixed_site_equals_the_csv_with_that_site(self):
         site = os.path.join(self.dir, "site.csv")

@@ -1,7 +1,6 @@
 #include "client/cli/convert_command.h"
 
 #include <array>
-#include <charconv>
 #include <functional>
 #include <optional>
 
@@ -12,26 +11,19 @@
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "formats/csv_reader.h"
+#include "formats/json_columns.h"
 #include "formats/sample_readers.h"
 #include "formats/time_scale_header.h"
 
 namespace starref {
 namespace {
 
-// Shortest text that reads back to the same double.
-void AppendNumber(std::string* out, double v) {
-  std::array<char, 32> buf;
-  const auto [end, ec] = std::to_chars(buf.data(), buf.data() + buf.size(), v);
-  out->push_back(',');
-  out->append(buf.data(), end);
-}
-
 void AppendQuaternion(std::string* out, const Eigen::Quaterniond& q) {
   const Eigen::Quaterniond c = Canonical(q);
-  AppendNumber(out, c.w());
-  AppendNumber(out, c.x());
-  AppendNumber(out, c.y());
-  AppendNumber(out, c.z());
+  AppendCsvNumber(c.w(), out);
+  AppendCsvNumber(c.x(), out);
+  AppendCsvNumber(c.y(), out);
+  AppendCsvNumber(c.z(), out);
 }
 
 struct Columns {
@@ -161,10 +153,10 @@ void WriteRow(const ParsedRow& r, const Eigen::Quaterniond& q_ni, const std::opt
   if (q_ns) {
     AppendQuaternion(row, *q_ns);
     const EulerZyx e = EulerFromQuaternion(Canonical(*q_ns));  // the printed representative
-    AppendNumber(row, e.roll * kRadToDeg);
-    AppendNumber(row, e.pitch * kRadToDeg);
-    AppendNumber(row, e.yaw * kRadToDeg);
-    if (aberration_rad) AppendNumber(row, *aberration_rad * kRadToArcsec);
+    AppendCsvNumber(e.roll * kRadToDeg, row);
+    AppendCsvNumber(e.pitch * kRadToDeg, row);
+    AppendCsvNumber(e.yaw * kRadToDeg, row);
+    if (aberration_rad) AppendCsvNumber(*aberration_rad * kRadToArcsec, row);
   }
   row->push_back('\n');
   out << *row;
@@ -273,7 +265,7 @@ absl::Status RunConvertAem(const ConvertOptions& options, const std::string& pat
   ASSIGN_OR_RETURN(IhdstReader reader, IhdstReader::Open(path, options.time_scale, options.quaternion_norm));
   const FixedPosition& site = *options.position;
   std::string site_text;
-  for (const double v : {site.lat_deg, site.lon_deg, site.alt_m}) AppendNumber(&site_text, v);
+  for (const double v : {site.lat_deg, site.lon_deg, site.alt_m}) AppendCsvNumber(v, &site_text);
   const auto next = [&]() -> absl::StatusOr<std::optional<ParsedRow>> {
     std::array<double, 4> printed;
     ASSIGN_OR_RETURN(const std::optional<IhdstSample> s, reader.Next(warnings, &printed));
@@ -286,14 +278,8 @@ absl::Status RunConvertAem(const ConvertOptions& options, const std::string& pat
     const std::array<double, 4> q_is{s->q_is.w(), s->q_is.x(), s->q_is.y(), s->q_is.z()};
     ASSIGN_OR_RETURN(r.sample,
                      ReferenceSampleFromValues(s->t, r.lat_deg, r.lon_deg, r.alt_m, q_is, kUnitNormTolerance));
-    if (options.time_scale == TimeScale::kUtc) {
-      r.text = FormatIsoUtc(s->t);
-    } else {
-      ASSIGN_OR_RETURN(const int64_t ns, FromTai(options.time_scale, s->t, nullptr));
-      r.text = FormatDecimalSeconds(ns);
-    }
-    r.text += site_text;
-    for (const double c : printed) AppendNumber(&r.text, c);
+    r.text = SampleTimeText(s->t, options.time_scale) + site_text;
+    for (const double c : printed) AppendCsvNumber(c, &r.text);
     return std::optional<ParsedRow>(std::move(r));
   };
   return ConvertRows(

@@ -37,11 +37,6 @@ absl::string_view FrameName(ReferenceFrame frame) {
   return "ITRF";
 }
 
-void AppendCsvNumber(double v, std::string* out) {
-  out->push_back(',');
-  AppendJsonNumber(v, out);
-}
-
 // q_ig = q_is ⊗ X̂ at each epoch of `q_ng_reference`, the tracker file read again (the epochs are
 // tracker epochs, so each is found exactly).
 absl::StatusOr<std::vector<TimedAttitude>> InertialReference(const std::vector<TimedAttitude>& q_ng_reference,
@@ -120,12 +115,12 @@ absl::Status WriteReference(const ReferenceRequest& request, const std::vector<T
     for (int k = 0; k < 4; ++k) {
       columns.push_back({std::array{"qw", "qx", "qy", "qz"}[k], [&, k](size_t i, std::string* o) {
                            const Eigen::Quaterniond q = Canonical(q_ng_reference[i].q_ab);
-                           AppendJsonNumber(std::array{q.w(), q.x(), q.y(), q.z()}[k], o);
+                           AppendShortestNumber(std::array{q.w(), q.x(), q.y(), q.z()}[k], o);
                          }});
     }
     for (int k = 0; k < 3; ++k) {
       columns.push_back({std::array{"roll_deg", "pitch_deg", "yaw_deg"}[k], [&, k](size_t i, std::string* o) {
-                           AppendJsonNumber(euler_deg(q_ng_reference[i].q_ab)[k], o);
+                           AppendShortestNumber(euler_deg(q_ng_reference[i].q_ab)[k], o);
                          }});
     }
     WriteJsonColumns(out, scale,

@@ -9,12 +9,11 @@
 #include "core/status_macros.h"
 #include "core/units.h"
 #include "core/version.h"
+#include "formats/json_columns.h"
 #include "formats/time_scale_header.h"
 
 namespace starref {
 namespace {
-
-std::string JsonString(absl::string_view s) { return absl::StrCat("\"", s, "\""); }  // no escapes needed here
 
 std::string JsonNumber(double v) { return absl::StrFormat("%.17g", v); }
 
