@@ -56,7 +56,7 @@ ABSL_FLAG(std::string, out, "",
 ABSL_FLAG(std::string, web_root, "",
           "report: the folder of starref's web pages (empty: the installed one, or the source tree's web/ for a "
           "program run from the build tree)");
-ABSL_FLAG(std::string, ihdst, "", "IHDST CSV file: time, qw, qx, qy, qz [, valid]");
+ABSL_FLAG(std::string, ihdst, "", "IHDST file: CSV (time, qw, qx, qy, qz [, valid]) or a CCSDS AEM (1.0 or 2.0)");
 ABSL_FLAG(std::string, ins, "", "INS CSV file: time, lat_deg, lon_deg, alt_m and Euler angles or qw..qz");
 ABSL_FLAG(std::string, errors_out, "", "estimate: write the per-epoch attitude errors to this file (.csv, or .json)");
 // remote commands
