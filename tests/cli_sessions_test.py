@@ -28,7 +28,9 @@ def first_line(proc, timeout=60):
     deadline = time.monotonic() + timeout
     line = proc.stdout.readline()
     if not line or time.monotonic() > deadline:
-        raise AssertionError("no line from " + " ".join(proc.args))
+        ended = proc.poll()
+        said = proc.stderr.read() if ended is not None else "(still running)"
+        raise AssertionError(f"no line from {' '.join(proc.args)} (exit {ended}): {said}")
     return line
 
 
