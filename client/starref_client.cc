@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <condition_variable>
 #include <deque>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <random>
@@ -58,8 +59,13 @@ StarrefClient::StarrefClient(const std::string& address, ClientOptions options) 
   // A restarted server is found within 100 ms-1 s; gRPC's defaults (1 s growing to 120 s) would
   // leave a ground station waiting long after the server is back.
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
-  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  // gRPC's C core takes the minimum reconnect backoff as the least time it gives one connection
+  // attempt (MIN_CONNECT_TIMEOUT of its connection-backoff protocol): not the wait between attempts,
+  // which starts at the initial backoff above. A refused connection still fails at once.
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS,
+              static_cast<int>(std::clamp<int64_t>(absl::ToInt64Milliseconds(options_.connect_timeout), 100,
+                                                   std::numeric_limits<int>::max())));
   // A link that dies silently (no reset) is noticed within 30 s; the server accepts pings every 10 s.
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);

@@ -40,6 +40,9 @@ struct ClientOptions {
   // FinalizeSession, which runs the whole assessment. Streams have none: a flight lasts hours.
   absl::Duration call_deadline = absl::Seconds(60);
   absl::Duration finalize_deadline = absl::Minutes(10);
+  // How long one attempt to connect (TCP, TLS and the server's HTTP/2 SETTINGS) may take before it
+  // counts as failed. A satellite link's round trip is 600 ms or more, and a handshake takes several.
+  absl::Duration connect_timeout = absl::Seconds(20);
 };
 
 class StarrefClient {

@@ -322,4 +322,4 @@ class AemFlights(harness.OneServer):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], *sys.argv[4:]], verbosity=2)
+    harness.main()

@@ -23,6 +23,7 @@ import threading
 import time
 import unittest
 
+import harness
 from harness import EOP, OneServer, Postgres, Server, cli, csv_rows, flight, ns, pb, read_batches, simulated
 import grpc  # noqa: E402
 
@@ -431,4 +432,4 @@ class WatchEnds(OneServer):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
+    harness.main()

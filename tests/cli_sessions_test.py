@@ -17,7 +17,9 @@ import sys
 import time
 import unittest
 
-from harness import EOP, SCRATCH, STARREF, Server, cli, flight, without_ids
+import harness
+from harness import EOP, SCRATCH, STARREF, Server, cli, flight, simulated, without_ids
+from loopback_proxy import LoopbackProxy
 
 # The figure-8 flight lasts 299 s: at 30 times real time a stream takes about 10 s.
 REPLAY_RATE = "30"
@@ -222,5 +224,43 @@ class ServerGone(unittest.TestCase):
             server.stop()
 
 
+class SatelliteLink(unittest.TestCase):
+    """The client behind a loopback proxy that delays every byte 400 ms each way: the 800 ms round
+    trip of a ground station on a satellite link. Connecting takes several round trips."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.server = Server()
+        cls.proxy = LoopbackProxy(("127.0.0.1", cls.server.port), one_way_delay_s=0.4)
+        cls.ihdst, cls.ins = simulated("satellite-link", "--duration-s", "60", "--seed", "7")
+        cls.offline = json.loads(cli("estimate", "--ihdst", cls.ihdst, "--ins", cls.ins, "--eop", EOP).stdout)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.proxy.close()
+        cls.server.stop()
+
+    def run_client(self, *args):
+        return subprocess.run([STARREF, *args, "--server", self.proxy.address], capture_output=True, text=True,
+                              timeout=300)
+
+    def test_health_answers_through_the_link(self):
+        r = self.run_client("health")
+        self.assertEqual((r.returncode, r.stdout.strip()), (0, "SERVING"), r.stderr)
+
+    def test_submit_and_stream_give_the_offline_summary_through_the_link(self):
+        for command in ("submit", "stream"):
+            r = self.run_client(command, "--ihdst", self.ihdst, "--ins", self.ins, "--eop", EOP, "--flight-id", command)
+            self.assertEqual(r.returncode, 0, f"{command}: {r.stderr}")
+            self.assertEqual(without_ids(json.loads(r.stdout.splitlines()[-1])), self.offline, command)
+
+    def test_a_connect_timeout_shorter_than_the_handshake_fails(self):
+        # The server's first HTTP/2 frame arrives 800 ms after the connection opens: 0.3 s is too short,
+        # which shows that the option reaches gRPC (and that 20 s, the default, is what lets the rest pass).
+        r = self.run_client("health", "--connect-timeout-s", "0.3")
+        self.assertEqual(r.returncode, 1, r.stdout + r.stderr)
+        self.assertIn("UNAVAILABLE", r.stdout + r.stderr)
+
+
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
+    harness.main()

@@ -18,6 +18,7 @@ import subprocess
 import time
 import unittest
 
+import harness
 from harness import BUILD, EOP, SCRATCH, SOURCE, cli, flight, free_port, without_ids
 
 with open(os.path.join(SOURCE, "CMakeLists.txt")) as f:
@@ -196,4 +197,4 @@ class Compose(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[os.sys.argv[0]] + os.sys.argv[4:], verbosity=2)
+    harness.main()

@@ -11,22 +11,18 @@ import json
 import math
 import os
 import random
-import socket
 import sqlite3
 import subprocess
+import threading
 import time
 import unittest
 
+import harness
 from harness import EOP, SCRATCH, SERVER, STARREF, Server, cli, flight, pb, read_batches, without_ids
+from loopback_proxy import HTTP2_HEADERS, LoopbackProxy, http2_frames
 import grpc  # noqa: E402
 
 FIGURE8_IHDST_ROWS, FIGURE8_INS_ROWS = 7475, 30001  # data rows of tests/data/flights/figure8
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def assert_same_summary(test, got, want, tol_deg=1e-9, path="summary"):
@@ -120,6 +116,68 @@ def assert_finalizes_as_offline(test, stub, sid, ihdst, ins):
     return summary
 
 
+def wait_for_a_line(out_file, proc, timeout_s):
+    """Until `proc` has written a whole line to `out_file` (opened w+); fails if it exits first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with open(out_file.name) as f:
+            if "\n" in f.read():
+                return
+        if proc.poll() is not None:
+            raise AssertionError(f"{' '.join(proc.args)} exited {proc.returncode} before printing a line")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"no line from {' '.join(proc.args)} in {timeout_s} s")
+        time.sleep(0.05)
+
+
+class CreateWindowTest(unittest.TestCase):
+    def test_a_server_killed_between_the_create_commit_and_its_reply_leaves_the_retry_one_session(self):
+        """The server dies once CreateSession is committed and its reply is on the way (the first
+        response HEADERS frame the proxy sees); the client's retry, with the same request_id, must
+        find that session on the restarted server and not make a second."""
+        ihdst, ins = flight("figure8")
+        server = Server()
+        port, data = server.port, server.data
+        killed = threading.Event()
+        received = {}
+
+        def kill_at_the_first_reply(connection, chunk):
+            if killed.is_set():
+                return True
+            buffer = received.setdefault(connection, bytearray())
+            buffer += chunk
+            if any(kind == HTTP2_HEADERS and stream > 0 for kind, _, stream in http2_frames(buffer)):
+                server.kill()
+                killed.set()
+                return False  # the reply never reaches the client
+            return True
+
+        proxy = LoopbackProxy(("127.0.0.1", port), server_bytes=kill_at_the_first_reply)
+        client = subprocess.Popen([STARREF, "submit", "--server", proxy.address, "--ihdst", ihdst, "--ins", ins,
+                                   "--eop", EOP, "--flight-id", "window", "--retry-for", "60"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            self.assertTrue(killed.wait(timeout=120), "the proxy never saw CreateSession's reply")
+            server = Server(data=data, port=port)
+            out, err = client.communicate(timeout=300)
+        finally:
+            if client.poll() is None:
+                client.kill()
+            proxy.close()
+        try:
+            self.assertEqual(client.returncode, 0, err)
+            self.assertIn("CreateSession", err)
+            self.assertIn("retrying", err)
+            self.assertIn("recovered 1 sessions (1 active", "".join(server.log))
+            summary = json.loads(out.strip().splitlines()[-1])
+            sessions = server.stub.ListSessions(pb.ListSessionsRequest(), timeout=10).sessions
+            self.assertEqual([s.session_id for s in sessions], [summary["session_id"]])
+            self.assertEqual(sessions[0].config.flight_id, "window")
+            assert_same_summary(self, without_ids(summary), offline(ihdst, ins))
+        finally:
+            server.stop()
+
+
 class CrashTest(unittest.TestCase):
     def test_kill_9_at_random_moments_loses_and_repeats_nothing(self):
         kills_wanted = int(os.environ.get("STARREF_CRASH_KILLS", "20"))
@@ -127,9 +185,9 @@ class CrashTest(unittest.TestCase):
         rng = random.Random(seed)
         print(f"crash test: {kills_wanted} kills, seed {seed} (STARREF_CRASH_SEED to repeat)")
         ihdst, ins = flight("figure8")
-        port = free_port()
         data = os.path.join(SCRATCH, f"crash-{seed}")
-        server = Server(data=data, port=port)
+        server = Server(data=data)
+        port = server.port  # the kernel's choice, kept for every restart
         # The flight lasts about 300 s; replayed so that it outlasts the kills (0.2-1.0 s apart, plus
         # the restart, slower under the sanitizers).
         rate = max(1.0, 300.0 / (kills_wanted * 1.5))
@@ -141,8 +199,12 @@ class CrashTest(unittest.TestCase):
                                    "--retry-for", "30"], stdout=out_file, stderr=err_file, text=True)
         kills, recovered_lines = 0, []
         try:
+            # The kills start once the client holds its session: the client prints its first running
+            # estimate only after CreateSession answered and a batch was acknowledged. A kill before
+            # that answer is the window CreateWindowTest covers, deterministically.
+            wait_for_a_line(out_file, client, timeout_s=120)
             while kills < kills_wanted and client.poll() is None:
-                time.sleep(rng.uniform(0.2, 1.0))
+                time.sleep(rng.uniform(0.2, 1.0))  # the random moment of the next kill, not a wait
                 server.kill()
                 kills += 1
                 server = Server(data=data, port=port)
@@ -181,9 +243,8 @@ class CrashTest(unittest.TestCase):
 
     def test_graceful_restarts_during_a_live_stream_drain_it_at_once(self):
         ihdst, ins = flight("yaw-only")
-        port = free_port()
-        server = Server(port=port)
-        data = server.data
+        server = Server()
+        data, port = server.data, server.port
         out_path, err_path = (os.path.join(SCRATCH, "drain." + x) for x in ("out", "err"))
         with open(out_path, "w") as out_file, open(err_path, "w") as err_file:
             client = subprocess.Popen([STARREF, "stream", "--server", f"127.0.0.1:{port}", "--ihdst", ihdst, "--ins", ins,
@@ -448,4 +509,4 @@ class FailureTest(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[os.sys.argv[0]] + os.sys.argv[4:], verbosity=2)
+    harness.main()

@@ -23,6 +23,9 @@ DATA = os.path.join(SOURCE, "tests", "data")
 EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
 
 os.makedirs(os.path.join(SCRATCH, "py"), exist_ok=True)
+# This run's server logs only (Server writes them there).
+shutil.rmtree(os.path.join(SCRATCH, "server-logs"), ignore_errors=True)
+os.makedirs(os.path.join(SCRATCH, "server-logs"))
 subprocess.run(["/usr/bin/protoc", "-I", os.path.join(SOURCE, "proto"), "--python_out", os.path.join(SCRATCH, "py"),
                 "--grpc_python_out", os.path.join(SCRATCH, "py"),
                 "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin",
@@ -50,6 +53,7 @@ def simulated(name, *args):
 
 
 _started = []
+_servers = []  # every Server of this process, in the order started: a failing test shows their logs
 
 
 @atexit.register
@@ -70,11 +74,19 @@ class Server:
         self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:%d" % port, "--data-dir", self.data, "--eop", EOP,
                                       *extra], stderr=subprocess.PIPE, text=True)
         _started.append(self.proc)
+        _servers.append(self)
+        # The whole log in a file too, kept in the scratch folder after the run.
+        self.log_path = os.path.join(SCRATCH, "server-logs", f"{len(_servers):03d}-pid{self.proc.pid}.log")
+        self._log_file = open(self.log_path, "w")
         self.address = None
+        self.http_port = None  # with --http-listen: the port it bound (":0" lets the kernel choose)
         if not wait:
             return
         for line in self.proc.stderr:
-            self.log.append(line)
+            self._keep(line)
+            h = re.search(r"HTTP on [0-9.]+:(\d+)", line)
+            if h:
+                self.http_port = int(h.group(1))
             m = re.search(r"listening on ([0-9.]+:\d+)", line)
             if m:
                 self.address = m.group(1)
@@ -84,10 +96,15 @@ class Server:
             self.proc.wait()
             raise RuntimeError("server did not start: " + "".join(self.log))
         # Keep reading stderr so that the server never blocks on a full pipe.
-        self.reader = threading.Thread(target=lambda: self.log.extend(self.proc.stderr), daemon=True)
+        self.reader = threading.Thread(target=lambda: [self._keep(line) for line in self.proc.stderr], daemon=True)
         self.reader.start()
         self.channel = grpc.insecure_channel(self.address)
         self.stub = pb_grpc.StarrefServiceStub(self.channel)
+
+    def _keep(self, line):
+        self.log.append(line)
+        self._log_file.write(line)
+        self._log_file.flush()
 
     @property
     def port(self):
@@ -113,6 +130,38 @@ class Server:
         self.proc.wait(timeout=30)
         self.reader.join(timeout=5)
         self.proc.stderr.close()
+
+
+class _ShowsServerLogs(unittest.TextTestResult):
+    """A failing or erring test prints the logs of the servers it started and of those still running."""
+
+    def startTest(self, test):
+        self._first_server = len(_servers)
+        super().startTest(test)
+
+    def _show_logs(self):
+        first = getattr(self, "_first_server", 0)
+        for i, s in enumerate(_servers):
+            if i < first and s.proc.poll() is not None:
+                continue
+            tail = s.log[-60:]
+            self.stream.write(f"\n--- starref-server pid {s.proc.pid} (exit {s.proc.poll()}), last {len(tail)} of "
+                              f"{len(s.log)} lines; the whole log: {s.log_path}\n{''.join(tail)}--- end of log\n")
+        self.stream.flush()
+
+    def addFailure(self, test, err):
+        super().addFailure(test, err)
+        self._show_logs()
+
+    def addError(self, test, err):
+        super().addError(test, err)
+        self._show_logs()
+
+
+def main():
+    """unittest.main for a script called as SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR [unittest args]."""
+    unittest.main(argv=[sys.argv[0], *sys.argv[4:]],
+                  testRunner=unittest.TextTestRunner(resultclass=_ShowsServerLogs, verbosity=2))
 
 
 class OneServer(unittest.TestCase):

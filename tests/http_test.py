@@ -22,7 +22,8 @@ import unittest
 from google.protobuf import json_format
 from prometheus_client.parser import text_string_to_metric_families
 
-from harness import EOP, SCRATCH, SOURCE, STARREF, Postgres, Server, cli, flight, free_port, pb, read_batches, without_ids
+import harness
+from harness import EOP, SCRATCH, SOURCE, STARREF, Postgres, Server, cli, flight, pb, read_batches, without_ids
 import grpc  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
@@ -58,10 +59,7 @@ class Http:
 
 
 def start_server(*extra):
-    port = free_port()
-    server = Server("--http-listen", f"127.0.0.1:{port}", *extra)
-    server.http_port = port
-    return server
+    return Server("--http-listen", "127.0.0.1:0", *extra)
 
 
 class AFlightOverHttp(unittest.TestCase):
@@ -521,4 +519,4 @@ class Security(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
+    harness.main()

@@ -22,7 +22,8 @@ import numpy as np
 sys.path.insert(0, os.path.join(sys.argv[1], "python"))
 import starref  # noqa: E402
 
-from harness import EOP, SCRATCH, Server, cli, csv_rows, flight, free_port, ns  # noqa: E402
+import harness
+from harness import EOP, SCRATCH, Server, cli, csv_rows, flight, ns  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
 # The same samples through the service as offline: only JSON's round trip of doubles between
@@ -125,9 +126,8 @@ class ThePackage(unittest.TestCase):
             server.stop()
 
     def test_a_stream_rides_through_a_server_killed_and_restarted(self):
-        port = free_port()
-        server = Server(port=port)
-        data = server.data
+        server = Server()
+        data, port = server.data, server.port
         with starref.Client(server.address, retry_for=60) as client:
             sid = client.create_session("restarted")["session_id"]
             estimates = client.stream(sid, self.ihdst, self.ins, rate=20)  # about 15 s
@@ -194,4 +194,4 @@ class ThePackage(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0]], verbosity=2)
+    harness.main()

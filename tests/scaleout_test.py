@@ -15,6 +15,7 @@ import threading
 import time
 import unittest
 
+import harness
 from harness import EOP, SCRATCH, STARREF, Postgres, Server, cli, flight, free_port, pb, pb_grpc, read_batches, without_ids
 import grpc  # noqa: E402
 
@@ -64,17 +65,25 @@ class Nginx:
     def __init__(self, upstreams):
         self.dir = tempfile.mkdtemp(prefix="nginx-", dir=SCRATCH)
         os.chmod(self.dir, 0o777)  # the workers run as nobody when started by root
-        self.port = free_port()
         conf = os.path.join(self.dir, "nginx.conf")
-        with open(conf, "w") as f:
-            f.write(NGINX_CONF.format(dir=self.dir, a=upstreams[0], b=upstreams[1], port=self.port))
-        self.proc = subprocess.Popen(["/usr/sbin/nginx", "-c", conf, "-p", self.dir], stderr=subprocess.DEVNULL)
-        self.address = f"127.0.0.1:{self.port}"
-        deadline = time.monotonic() + 10
-        while not os.path.exists(os.path.join(self.dir, "nginx.pid")):
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("nginx did not start: " + text(os.path.join(self.dir, "error.log")))
-            time.sleep(0.02)
+        # nginx cannot be told to choose its port: a free one is picked, and picked again should
+        # another process take it before nginx binds it.
+        for attempt in range(5):
+            self.port = free_port()
+            with open(conf, "w") as f:
+                f.write(NGINX_CONF.format(dir=self.dir, a=upstreams[0], b=upstreams[1], port=self.port))
+            self.proc = subprocess.Popen(["/usr/sbin/nginx", "-c", conf, "-p", self.dir], stderr=subprocess.DEVNULL)
+            self.address = f"127.0.0.1:{self.port}"
+            deadline = time.monotonic() + 10
+            while not os.path.exists(os.path.join(self.dir, "nginx.pid")):
+                if self.proc.poll() is not None or time.monotonic() > deadline:
+                    break
+                time.sleep(0.02)
+            else:
+                return
+            log = text(os.path.join(self.dir, "error.log"))
+            if self.proc.poll() is None or "Address already in use" not in log or attempt == 4:
+                raise RuntimeError("nginx did not start: " + log)
 
     def stop(self):
         self.proc.terminate()
@@ -293,4 +302,4 @@ class ScaleOut(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[os.sys.argv[0]] + os.sys.argv[4:], verbosity=2)
+    harness.main()

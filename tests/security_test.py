@@ -15,6 +15,7 @@ import subprocess
 import time
 import unittest
 
+import harness
 from harness import EOP, SCRATCH, Server, cli, flight, pb, pb_grpc, read_batches, without_ids
 import grpc  # noqa: E402
 
@@ -549,4 +550,4 @@ class Deadlines(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[os.sys.argv[0]] + os.sys.argv[4:], verbosity=2)
+    harness.main()

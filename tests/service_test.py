@@ -13,6 +13,7 @@ import sys
 import time
 import unittest
 
+import harness
 from harness import (DATA, EOP, SCRATCH, SOURCE, STARREF, Server, cli, flight, pb, read_batches, simulated, stream,
                      without_ids)
 import grpc  # noqa: E402
@@ -275,4 +276,4 @@ class FromPython(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
+    harness.main()

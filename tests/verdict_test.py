@@ -14,6 +14,7 @@ import subprocess
 import sys
 import unittest
 
+import harness
 from harness import EOP, SCRATCH, STARREF, OneServer, flight, pb, read_batches, stream
 import grpc  # noqa: E402,F401
 
@@ -225,4 +226,4 @@ class ThroughTheServer(OneServer):
 
 
 if __name__ == "__main__":
-    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[4:]])
+    harness.main()

@@ -24,7 +24,8 @@ import base64
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 
-from harness import BUILD, EOP, SCRATCH, STARREF, Server, cli, free_port, simulated
+import harness
+from harness import BUILD, EOP, SCRATCH, STARREF, Server, cli, simulated
 
 ARTIFACTS = os.path.join(BUILD, "test-artifacts", "web")
 AXES = ("roll", "pitch", "yaw")
@@ -134,8 +135,8 @@ class TheDashboardAndTheReport(unittest.TestCase):
 
     @classmethod
     def setUpClass(cls):
-        cls.http_port = free_port()
-        cls.server = Server("--http-listen", f"127.0.0.1:{cls.http_port}")
+        cls.server = Server("--http-listen", "127.0.0.1:0")
+        cls.http_port = cls.server.http_port
         cls.origin = f"http://127.0.0.1:{cls.http_port}"
         cls.ihdst, cls.ins = simulated("web-aircraft", "--duration-s", str(FLIGHT_S), "--seed", "19")
         cls.driver = browser()
@@ -431,8 +432,8 @@ class ATokenServer(unittest.TestCase):
         tokens = os.path.join(SCRATCH, "web-tokens")
         with open(tokens, "w") as f:
             f.write(f"viewer reader {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
-        port = free_port()
-        server = Server("--http-listen", f"127.0.0.1:{port}", "--tokens", tokens)
+        server = Server("--http-listen", "127.0.0.1:0", "--tokens", tokens)
+        port = server.http_port
         d = browser()
         try:
             d.get(f"http://127.0.0.1:{port}/")
@@ -451,4 +452,4 @@ class ATokenServer(unittest.TestCase):
 
 if __name__ == "__main__":
     shutil.rmtree(ARTIFACTS, ignore_errors=True)
-    unittest.main(argv=[__file__], verbosity=2)
+    harness.main()

@@ -32,7 +32,7 @@ const Flags kEstimation = {"method",    "estimate_time_offset", "time_offset_s",
                            "max_gap_s", "outlier_sigma",        "time_offset_search_s"};
 const Flags kVerdict = {"max_chi2_per_dof",     "max_outlier_fraction",    "max_misalignment_deg",
                         "max_eop_days_outside", "max_time_offset_sigma_s", "min_epochs"};
-const Flags kConnection = {"server", "token_file", "ca", "cert", "key", "call_deadline_s"};
+const Flags kConnection = {"server", "token_file", "ca", "cert", "key", "call_deadline_s", "connect_timeout_s"};
 const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "session",    "readers",
                              "retry_for", "batch_samples", "frame_model", "aberration", "format"};
 

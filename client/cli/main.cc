@@ -73,6 +73,8 @@ ABSL_FLAG(std::string, ca, "", "remote commands: PEM CA of the server's certific
 ABSL_FLAG(std::string, cert, "", "remote commands: PEM client certificate (mTLS; with --key)");
 ABSL_FLAG(std::string, key, "", "remote commands: PEM private key of --cert");
 ABSL_FLAG(double, call_deadline_s, 60, "remote commands: deadline of each unary call, s (FinalizeSession: 10x)");
+ABSL_FLAG(double, connect_timeout_s, 20,
+          "remote commands: how long one attempt to connect may take, s (a satellite link needs seconds)");
 ABSL_FLAG(double, retry_for, 0,
           "submit, stream, watch: ride through server restarts and broken links, each outage up to this many seconds");
 ABSL_FLAG(double, rate, 0, "stream: replay at this many times real time (0: as fast as possible)");
@@ -321,6 +323,10 @@ absl::StatusOr<ClientOptions> ConnectionFromFlags() {
     return absl::InvalidArgumentError("--call-deadline-s must be positive");
   options.call_deadline = absl::Seconds(deadline);
   options.finalize_deadline = absl::Seconds(10 * deadline);
+  const double connect_timeout = absl::GetFlag(FLAGS_connect_timeout_s);
+  if (!(connect_timeout > 0) || !std::isfinite(connect_timeout))
+    return absl::InvalidArgumentError("--connect-timeout-s must be positive");
+  options.connect_timeout = absl::Seconds(connect_timeout);
   if (const std::string token_file = absl::GetFlag(FLAGS_token_file); !token_file.empty()) {
     ASSIGN_OR_RETURN(const std::string token, ReadFileToString(token_file));
     options.bearer_token = std::string(absl::StripAsciiWhitespace(token));
