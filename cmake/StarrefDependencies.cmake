@@ -27,5 +27,8 @@ endif()
 find_package(SQLite3 REQUIRED)
 find_package(OpenSSL REQUIRED)  # libcrypto: SHA-256 of bearer tokens
 find_package(PostgreSQL REQUIRED)  # libpq: the shared store of replicas (--store postgres://…)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the HTTP/JSON face (--http-listen)
+find_package(Boost 1.74 REQUIRED)  # Beast and Asio: the HTTP/JSON face (--http-listen)
+if(STARREF_BUILD_BENCH)
+  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the HTTP benchmark's client
+endif()
 find_package(prometheus-cpp REQUIRED CONFIG)  # /metrics: the registry and its text format

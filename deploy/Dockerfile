@@ -25,7 +25,7 @@ RUN apt-get update -qq \
       liberfa-dev libgeographiclib-dev libeigen3-dev libabsl-dev \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libsqlite3-dev libssl-dev libpq-dev \
-      libcpp-httplib-dev prometheus-cpp-dev \
+      libboost1.81-dev prometheus-cpp-dev \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /src
@@ -64,7 +64,7 @@ RUN apt-get update -qq \
       libabsl20220623 libc-ares2 liberfa1 libgeographiclib23 \
       libgrpc++1.51 libgrpc29 libprotobuf32 libre2-9 \
       libsqlite3-0 libssl3 libpq5 zlib1g \
-      libcpp-httplib0.11 libbrotli1 libprometheus-cpp-core1.0 \
+      libprometheus-cpp-core1.0 \
       libjs-dygraphs \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log
 

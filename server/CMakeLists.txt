@@ -6,6 +6,7 @@ starref_library(starref_server_lib server
   commit_queue.cc
   flight_session.cc
   http_gateway.cc
+  http_server.cc
   memory_store.cc
   metrics.cc
   postgres_store.cc
@@ -18,7 +19,7 @@ starref_library(starref_server_lib server
 )
 target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++ starref_web
                       PRIVATE starref_formats absl::str_format SQLite::SQLite3 OpenSSL::Crypto PostgreSQL::PostgreSQL
-                              PkgConfig::HTTPLIB prometheus-cpp::core)
+                              OpenSSL::SSL Boost::headers prometheus-cpp::core)
 
 starref_program(starref-server main.cc)
 target_link_libraries(starref-server PRIVATE starref_server_lib starref_formats gRPC::grpc++_reflection

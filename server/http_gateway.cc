@@ -1,10 +1,5 @@
 #include "server/http_gateway.h"
 
-#include <arpa/inet.h>
-#include <dirent.h>
-#include <netdb.h>
-#include <sys/socket.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -23,9 +18,9 @@
 #include "formats/attitude_error_csv.h"
 #include "formats/time_scale_header.h"
 #include "google/protobuf/wrappers.pb.h"
-#include "httplib.h"
 #include "proto/api_limits.h"
 #include "proto/translation.h"
+#include "server/http_server.h"
 #include "server/metrics.h"
 #include "web/web_assets.h"
 
@@ -62,20 +57,29 @@ std::string ErrorJson(absl::StatusCode code, absl::string_view message) {
                          absl::StatusCodeToString(code), MessageJson(text));
 }
 
-void SetError(httplib::Response& res, const absl::Status& status, int http_status = 0) {
+void SetError(HttpResponse& res, const absl::Status& status, int http_status = 0) {
   res.status = http_status != 0 ? http_status : HttpStatusFor(status.code());
-  res.set_content(ErrorJson(status.code(), status.message()), kJson);
+  res.body = ErrorJson(status.code(), status.message());
+  res.content_type = kJson;
+  res.stream = nullptr;
   if (status.code() == absl::StatusCode::kResourceExhausted ||
       (status.code() == absl::StatusCode::kUnavailable && RetryHintSeconds(status.message()))) {
     // The refusal's own hint (whole seconds, at least one), else a second.
     const double seconds = RetryHintSeconds(status.message()).value_or(1);
-    res.set_header("Retry-After", absl::StrCat(std::max<int64_t>(1, std::llround(std::ceil(seconds)))));
+    res.SetHeader("Retry-After", absl::StrCat(std::max<int64_t>(1, std::llround(std::ceil(seconds)))));
   }
 }
 
-void SetMessage(httplib::Response& res, const google::protobuf::Message& message) {
+HttpResponse ErrorResponse(const absl::Status& status, int http_status = 0) {
+  HttpResponse res;
+  SetError(res, status, http_status);
+  return res;
+}
+
+void SetMessage(HttpResponse& res, const google::protobuf::Message& message) {
   res.status = 200;
-  res.set_content(MessageJson(message), kJson);
+  res.body = MessageJson(message);
+  res.content_type = kJson;
 }
 
 // A path that names nothing a route could mean: NUL or other control bytes, or a ".." segment.
@@ -86,9 +90,10 @@ bool SuspiciousPath(const std::string& path) {
   return path == ".." || absl::StrContains(path, "/../") || absl::EndsWith(path, "/..");
 }
 
-absl::StatusOr<uint32_t> QueryUint(const httplib::Request& req, const std::string& name) {
-  if (!req.has_param(name.c_str())) return 0;
-  const std::string text = req.get_param_value(name.c_str());
+absl::StatusOr<uint32_t> QueryUint(const HttpRequest& req, const std::string& name) {
+  const std::optional<std::string> param = req.Param(name);
+  if (!param) return 0;
+  const std::string& text = *param;
   uint32_t value = 0;
   if (!absl::SimpleAtoi(text, &value)) {
     return absl::InvalidArgumentError(absl::StrFormat("%s = \"%s\"; must be a whole number", name, Excerpt(text)));
@@ -97,13 +102,13 @@ absl::StatusOr<uint32_t> QueryUint(const httplib::Request& req, const std::strin
 }
 
 // The body, if any, parsed into `message`; an empty body is an empty message.
-absl::Status ParseBody(const httplib::Request& req, google::protobuf::Message* message) {
+absl::Status ParseBody(const HttpRequest& req, google::protobuf::Message* message) {
   if (absl::StripAsciiWhitespace(req.body).empty()) return absl::OkStatus();
   return ParseMessageJson(req.body, message);
 }
 
 // The session id from the path into the request's field; a body naming another is refused.
-absl::Status FillSessionId(const httplib::Request& req, std::string* field) {
+absl::Status FillSessionId(const HttpRequest& req, std::string* field) {
   const std::string from_path = req.matches[1];
   if (!field->empty() && *field != from_path) {
     return absl::InvalidArgumentError(
@@ -121,8 +126,9 @@ struct HttpGateway::Route {
   std::string pattern;  // the path as a regular expression; groups are path parameters
   std::string name;     // the route as documented, the label of its metrics
   bool open = false;    // answered without a token (health, readiness, metrics)
-  std::function<absl::Status(HttpGateway*, const Principal&, const httplib::Request&, httplib::Response&)> serve;
+  std::function<absl::Status(HttpGateway*, const Principal&, const HttpRequest&, HttpResponse&)> serve;
   std::regex compiled;
+  bool takes_body() const { return method == "POST"; }
 };
 
 namespace {
@@ -130,9 +136,9 @@ namespace {
 // A unary route: the request from the body and the path, the call as the principal, the answer.
 template <typename Request, typename Response>
 auto Unary(absl::Status (StarrefServiceImpl::*call)(const Principal&, const Request&, Response*),
-           std::function<absl::Status(const httplib::Request&, Request*)> fill) {
-  return [call, fill](HttpGateway*, StarrefServiceImpl* service, const Principal& who, const httplib::Request& req,
-                      httplib::Response& res) -> absl::Status {
+           std::function<absl::Status(const HttpRequest&, Request*)> fill) {
+  return [call, fill](HttpGateway*, StarrefServiceImpl* service, const Principal& who, const HttpRequest& req,
+                      HttpResponse& res) -> absl::Status {
     Request request;
     RETURN_IF_ERROR(fill(req, &request));
     Response response;
@@ -143,16 +149,16 @@ auto Unary(absl::Status (StarrefServiceImpl::*call)(const Principal&, const Requ
 }
 
 template <typename Request>
-std::function<absl::Status(const httplib::Request&, Request*)> BodyWithSessionId() {
-  return [](const httplib::Request& req, Request* r) {
+std::function<absl::Status(const HttpRequest&, Request*)> BodyWithSessionId() {
+  return [](const HttpRequest& req, Request* r) {
     RETURN_IF_ERROR(ParseBody(req, r));
     return FillSessionId(req, r->mutable_session_id());
   };
 }
 
 template <typename Request>
-std::function<absl::Status(const httplib::Request&, Request*)> SessionIdOnly() {
-  return [](const httplib::Request& req, Request* r) { return FillSessionId(req, r->mutable_session_id()); };
+std::function<absl::Status(const HttpRequest&, Request*)> SessionIdOnly() {
+  return [](const HttpRequest& req, Request* r) { return FillSessionId(req, r->mutable_session_id()); };
 }
 
 }  // namespace
@@ -183,22 +189,22 @@ void HttpGateway::AddRoutes() {
     r.method = std::move(method);
     r.pattern = std::move(pattern);
     r.name = std::move(name);
-    r.serve = [serve, service = service_](HttpGateway* g, const Principal& who, const httplib::Request& req,
-                                          httplib::Response& res) { return serve(g, service, who, req, res); };
+    r.serve = [serve, service = service_](HttpGateway* g, const Principal& who, const HttpRequest& req,
+                                          HttpResponse& res) { return serve(g, service, who, req, res); };
     routes_.push_back(std::move(r));
   };
   constexpr char kSession[] = R"(/v1/sessions/([^/:]+))";
   unary("POST", "/v1/sessions", "/v1/sessions",
         Unary(&Svc::CreateSessionAs,
-              std::function<absl::Status(const httplib::Request&, v1::CreateSessionRequest*)>(
-                  [](const httplib::Request& req, v1::CreateSessionRequest* r) { return ParseBody(req, r); })));
+              std::function<absl::Status(const HttpRequest&, v1::CreateSessionRequest*)>(
+                  [](const HttpRequest& req, v1::CreateSessionRequest* r) { return ParseBody(req, r); })));
   unary("GET", "/v1/sessions", "/v1/sessions",
-        Unary(&Svc::ListSessionsAs, std::function<absl::Status(const httplib::Request&, v1::ListSessionsRequest*)>(
-                                        [](const httplib::Request& req, v1::ListSessionsRequest* r) {
+        Unary(&Svc::ListSessionsAs, std::function<absl::Status(const HttpRequest&, v1::ListSessionsRequest*)>(
+                                        [](const HttpRequest& req, v1::ListSessionsRequest* r) {
                                           ASSIGN_OR_RETURN(const uint32_t size, QueryUint(req, "page_size"));
                                           r->set_page_size(size);
-                                          if (req.has_param("page_token"))
-                                            r->set_page_token(req.get_param_value("page_token"));
+                                          if (std::optional<std::string> token = req.Param("page_token"))
+                                            r->set_page_token(*token);
                                           return absl::OkStatus();
                                         })));
   unary("GET", kSession, "/v1/sessions/{session_id}",
@@ -213,11 +219,11 @@ void HttpGateway::AddRoutes() {
         Unary(&Svc::GetSummaryAs, SessionIdOnly<v1::GetSummaryRequest>()));
   unary("POST", "/v1/convert-reference", "/v1/convert-reference",
         Unary(&Svc::ConvertReferenceAs,
-              std::function<absl::Status(const httplib::Request&, v1::ConvertReferenceRequest*)>(
-                  [](const httplib::Request& req, v1::ConvertReferenceRequest* r) { return ParseBody(req, r); })));
+              std::function<absl::Status(const HttpRequest&, v1::ConvertReferenceRequest*)>(
+                  [](const HttpRequest& req, v1::ConvertReferenceRequest* r) { return ParseBody(req, r); })));
   const auto special =
       [this](std::string method, std::string pattern, std::string name, bool open,
-             std::function<absl::Status(HttpGateway*, const Principal&, const httplib::Request&, httplib::Response&)>
+             std::function<absl::Status(HttpGateway*, const Principal&, const HttpRequest&, HttpResponse&)>
                  serve) {
         Route r;
         r.method = std::move(method);
@@ -228,47 +234,50 @@ void HttpGateway::AddRoutes() {
         routes_.push_back(std::move(r));
       };
   special("GET", absl::StrCat(kSession, "/watch"), "/v1/sessions/{session_id}/watch", false,
-          [](HttpGateway* g, const Principal& who, const httplib::Request& req, httplib::Response& res) {
+          [](HttpGateway* g, const Principal& who, const HttpRequest& req, HttpResponse& res) {
             return g->ServeWatch(who, req.matches[1], res);
           });
   special("GET", absl::StrCat(kSession, "/attitude-errors"), "/v1/sessions/{session_id}/attitude-errors", false,
-          [](HttpGateway* g, const Principal& who, const httplib::Request& req, httplib::Response& res) {
+          [](HttpGateway* g, const Principal& who, const HttpRequest& req, HttpResponse& res) {
             return g->ServeAttitudeErrors(who, req, res);
           });
   special("GET", "/healthz", "/healthz", true,
-          [](HttpGateway* g, const Principal&, const httplib::Request&, httplib::Response& res) {
+          [](HttpGateway* g, const Principal&, const HttpRequest&, HttpResponse& res) {
             const bool serving = !g->service_->draining();
             res.status = serving ? 200 : 503;
-            res.set_content(serving ? R"({"status":"SERVING"})" : R"({"status":"NOT_SERVING"})", kJson);
+            res.body = serving ? R"({"status":"SERVING"})" : R"({"status":"NOT_SERVING"})";
+            res.content_type = kJson;
             return absl::OkStatus();
           });
   special("GET", "/readyz", "/readyz", true,
-          [](HttpGateway* g, const Principal&, const httplib::Request&, httplib::Response& res) {
+          [](HttpGateway* g, const Principal&, const HttpRequest&, HttpResponse& res) {
             absl::Status ready = g->service_->draining() ? absl::UnavailableError("draining: the server is stopping")
                                                          : (g->ready_ ? g->ready_() : absl::OkStatus());
             if (!ready.ok()) return ready;
-            res.set_content(R"({"status":"READY"})", kJson);
+            res.body = R"({"status":"READY"})";
+            res.content_type = kJson;
             return absl::OkStatus();
           });
   special("GET", "/metrics", "/metrics", true,
-          [](HttpGateway* g, const Principal&, const httplib::Request&, httplib::Response& res) {
+          [](HttpGateway* g, const Principal&, const HttpRequest&, HttpResponse& res) {
             if (g->metrics_ == nullptr) return absl::UnimplementedError("this server keeps no metrics");
-            res.set_content(g->metrics_->Text(), "text/plain; version=0.0.4; charset=utf-8");
+            res.body = g->metrics_->Text();
+            res.content_type = "text/plain; version=0.0.4; charset=utf-8";
             return absl::OkStatus();
           });
   // The pages: static files that hold no flight data (they fetch it from /v1 with the viewer's
   // token), so served without one, like the health routes.
   const auto page = [special](std::string pattern, std::string name,
-                              std::function<std::string(const httplib::Request&)> file) {
+                              std::function<std::string(const HttpRequest&)> file) {
     special("GET", std::move(pattern), std::move(name), true,
-            [file = std::move(file)](HttpGateway* g, const Principal&, const httplib::Request& req,
-                                     httplib::Response& res) { return g->ServePageFile(file(req), res); });
+            [file = std::move(file)](HttpGateway* g, const Principal&, const HttpRequest& req,
+                                     HttpResponse& res) { return g->ServePageFile(file(req), res); });
   };
-  page("/", "/", [](const httplib::Request&) { return std::string("index.html"); });
+  page("/", "/", [](const HttpRequest&) { return std::string("index.html"); });
   page(R"(/sessions/[^/:]+)", "/sessions/{session_id}",
-       [](const httplib::Request&) { return std::string("session.html"); });
+       [](const HttpRequest&) { return std::string("session.html"); });
   page(R"(/web/([a-z]+\.(?:js|css|html)|lib/dygraph\.min\.(?:js|css)))", "/web/{file}",
-       [](const httplib::Request& req) { return std::string(req.matches[1]); });
+       [](const HttpRequest& req) { return std::string(req.matches[1]); });
   for (Route& r : routes_) r.compiled = std::regex(r.pattern);
 }
 
@@ -288,65 +297,170 @@ void HttpGateway::Leave(const std::string& who) {
   if (auto it = requests_of_.find(who); it != requests_of_.end() && --it->second == 0) requests_of_.erase(it);
 }
 
-void HttpGateway::AddCors(const httplib::Request& req, httplib::Response& res) const {
-  if (options_.cors_origins.empty() || !req.has_header("Origin")) return;
-  const std::string origin = req.get_header_value("Origin");
+void HttpGateway::AddCors(const HttpRequest& req, HttpResponse& res) const {
+  const std::optional<std::string> sent = req.Header("Origin");
+  if (options_.cors_origins.empty() || !sent) return;
+  const std::string& origin = *sent;
   const bool any =
       std::find(options_.cors_origins.begin(), options_.cors_origins.end(), "*") != options_.cors_origins.end();
   if (!any &&
       std::find(options_.cors_origins.begin(), options_.cors_origins.end(), origin) == options_.cors_origins.end()) {
     return;
   }
-  res.set_header("Access-Control-Allow-Origin", any ? "*" : origin);
-  res.set_header("Vary", "Origin");
+  res.SetHeader("Access-Control-Allow-Origin", any ? "*" : origin);
+  res.SetHeader("Vary", "Origin");
 }
 
-void HttpGateway::Handle(const Route& route, const httplib::Request& req, httplib::Response& res) {
-  const auto start = std::chrono::steady_clock::now();
-  const std::string peer = absl::StrCat(req.remote_addr, ":", req.remote_port);
-  Busy(peer, 1);
-  res.status = 200;  // what a route that sets none answers (cpp-httplib's own default is -1 until it writes)
-  AddCors(req, res);
-  absl::Status status;
-  std::string principal;  // entered (Enter), so to leave
-  if (SuspiciousPath(req.path)) {
-    status = absl::InvalidArgumentError("the path holds a control byte or a \"..\" segment");
-  } else if (route.open) {
-    status = route.serve(this, Principal{}, req, res);
-  } else {
-    const bool has_authorization = req.has_header("Authorization");
-    const std::string authorization = has_authorization ? req.get_header_value("Authorization") : "";
-    const absl::StatusOr<Principal> who =
-        auth_ != nullptr
-            ? auth_->Authenticate(has_authorization ? std::optional<absl::string_view>(authorization) : std::nullopt)
-            : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
-    status = who.ok() ? Enter(who->name) : who.status();
-    if (status.ok()) principal = who->name;
-    if (status.ok()) status = route.serve(this, *who, req, res);
-  }
-  if (!status.ok()) SetError(res, status);
-  // The request ends now, or for a streamed answer (a watch, the attitude errors) with its last
-  // byte, when cpp-httplib calls the stream's releaser.
-  const auto finish = [this, peer, principal, name = route.name, start, http_status = res.status] {
-    Busy(peer, -1);
-    if (!principal.empty()) Leave(principal);
-    if (metrics_ != nullptr) {
-      metrics_->ObserveRequest(name, http_status,
-                               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+namespace {
+
+// "host:port" of a Host header or an Origin's authority, lower case, the port made explicit.
+std::string Authority(absl::string_view host_port, bool tls) {
+  std::string a = absl::AsciiStrToLower(host_port);
+  const size_t bracket = a.rfind(']');
+  const size_t colon = a.rfind(':');
+  const bool has_port = colon != std::string::npos && (bracket == std::string::npos || colon > bracket);
+  if (!has_port) absl::StrAppend(&a, tls ? ":443" : ":80");
+  return a;
+}
+
+// An Origin header's scheme and authority ("https://a.example:8444" -> https, a.example:8444).
+std::optional<std::pair<std::string, std::string>> OriginParts(absl::string_view origin) {
+  const size_t sep = origin.find("://");
+  if (sep == absl::string_view::npos) return std::nullopt;
+  const std::string scheme = absl::AsciiStrToLower(origin.substr(0, sep));
+  if (scheme != "http" && scheme != "https") return std::nullopt;
+  return std::make_pair(scheme, Authority(origin.substr(sep + 3), scheme == "https"));
+}
+
+bool IsJson(absl::string_view content_type) {
+  const absl::string_view media = absl::StripAsciiWhitespace(content_type.substr(0, content_type.find(';')));
+  return absl::EqualsIgnoreCase(media, kJson);
+}
+
+}  // namespace
+
+absl::Status HttpGateway::CheckHostAndOrigin(const HttpRequest& req) const {
+  const std::optional<std::string> host = req.Header("Host");
+  if (!hosts_.empty() && host) {
+    const std::string authority = Authority(*host, tls_);
+    if (std::find(hosts_.begin(), hosts_.end(), authority) == hosts_.end()) {
+      return absl::PermissionDeniedError(absl::StrFormat(
+          "Host: %s is not a name this server answers to (%s); list it in --http-allowed-hosts", Excerpt(*host),
+          absl::StrJoin(hosts_, ", ")));
     }
-  };
-  if (res.is_chunked_content_provider_) {
-    auto releaser = res.content_provider_resource_releaser_;
-    res.content_provider_resource_releaser_ = [releaser, finish](bool success) {
-      if (releaser) releaser(success);
-      finish();
-    };
-  } else {
-    finish();
   }
+  const std::optional<std::string> origin = req.Header("Origin");
+  if (!origin) return absl::OkStatus();
+  const auto listed = [&](const std::vector<std::string>& origins) {
+    return std::any_of(origins.begin(), origins.end(),
+                       [&](const std::string& o) { return o == "*" || absl::EqualsIgnoreCase(o, *origin); });
+  };
+  if (listed(options_.allowed_origins) || listed(options_.cors_origins)) return absl::OkStatus();
+  // The server's own pages: the Origin names the host the request was sent to.
+  const std::optional<std::pair<std::string, std::string>> parts = OriginParts(*origin);
+  if (parts && host && parts->second == Authority(*host, parts->first == "https")) return absl::OkStatus();
+  return absl::PermissionDeniedError(
+      absl::StrFormat("a request from the page of Origin: %s is refused (a cross-site request); list that origin "
+                      "in --http-allowed-origins to let its pages call this server",
+                      Excerpt(*origin)));
 }
 
-absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& session_id, httplib::Response& res) {
+HttpAdmission HttpGateway::Admit(HttpRequest& req) {
+  HttpAdmission admission;
+  const auto refuse = [&](const absl::Status& status, int http_status = 0) {
+    admission.answer = ErrorResponse(status, http_status);
+    AddCors(req, *admission.answer);
+    if (metrics_ != nullptr) metrics_->ObserveRequest("unmatched", admission.answer->status, 0);
+    return std::move(admission);
+  };
+  // The route: the path first (404), then the method (405 naming the ones it has).
+  const Route* route = nullptr;
+  std::vector<std::string> allowed;
+  std::smatch match;
+  for (const Route& r : routes_) {
+    std::smatch m;
+    if (!std::regex_match(req.path, m, r.compiled)) continue;
+    allowed.push_back(r.method);
+    if (route == nullptr && (r.method == req.method || (req.method == "HEAD" && r.method == "GET"))) {
+      route = &r;
+      match = m;
+    }
+  }
+  if (allowed.empty()) {
+    return refuse(absl::NotFoundError(absl::StrFormat("no route %s %s", Excerpt(req.method), Excerpt(req.path))));
+  }
+  if (req.method == "OPTIONS" && !options_.cors_origins.empty()) {
+    HttpResponse preflight;
+    AddCors(req, preflight);
+    preflight.SetHeader("Access-Control-Allow-Methods", absl::StrJoin(allowed, ", "));
+    preflight.SetHeader("Access-Control-Allow-Headers", "Authorization, Content-Type, Accept");
+    preflight.SetHeader("Access-Control-Max-Age", "600");
+    preflight.status = 204;
+    admission.answer = std::move(preflight);
+    return admission;
+  }
+  if (route == nullptr) {
+    admission.answer = ErrorResponse(
+        absl::UnimplementedError(absl::StrFormat("%s is not a method of %s; it takes %s", Excerpt(req.method),
+                                                 Excerpt(req.path), absl::StrJoin(allowed, ", "))),
+        405);
+    admission.answer->SetHeader("Allow", absl::StrJoin(allowed, ", "));
+    AddCors(req, *admission.answer);
+    if (metrics_ != nullptr) metrics_->ObserveRequest("unmatched", 405, 0);
+    return admission;
+  }
+  req.matches.assign(match.begin(), match.end());
+  if (SuspiciousPath(req.path)) {
+    return refuse(absl::InvalidArgumentError("the path holds a control byte or a \"..\" segment"));
+  }
+  if (absl::Status checked = CheckHostAndOrigin(req); !checked.ok()) return refuse(checked);
+  if (req.body_expected) {
+    const std::string type = req.Header("Content-Type").value_or("");
+    if (!route->takes_body()) {
+      return refuse(absl::InvalidArgumentError(absl::StrFormat("%s %s takes no body; send none", req.method,
+                                                               route->name)));
+    }
+    if (!IsJson(type)) {
+      return refuse(absl::InvalidArgumentError(absl::StrFormat(
+                        "Content-Type: %s is not JSON; the body is proto3 JSON: send it with -H 'Content-Type: "
+                        "application/json'",
+                        type.empty() ? std::string("(none)") : Excerpt(type))),
+                    415);
+    }
+  }
+  Principal who;
+  std::string entered;  // the principal counted in (Enter), so to count out
+  if (!route->open) {
+    const std::optional<std::string> authorization = req.Header("Authorization");
+    const absl::StatusOr<Principal> found =
+        auth_ != nullptr ? auth_->Authenticate(authorization ? std::optional<absl::string_view>(*authorization)
+                                                             : std::nullopt)
+                         : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
+    if (!found.ok()) return refuse(found.status());
+    if (absl::Status in = Enter(found->name); !in.ok()) return refuse(in);
+    who = *found;
+    entered = found->name;
+  }
+  admission.serve = [this, route, who, entered, start = std::chrono::steady_clock::now()](HttpRequest& request,
+                                                                                         HttpResponse& res) {
+    res.status = 200;
+    AddCors(request, res);
+    if (absl::Status status = route->serve(this, who, request, res); !status.ok()) SetError(res, status);
+    // The request ends with the answer's last byte (a watch's, the attitude errors').
+    auto next = std::move(res.done);
+    res.done = [this, next, entered, name = route->name, start, http_status = res.status](bool delivered) {
+      if (next) next(delivered);
+      if (!entered.empty()) Leave(entered);
+      if (metrics_ != nullptr) {
+        metrics_->ObserveRequest(name, http_status,
+                                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      }
+    };
+  };
+  return admission;
+}
+
+absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& session_id, HttpResponse& res) {
   ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, service_->Visible(who, session_id));
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -385,19 +499,17 @@ absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& se
     std::lock_guard<std::mutex> lock(watch->mu);
     if (!watch->pending) watch->pending = *latest;
   }
-  res.set_header("Cache-Control", "no-cache");
-  res.set_header("X-Accel-Buffering", "no");  // nginx passes events on at once
+  res.SetHeader("Cache-Control", "no-cache");
+  res.SetHeader("X-Accel-Buffering", "no");  // nginx passes events on at once
   const auto heartbeat = options_.heartbeat;
-  res.set_chunked_content_provider(
-      "text/event-stream",
-      [this, watch, heartbeat](size_t, httplib::DataSink& sink) {
+  res.content_type = "text/event-stream";
+  res.stream = [this, watch, heartbeat](std::string& event) {
         std::unique_lock<std::mutex> lock(watch->mu);
         // In slices, so that a stopping server is noticed within a quarter second.
         const auto until = std::chrono::steady_clock::now() + heartbeat;
         while (!watch->pending && !watch->ended && !stopping_ && std::chrono::steady_clock::now() < until) {
           watch->changed.wait_for(lock, std::chrono::milliseconds(250));
         }
-        std::string event;
         bool last = false;
         if (watch->pending) {
           event = absl::StrFormat("id: %d\ndata: %s\n\n", watch->next_event_id++, MessageJson(*watch->pending));
@@ -418,22 +530,19 @@ absl::Status HttpGateway::ServeWatch(const Principal& who, const std::string& se
             event = ": heartbeat\n\n";
           }
         }
-        lock.unlock();
-        if (!event.empty() && !sink.write(event.data(), event.size())) return false;
-        if (last) sink.done();
-        return true;
-      },
-      [this, session, handle, who = who.name](bool) {
+        return !last;
+      };
+  res.done = [this, session, handle, who = who.name](bool) {
         session->RemoveWatcher(handle);
         service_->CloseCall(StarrefServiceImpl::CallKind::kWatch, who);
         std::lock_guard<std::mutex> lock(mu_);
         --watchers_;
-      });
+      };
   return absl::OkStatus();
 }
 
-absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httplib::Request& req,
-                                              httplib::Response& res) {
+absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const HttpRequest& req,
+                                              HttpResponse& res) {
   ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, service_->Visible(who, req.matches[1]));
   ASSIGN_OR_RETURN(const uint32_t asked, QueryUint(req, "page_size"));
   auto errors = std::make_shared<std::vector<EpochError>>();
@@ -442,12 +551,10 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
   *errors = KeepEvenlySpaced(std::move(all), max_points);
   const TimeScale scale = session->time_scale();
   const size_t page = asked == 0 ? 10000 : std::min<size_t>(asked, kMaxErrorsPerPage);
-  const bool csv = absl::StrContains(req.get_header_value("Accept"), "text/csv");
+  const bool csv = absl::StrContains(req.Header("Accept").value_or(""), "text/csv");
   // Written page by page as the client takes them, never as one body in memory.
-  res.set_chunked_content_provider(
-      csv ? "text/csv; charset=utf-8" : "application/x-ndjson",
-      [errors, scale, page, csv, next = size_t{0}](size_t, httplib::DataSink& sink) mutable {
-        std::string chunk;
+  res.content_type = csv ? "text/csv; charset=utf-8" : "application/x-ndjson";
+  res.stream = [errors, scale, page, csv, next = size_t{0}](std::string& chunk) mutable {
         if (csv && next == 0) absl::StrAppend(&chunk, CsvPreamble(scale), "\n", kAttitudeErrorCsvHeader, "\n");
         const size_t end = std::min(errors->size(), next + page);
         if (csv) {
@@ -457,82 +564,24 @@ absl::Status HttpGateway::ServeAttitudeErrors(const Principal& who, const httpli
           for (; next < end; ++next) AppendAttitudeError((*errors)[next], scale, response.mutable_errors());
           absl::StrAppend(&chunk, MessageJson(response), "\n");
         }
-        if (!chunk.empty() && !sink.write(chunk.data(), chunk.size())) return false;
-        if (next >= errors->size()) sink.done();
-        return true;
-      });
+        return next < errors->size();
+      };
   return absl::OkStatus();
 }
 
-absl::Status HttpGateway::ServePageFile(const std::string& name, httplib::Response& res) const {
+absl::Status HttpGateway::ServePageFile(const std::string& name, HttpResponse& res) const {
   if (options_.web_root.empty()) return absl::NotFoundError("this server serves no pages");
   ASSIGN_OR_RETURN(const WebAsset asset, ReadWebAsset(options_.web_root, name));
   // Nothing from another origin, ever: the pages carry their scripts and styles, and talk only
   // to this server. Inline styles are allowed because the chart library sets them.
-  res.set_header("Content-Security-Policy",
+  res.SetHeader("Content-Security-Policy",
                  "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
                  "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'");
-  res.set_header("X-Content-Type-Options", "nosniff");
-  res.set_header("Cache-Control", "no-cache");
-  res.set_content(asset.bytes, asset.content_type);
+  res.SetHeader("X-Content-Type-Options", "nosniff");
+  res.SetHeader("Cache-Control", "no-cache");
+  res.body = asset.bytes;
+  res.content_type = asset.content_type;
   return absl::OkStatus();
-}
-
-void HttpGateway::Busy(const std::string& peer, int delta) {
-  std::lock_guard<std::mutex> lock(mu_);
-  if ((busy_peers_[peer] += delta) <= 0) busy_peers_.erase(peer);
-}
-
-void HttpGateway::ReapSlowConnections() {
-  struct Seen {
-    std::string peer;
-    std::chrono::steady_clock::time_point idle_since;
-  };
-  std::map<int, Seen> seen;
-  std::unique_lock<std::mutex> lock(mu_);
-  while (!stopping_) {
-    changed_.wait_for(lock, std::chrono::seconds(1));
-    if (stopping_) break;
-    const std::map<std::string, int> busy = busy_peers_;
-    lock.unlock();
-    const auto now = std::chrono::steady_clock::now();
-    std::map<int, Seen> still;
-    // The process's sockets whose local port is the HTTP port and that have a peer: its
-    // connections (the listening socket has none).
-    if (DIR* dir = opendir("/proc/self/fd")) {
-      while (dirent* e = readdir(dir)) {
-        int fd = 0;
-        if (!absl::SimpleAtoi(e->d_name, &fd)) continue;
-        sockaddr_storage local{}, remote{};
-        socklen_t local_size = sizeof(local), remote_size = sizeof(remote);
-        if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &local_size) != 0) continue;
-        if (local.ss_family != AF_INET && local.ss_family != AF_INET6) continue;
-        const int local_port = ntohs(local.ss_family == AF_INET ? reinterpret_cast<sockaddr_in*>(&local)->sin_port
-                                                                : reinterpret_cast<sockaddr_in6*>(&local)->sin6_port);
-        if (local_port != port_) continue;
-        if (getpeername(fd, reinterpret_cast<sockaddr*>(&remote), &remote_size) != 0) continue;
-        char host[NI_MAXHOST], service[NI_MAXSERV];
-        if (getnameinfo(reinterpret_cast<sockaddr*>(&remote), remote_size, host, sizeof(host), service, sizeof(service),
-                        NI_NUMERICHOST | NI_NUMERICSERV) != 0) {
-          continue;
-        }
-        const std::string peer = absl::StrCat(host, ":", service);
-        const auto known = seen.find(fd);
-        Seen s = known != seen.end() && known->second.peer == peer ? known->second : Seen{peer, now};
-        if (busy.count(peer) > 0) s.idle_since = now;
-        if (now - s.idle_since > std::chrono::seconds(options_.request_timeout_s)) {
-          std::fprintf(stderr, "starref-server: HTTP: closed the connection from %s: no whole request in %d s\n",
-                       peer.c_str(), options_.request_timeout_s);
-          shutdown(fd, SHUT_RDWR);
-          continue;
-        }
-        still[fd] = s;
-      }
-      closedir(dir);
-    }
-    seen = std::move(still);
-    lock.lock();
-  }
 }
 
 absl::StatusOr<int> HttpGateway::Start() {
@@ -547,99 +596,56 @@ absl::StatusOr<int> HttpGateway::Start() {
     return absl::InvalidArgumentError(
         absl::StrFormat("--http-listen %s: the port must be 0 to 65535", options_.listen));
   }
-  if (!options_.tls_cert_path.empty()) {
-    auto tls = std::make_unique<httplib::SSLServer>(options_.tls_cert_path.c_str(), options_.tls_key_path.c_str());
-    if (!tls->is_valid()) {
-      return absl::InvalidArgumentError(absl::StrFormat("--http-listen: cannot load the TLS certificate %s and key %s",
-                                                        options_.tls_cert_path, options_.tls_key_path));
-    }
-    server_ = std::move(tls);
-  } else {
-    server_ = std::make_unique<httplib::Server>();
+  tls_ = !options_.tls_cert_path.empty();
+  HttpServer::Options o;
+  o.host = host;
+  o.port = port;
+  o.tls_cert_path = options_.tls_cert_path;
+  o.tls_key_path = options_.tls_key_path;
+  o.worker_threads = options_.request_threads + options_.max_watchers;
+  o.limits.max_header_bytes = options_.max_header_bytes;
+  o.limits.max_header_fields = options_.max_header_fields;
+  o.limits.max_body_bytes = options_.max_body_bytes;
+  o.limits.max_connections = options_.max_connections;
+  o.limits.request_timeout = std::chrono::seconds(options_.request_timeout_s);
+  o.limits.keep_alive = std::chrono::seconds(options_.keep_alive_timeout_s);
+  o.limits.write_timeout = std::chrono::seconds(options_.write_timeout_s);
+  server_ = std::make_unique<HttpServer>(
+      std::move(o), [this](HttpRequest& req) { return Admit(req); },
+      [this](int status, const std::string& message) {
+        if (metrics_ != nullptr) metrics_->ObserveRequest("unmatched", status, 0);
+        const absl::StatusCode code = status == 413 || status == 431 ? absl::StatusCode::kResourceExhausted
+                                      : status >= 500                ? absl::StatusCode::kInternal
+                                                                     : absl::StatusCode::kInvalidArgument;
+        return ErrorResponse(absl::Status(code, message), status);
+      },
+      [](const std::string& peer, const std::string& why) {
+        std::fprintf(stderr, "starref-server: HTTP: closed the connection from %s: %s\n", peer.c_str(), why.c_str());
+      });
+  absl::StatusOr<int> bound = server_->Start();
+  if (!bound.ok()) {
+    return absl::Status(bound.status().code(), absl::StrCat("--http-listen ", options_.listen, ": ",
+                                                            bound.status().message()));
   }
-  const size_t threads = options_.request_threads + options_.max_watchers;
-  server_->new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
-  server_->set_payload_max_length(options_.max_body_bytes);
-  // Small answers go out at once (Nagle's algorithm with the client's delayed ACK holds each
-  // one back by 40 ms).
-  server_->set_tcp_nodelay(true);
-  server_->set_read_timeout(options_.read_timeout_s, 0);
-  server_->set_write_timeout(options_.write_timeout_s, 0);
-  server_->set_keep_alive_timeout(options_.keep_alive_timeout_s);
-  for (const Route& route : routes_) {
-    const auto handler = [this, &route](const httplib::Request& req, httplib::Response& res) {
-      Handle(route, req, res);
-    };
-    if (route.method == "GET") server_->Get(route.pattern, handler);
-    if (route.method == "POST") server_->Post(route.pattern, handler);
-    if (route.method == "DELETE") server_->Delete(route.pattern, handler);
+  port_ = *bound;
+  // The names this server answers to, with the port it bound.
+  const std::vector<std::string> names =
+      !options_.allowed_hosts.empty()
+          ? options_.allowed_hosts
+          : std::vector<std::string>{absl::StrCat(host.find(':') != std::string::npos ? "[" + host + "]" : host, ":",
+                                                  port_),
+                                     absl::StrCat("localhost:", port_), absl::StrCat("127.0.0.1:", port_),
+                                     absl::StrCat("[::1]:", port_)};
+  hosts_.clear();
+  if (auth_ == nullptr || auth_->open() || !options_.allowed_hosts.empty()) {
+    for (const std::string& n : names) hosts_.push_back(Authority(n, tls_));
   }
-  // A route's path with another method: 405 naming the methods it has.
-  server_->set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    std::vector<std::string> allowed;
-    bool method_matches = false;
-    for (const Route& route : routes_) {
-      if (!std::regex_match(req.path, route.compiled)) continue;
-      allowed.push_back(route.method);
-      method_matches |= route.method == req.method || (req.method == "HEAD" && route.method == "GET");
-    }
-    if (req.method == "OPTIONS" && !options_.cors_origins.empty() && !allowed.empty()) {
-      AddCors(req, res);
-      res.set_header("Access-Control-Allow-Methods", absl::StrJoin(allowed, ", "));
-      res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, Accept");
-      res.set_header("Access-Control-Max-Age", "600");
-      res.status = 204;
-      return httplib::Server::HandlerResponse::Handled;
-    }
-    if (allowed.empty() || method_matches) return httplib::Server::HandlerResponse::Unhandled;
-    res.set_header("Allow", absl::StrJoin(allowed, ", "));
-    SetError(res,
-             absl::InvalidArgumentError(absl::StrFormat("%s is not a method of %s; it takes %s", Excerpt(req.method),
-                                                        Excerpt(req.path), absl::StrJoin(allowed, ", "))),
-             405);
-    return httplib::Server::HandlerResponse::Handled;
-  });
-  // What the library answers by itself (no route, a body too large, a request it cannot read)
-  // gets the same JSON as every other error; answers that have theirs keep them.
-  server_->set_error_handler(httplib::Server::HandlerWithResponse([this](const httplib::Request& req,
-                                                                         httplib::Response& res) {
-    if (!res.body.empty() || res.is_chunked_content_provider_) return httplib::Server::HandlerResponse::Unhandled;
-    if (res.status == 404) {
-      SetError(res, absl::NotFoundError(absl::StrFormat("no route %s %s", Excerpt(req.method), Excerpt(req.path))));
-    } else if (res.status == 413) {
-      SetError(res,
-               absl::ResourceExhaustedError(
-                   absl::StrFormat("the body is larger than %d bytes (--http-max-body-mb)", options_.max_body_bytes)),
-               413);
-    } else {
-      SetError(res, absl::InvalidArgumentError(absl::StrFormat("the request could not be read (HTTP %d)", res.status)),
-               res.status);
-    }
-    if (metrics_ != nullptr) metrics_->ObserveRequest("unmatched", res.status, 0);
-    return httplib::Server::HandlerResponse::Handled;
-  }));
-  server_->set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
-    SetError(res, absl::InternalError("the request failed inside the server"));
-  });
-  const int bound = port == 0 ? server_->bind_to_any_port(host) : (server_->bind_to_port(host, port) ? port : -1);
-  if (bound <= 0)
-    return absl::UnavailableError(absl::StrFormat("--http-listen %s: cannot listen there", options_.listen));
-  port_ = bound;
-  thread_ = std::thread([this] { server_->listen_after_bind(); });
-  reaper_ = std::thread([this] { ReapSlowConnections(); });
-  return bound;
+  return port_;
 }
 
 void HttpGateway::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (stopping_ && !thread_.joinable()) return;
-    stopping_ = true;
-  }
-  changed_.notify_all();
-  if (server_) server_->stop();
-  if (thread_.joinable()) thread_.join();
-  if (reaper_.joinable()) reaper_.join();
+  stopping_ = true;
+  if (server_) server_->Stop();
 }
 
 }  // namespace starref

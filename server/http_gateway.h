@@ -8,9 +8,11 @@
 // the standard gRPC→HTTP mapping. Watches are server-sent events; attitude errors stream as NDJSON
 // pages or, with Accept: text/csv, as the CSV `starref errors` writes.
 //
-// cpp-httplib serves each connection on a thread of a fixed pool, and a watcher holds its thread
-// for as long as it watches: the pool is sized for the requests plus the watchers admitted, and a
-// watcher past that bound is refused (503) rather than left waiting for a thread.
+// The connections are server/http_server's: a request's head is bounded and judged (route, origin,
+// host, content type, token) before its body is read. A request is answered on a worker thread,
+// and a watcher holds its thread for as long as it watches: the pool is sized for the requests
+// plus the watchers admitted, and a watcher past that bound is refused (503) rather than left
+// waiting for a thread.
 #ifndef STARREF_SERVER_HTTP_GATEWAY_H_
 #define STARREF_SERVER_HTTP_GATEWAY_H_
 
@@ -29,25 +31,33 @@
 #include "server/access.h"
 #include "server/service.h"
 
-namespace httplib {
-class Server;
-struct Request;
-struct Response;
-}  // namespace httplib
-
 namespace starref {
+
+struct HttpAdmission;
+class HttpServer;
+struct HttpRequest;
+struct HttpResponse;
 
 class Metrics;
 
 struct HttpOptions {
   std::string listen;                       // HOST:PORT (port 0: any free port)
   std::string tls_cert_path, tls_key_path;  // both set: HTTPS
-  size_t max_body_bytes = 64 << 20;         // larger bodies are refused (413) before they are read
+  size_t max_body_bytes = 64 << 20;         // larger bodies are refused (413), chunked ones as they arrive
+  size_t max_header_bytes = 64 << 10;       // the request line and header fields together (431 past it)
+  size_t max_header_fields = 100;           // 431 past it
+  size_t max_connections = 1024;            // open at once
+  // Host header values answered (host:port, case-insensitive); empty: the listen address,
+  // localhost, 127.0.0.1 and [::1], each with the bound port. Checked on servers without tokens
+  // always (a page that rebinds a name to 127.0.0.1 must not reach them), and on others when set.
+  std::vector<std::string> allowed_hosts;
+  // Origins whose pages may call this server besides its own (scheme://host[:port]); a request
+  // whose Origin is neither is refused (403). cors_origins are allowed too.
+  std::vector<std::string> allowed_origins;
   size_t request_threads = 8;               // for requests other than watches
   size_t max_watchers = 64;                 // SSE watchers at once, each holding a thread
   size_t max_requests_per_principal = 32;   // a principal's requests in progress (watches included)
   std::vector<std::string> cors_origins;    // empty: no CORS headers
-  int read_timeout_s = 10;                  // a request's headers and body must arrive within
   int write_timeout_s = 10;                 // a client must take each write within
   int keep_alive_timeout_s = 5;             // an idle kept-alive connection is closed after
   // A connection that has not brought a whole request (headers and body) this long after it
@@ -75,37 +85,34 @@ class HttpGateway {
   struct Route;
   class Watch;
   void AddRoutes();
-  void Handle(const Route& route, const httplib::Request& req, httplib::Response& res);
-  absl::Status Serve(const Route& route, const Principal& who, const httplib::Request& req, httplib::Response& res);
-  absl::Status ServeWatch(const Principal& who, const std::string& session_id, httplib::Response& res);
-  absl::Status ServeAttitudeErrors(const Principal& who, const httplib::Request& req, httplib::Response& res);
+  // A request's head: refused at once, or admitted with the function that answers it.
+  HttpAdmission Admit(HttpRequest& req);
+  // The head's Host and Origin against what this server serves; the refusal, if any.
+  absl::Status CheckHostAndOrigin(const HttpRequest& req) const;
+  absl::Status ServeWatch(const Principal& who, const std::string& session_id, HttpResponse& res);
+  absl::Status ServeAttitudeErrors(const Principal& who, const HttpRequest& req, HttpResponse& res);
   // A file of the pages (web/web_assets.h), with the headers that keep a page to this origin.
-  absl::Status ServePageFile(const std::string& name, httplib::Response& res) const;
-  void AddCors(const httplib::Request& req, httplib::Response& res) const;
+  absl::Status ServePageFile(const std::string& name, HttpResponse& res) const;
+  void AddCors(const HttpRequest& req, HttpResponse& res) const;
   // A principal's requests in progress (RESOURCE_EXHAUSTED past the bound).
   absl::Status Enter(const std::string& who);
   void Leave(const std::string& who);
-  // A request of the peer "ADDR:PORT" is being answered (its connection is not reaped).
-  void Busy(const std::string& peer, int delta);
-  // Closes the connections to the HTTP port that have carried no request for request_timeout_s.
-  void ReapSlowConnections();
 
   StarrefServiceImpl* service_;
   const Authenticator* auth_;
   HttpOptions options_;
   std::function<absl::Status()> ready_;
   Metrics* metrics_;
-  std::unique_ptr<httplib::Server> server_;
+  std::unique_ptr<HttpServer> server_;
   std::vector<Route> routes_;
-  std::thread thread_, reaper_;
   int port_ = 0;
+  std::vector<std::string> hosts_;  // allowed Host values, lower case; empty: any
+  bool tls_ = false;
 
   std::mutex mu_;
-  std::condition_variable changed_;
   std::map<std::string, size_t> requests_of_;
-  std::map<std::string, int> busy_peers_;
   size_t watchers_ = 0;
-  std::atomic<bool> stopping_{false};  // set under mu_ (the reaper waits on it), read by watches without
+  std::atomic<bool> stopping_{false};
 };
 
 }  // namespace starref

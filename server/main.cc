@@ -95,7 +95,17 @@ ABSL_FLAG(double, default_deadline_s, 300,
 ABSL_FLAG(bool, insecure, false, "allow plaintext on a listen address that is not loopback");
 ABSL_FLAG(std::string, http_listen, "",
           "the HTTP/JSON face, HOST:PORT (empty: none; port 0: any free port); TLS and tokens as for --listen");
-ABSL_FLAG(uint32_t, http_max_body_mb, 64, "largest HTTP request body, MiB (413 past it, refused before it is read)");
+ABSL_FLAG(uint32_t, http_max_body_mb, 64,
+          "largest HTTP request body, MiB, however framed (413 past it: before it is read when its length is "
+          "declared, as it arrives when chunked)");
+ABSL_FLAG(uint32_t, http_max_header_kb, 64, "largest HTTP request head (request line and fields), KiB (431 past it)");
+ABSL_FLAG(uint32_t, http_max_connections, 1024, "HTTP connections open at once (one past it is closed)");
+ABSL_FLAG(std::string, http_allowed_hosts, "",
+          "Host header values the HTTP face answers, HOST:PORT comma-separated (empty: the listen address, "
+          "localhost, 127.0.0.1 and [::1] with its port; checked always without --tokens, with them when given)");
+ABSL_FLAG(std::string, http_allowed_origins, "",
+          "origins (scheme://host:port) whose pages may call the HTTP API besides the server's own, comma-separated; "
+          "a request from any other Origin is refused (403)");
 ABSL_FLAG(std::string, http_cors_origin, "",
           "origins that may call the HTTP API from a browser, comma-separated, or * (empty: no CORS headers)");
 ABSL_FLAG(uint32_t, http_threads, 0, "threads for HTTP requests other than watches (0: max(8, cores - 1))");
@@ -330,10 +340,18 @@ int main(int argc, char** argv) {
     o.heartbeat = std::chrono::seconds(std::max(1, absl::GetFlag(FLAGS_http_heartbeat_s)));
     o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
     o.web_root = starref::WebRoot(absl::GetFlag(FLAGS_web_root));
-    for (absl::string_view origin :
-         absl::StrSplit(absl::GetFlag(FLAGS_http_cors_origin), ',', absl::SkipWhitespace())) {
-      o.cors_origins.emplace_back(absl::StripAsciiWhitespace(origin));
-    }
+    o.max_header_bytes = static_cast<size_t>(std::max(1u, absl::GetFlag(FLAGS_http_max_header_kb))) << 10;
+    o.max_connections = std::max(1u, absl::GetFlag(FLAGS_http_max_connections));
+    const auto list = [](const std::string& text) {
+      std::vector<std::string> out;
+      for (absl::string_view item : absl::StrSplit(text, ',', absl::SkipWhitespace())) {
+        out.emplace_back(absl::StripAsciiWhitespace(item));
+      }
+      return out;
+    };
+    o.cors_origins = list(absl::GetFlag(FLAGS_http_cors_origin));
+    o.allowed_hosts = list(absl::GetFlag(FLAGS_http_allowed_hosts));
+    o.allowed_origins = list(absl::GetFlag(FLAGS_http_allowed_origins));
     http = std::make_unique<starref::HttpGateway>(
         &service, auth->get(), o, [&store] { return store->CheckReachable(); }, counted ? &metrics : nullptr);
     absl::StatusOr<int> http_port = http->Start();

@@ -50,6 +50,8 @@ class Http:
         if self.token:
             h.setdefault("Authorization", "Bearer " + self.token)
         data = raw if raw is not None else (json.dumps(body) if body is not None else None)
+        if data is not None:
+            h.setdefault("Content-Type", "application/json")
         conn.request(method, path, body=data, headers=h)
         r = conn.getresponse()
         text = r.read().decode("utf-8", errors="replace")
@@ -277,7 +279,7 @@ class BadRequests(unittest.TestCase):
             ("a body over --http-max-body-mb", "POST", batches, 413, "RESOURCE_EXHAUSTED", "larger than",
              {"raw": "{\"batch\": {\"ihdst\": {\"time_ns\": [" + ",".join(["1"] * 700000) + "]}}}"}),
             ("unknown route", "GET", "/v1/nowhere", 404, "NOT_FOUND", "no route", {}),
-            ("a method the route lacks", "PATCH", f"/v1/sessions/{self.sid}", 405, "INVALID_ARGUMENT",
+            ("a method the route lacks", "PATCH", f"/v1/sessions/{self.sid}", 405, "UNIMPLEMENTED",
              "not a method", {}),
             ("invalid UTF-8", "POST", "/v1/sessions", 400, "INVALID_ARGUMENT", "proto3 JSON",
              {"raw": b"{\"config\": {\"flight_id\": \"\xff\xfe\"}}"}),
