@@ -11,8 +11,9 @@
 
 namespace starref {
 
-// At most 80 characters of `value` for a message, then "…" and the full length (a field of a
-// binary or a wrong file can be megabytes long).
+// At most 80 bytes of `value` for a message, then "…" and the full length (a field of a binary
+// or a wrong file can be megabytes long). Control bytes and bytes that are not UTF-8 are shown as
+// \xNN, so that what a client sent can neither break a log line nor a JSON or gRPC message.
 std::string Excerpt(absl::string_view value);
 
 // InvalidArgument unless `value` is finite.

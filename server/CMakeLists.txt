@@ -2,6 +2,7 @@
 # the executable.
 starref_library(starref_server_lib server
   access.cc
+  auth_throttle.cc
   attitude_errors_reactor.cc
   commit_queue.cc
   flight_session.cc
@@ -15,6 +16,7 @@ starref_library(starref_server_lib server
   stream_samples_reactor.cc
   session_registry.cc
   sqlite_store.cc
+  store_health.cc
   watch_reactor.cc
 )
 target_link_libraries(starref_server_lib PUBLIC starref_translation starref_core starref_proto gRPC::grpc++ starref_web

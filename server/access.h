@@ -25,6 +25,8 @@ enum class Role { kReader, kWriter, kAdmin };
 struct Principal {
   std::string name;
   Role role = Role::kReader;
+  // Where the call came from, for the audit log: "gRPC ipv4:ADDR:PORT" or "HTTP ADDR:PORT".
+  std::string peer;
 };
 
 // Lowercase hex SHA-256 (OpenSSL's libcrypto).

@@ -135,6 +135,7 @@ void CommitQueue::CommitGroup(std::vector<CommitRequest>& group) {
   }
   const auto started = std::chrono::steady_clock::now();
   absl::Status all = writes.empty() ? absl::OkStatus() : store_->Commit(writes);
+  if (!writes.empty()) health_.Observe(all);
   if (Metrics* m = Metrics::Installed(); m != nullptr && !writes.empty()) {
     m->Committed(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
   }
@@ -152,7 +153,10 @@ void CommitQueue::CommitGroup(std::vector<CommitRequest>& group) {
     // Alone, in order; a failure is seen by the prechecks of the writes after it.
     for (size_t i = 0; i < group.size(); ++i) {
       if (statuses[i].ok() && group[i].precheck) statuses[i] = group[i].precheck();
-      if (statuses[i].ok()) statuses[i] = store_->Commit({&group[i].write, 1});
+      if (statuses[i].ok()) {
+        statuses[i] = store_->Commit({&group[i].write, 1});
+        health_.Observe(statuses[i]);
+      }
       if (group[i].committed) group[i].committed(statuses[i]);
     }
   }

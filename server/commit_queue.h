@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "server/session_store.h"
+#include "server/store_health.h"
 
 namespace starref {
 
@@ -56,6 +57,8 @@ class CommitQueue {
   absl::Status CommitAndWait(StoreWrite write);
 
   SessionStore* store() const { return store_; }
+  // Whether the store's commits succeed now (store_health.h).
+  const StoreHealth& health() const { return health_; }
 
  private:
   struct Outcome {
@@ -71,6 +74,7 @@ class CommitQueue {
   void TakeGroupLocked(std::vector<CommitRequest>& group);
 
   SessionStore* store_;
+  StoreHealth health_;
   const bool callers_commit_;  // the store's commits do not block: submitters commit (RunPending)
   size_t max_group_;
   std::mutex mu_;

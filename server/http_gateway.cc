@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "core/checks.h"
 #include "core/retry_hint.h"
 #include "core/status_macros.h"
@@ -339,6 +340,23 @@ bool IsJson(absl::string_view content_type) {
 
 }  // namespace
 
+std::string HttpGateway::ClientAddress(const HttpRequest& req) const {
+  const auto trusted = [&](absl::string_view a) {
+    return std::find(options_.trusted_proxies.begin(), options_.trusted_proxies.end(), a) !=
+           options_.trusted_proxies.end();
+  };
+  if (!trusted(req.remote_addr)) return req.remote_addr;
+  const std::optional<std::string> forwarded = req.Header("X-Forwarded-For");
+  if (!forwarded) return req.remote_addr;
+  // The right-most address that is not a trusted proxy: the one the nearest untrusted hop sent.
+  std::vector<std::string> hops = absl::StrSplit(*forwarded, ',', absl::SkipWhitespace());
+  for (auto hop = hops.rbegin(); hop != hops.rend(); ++hop) {
+    const std::string address(absl::StripAsciiWhitespace(*hop));
+    if (!trusted(address)) return address;
+  }
+  return req.remote_addr;
+}
+
 absl::Status HttpGateway::CheckHostAndOrigin(const HttpRequest& req) const {
   const std::optional<std::string> host = req.Header("Host");
   if (!hosts_.empty() && host) {
@@ -428,14 +446,15 @@ HttpAdmission HttpGateway::Admit(HttpRequest& req) {
                     415);
     }
   }
+  const std::string client = ClientAddress(req);
   Principal who;
   std::string entered;  // the principal counted in (Enter), so to count out
   if (!route->open) {
     const std::optional<std::string> authorization = req.Header("Authorization");
-    const absl::StatusOr<Principal> found =
-        auth_ != nullptr ? auth_->Authenticate(authorization ? std::optional<absl::string_view>(*authorization)
-                                                             : std::nullopt)
-                         : absl::StatusOr<Principal>(Principal{.name = "anonymous", .role = Role::kAdmin});
+    const absl::StatusOr<Principal> found = service_->Authenticate(
+        client, authorization ? std::optional<absl::string_view>(*authorization) : std::nullopt,
+        client == req.remote_addr ? absl::StrCat("HTTP ", req.remote_addr, ":", req.remote_port)
+                                  : absl::StrCat("HTTP ", client, " via ", req.remote_addr, ":", req.remote_port));
     if (!found.ok()) return refuse(found.status());
     if (absl::Status in = Enter(found->name); !in.ok()) return refuse(in);
     who = *found;

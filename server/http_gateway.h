@@ -54,6 +54,9 @@ struct HttpOptions {
   // Origins whose pages may call this server besides its own (scheme://host[:port]); a request
   // whose Origin is neither is refused (403). cors_origins are allowed too.
   std::vector<std::string> allowed_origins;
+  // Addresses of proxies (nginx) whose X-Forwarded-For names the client: its address is then the
+  // one the authentication throttle and the audit log use. Any other peer's X-Forwarded-For is ignored.
+  std::vector<std::string> trusted_proxies;
   size_t request_threads = 8;               // for requests other than watches
   size_t max_watchers = 64;                 // SSE watchers at once, each holding a thread
   size_t max_requests_per_principal = 32;   // a principal's requests in progress (watches included)
@@ -87,6 +90,8 @@ class HttpGateway {
   void AddRoutes();
   // A request's head: refused at once, or admitted with the function that answers it.
   HttpAdmission Admit(HttpRequest& req);
+  // The client's address: the peer's, or what a trusted proxy forwarded.
+  std::string ClientAddress(const HttpRequest& req) const;
   // The head's Host and Origin against what this server serves; the refusal, if any.
   absl::Status CheckHostAndOrigin(const HttpRequest& req) const;
   absl::Status ServeWatch(const Principal& who, const std::string& session_id, HttpResponse& res);

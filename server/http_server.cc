@@ -451,6 +451,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     beast::error_code ignored;
     Lowest().socket().shutdown(tcp::socket::shutdown_send, ignored);
     Lowest().expires_after(std::chrono::seconds(2));
+    max_dropped_ = server_->options.limits.max_body_bytes + (1 << 20);
     scratch_ = std::make_unique<char[]>(kScratchBytes);
     DropSome();
   }
@@ -458,7 +459,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     Lowest().async_read_some(net::buffer(scratch_.get(), kScratchBytes),
                              [self = this->shared_from_this()](beast::error_code ec, size_t n) {
                                self->dropped_ += n;
-                               if (ec || self->dropped_ > kMaxDroppedBytes) return self->Close();
+                               if (ec || self->dropped_ > self->max_dropped_) return self->Close();
                                self->DropSome();
                              });
   }
@@ -491,9 +492,8 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
   bool head_request_ = false;
   bool closed_ = false;
   static constexpr size_t kScratchBytes = 16 << 10;
-  static constexpr size_t kMaxDroppedBytes = 256 << 20;
   std::unique_ptr<char[]> scratch_;
-  size_t dropped_ = 0;
+  size_t dropped_ = 0, max_dropped_ = 0;  // at most a body just past the limit, for 2 s
 };
 
 }  // namespace

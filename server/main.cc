@@ -103,6 +103,9 @@ ABSL_FLAG(uint32_t, http_max_connections, 1024, "HTTP connections open at once (
 ABSL_FLAG(std::string, http_allowed_hosts, "",
           "Host header values the HTTP face answers, HOST:PORT comma-separated (empty: the listen address, "
           "localhost, 127.0.0.1 and [::1] with its port; checked always without --tokens, with them when given)");
+ABSL_FLAG(std::string, http_trusted_proxies, "",
+          "addresses of proxies whose X-Forwarded-For names the client (for the authentication throttle and the "
+          "audit log), comma-separated; others' is ignored");
 ABSL_FLAG(std::string, http_allowed_origins, "",
           "origins (scheme://host:port) whose pages may call the HTTP API besides the server's own, comma-separated; "
           "a request from any other Origin is refused (403)");
@@ -352,8 +355,14 @@ int main(int argc, char** argv) {
     o.cors_origins = list(absl::GetFlag(FLAGS_http_cors_origin));
     o.allowed_hosts = list(absl::GetFlag(FLAGS_http_allowed_hosts));
     o.allowed_origins = list(absl::GetFlag(FLAGS_http_allowed_origins));
+    o.trusted_proxies = list(absl::GetFlag(FLAGS_http_trusted_proxies));
     http = std::make_unique<starref::HttpGateway>(
-        &service, auth->get(), o, [&store] { return store->CheckReachable(); }, counted ? &metrics : nullptr);
+        &service, auth->get(), o,
+        [&store, &queue]() -> absl::Status {
+          if (absl::Status writes = queue.health().WritesSucceed(); !writes.ok()) return writes;
+          return store->CheckReachable();
+        },
+        counted ? &metrics : nullptr);
     absl::StatusOr<int> http_port = http->Start();
     if (!http_port.ok()) return Fail(std::string(http_port.status().message()));
     const std::string http_host = http_listen.substr(0, http_listen.rfind(':'));

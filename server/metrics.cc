@@ -170,6 +170,11 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
                          .Help("One group commit to the store, seconds.")
                          .Register(r)
                          .Add({}, LatencyBuckets());
+  auth_failures_ = &prometheus::BuildCounter()
+                        .Name("starref_auth_failures_total")
+                        .Help("Calls refused for their authentication, by cause (missing, malformed, unknown_token, "
+                              "throttled), on both faces.")
+                        .Register(r);
   lease_takeovers_ = &prometheus::BuildCounter()
                           .Name("starref_lease_takeovers_total")
                           .Help("Sessions this server took over from another (shared store).")
@@ -259,6 +264,7 @@ void Metrics::Committed(double seconds) { commit_seconds_->Observe(seconds); }
 void Metrics::LeaseTakenOver() { lease_takeovers_->Increment(); }
 void Metrics::WriteFenced() { fenced_writes_->Increment(); }
 void Metrics::EstimateRefined() { refinements_->Increment(); }
+void Metrics::AuthFailed(const std::string& cause) { auth_failures_->Add({{"cause", cause}}).Increment(); }
 
 void Metrics::SetSessions(const std::map<std::string, double>& by_state) {
   for (const auto& [state, n] : by_state) sessions_->Add({{"state", state}}).Set(n);

@@ -56,6 +56,8 @@ class Metrics {
   void LeaseTakenOver();
   void WriteFenced();
   void EstimateRefined();
+  // A failed authentication: missing, malformed, unknown_token, or throttled (auth_throttle.h).
+  void AuthFailed(const std::string& cause);
 
   void SetSessions(const std::map<std::string, double>& by_state);
   void SetStoreBytes(double bytes);
@@ -78,6 +80,7 @@ class Metrics {
   prometheus::Counter* lease_takeovers_;
   prometheus::Counter* fenced_writes_;
   prometheus::Counter* refinements_;
+  prometheus::Family<prometheus::Counter>* auth_failures_;
   prometheus::Family<prometheus::Gauge>* sessions_;
   prometheus::Gauge* store_bytes_;
   prometheus::Gauge* resident_bytes_;

@@ -9,9 +9,12 @@
 #include <mutex>
 #include <optional>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/checks.h"
 #include "core/frames.h"
 #include "core/retry_hint.h"
 #include "core/rotation.h"
@@ -124,14 +127,35 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
 }
 
 absl::StatusOr<Principal> StarrefServiceImpl::Caller(const grpc::CallbackServerContext* ctx) const {
-  if (auth_ == nullptr) return Principal{.name = "anonymous", .role = Role::kAdmin};
   std::optional<absl::string_view> authorization;
   const auto& metadata = ctx->client_metadata();
   if (auto it = metadata.find("authorization"); it != metadata.end()) {
     authorization = absl::string_view(it->second.data(), it->second.size());
   }
-  return auth_->Authenticate(authorization);
+  return Authenticate(PeerAddress(ctx->peer()), authorization, absl::StrCat("gRPC ", ctx->peer()));
 }
+
+absl::StatusOr<Principal> StarrefServiceImpl::Authenticate(absl::string_view address,
+                                                           std::optional<absl::string_view> authorization,
+                                                           std::string peer) const {
+  absl::StatusOr<Principal> who = auth_ == nullptr ? Principal{.name = "anonymous", .role = Role::kAdmin}
+                                                   : throttle_.Authenticate(address, authorization);
+  if (who.ok()) who->peer = std::move(peer);
+  return who;
+}
+
+namespace {
+
+// One line for every call that changes a session, done or refused: who, from where, which one.
+void Audit(const Principal& who, absl::string_view action, absl::string_view session_id, absl::string_view detail,
+           const absl::Status& outcome) {
+  std::fprintf(stderr, "starref-server: audit: %s session %s%s by %s from %s: %s\n", std::string(action).c_str(),
+               session_id.empty() ? "(none)" : Excerpt(session_id).c_str(), std::string(detail).c_str(),
+               Excerpt(who.name).c_str(), who.peer.empty() ? "(in process)" : Excerpt(who.peer).c_str(),
+               outcome.ok() ? "done" : absl::StatusCodeToString(outcome.code()).c_str());
+}
+
+}  // namespace
 
 absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const Principal& who,
                                                                            const std::string& id) const {
@@ -145,6 +169,16 @@ absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const
 
 absl::Status StarrefServiceImpl::CreateSessionAs(const Principal& who, const v1::CreateSessionRequest& req,
                                                  v1::CreateSessionResponse* resp) {
+  const absl::Status created = CreateSessionChecked(who, req, resp);
+  Audit(who, "create", created.ok() ? resp->session().session_id() : "",
+        absl::StrFormat(" (flight_id \"%s\", readers [%s])", Excerpt(req.config().flight_id()),
+                        Excerpt(absl::StrJoin(req.config().readers(), ", "))),
+        created);
+  return created;
+}
+
+absl::Status StarrefServiceImpl::CreateSessionChecked(const Principal& who, const v1::CreateSessionRequest& req,
+                                                      v1::CreateSessionResponse* resp) {
   RETURN_IF_ERROR(CheckCanCreate(who));
   RETURN_IF_ERROR(CheckBounds(req));
   v1::SessionConfig config = req.config();
@@ -193,13 +227,24 @@ absl::Status StarrefServiceImpl::ListSessionsAs(const Principal& who, const v1::
 
 absl::Status StarrefServiceImpl::DeleteSessionAs(const Principal& who, const v1::DeleteSessionRequest& req,
                                                  v1::DeleteSessionResponse*) {
-  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
-  RETURN_IF_ERROR(CheckCanDelete(who, session->config()));
-  return registry_->Delete(req.session_id());
+  const absl::Status deleted = [&]() -> absl::Status {
+    ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+    RETURN_IF_ERROR(CheckCanDelete(who, session->config()));
+    return registry_->Delete(req.session_id());
+  }();
+  Audit(who, "delete", req.session_id(), "", deleted);
+  return deleted;
 }
 
 absl::Status StarrefServiceImpl::FinalizeSessionAs(const Principal& who, const v1::FinalizeSessionRequest& req,
                                                    v1::FinalizeSessionResponse* resp) {
+  const absl::Status finalized = FinalizeSessionChecked(who, req, resp);
+  Audit(who, "finalize", req.session_id(), "", finalized);
+  return finalized;
+}
+
+absl::Status StarrefServiceImpl::FinalizeSessionChecked(const Principal& who, const v1::FinalizeSessionRequest& req,
+                                                        v1::FinalizeSessionResponse* resp) {
   ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
   RETURN_IF_ERROR(CheckCanWrite(who, session->config()));
   // Finalised already (here or by another server): its summary, without taking the lease.

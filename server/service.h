@@ -16,6 +16,7 @@
 #include "absl/status/status.h"
 #include "grpcpp/grpcpp.h"
 #include "server/access.h"
+#include "server/auth_throttle.h"
 #include "server/rate_limiter.h"
 #include "server/session_registry.h"
 #include "starref/v1/starref.grpc.pb.h"
@@ -53,6 +54,7 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
         limits_(limits),
         server_table_(server_table),
         auth_(auth),
+        throttle_(auth),
         rate_(limits.max_samples_per_second) {}
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
@@ -95,8 +97,12 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
 
   SessionRegistry* registry() const { return registry_; }
 
-  // The caller, from its bearer token: UNAUTHENTICATED without a known one.
+  // The caller, from its bearer token: UNAUTHENTICATED without a known one, RESOURCE_EXHAUSTED
+  // from an address that failed too often (auth_throttle.h).
   absl::StatusOr<Principal> Caller(const grpc::CallbackServerContext* ctx) const;
+  // The same for a call of another face from `address` (an IP address), `peer` for the audit log.
+  absl::StatusOr<Principal> Authenticate(absl::string_view address, std::optional<absl::string_view> authorization,
+                                         std::string peer) const;
   // The session `id` as `who` may see it: NOT_FOUND, exactly as for a missing one, otherwise.
   absl::StatusOr<std::shared_ptr<FlightSession>> Visible(const Principal& who, const std::string& id) const;
   const ServiceLimits& limits() const { return limits_; }
@@ -125,6 +131,12 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   std::optional<std::chrono::steady_clock::time_point> DefaultDeadline() const;
 
  private:
+  // The bodies of the calls that change a session, which CreateSessionAs and FinalizeSessionAs
+  // audit.
+  absl::Status CreateSessionChecked(const Principal& who, const v1::CreateSessionRequest& req,
+                                    v1::CreateSessionResponse* resp);
+  absl::Status FinalizeSessionChecked(const Principal& who, const v1::FinalizeSessionRequest& req,
+                                      v1::FinalizeSessionResponse* resp);
   mutable std::mutex calls_mu_;
   std::condition_variable calls_ended_;
   std::set<DrainableCall*> open_calls_;
@@ -134,6 +146,7 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   ServiceLimits limits_;
   const EopTable* server_table_;
   const Authenticator* auth_;
+  mutable AuthThrottle throttle_;  // shared by both faces: one allowance per source address
   RateLimiter rate_;
 };
 

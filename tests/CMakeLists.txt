@@ -49,6 +49,7 @@ set_tests_properties(postgres_stop PROPERTIES FIXTURES_CLEANUP postgres LABELS i
 starref_test(rotation_test)
 starref_test(samples_test)
 starref_test(warnings_test)
+starref_test(checks_test)
 starref_test(clock_offset_search_test)
 starref_test(verdict_unit_test)
 starref_test(time_test)
@@ -61,6 +62,8 @@ starref_test(align_test)
 starref_test(assessment_test)
 starref_test(commit_queue_test)
 target_link_libraries(commit_queue_test PRIVATE starref_server_lib)
+starref_test(store_health_test)
+target_link_libraries(store_health_test PRIVATE starref_server_lib)
 starref_test(service_inprocess_test)
 target_link_libraries(service_inprocess_test PRIVATE starref_server_lib)
 starref_test(session_store_test LABEL integration PROPERTIES FIXTURES_REQUIRED postgres
@@ -142,3 +145,6 @@ target_link_libraries(translation_test PRIVATE starref_translation)
 starref_test(starref_client_test LABEL integration)
 target_link_libraries(starref_client_test PRIVATE starref_client starref_server_lib)
 starref_test(session_state_test)
+
+# Hostile input to the HTTP face: bounds before authentication, cross-site requests, framing.
+starref_python_test(hostile hostile_test.py hostile 600)

@@ -3,6 +3,7 @@
 // and a stranger's session. The token files hold the published hashes of the test vectors, so
 // a lookup succeeds only if Sha256Hex agrees with them.
 #include "server/access.h"
+#include "server/auth_throttle.h"
 
 #include <filesystem>
 #include <fstream>
@@ -210,6 +211,77 @@ TEST(Access, TheOwningWriterAndAdminsDeleteReadersAndStrangersMayNot) {
   EXPECT_THAT(CheckCanDelete(c.carol, c.config), StatusIs(absl::StatusCode::kPermissionDenied, HasSubstr("carol")));
   EXPECT_THAT(CheckCanDelete(Principal{"alice", Role::kReader}, c.config),
               StatusIs(absl::StatusCode::kPermissionDenied, HasSubstr("principal alice")));
+}
+
+// A clock the tests move, and the log lines kept.
+class AuthThrottleTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    absl::StatusOr<std::unique_ptr<Authenticator>> made =
+        Authenticator::Create(WriteTokens("throttle.tokens", std::string("station writer ") + kAbc + "\n"));
+    ASSERT_THAT(made, IsOk());
+    auth_ = std::move(*made);
+    throttle_ = std::make_unique<AuthThrottle>(
+        auth_.get(), AuthThrottle::Options{.burst = 5, .failures_per_second = 1},
+        [this](const std::string& line) { lines_.push_back(line); }, [this] { return now_; });
+  }
+  absl::StatusOr<Principal> Try(absl::string_view address, absl::string_view header) {
+    return throttle_->Authenticate(address, header);
+  }
+  std::unique_ptr<Authenticator> auth_;
+  std::unique_ptr<AuthThrottle> throttle_;
+  AuthThrottle::Clock::time_point now_{std::chrono::hours(1)};
+  std::vector<std::string> lines_;
+};
+
+TEST_F(AuthThrottleTest, AnAddressThatFailsPastItsBurstIsRefusedWithAHintWhateverItsToken) {
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_THAT(Try("192.0.2.7", "Bearer guess"), StatusIs(absl::StatusCode::kUnauthenticated, HasSubstr("not known")));
+  }
+  EXPECT_THAT(Try("192.0.2.7", "Bearer guess"),
+              StatusIs(absl::StatusCode::kResourceExhausted, HasSubstr("192.0.2.7; this address is throttled; retry in 1")));
+  // A right token never seen from there is refused the same way: the answer tells a guesser nothing.
+  EXPECT_THAT(Try("192.0.2.7", "Bearer abc"), StatusIs(absl::StatusCode::kResourceExhausted, HasSubstr("throttled")));
+  // Another address is not touched; the refill lets one more try through a second later.
+  EXPECT_THAT(Try("198.51.100.1", "Bearer abc"), IsOk());
+  now_ += std::chrono::seconds(1);
+  EXPECT_THAT(Try("192.0.2.7", "Bearer guess"), StatusIs(absl::StatusCode::kUnauthenticated, ::testing::_));
+  EXPECT_THAT(Try("192.0.2.7", "Bearer guess"), StatusIs(absl::StatusCode::kResourceExhausted, ::testing::_));
+}
+
+TEST_F(AuthThrottleTest, AStationThatWorkedFromTheAddressGoesOnDuringAnAttackFromIt) {
+  ASSERT_THAT(Try("203.0.113.9", "Bearer abc"), IsOk());
+  for (int i = 0; i < 50; ++i) (void)Try("203.0.113.9", "Bearer guess");
+  const absl::StatusOr<Principal> station = Try("203.0.113.9", "Bearer abc");
+  ASSERT_THAT(station, IsOk());
+  EXPECT_EQ(station->name, "station");
+  // An hour after its last success it counts as new again.
+  now_ += std::chrono::minutes(61);
+  for (int i = 0; i < 50; ++i) (void)Try("203.0.113.9", "Bearer guess");
+  EXPECT_THAT(Try("203.0.113.9", "Bearer abc"), StatusIs(absl::StatusCode::kResourceExhausted, ::testing::_));
+}
+
+TEST_F(AuthThrottleTest, FailuresAreLoggedAtMostOnceEveryTenSecondsByCauseAndNeverWithTheToken) {
+  (void)Try("192.0.2.7", "Bearer secret-guess-1");
+  ASSERT_EQ(lines_.size(), 1u);
+  EXPECT_THAT(lines_[0], HasSubstr("1 failed from 192.0.2.7 (1 unknown_token)"));
+  for (int i = 0; i < 100; ++i) (void)Try("192.0.2.7", i % 2 ? "Basic x" : "Bearer secret-guess-2");
+  (void)throttle_->Authenticate("192.0.2.7", std::nullopt);
+  EXPECT_EQ(lines_.size(), 1u);
+  now_ += std::chrono::seconds(10);
+  (void)Try("192.0.2.7", "Bearer secret-guess-3");
+  ASSERT_EQ(lines_.size(), 2u);
+  // 4 tries within the burst, 96 throttled, the one without a header throttled too, then the
+  // refilled try that logs.
+  EXPECT_THAT(lines_[1], HasSubstr("102 failed from 192.0.2.7 (2 malformed, 97 throttled, 3 unknown_token)"));
+  for (const std::string& line : lines_) EXPECT_THAT(line, ::testing::Not(HasSubstr("secret")));
+}
+
+TEST(PeerAddress, TakesTheAddressOfAGrpcPeer) {
+  EXPECT_EQ(PeerAddress("ipv4:127.0.0.1:50051"), "127.0.0.1");
+  EXPECT_EQ(PeerAddress("ipv6:[::1]:50051"), "::1");
+  EXPECT_EQ(PeerAddress("ipv6:[2001:db8::7]:443"), "2001:db8::7");
+  EXPECT_EQ(PeerAddress("unix:/run/starref.sock"), "unix:/run/starref.sock");
 }
 
 }  // namespace

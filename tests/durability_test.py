@@ -7,6 +7,7 @@ restarts and a full disk, and is applied exactly once.
 STARREF_CRASH_KILLS=N (default 20) sets how many times the crash test kills the server; a local
 long run: STARREF_CRASH_KILLS=200 ctest -R durability --timeout 3600.
 """
+import http.client
 import json
 import math
 import os
@@ -55,6 +56,14 @@ def stored_batches(data_dir, session_id):
         b = pb.SampleBatch.FromString(payload)
         out.append((stream_id, seq, len(b.ihdst.time_ns), len(b.ins.time_ns)))
     return out
+
+
+def readyz(server):
+    conn = http.client.HTTPConnection("127.0.0.1", server.http_port, timeout=10)
+    conn.request("GET", "/readyz")
+    status = conn.getresponse().status
+    conn.close()
+    return status
 
 
 def create(stub, flight_id):
@@ -412,8 +421,9 @@ class FailureTest(unittest.TestCase):
     def test_a_full_disk_is_loud_and_keeps_what_was_acknowledged(self):
         ihdst, ins = flight("figure8")
         batches = read_batches(ihdst, ins, per_batch=100)
-        server = Server("--max-store-mb", "1")
+        server = Server("--max-store-mb", "1", "--http-listen", "127.0.0.1:0")
         data = server.data
+        self.assertEqual(readyz(server), 200)
         small = create(server.stub, "small")
         yaw_batches = read_batches(*flight("yaw-only"), per_batch=500)[:2]
         self.assertEqual(stream_until_error(server.stub, small, yaw_batches), (2, None))
@@ -431,6 +441,13 @@ class FailureTest(unittest.TestCase):
         _, again = stream_until_error(server.stub, sid, batches[acked:acked + 5])
         self.assertEqual(again.code(), grpc.StatusCode.UNAVAILABLE)
         state = counts(server.stub, sid)
+        # Said once an episode, with the cause, however many writes failed (a small write may still
+        # fit, which ends one: said too); not ready while it lasts.
+        said = [l for l in server.log if "store: writes" in l]
+        self.assertTrue(said and "writes fail: " in said[0] and "starref.db" in said[0] and "full" in said[0], said)
+        self.assertEqual([("succeed again" in l) for l in said], [i % 2 == 1 for i in range(len(said))], said)
+        self.assertLessEqual(len(said), 5, said)
+        self.assertEqual(readyz(server), 503)
         self.assertEqual(state[3], sum(len(b.ihdst.time_ns) for b in batches[:acked]))
         self.assertEqual(state[4], sum(len(b.ins.time_ns) for b in batches[:acked]))
         server.kill()

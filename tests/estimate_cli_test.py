@@ -235,8 +235,8 @@ class BadInput(unittest.TestCase):
 
     def test_a_huge_field_is_cut_to_80_characters_in_the_message(self):
         huge = "x" * 200_000
-        self.fails(f"time,qw,qx,qy,qz\n1000.5,{huge},0,0,0\n", f'"{"x" * 80}… (200000 characters)" is not a number')
-        self.fails(f"time,qw,qx,qy,qz\n{huge},1,0,0,0\n", f'time = "{"x" * 80}… (200000 characters)"')
+        self.fails(f"time,qw,qx,qy,qz\n1000.5,{huge},0,0,0\n", f'"{"x" * 80}… (200000 bytes)" is not a number')
+        self.fails(f"time,qw,qx,qy,qz\n{huge},1,0,0,0\n", f'time = "{"x" * 80}… (200000 bytes)"')
         r = run("estimate", "--ihdst", os.path.join(self.dir, "ihdst.csv"), "--ins", self.ins)
         self.assertLess(len(r.stderr), 1000)
 
