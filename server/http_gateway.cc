@@ -385,14 +385,17 @@ absl::Status HttpGateway::CheckHostAndOrigin(const HttpRequest& req) const {
 
 HttpAdmission HttpGateway::Admit(HttpRequest& req) {
   HttpAdmission admission;
+  const Route* route = nullptr;
+  // A refusal counts under its route once one matched, else as "unmatched".
   const auto refuse = [&](const absl::Status& status, int http_status = 0) {
     admission.answer = ErrorResponse(status, http_status);
     AddCors(req, *admission.answer);
-    if (metrics_ != nullptr) metrics_->ObserveRequest("unmatched", admission.answer->status, 0);
+    if (metrics_ != nullptr) {
+      metrics_->ObserveRequest(route != nullptr ? route->name : "unmatched", admission.answer->status, 0);
+    }
     return std::move(admission);
   };
   // The route: the path first (404), then the method (405 naming the ones it has).
-  const Route* route = nullptr;
   std::vector<std::string> allowed;
   std::smatch match;
   for (const Route& r : routes_) {
