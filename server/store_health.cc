@@ -3,11 +3,14 @@
 #include <cstdio>
 
 #include "absl/strings/str_format.h"
+#include "server/session_store.h"
 
 namespace starref {
 namespace {
 
+// A lost lease is UNAVAILABLE too, but says only that another replica writes that session now.
 bool StoreItselfFailed(const absl::Status& s) {
+  if (s.GetPayload(kLeaseLostPayload).has_value()) return false;
   return s.code() == absl::StatusCode::kUnavailable || s.code() == absl::StatusCode::kInternal;
 }
 

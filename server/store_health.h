@@ -2,7 +2,8 @@
 // store itself (UNAVAILABLE: a full disk, a lost database connection, a locked or read-only
 // file; INTERNAL: corruption) starts an episode, logged once with its cause; the first commit
 // that succeeds after it ends the episode, logged with how long it lasted and how many writes
-// failed. Failures of one write (a deleted session, a lost lease) say nothing of the store.
+// failed. Failures of one write (a deleted session; a lost lease, UNAVAILABLE with
+// kLeaseLostPayload) say nothing of the store.
 // /readyz answers 503 during an episode, so that a balancer stops sending new work here.
 #ifndef STARREF_SERVER_STORE_HEALTH_H_
 #define STARREF_SERVER_STORE_HEALTH_H_

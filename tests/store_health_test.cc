@@ -2,6 +2,8 @@
 // whatever happens in between; failures of one write say nothing of the store.
 #include "server/store_health.h"
 
+#include "absl/strings/cord.h"
+#include "server/session_store.h"
 #include <string>
 #include <vector>
 
@@ -43,7 +45,10 @@ TEST_F(StoreHealthTest, AnEpisodeIsLoggedOnceWhenItStartsAndOnceWhenItEnds) {
 
 TEST_F(StoreHealthTest, AFailureOfOneWriteIsNoEpisode) {
   health_.Observe(absl::NotFoundError("session_id = \"x\"; no such session"));
-  health_.Observe(absl::FailedPreconditionError("the lease of s1 moved to another server"));
+  health_.Observe(absl::FailedPreconditionError("the session was finalised meanwhile"));
+  absl::Status lost = absl::UnavailableError("session s1: this server no longer holds its lease");
+  lost.SetPayload(kLeaseLostPayload, absl::Cord("s1"));
+  health_.Observe(lost);
   EXPECT_TRUE(health_.WritesSucceed().ok());
   EXPECT_TRUE(lines_.empty());
   health_.Observe(absl::InternalError("database disk image is malformed"));
