@@ -243,7 +243,10 @@ class FromPython(unittest.TestCase):
         stream(self.stub, s2.session_id, good[:2])
         state = self.session_state(s2.session_id)
         acks = [r.ack.highest_sequence for r in stream(self.stub, s2.session_id, good[:2]) if r.HasField("ack")]
-        self.assertEqual(acks, [2, 2, 2])
+        # The open's ack, then the resent batches' (one ack each, or one for both when the second
+        # was already waiting: acks are cumulative, api.md), all saying 2.
+        self.assertIn(len(acks), (2, 3), acks)
+        self.assertEqual(set(acks), {2}, acks)
         self.assertEqual(self.session_state(s2.session_id), state)
 
     def test_survives_clients_that_vanish_or_never_read(self):
