@@ -8,7 +8,6 @@ requests; its resident memory then (VmRSS) is the baseline. Each attack runs aga
 thread samples VmRSS every 10 ms; the table gives each attack's peak and the memory after it,
 against the baseline of the same run, and what the server answered.
 """
-import hashlib
 import os
 import socket
 import sys
@@ -16,7 +15,7 @@ import threading
 import time
 
 sys.path.insert(0, os.path.join(sys.argv[2], "tests"))
-from harness import SCRATCH, Server  # noqa: E402
+from harness import Server, tokens_file  # noqa: E402
 
 TOKEN = "bench-token"
 MIB = 1 << 20
@@ -138,10 +137,7 @@ def slow_clients(port, n, seconds):
 
 
 def main():
-    tokens = os.path.join(SCRATCH, "rss-tokens")
-    os.makedirs(SCRATCH, exist_ok=True)
-    with open(tokens, "w") as f:
-        f.write(f"station writer {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
+    tokens = tokens_file("rss-tokens", {"station": ("writer", TOKEN)})
     server = Server("--http-listen", "127.0.0.1:0", "--tokens", tokens)
     port, pid = server.http_port, server.proc.pid
     try:

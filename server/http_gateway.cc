@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <optional>
 #include <regex>
@@ -625,13 +626,7 @@ absl::StatusOr<int> HttpGateway::Start() {
   o.tls_cert_path = options_.tls_cert_path;
   o.tls_key_path = options_.tls_key_path;
   o.worker_threads = options_.request_threads + options_.max_watchers;
-  o.limits.max_header_bytes = options_.max_header_bytes;
-  o.limits.max_header_fields = options_.max_header_fields;
-  o.limits.max_body_bytes = options_.max_body_bytes;
-  o.limits.max_connections = options_.max_connections;
-  o.limits.request_timeout = std::chrono::seconds(options_.request_timeout_s);
-  o.limits.keep_alive = std::chrono::seconds(options_.keep_alive_timeout_s);
-  o.limits.write_timeout = std::chrono::seconds(options_.write_timeout_s);
+  o.limits = options_.limits;
   server_ = std::make_unique<HttpServer>(
       std::move(o), [this](HttpRequest& req) { return Admit(req); },
       [this](int status, const std::string& message) {

@@ -17,36 +17,30 @@
 #define STARREF_SERVER_HTTP_GATEWAY_H_
 
 #include <atomic>
-#include <condition_variable>
+#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "server/access.h"
+#include "server/http_server.h"
 #include "server/service.h"
 
 namespace starref {
 
-struct HttpAdmission;
-class HttpServer;
-struct HttpRequest;
-struct HttpResponse;
+
 
 class Metrics;
 
 struct HttpOptions {
   std::string listen;                       // HOST:PORT (port 0: any free port)
   std::string tls_cert_path, tls_key_path;  // both set: HTTPS
-  size_t max_body_bytes = 64 << 20;         // larger bodies are refused (413), chunked ones as they arrive
-  size_t max_header_bytes = 64 << 10;       // the request line and header fields together (431 past it)
-  size_t max_header_fields = 100;           // 431 past it
-  size_t max_connections = 1024;            // open at once
+  HttpLimits limits;                        // what a request may hold and take before it is answered
   // Host header values answered (host:port, case-insensitive); empty: the listen address,
   // localhost, 127.0.0.1 and [::1], each with the bound port. Checked on servers without tokens
   // always (a page that rebinds a name to 127.0.0.1 must not reach them), and on others when set.
@@ -61,12 +55,6 @@ struct HttpOptions {
   size_t max_watchers = 64;                 // SSE watchers at once, each holding a thread
   size_t max_requests_per_principal = 32;   // a principal's requests in progress (watches included)
   std::vector<std::string> cors_origins;    // empty: no CORS headers
-  int write_timeout_s = 10;                 // a client must take each write within
-  int keep_alive_timeout_s = 5;             // an idle kept-alive connection is closed after
-  // A connection that has not brought a whole request (headers and body) this long after it
-  // opened or after its last answer is closed: a client that sends a byte at a time cannot keep
-  // a thread, which the per-read timeout alone would allow.
-  int request_timeout_s = 60;
   std::chrono::seconds heartbeat{15};  // a watch sends a comment line this often when idle
   std::string web_root;                // the pages' folder (web/web_assets.h); empty: no pages
 };

@@ -345,7 +345,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
       auto res = std::make_shared<HttpResponse>();
       try {
         self->serve_(*self->request_, *res);
-      } catch (const std::exception& e) {
+      } catch (...) {
         *res = self->server_->error_body(500, "the request failed inside the server");
       }
       self->serve_ = nullptr;

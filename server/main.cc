@@ -334,17 +334,17 @@ int main(int argc, char** argv) {
     o.listen = http_listen;
     o.tls_cert_path = absl::GetFlag(FLAGS_tls_cert);
     o.tls_key_path = absl::GetFlag(FLAGS_tls_key);
-    o.max_body_bytes = static_cast<size_t>(absl::GetFlag(FLAGS_http_max_body_mb)) << 20;
+    o.limits.max_body_bytes = static_cast<size_t>(absl::GetFlag(FLAGS_http_max_body_mb)) << 20;
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
     o.request_threads =
         absl::GetFlag(FLAGS_http_threads) != 0 ? absl::GetFlag(FLAGS_http_threads) : std::max(8u, cores - 1);
     o.max_watchers = absl::GetFlag(FLAGS_http_max_watchers);
-    o.request_timeout_s = std::max(1, absl::GetFlag(FLAGS_http_request_timeout_s));
+    o.limits.request_timeout = std::chrono::seconds(std::max(1, absl::GetFlag(FLAGS_http_request_timeout_s)));
     o.heartbeat = std::chrono::seconds(std::max(1, absl::GetFlag(FLAGS_http_heartbeat_s)));
     o.max_requests_per_principal = absl::GetFlag(FLAGS_http_max_requests_per_principal);
     o.web_root = starref::WebRoot(absl::GetFlag(FLAGS_web_root));
-    o.max_header_bytes = static_cast<size_t>(std::max(1u, absl::GetFlag(FLAGS_http_max_header_kb))) << 10;
-    o.max_connections = std::max(1u, absl::GetFlag(FLAGS_http_max_connections));
+    o.limits.max_header_bytes = static_cast<size_t>(std::max(1u, absl::GetFlag(FLAGS_http_max_header_kb))) << 10;
+    o.limits.max_connections = std::max(1u, absl::GetFlag(FLAGS_http_max_connections));
     const auto list = [](const std::string& text) {
       std::vector<std::string> out;
       for (absl::string_view item : absl::StrSplit(text, ',', absl::SkipWhitespace())) {

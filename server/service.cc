@@ -138,8 +138,7 @@ absl::StatusOr<Principal> StarrefServiceImpl::Caller(const grpc::CallbackServerC
 absl::StatusOr<Principal> StarrefServiceImpl::Authenticate(absl::string_view address,
                                                            std::optional<absl::string_view> authorization,
                                                            std::string peer) const {
-  absl::StatusOr<Principal> who = auth_ == nullptr ? Principal{.name = "anonymous", .role = Role::kAdmin}
-                                                   : throttle_.Authenticate(address, authorization);
+  absl::StatusOr<Principal> who = throttle_.Authenticate(address, authorization);
   if (who.ok()) who->peer = std::move(peer);
   return who;
 }
@@ -169,25 +168,22 @@ absl::StatusOr<std::shared_ptr<FlightSession>> StarrefServiceImpl::Visible(const
 
 absl::Status StarrefServiceImpl::CreateSessionAs(const Principal& who, const v1::CreateSessionRequest& req,
                                                  v1::CreateSessionResponse* resp) {
-  const absl::Status created = CreateSessionChecked(who, req, resp);
+  const absl::Status created = [&]() -> absl::Status {
+    RETURN_IF_ERROR(CheckCanCreate(who));
+    RETURN_IF_ERROR(CheckBounds(req));
+    v1::SessionConfig config = req.config();
+    config.set_owner(who.name);
+    config.set_created_utc(absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(), absl::UTCTimeZone()));
+    ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session,
+                     registry_->Create(config, limits_.max_sessions_per_principal, req.request_id()));
+    *resp->mutable_session() = session->Describe();
+    return absl::OkStatus();
+  }();
   Audit(who, "create", created.ok() ? resp->session().session_id() : "",
         absl::StrFormat(" (flight_id \"%s\", readers [%s])", Excerpt(req.config().flight_id()),
                         Excerpt(absl::StrJoin(req.config().readers(), ", "))),
         created);
   return created;
-}
-
-absl::Status StarrefServiceImpl::CreateSessionChecked(const Principal& who, const v1::CreateSessionRequest& req,
-                                                      v1::CreateSessionResponse* resp) {
-  RETURN_IF_ERROR(CheckCanCreate(who));
-  RETURN_IF_ERROR(CheckBounds(req));
-  v1::SessionConfig config = req.config();
-  config.set_owner(who.name);
-  config.set_created_utc(absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(), absl::UTCTimeZone()));
-  ASSIGN_OR_RETURN(const std::shared_ptr<FlightSession> session,
-                   registry_->Create(config, limits_.max_sessions_per_principal, req.request_id()));
-  *resp->mutable_session() = session->Describe();
-  return absl::OkStatus();
 }
 
 absl::Status StarrefServiceImpl::GetSessionAs(const Principal& who, const v1::GetSessionRequest& req,
@@ -238,21 +234,18 @@ absl::Status StarrefServiceImpl::DeleteSessionAs(const Principal& who, const v1:
 
 absl::Status StarrefServiceImpl::FinalizeSessionAs(const Principal& who, const v1::FinalizeSessionRequest& req,
                                                    v1::FinalizeSessionResponse* resp) {
-  const absl::Status finalized = FinalizeSessionChecked(who, req, resp);
+  const absl::Status finalized = [&]() -> absl::Status {
+    ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
+    RETURN_IF_ERROR(CheckCanWrite(who, session->config()));
+    // Finalised already (here or by another server): its summary, without taking the lease.
+    if (!session->finalized()) {
+      ASSIGN_OR_RETURN(session, registry_->Lease(req.session_id()));
+    }
+    ASSIGN_OR_RETURN(*resp->mutable_summary(), session->Finalize());
+    return absl::OkStatus();
+  }();
   Audit(who, "finalize", req.session_id(), "", finalized);
   return finalized;
-}
-
-absl::Status StarrefServiceImpl::FinalizeSessionChecked(const Principal& who, const v1::FinalizeSessionRequest& req,
-                                                        v1::FinalizeSessionResponse* resp) {
-  ASSIGN_OR_RETURN(std::shared_ptr<FlightSession> session, Visible(who, req.session_id()));
-  RETURN_IF_ERROR(CheckCanWrite(who, session->config()));
-  // Finalised already (here or by another server): its summary, without taking the lease.
-  if (!session->finalized()) {
-    ASSIGN_OR_RETURN(session, registry_->Lease(req.session_id()));
-  }
-  ASSIGN_OR_RETURN(*resp->mutable_summary(), session->Finalize());
-  return absl::OkStatus();
 }
 
 absl::Status StarrefServiceImpl::GetSummaryAs(const Principal& who, const v1::GetSummaryRequest& req,

@@ -131,12 +131,6 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   std::optional<std::chrono::steady_clock::time_point> DefaultDeadline() const;
 
  private:
-  // The bodies of the calls that change a session, which CreateSessionAs and FinalizeSessionAs
-  // audit.
-  absl::Status CreateSessionChecked(const Principal& who, const v1::CreateSessionRequest& req,
-                                    v1::CreateSessionResponse* resp);
-  absl::Status FinalizeSessionChecked(const Principal& who, const v1::FinalizeSessionRequest& req,
-                                      v1::FinalizeSessionResponse* resp);
   mutable std::mutex calls_mu_;
   std::condition_variable calls_ended_;
   std::set<DrainableCall*> open_calls_;

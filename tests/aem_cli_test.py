@@ -12,8 +12,6 @@ import datetime
 import json
 import math
 import os
-import sys
-import unittest
 
 import harness
 from harness import EOP, SCRATCH, cli, csv_rows, ns, without_ids

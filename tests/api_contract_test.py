@@ -18,7 +18,6 @@ The flights are tests/data/flights/figure8 (see tests/data/README.md) and flight
 import queue
 import random
 import signal
-import sys
 import threading
 import time
 import unittest

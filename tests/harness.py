@@ -6,6 +6,7 @@ Imported by scripts called as  SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR [unittest
 import atexit
 import csv
 import gzip
+import hashlib
 import os
 import re
 import shutil
@@ -218,6 +219,15 @@ def cli(*args, check=True, exit_code=0):
     if check and r.returncode != exit_code:
         raise AssertionError(f"starref {args[0]} exited {r.returncode}, not {exit_code}: {r.stderr}")
     return r
+
+
+def tokens_file(name, principals):
+    """A --tokens file in SCRATCH for {principal: (role, token)}, holding the tokens' SHA-256: its path."""
+    path = os.path.join(SCRATCH, name)
+    with open(path, "w") as f:
+        for principal, (role, token) in principals.items():
+            f.write(f"{principal} {role} {hashlib.sha256(token.encode()).hexdigest()}\n")
+    return path
 
 
 def without_ids(summary):

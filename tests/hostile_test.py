@@ -8,10 +8,8 @@ inflates RSS).
 
   hostile_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
 """
-import hashlib
 import http.client
 import json
-import os
 import re
 import select
 import socket
@@ -20,7 +18,7 @@ import time
 import unittest
 
 import harness
-from harness import SCRATCH, Server, pb
+from harness import Server, pb, tokens_file
 import grpc  # noqa: E402
 
 TOKEN = "hostile-test-token"
@@ -83,9 +81,7 @@ class Bounds(unittest.TestCase):
 
     @classmethod
     def setUpClass(cls):
-        tokens = os.path.join(SCRATCH, "hostile-tokens")
-        with open(tokens, "w") as f:
-            f.write(f"station writer {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
+        tokens = tokens_file("hostile-tokens", {"station": ("writer", TOKEN)})
         cls.server = Server("--http-listen", "127.0.0.1:0", "--tokens", tokens,
                             "--http-max-body-mb", str(BODY_LIMIT_MB))
         cls.port = cls.server.http_port
@@ -167,9 +163,7 @@ class Guessing(unittest.TestCase):
     """Wrong tokens as fast as a client can send them, over both faces from one address."""
 
     def test_guesses_are_throttled_counted_and_logged_briefly_and_a_working_station_goes_on(self):
-        tokens = os.path.join(SCRATCH, "guess-tokens")
-        with open(tokens, "w") as f:
-            f.write(f"station writer {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
+        tokens = tokens_file("guess-tokens", {"station": ("writer", TOKEN)})
         server = Server("--http-listen", "127.0.0.1:0", "--tokens", tokens)
         try:
             def http_get(token):

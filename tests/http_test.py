@@ -6,7 +6,6 @@ gRPC, and /metrics read by Debian's prometheus_client parser.
 
   http_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
 """
-import hashlib
 import http.client
 import json
 import os
@@ -14,7 +13,6 @@ import re
 import socket
 import ssl
 import subprocess
-import sys
 import threading
 import time
 import unittest
@@ -23,7 +21,8 @@ from google.protobuf import json_format
 from prometheus_client.parser import text_string_to_metric_families
 
 import harness
-from harness import EOP, SCRATCH, SOURCE, STARREF, Postgres, Server, cli, flight, pb, read_batches, without_ids
+from harness import (EOP, SCRATCH, SOURCE, STARREF, Postgres, Server, cli, flight, pb, read_batches, tokens_file,
+                     without_ids)
 import grpc  # noqa: E402
 
 AXES = ("roll", "pitch", "yaw")
@@ -424,10 +423,7 @@ TOKENS = {"alice": ("writer", "alice-http-1"), "bob": ("writer", "bob-http-2"), 
 class Security(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.tokens = os.path.join(SCRATCH, "http-tokens")
-        with open(cls.tokens, "w") as f:
-            for name, (role, token) in TOKENS.items():
-                f.write(f"{name} {role} {hashlib.sha256(token.encode()).hexdigest()}\n")
+        cls.tokens = tokens_file("http-tokens", TOKENS)
         cls.server = start_server("--tokens", cls.tokens)
 
     @classmethod

@@ -11,7 +11,6 @@ tests/data/flights (see tests/data/README.md).
 import json
 import os
 import subprocess
-import sys
 import unittest
 
 import harness

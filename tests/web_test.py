@@ -9,7 +9,6 @@ Screenshots and the PDF's pages are kept in BUILD_DIR/test-artifacts/web.
 
   web_test.py BUILD_DIR SOURCE_DIR SCRATCH_DIR
 """
-import hashlib
 import json
 import math
 import os
@@ -25,7 +24,7 @@ from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 
 import harness
-from harness import BUILD, EOP, SCRATCH, STARREF, Server, cli, simulated
+from harness import BUILD, EOP, SCRATCH, STARREF, Server, cli, simulated, tokens_file
 
 ARTIFACTS = os.path.join(BUILD, "test-artifacts", "web")
 AXES = ("roll", "pitch", "yaw")
@@ -429,9 +428,7 @@ TOKEN = "web-viewer-token-7"
 
 class ATokenServer(unittest.TestCase):
     def test_the_page_asks_for_the_token_and_then_lists(self):
-        tokens = os.path.join(SCRATCH, "web-tokens")
-        with open(tokens, "w") as f:
-            f.write(f"viewer reader {hashlib.sha256(TOKEN.encode()).hexdigest()}\n")
+        tokens = tokens_file("web-tokens", {"viewer": ("reader", TOKEN)})
         server = Server("--http-listen", "127.0.0.1:0", "--tokens", tokens)
         port = server.http_port
         d = browser()
