@@ -53,7 +53,6 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
       : registry_(registry),
         limits_(limits),
         server_table_(server_table),
-        auth_(auth),
         throttle_(auth),
         rate_(limits.max_samples_per_second) {}
 
@@ -139,8 +138,8 @@ class StarrefServiceImpl final : public v1::StarrefService::CallbackService {
   SessionRegistry* registry_;
   ServiceLimits limits_;
   const EopTable* server_table_;
-  const Authenticator* auth_;
-  mutable AuthThrottle throttle_;  // shared by both faces: one allowance per source address
+  // The tokens (null: open), behind one allowance per source address that both faces share.
+  mutable AuthThrottle throttle_;
   RateLimiter rate_;
 };
 
