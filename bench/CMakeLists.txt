@@ -22,6 +22,8 @@ target_link_libraries(clock_search_bench PRIVATE starref_core benchmark::benchma
 
 add_executable(accuracy_table accuracy_table.cc)
 target_link_libraries(accuracy_table PRIVATE starref_core)
+add_executable(ins_error_table ins_error_table.cc)
+target_link_libraries(ins_error_table PRIVATE starref_core)
 
 # The end-to-end load drivers share their flight, stream and statistics helpers.
 add_library(starref_load_common STATIC load_common.cc)

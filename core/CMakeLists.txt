@@ -7,8 +7,12 @@ starref_library(starref_core core
   align.cc
   assessment.cc
   clock_offset_search.cc
+  correlated_estimation.cc
   estimation.cc
   flight_assessment.cc
+  ins_characterization.cc
+  ins_error_fit.cc
+  ins_error_model.cc
   noise_model.cc
   observability_advice.cc
   retry_hint.cc
@@ -31,6 +35,7 @@ target_link_libraries(starref_core
   PRIVATE
     absl::strings
     absl::str_format
+    Boost::headers
     PkgConfig::ERFA
     starref::geographiclib
 )

@@ -12,6 +12,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "Eigen/Geometry"
@@ -78,6 +79,8 @@ class AttitudeErrorAccumulator {
   void Add(const EulerZyx& error);
   AttitudeErrorStatistics Summarize() const;
   int64_t count() const { return static_cast<int64_t>(values_[0].size()); }
+  // The values of one axis (0 roll, 1 pitch, 2 yaw), in the order they were added.
+  std::span<const float> values(int axis) const { return values_[axis]; }
 
  private:
   std::array<std::vector<float>, 3> values_;

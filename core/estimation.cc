@@ -7,6 +7,8 @@
 #include "Eigen/Eigenvalues"
 #include "Eigen/SVD"
 #include "absl/strings/str_format.h"
+#include "core/correlated_estimation.h"
+#include "core/status_macros.h"
 #include "core/units.h"
 
 namespace starref {
@@ -112,10 +114,6 @@ void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_sg, co
   }
 }
 
-Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_sg, const NoiseModel& noise) {
-  const Eigen::Matrix3d r_x = q_sg.toRotationMatrix();
-  return r_x.transpose() * noise.IhdstCovariance() * r_x;
-}
 
 // Adds the 6×6 blocks of the sums (no time offset) to h and g.
 void AddSums(const NormalSums& n, Eigen::MatrixXd* h, Eigen::VectorXd* g) {
@@ -169,14 +167,6 @@ NormalEquations Accumulate(const Epochs& epochs, const std::vector<bool>* skip, 
   return ne;
 }
 
-// Inverse of a symmetric positive semi-definite matrix with eigenvalues floored at 1e-15 of the
-// largest: an unobservable direction gets a huge variance instead of a division by zero.
-Eigen::MatrixXd FlooredInverse(const Eigen::MatrixXd& h) {
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
-  const double top = std::max(eig.eigenvalues().maxCoeff(), 1e-300);
-  Eigen::VectorXd inv = eig.eigenvalues().unaryExpr([&](double l) { return 1.0 / std::max(l, 1e-15 * top); });
-  return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
-}
 
 // Minimum-norm Gauss–Newton step: directions with eigenvalue below 1e-12 of the largest stay put.
 Eigen::VectorXd MinimumNormStep(const Eigen::MatrixXd& h, const Eigen::VectorXd& g) {
@@ -205,6 +195,20 @@ Eigen::Vector3d EulerSigma(const Eigen::Quaterniond& q, const Eigen::Matrix3d& c
   return c.diagonal().cwiseMax(0).cwiseSqrt().cwiseMin(kPi);
 }
 
+}  // namespace
+
+Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_sg, const NoiseModel& noise) {
+  const Eigen::Matrix3d r_x = q_sg.toRotationMatrix();
+  return r_x.transpose() * noise.IhdstCovariance() * r_x;
+}
+
+Eigen::MatrixXd FlooredInverse(const Eigen::MatrixXd& h) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(h);
+  const double top = std::max(eig.eigenvalues().maxCoeff(), 1e-300);
+  Eigen::VectorXd inv = eig.eigenvalues().unaryExpr([&](double l) { return 1.0 / std::max(l, 1e-15 * top); });
+  return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+}
+
 void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
   est->covariance = covariance;
   est->x_euler_sigma_rad = EulerSigma(est->q_sg, covariance.block<3, 3>(0, 0), /*right=*/true);
@@ -214,7 +218,12 @@ void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
   est->observability = ClassifyObservability(p6, &est->sigma_ratio, &est->sigma_worst_rad);
 }
 
-}  // namespace
+Eigen::Vector3d EpochResidual(const EstimationEpoch& epoch, const Eigen::Quaterniond& q_sg,
+                              const Eigen::Quaterniond& q_nnp, double dtau, Eigen::Matrix3d* r_yb) {
+  const EpochTerms t = Terms(epoch, q_sg, q_nnp, dtau);
+  *r_yb = t.r_yb;
+  return t.e;
+}
 
 absl::StatusOr<EstimationMethod> ParseEstimationMethod(absl::string_view name) {
   if (name == "mle") return EstimationMethod::kMle;
@@ -517,6 +526,22 @@ absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
 }
 
 absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
+  if (options_.method != EstimationMethod::kMle || !options_.ins_error_model.correlated()) return SolveWhite(false);
+  // The white-noise MLE over every epoch is only the start: the gate and the estimate are
+  // correlated_estimation's.
+  ASSIGN_OR_RETURN(const Estimate start, SolveWhite(true));
+  absl::StatusOr<Estimate> est = SolveWithInsErrorModel(
+      epochs_, options_, start, start.time_offset_s - options_.pairing_time_offset_s, &outlier_);
+  if (!est.ok() || options_.ins_error_model.kind != InsErrorModelKind::kAuto || est->ins_error->used.HasProcess()) {
+    return est;
+  }
+  // The data show white noise only: the paper's model as declared, its gate and its fit.
+  absl::StatusOr<Estimate> white = SolveWhite(false);
+  if (white.ok()) white->ins_error = est->ins_error;
+  return white;
+}
+
+absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only) {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs to estimate from");
   if (options_.estimate_time_offset && options_.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimating the time offset needs method mle");
@@ -543,13 +568,15 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
     std::tie(*qx, *qy) = ClsFromK(KFromSignedSum(sum));
   };
 
+  const bool correlated = start_only;
   Estimate est;
   double dtau = 0;
   int total_iterations = 0;
   cls(&est.q_sg, &est.q_nnp);
   for (int round = 0; round < 10; ++round) {
     if (options_.method == EstimationMethod::kMle) {
-      for (int it = 0; it < options_.max_iterations; ++it, ++total_iterations) {
+      const int iterations = correlated ? std::min(options_.max_iterations, 6) : options_.max_iterations;
+      for (int it = 0; it < iterations; ++it, ++total_iterations) {
         const NormalEquations ne =
             Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise, {.with_tau = with_tau, .residuals = true});
         const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
@@ -560,6 +587,11 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
       }
     } else if (round > 0) {
       cls(&est.q_sg, &est.q_nnp);
+    }
+    if (start_only) {
+      est.iterations = total_iterations;
+      est.time_offset_s = options_.pairing_time_offset_s + dtau;
+      return est;
     }
     if (!options_.outlier_sigma || est.gate_rejected_all) break;
     // Gate every epoch (flagged ones too, so a wrongly flagged epoch can come back).

@@ -54,6 +54,8 @@
 #include "Eigen/Geometry"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "core/ins_error_fit.h"
+#include "core/ins_error_model.h"
 #include "core/noise_model.h"
 #include "core/rotation.h"
 
@@ -111,6 +113,26 @@ struct EstimatorOptions {
   // The Mahalanobis gate of the outlier rejection, σ (at least 2); nullopt: no rejection.
   std::optional<double> outlier_sigma = 5;
   int max_iterations = 30;
+  // The INS's error (ins_error_model.h). MLE only: CLS, the paper's method, takes its noise as
+  // white whatever this says.
+  InsErrorModel ins_error_model = InsErrorModel::Auto();
+};
+
+// What an estimate under a correlated INS error model used and found (correlated_estimation.h).
+struct InsErrorFit {
+  InsErrorModel requested;          // as asked: auto, or the given process
+  InsErrorModel used;               // the process fitted (auto) or given; none found: no process
+  // The INS's white level per Euler angle, fitted from the fast residuals, and as declared
+  // (NoiseModel::ins_euler_rad).
+  Eigen::Vector3d white_euler_rad = Eigen::Vector3d::Zero();
+  Eigen::Vector3d declared_white_euler_rad = Eigen::Vector3d::Zero();
+  std::array<AxisFit, 3> axes{};    // auto: the fit per navigation axis (north, east, down)
+  // The fit split in two: the fast residuals under the declared white noise, and the block means
+  // whitened by the process.
+  double fast_chi2 = 0, slow_chi2 = 0;
+  int64_t fast_dof = 0, slow_dof = 0;
+  int64_t blocks = 0;
+  double block_s = 1;
 };
 
 struct Estimate {
@@ -142,6 +164,8 @@ struct Estimate {
   // Epochs past the outlier gate: the outliers of Solve(); for running estimates (which reject
   // none) those past it when they arrived.
   int64_t past_gate = 0;
+  // Under a correlated INS error model (MLE): what it used and found.
+  std::optional<InsErrorFit> ins_error;
   double ChiSquarePerDof() const { return dof > 0 ? chi2 / static_cast<double>(dof) : 0; }
 };
 
@@ -191,6 +215,9 @@ class DecouplingEstimator {
   EpochLog epochs_;
   std::vector<bool> outlier_;
   RunningClsSums sums_;
+  // The white-noise MLE (or CLS) with its gate; `start_only`: the MLE over every epoch without the
+  // gate, as the start of a correlated estimate.
+  absl::StatusOr<Estimate> SolveWhite(bool start_only);
   // The last refinement and when the next is due.
   void Refine();
   // Normal equations (H, and g for the MLE) of every stored epoch, linearised at linear_x_ and
@@ -255,6 +282,21 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(st
                                                                               const Eigen::Quaterniond& q_nnp,
                                                                               const NoiseModel& noise,
                                                                               Eigen::MatrixXd* information);
+
+// The residual rotation vector of one epoch in g, e = Log((A X)ᵀ Y B(τ)), at `dtau` from the
+// pairing offset; `r_yb` receives C(Y B).
+Eigen::Vector3d EpochResidual(const EstimationEpoch& epoch, const Eigen::Quaterniond& q_sg,
+                              const Eigen::Quaterniond& q_nnp, double dtau, Eigen::Matrix3d* r_yb);
+
+// The IHDST noise covariance in g at installation q_sg.
+Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_sg, const NoiseModel& noise);
+
+// Inverse of a symmetric positive semi-definite matrix with eigenvalues floored at 1e-15 of the
+// largest: an unobservable direction gets a huge variance instead of a division by zero.
+Eigen::MatrixXd FlooredInverse(const Eigen::MatrixXd& h);
+
+// Fills the σ, observability and covariance of an estimate from its covariance.
+void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* estimate);
 
 // Classifies the 6×6 covariance of the error angles (see the file comment).
 Observability ClassifyObservability(const Eigen::Matrix<double, 6, 6>& covariance, double* sigma_ratio,

@@ -27,6 +27,12 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   if (e.estimate_time_offset && e.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
   }
+  if (e.ins_error_model.kind == InsErrorModelKind::kFixed && e.method != EstimationMethod::kMle) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "ins_error_model = \"%s\" needs method mle: cls, the paper's method, takes the INS noise as white "
+        "(use --ins-error-model none or auto with cls)",
+        FormatInsErrorModel(e.ins_error_model)));
+  }
   if (!std::isfinite(o.time_offset_search_s) || o.time_offset_search_s < 0 || o.time_offset_search_s > 10) {
     return absl::InvalidArgumentError(
         absl::StrFormat("time_offset_search_s = %g; must be within [0, 10] s (0: no search)", o.time_offset_search_s));
@@ -198,9 +204,15 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
   result.paired = static_cast<int64_t>(estimator.epochs().size());
   result.unpaired = pass->unpaired();
   result.outliers = estimate.outliers;
-  AttitudeErrorAccumulator before, after;
+  AttitudeErrorAccumulator before, after, ins_total;
   before.Reserve(estimator.epochs().size());
   after.Reserve(estimator.epochs().size());
+  const bool judge_spec = !options.ins_spec.empty();
+  if (judge_spec) ins_total.Reserve(estimator.epochs().size());
+  // The navigation-frame spread (Welford), of C(A X̂)·Log((A X̂)ᵀ Ŷ B): the INS's slow error ψ.
+  Eigen::Vector3d nav_mean = Eigen::Vector3d::Zero(), nav_m2 = Eigen::Vector3d::Zero();
+  int64_t nav_n = 0;
+  std::optional<int64_t> first_used_ns, last_used_ns;
   const double dtau = estimate.time_offset_s - pass->pairing_time_offset_s();
   for (size_t i = 0; i < estimator.epochs().size(); ++i) {
     const EstimationEpoch& ep = estimator.epochs()[i];
@@ -210,11 +222,43 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     if (!e.outlier) {
       before.Add(e.before);
       after.Add(e.after);
+      const Eigen::Vector3d nav = e.q_ng_reference * e.rotation_after;
+      ++nav_n;
+      const Eigen::Vector3d d = nav - nav_mean;
+      nav_mean += d / static_cast<double>(nav_n);
+      nav_m2 += d.cwiseProduct(nav - nav_mean);
+      if (!first_used_ns) first_used_ns = ep.t_ns;
+      last_used_ns = ep.t_ns;
+      if (judge_spec) {
+        // The INS's whole error as it reports its attitude: Y's constant part stays in.
+        const EulerZyx b = EulerFromQuaternion(q_npg), r = EulerFromQuaternion(e.q_ng_reference);
+        ins_total.Add({WrapPi(b.roll - r.roll), WrapPi(b.pitch - r.pitch), WrapPi(b.yaw - r.yaw)});
+      }
     }
     if (on_epoch) on_epoch(e);
   }
   result.before = before.Summarize();
   result.after = after.Summarize();
+  if (nav_n > 1) result.ins_error.navigation_std_rad = (nav_m2 / static_cast<double>(nav_n - 1)).cwiseSqrt();
+  const double step_s = nav_n > 1 ? static_cast<double>(*last_used_ns - *first_used_ns) * 1e-9 /
+                                        static_cast<double>(nav_n - 1)
+                                  : 0;
+  if (nav_n > 1) {
+    std::vector<int> m;
+    for (int a = 0; a < 3; ++a) result.ins_error.allan.euler_rad[a] = OverlappingAllanDeviation(after.values(a), &m);
+    for (int k : m) result.ins_error.allan.tau_s.push_back(k * step_s);
+  }
+  result.ins_error.spec_given = options.ins_spec;
+  if (judge_spec && nav_n > 1) {
+    const InsSpec& spec = options.ins_spec;
+    const char* names[3] = {"roll", "pitch", "yaw"};
+    for (int a = 0; a < 3; ++a) {
+      const double limit = a < 2 ? spec.tilt_rad : spec.heading_rad;
+      if (limit > 0) {
+        result.ins_error.spec.push_back(JudgeInsSpecAxis(names[a], ins_total.values(a), step_s, limit, spec.percent95));
+      }
+    }
+  }
   result.clock_search = clock_search;
   result.time_scale = options.time_scale;
   if (!estimator.epochs().empty()) {

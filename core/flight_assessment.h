@@ -18,6 +18,7 @@
 #include "core/eop.h"
 #include "core/estimation.h"
 #include "core/frames.h"
+#include "core/ins_characterization.h"
 #include "core/verdict.h"
 #include "core/warnings.h"
 
@@ -35,6 +36,8 @@ struct AssessmentOptions {
   double time_offset_search_s = 1;
   VerdictThresholds thresholds;
   TimeScale time_scale = TimeScale::kGps;  // the input times' scale: for the verdict's hints
+  // The INS's specification, if the flight is to be judged against one (empty: none).
+  InsSpec ins_spec;
 };
 
 // Checks every option; errors name the option and its value.
@@ -44,6 +47,9 @@ struct AssessmentResult {
   Estimate estimate;
   int64_t paired = 0, unpaired = 0, outliers = 0;
   AttitudeErrorStatistics before, after;  // over the epochs that are not outliers
+  // The INS's own error over the same epochs: its spread per navigation axis, its Allan deviation
+  // (of the after-compensation error) and the specification's result.
+  InsErrorCharacterization ins_error;
   FrameModel frame_model = FrameModel::kIau2006;
   Warnings warnings;
   VerdictReport verdict;

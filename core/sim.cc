@@ -143,6 +143,37 @@ Eigen::Quaterniond ProfileAttitude(SimProfile profile, double t_s, double speed_
   return QuaternionFromEuler(ProfileEuler(profile, t_s, speed_mps));
 }
 
+InsErrorRealisation::InsErrorRealisation(const InsErrorModel& model, double duration_s, uint64_t seed) {
+  if (!model.HasProcess() || !(duration_s > 0)) return;
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
+  std::normal_distribution<double> n(0, 1);
+  std::uniform_real_distribution<double> phase(0, 2 * kPi);
+  const size_t steps = static_cast<size_t>(std::ceil(duration_s / kStepS)) + 2;
+  const double omega = 2 * kPi / kSchulerPeriodS;
+  const Eigen::Vector2d phi0(phase(rng), phase(rng));
+  Eigen::Vector3d gm;
+  for (int a = 0; a < 3; ++a) gm[a] = model.gm_sigma_rad[a] * n(rng);
+  psi_.reserve(steps);
+  for (size_t k = 0; k < steps; ++k) {
+    const double t = static_cast<double>(k) * kStepS;
+    Eigen::Vector3d psi = gm;
+    for (int a = 0; a < 2; ++a) psi[a] += model.schuler_amplitude_rad[a] * std::sin(omega * t + phi0[a]);
+    psi_.push_back(psi);
+    for (int a = 0; a < 3; ++a) {
+      const double f = std::exp(-kStepS / model.gm_tau_s[a]);
+      gm[a] = f * gm[a] + model.gm_sigma_rad[a] * std::sqrt(1 - f * f) * n(rng);
+    }
+  }
+}
+
+Eigen::Vector3d InsErrorRealisation::At(double t_s) const {
+  if (psi_.empty()) return Eigen::Vector3d::Zero();
+  const double x = std::clamp(t_s / kStepS, 0.0, static_cast<double>(psi_.size() - 1));
+  const size_t k = std::min(static_cast<size_t>(x), psi_.size() - 2);
+  const double f = x - static_cast<double>(k);
+  return (1 - f) * psi_[k] + f * psi_[k + 1];
+}
+
 absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c, const EarthOrientationProvider* eop) {
   if (!(c.duration_s > 0) || !(c.ihdst_rate_hz > 0) || !(c.ins_rate_hz > 0)) {
     return absl::InvalidArgumentError("simulation: duration and rates must be positive");
@@ -158,10 +189,12 @@ absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& c, const 
   const auto rel = [&](TaiTime t) { return t.SecondsSince(c.start); };
 
   const int64_t n_ins = static_cast<int64_t>(std::floor(c.duration_s * c.ins_rate_hz)) + 1;
+  const InsErrorRealisation psi(c.ins_error, c.duration_s + 1, c.seed);
   for (int64_t k = 0; k < n_ins; ++k) {
     const TaiTime u{c.start.ns + std::llround(k * ins_step * 1e9)};
     const double truth_t = rel(u) + c.ins_time_offset_s;  // stamped u, describes u + τ
-    const Eigen::Quaterniond q_npg = f.q_nnp.conjugate() * ProfileAttitude(c.profile, truth_t, c.speed_mps);
+    const Eigen::Quaterniond q_npg =
+        f.q_nnp.conjugate() * ExpSo3(-psi.At(truth_t)) * ProfileAttitude(c.profile, truth_t, c.speed_mps);
     Eigen::Quaterniond reported = c.noise_free ? q_npg : InsWithNoise(q_npg, c.noise, rng);
     if (c.random_signs && uniform(rng) < 0.5) reported = Flip(reported);
     f.ins.push_back({u, reported, track.At(truth_t)});
@@ -197,6 +230,7 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
   if (noise_free_epochs != nullptr) noise_free_epochs->clear();
   const int64_t n = static_cast<int64_t>(std::floor(c.duration_s * c.ihdst_rate_hz)) + 1;
   out.reserve(n);
+  const InsErrorRealisation psi(c.ins_error, c.duration_s + 1, c.seed);
   for (int64_t j = 0; j < n; ++j) {
     const double t = j / c.ihdst_rate_hz;
     const Eigen::Quaterniond truth = ProfileAttitude(c.profile, t, c.speed_mps);
@@ -205,8 +239,8 @@ std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& c,
                                         ProfileAttitude(c.profile, t + h, c.speed_mps)) /
                                  (2 * h);
     const Eigen::Quaterniond q_ns = truth * q_sg.conjugate();
-    const Eigen::Quaterniond q_b_true =
-        q_nnp.conjugate() * ProfileAttitude(c.profile, t + c.ins_time_offset_s, c.speed_mps);
+    const Eigen::Quaterniond q_b_true = q_nnp.conjugate() * ExpSo3(-psi.At(t + c.ins_time_offset_s)) *
+                                        ProfileAttitude(c.profile, t + c.ins_time_offset_s, c.speed_mps);
     Eigen::Quaterniond a = q_ns, b = q_b_true;
     if (!c.noise_free) {
       a = a * IhdstNoise(c.noise, rng);

@@ -4,7 +4,8 @@
 // reports B = Yᵀ C_g^n (design §6). The tracker's q_is is made through the full frame chain,
 // q_is = q_ni(t)* ⊗ q_A, with rotation-vector noise in the s frame (σ_cross, σ_cross, σ_about);
 // the INS reports Euler angles with white noise on each, stamped on its own clock (a sample
-// stamped u describes the instant u + τ). Optional random quaternion signs and gross tracker
+// stamped u describes the instant u + τ). An INS error model adds a slow navigation-frame
+// misalignment ψ(t), as a strapdown INS errs: B = (Exp(ψ) Y)ᵀ C_g^n. Optional random quaternion signs and gross tracker
 // outliers (a rotation of `outlier_deg` about a random axis). Deterministic for a given seed.
 #ifndef STARREF_CORE_SIM_H_
 #define STARREF_CORE_SIM_H_
@@ -17,6 +18,7 @@
 #include "core/eop.h"
 #include "core/estimation.h"
 #include "core/frames.h"
+#include "core/ins_error_model.h"
 #include "core/noise_model.h"
 
 namespace starref {
@@ -44,6 +46,9 @@ struct SimulationConfig {
   EulerZyx installation;  // X = C_g^s
   EulerZyx misalignment;  // Y = C_n'^n
   NoiseModel noise = NoiseModel::Default();
+  // The INS's slow error ψ(t) (kFixed: its process; none: no slow error). Drawn from a random
+  // stream of its own, so that the rest of a flight is the same with or without it.
+  InsErrorModel ins_error = InsErrorModel::None();
   bool noise_free = false;
   double ins_time_offset_s = 0;
   double outlier_fraction = 0;
@@ -74,6 +79,20 @@ absl::StatusOr<SimulatedFlight> SimulateFlight(const SimulationConfig& config, c
 // the same epochs without noise.
 std::vector<EstimationEpoch> SimulateEpochs(const SimulationConfig& config,
                                             std::vector<EstimationEpoch>* noise_free_epochs = nullptr);
+
+// A drawn realisation of an InsErrorModel's process: ψ(t) in the navigation frame (rad), for t in
+// [0, duration_s] (held beyond), on a 50 ms grid interpolated linearly. Each Gauss–Markov axis
+// starts from its stationary distribution; each Schuler axis has a uniform random phase.
+class InsErrorRealisation {
+ public:
+  InsErrorRealisation(const InsErrorModel& model, double duration_s, uint64_t seed);
+  Eigen::Vector3d At(double t_s) const;
+  bool empty() const { return psi_.empty(); }
+
+ private:
+  static constexpr double kStepS = 0.05;
+  std::vector<Eigen::Vector3d> psi_;
+};
 
 // The true INS-body attitude q_gn (C_g^n) and body rate of a profile at `t_s` seconds.
 Eigen::Quaterniond ProfileAttitude(SimProfile profile, double t_s, double speed_mps);

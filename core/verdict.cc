@@ -89,6 +89,45 @@ std::string DescribeClockOffset(double tau_s) {
       std::abs(tau_s), tau_s > 0 ? "behind" : "ahead of", tau_s > 0 ? "+" : "-", std::abs(tau_s));
 }
 
+// A fitted INS error that no INS shows: the data were misread, not the INS assessed.
+template <typename Fail>
+void JudgeInsErrorFit(const InsErrorFit& fit, const Fail& fail) {
+  const char* names[3] = {"tilt north", "tilt east", "heading"};
+  const std::string misread =
+      "the data, not the INS, are the likely cause (a quaternion convention, an ENU heading, angles in radians, "
+      "a frozen or drifting clock); --ins-error-model none shows the white-noise fit";
+  if (fit.requested.kind == InsErrorModelKind::kAuto) {
+    for (int a = 0; a < 3; ++a) {
+      const AxisFit& af = fit.axes[a];
+      if (!af.significant) continue;
+      if (af.sigma_at_bound || af.schuler_at_bound) {
+        fail(absl::StrFormat("INS error model: the slow error on %s reached the bound of an INS's (Gauss-Markov "
+                             "sigma %g deg, Schuler amplitude %g deg); %s",
+                             names[a], kMaxGaussMarkovSigmaDeg, kMaxSchulerAmplitudeDeg, misread));
+      } else if (af.tau_at_bound) {
+        fail(absl::StrFormat("INS error model: the slow error on %s varies faster than an INS's (its correlation "
+                             "time reached the lower bound of %g s); %s",
+                             names[a], kMinGaussMarkovTauS, misread));
+      }
+    }
+  }
+  const InsErrorModel& m = fit.used;
+  double slow = 0;
+  int worst = 0;
+  for (int a = 0; a < 3; ++a) {
+    const double schuler = a < 2 ? m.schuler_amplitude_rad[a] : 0.0;
+    const double level = std::sqrt(m.gm_sigma_rad[a] * m.gm_sigma_rad[a] + schuler * schuler / 2);
+    if (level > slow) slow = level, worst = a;
+  }
+  const double white = fit.declared_white_euler_rad.maxCoeff();
+  if (white > 0 && slow > kMaxSlowToWhiteRatio * white) {
+    fail(absl::StrFormat("INS error model: the slow error on %s (%.3g deg) is %.0f times the declared white noise "
+                         "(--ins-noise-deg, at most %.3g deg), more than the %g times a working INS shows; %s",
+                         names[worst], slow * kRadToDeg, slow / white, white * kRadToDeg, kMaxSlowToWhiteRatio,
+                         misread));
+  }
+}
+
 }  // namespace
 
 absl::string_view VerdictName(Verdict v) {
@@ -148,7 +187,8 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
   std::vector<std::string> causes;
   if (clock) causes.push_back(absl::StrFormat("the INS clock offset (%.3f s, see above)", *clock));
   if (!scale_hint.empty()) causes.push_back("the time scale (see above)");
-  causes.push_back("the noise model (--ihdst-noise-arcsec, --ins-noise-deg)");
+  causes.push_back(e.ins_error ? "the noise model (--ihdst-noise-arcsec, --ins-noise-deg, --ins-error-model)"
+                               : "the noise model (--ihdst-noise-arcsec, --ins-noise-deg)");
   if (!clock && !in.estimate_time_offset) causes.push_back("an INS clock offset (--estimate-time-offset)");
   if (scale_hint.empty()) causes.push_back("the time scale (--time-scale)");
 
@@ -182,10 +222,13 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
         std::sqrt(chi2_dof)));
   }
   if (e.gate_rejected_all) {
-    fail(
-        absl::StrFormat("outliers: every one of the %d epochs fails the %g-sigma gate, so none was rejected; "
-                        "likely causes, in order: %s",
-                        in.paired, in.outlier_sigma.value_or(0), absl::StrJoin(causes, ", ")));
+    fail(e.ins_error ? absl::StrFormat("outliers: more than half of the %d epochs fail the %g-sigma gate of the "
+                                       "tracker's consistency, too many to be its outliers, so none was rejected; "
+                                       "likely causes, in order: %s",
+                                       in.paired, in.outlier_sigma.value_or(0), absl::StrJoin(causes, ", "))
+                     : absl::StrFormat("outliers: every one of the %d epochs fails the %g-sigma gate, so none was "
+                                       "rejected; likely causes, in order: %s",
+                                       in.paired, in.outlier_sigma.value_or(0), absl::StrJoin(causes, ", ")));
   } else if (outlier_fraction > th.max_outlier_fraction) {
     fail(
         absl::StrFormat("outliers: %d of %d paired epochs (%.1f%%) fail the %g-sigma gate, more than "
@@ -193,6 +236,7 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
                         e.past_gate, in.paired, 100 * outlier_fraction, in.outlier_sigma.value_or(0),
                         th.max_outlier_fraction, absl::StrJoin(causes, ", ")));
   }
+  if (e.ins_error) JudgeInsErrorFit(*e.ins_error, fail);
   const double y_deg = 2 * std::atan2(e.q_nnp.vec().norm(), std::abs(e.q_nnp.w())) * kRadToDeg;
   // Where the motion does not determine X and Y, the size of Y is not known either.
   if (e.observability == Observability::kOk && y_deg > th.max_misalignment_deg) {

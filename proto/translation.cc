@@ -117,6 +117,28 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
   }
   o.time_offset_search_s =
       e.time_offset_search_s() == 0 ? 1 : (e.time_offset_search_s() < 0 ? 0 : e.time_offset_search_s());
+  {
+    absl::StatusOr<InsErrorModel> model = ParseInsErrorModel(e.ins_error_model());
+    if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("config.estimator.ins_error_model: ", model.status().message()));
+    o.estimator.ins_error_model = *model;
+  }
+  if (c.has_ins_spec()) {
+    const v1::InsSpecification& spec = c.ins_spec();
+    if (!std::isfinite(spec.heading_deg()) || !std::isfinite(spec.tilt_deg()) || spec.heading_deg() < 0 ||
+        spec.tilt_deg() < 0 || spec.heading_deg() > 10 || spec.tilt_deg() > 10) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "config.ins_spec: heading_deg = %g, tilt_deg = %g; each must be in [0, 10] degrees (0: not specified)",
+          spec.heading_deg(), spec.tilt_deg()));
+    }
+    if (spec.level() != v1::INS_SPEC_LEVEL_UNSPECIFIED && spec.level() != v1::INS_SPEC_LEVEL_ONE_SIGMA &&
+        spec.level() != v1::INS_SPEC_LEVEL_P95) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("config.ins_spec.level = %d; not an InsSpecLevel value", spec.level()));
+    }
+    o.ins_spec = {.heading_rad = spec.heading_deg() * kDegToRad,
+                  .tilt_rad = spec.tilt_deg() * kDegToRad,
+                  .percent95 = spec.level() == v1::INS_SPEC_LEVEL_P95};
+  }
   const v1::VerdictThresholds& t = c.verdict_thresholds();
   const VerdictThresholds dt;
   o.thresholds = {.max_chi2_per_dof = pick(t.max_chi2_per_dof(), 1, dt.max_chi2_per_dof),
@@ -340,7 +362,77 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   s.set_time_scale(TimeScaleToProto(r.time_scale));
   if (r.first_epoch) s.set_first_epoch_utc(FormatIsoUtc(*r.first_epoch));
   if (r.last_epoch) s.set_last_epoch_utc(FormatIsoUtc(*r.last_epoch));
+  *s.mutable_ins_error() = InsErrorReportToProto(r);
   return s;
+}
+
+v1::InsSpecification InsSpecToProto(const InsSpec& spec) {
+  v1::InsSpecification out;
+  out.set_heading_deg(spec.heading_rad * kRadToDeg);
+  out.set_tilt_deg(spec.tilt_rad * kRadToDeg);
+  out.set_level(spec.percent95 ? v1::INS_SPEC_LEVEL_P95 : v1::INS_SPEC_LEVEL_ONE_SIGMA);
+  return out;
+}
+
+v1::InsErrorReport InsErrorReportToProto(const AssessmentResult& r) {
+  v1::InsErrorReport out;
+  const Estimate& e = r.estimate;
+  const std::optional<InsErrorFit>& fit = e.ins_error;
+  out.set_model_requested(fit ? FormatInsErrorModel(fit->requested) : "none");
+  out.set_model_used(fit ? FormatInsErrorModel(fit->used) : "none");
+  if (fit) {
+    *out.mutable_white_noise_deg() =
+        AnglesToProto(fit->white_euler_rad[0], fit->white_euler_rad[1], fit->white_euler_rad[2]);
+    if (fit->fast_dof > 0) out.set_fast_chi2_per_dof(fit->fast_chi2 / static_cast<double>(fit->fast_dof));
+    if (fit->slow_dof > 0) out.set_slow_chi2_per_dof(fit->slow_chi2 / static_cast<double>(fit->slow_dof));
+    out.set_block_s(fit->block_s);
+  }
+  const char* names[3] = {"tilt_north", "tilt_east", "heading"};
+  for (int a = 0; a < 3; ++a) {
+    v1::InsErrorAxis* axis = out.add_navigation_axes();
+    axis->set_axis(names[a]);
+    axis->set_std_deg(r.ins_error.navigation_std_rad[a] * kRadToDeg);
+    if (!fit || !fit->used.HasProcess()) continue;
+    const auto set = [](double rad, double scale, auto setter) {
+      if (std::isfinite(rad)) setter(rad * scale);
+    };
+    const AxisFit& af = fit->axes[a];
+    const bool fitted = fit->requested.kind == InsErrorModelKind::kAuto;
+    axis->set_slow_error_found(fitted ? af.significant : fit->used.gm_sigma_rad[a] > 0);
+    if (fit->used.gm_sigma_rad[a] > 0) {
+      axis->set_gm_sigma_deg(fit->used.gm_sigma_rad[a] * kRadToDeg);
+      axis->set_gm_tau_s(fit->used.gm_tau_s[a]);
+      if (fitted) {
+        set(af.gm_sigma_sigma_rad, kRadToDeg, [&](double v) { axis->set_gm_sigma_sigma_deg(v); });
+        set(af.gm_tau_sigma_s, 1, [&](double v) { axis->set_gm_tau_sigma_s(v); });
+      }
+    }
+    if (a < 2 && fit->used.schuler_amplitude_rad[a] > 0) {
+      axis->set_schuler_amplitude_deg(fit->used.schuler_amplitude_rad[a] * kRadToDeg);
+      if (fitted) {
+        set(af.schuler_amplitude_sigma_rad, kRadToDeg, [&](double v) { axis->set_schuler_amplitude_sigma_deg(v); });
+      }
+    }
+  }
+  const AllanDeviation& allan = r.ins_error.allan;
+  v1::AllanDeviation* ad = out.mutable_allan_deviation();
+  for (size_t k = 0; k < allan.tau_s.size(); ++k) {
+    ad->add_tau_s(allan.tau_s[k]);
+    ad->add_roll_arcsec(allan.euler_rad[0][k] * kRadToArcsec);
+    ad->add_pitch_arcsec(allan.euler_rad[1][k] * kRadToArcsec);
+    ad->add_yaw_arcsec(allan.euler_rad[2][k] * kRadToArcsec);
+  }
+  if (!r.ins_error.spec_given.empty()) *out.mutable_spec() = InsSpecToProto(r.ins_error.spec_given);
+  for (const InsSpecResult& sr : r.ins_error.spec) {
+    v1::InsSpecResult* p = out.add_spec_results();
+    p->set_axis(sr.axis);
+    p->set_limit_deg(sr.limit_rad * kRadToDeg);
+    p->set_measured_deg(sr.measured_rad * kRadToDeg);
+    p->set_pass(sr.pass);
+    p->set_confidence(sr.confidence);
+    p->set_effective_samples(sr.effective_samples);
+  }
+  return out;
 }
 
 v1::Verdict VerdictToProto(Verdict v) {

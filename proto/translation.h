@@ -63,6 +63,9 @@ absl::Status IhdstToProto(const IhdstSample& sample, TimeScale scale, v1::IhdstC
 absl::Status InsToProto(const InsSample& sample, TimeScale scale, v1::InsColumns* out);
 
 v1::AssessmentSummary SummaryToProto(const AssessmentResult& result);
+// The summary's ins_error: the model, the INS's spread, its Allan deviation and the spec's result.
+v1::InsErrorReport InsErrorReportToProto(const AssessmentResult& result);
+v1::InsSpecification InsSpecToProto(const InsSpec& spec);
 v1::EulerAnglesDeg AnglesToProto(double roll_rad, double pitch_rad, double yaw_rad);
 v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s);
 // The first kMaxWarningsListed of `warnings`, then one line counting the rest.

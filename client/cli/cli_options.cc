@@ -4,6 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/status_macros.h"
@@ -31,6 +32,13 @@ ABSL_FLAG(std::string, ihdst_noise_arcsec, "1,10",
           "IHDST noise 1-sigma, arcsec: CROSS (about x, y),ABOUT (about the boresight)");
 ABSL_FLAG(std::string, ins_noise_deg, "0.01,0.01,0.01", "INS noise 1-sigma per Euler angle, deg: R,P,Y");
 ABSL_FLAG(std::string, method, "mle", "estimator: mle or cls");
+ABSL_FLAG(std::string, ins_error_model, "auto",
+          "the INS's slow error: auto (fit it from the data), none (white noise only) or "
+          "gm:SIGMA_DEG/TAU_S[,schuler:AMP_DEG] (a Gauss-Markov process on each navigation axis, a Schuler "
+          "oscillation on the tilt); --ins-noise-deg is then its white part (mle only)");
+ABSL_FLAG(std::string, ins_spec, "",
+          "judge the INS against its specification: heading=DEG,tilt=DEG[,level=1sigma|95%] (tilt: roll and pitch "
+          "each)");
 ABSL_FLAG(bool, estimate_time_offset, false, "estimate the INS-IHDST clock offset (mle only)");
 ABSL_FLAG(double, time_offset_s, 0, "INS clock offset tau: the INS sample stamped t is the instant t+tau");
 ABSL_FLAG(double, max_gap_s, 0.05, "largest gap to an INS sample on either side of an IHDST epoch, s");
@@ -141,6 +149,14 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   o.estimator.noise.ihdst_about_rad = ihdst[1] * kArcsecToRad;
   o.estimator.noise.ins_euler_rad = Eigen::Vector3d(ins[0], ins[1], ins[2]) * kDegToRad;
   o.estimator.estimate_time_offset = absl::GetFlag(FLAGS_estimate_time_offset);
+  {
+    absl::StatusOr<InsErrorModel> model = ParseInsErrorModel(absl::GetFlag(FLAGS_ins_error_model));
+    if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("--ins-error-model: ", model.status().message()));
+    o.estimator.ins_error_model = *model;
+  }
+  if (const std::string spec = absl::GetFlag(FLAGS_ins_spec); !spec.empty()) {
+    ASSIGN_OR_RETURN(o.ins_spec, ParseInsSpec(spec));
+  }
   o.alignment.time_offset_s = absl::GetFlag(FLAGS_time_offset_s);
   o.alignment.max_gap_s = absl::GetFlag(FLAGS_max_gap_s);
   // --outlier-sigma 0 turns the rejection off.
@@ -186,6 +202,8 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   e->set_max_gap_s(checked.alignment.max_gap_s);
   e->set_outlier_sigma(checked.estimator.outlier_sigma.value_or(-1));  // the proto's "off" is negative
   e->set_time_offset_search_s(checked.time_offset_search_s == 0 ? -1 : checked.time_offset_search_s);
+  e->set_ins_error_model(FormatInsErrorModel(checked.estimator.ins_error_model));
+  if (!checked.ins_spec.empty()) *c.mutable_ins_spec() = InsSpecToProto(checked.ins_spec);
   v1::VerdictThresholds* t = c.mutable_verdict_thresholds();
   t->set_max_chi2_per_dof(checked.thresholds.max_chi2_per_dof);
   t->set_max_outlier_fraction(checked.thresholds.max_outlier_fraction);

@@ -1,0 +1,413 @@
+#include "core/correlated_estimation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "Eigen/Cholesky"
+#include "core/rotation.h"
+#include "core/units.h"
+
+namespace starref {
+namespace {
+
+// The filter runs in arcseconds (and milliseconds for δτ), where its numbers are of order one.
+constexpr double kAngleUnit = kArcsecToRad;
+constexpr double kTauUnit = 1e-3;
+// The constants' prior, wide enough to be no constraint: 1,000″ against the data's fraction of one.
+constexpr double kConstantPriorUnits = 1000;
+
+// E(roll, pitch) of the INS's Euler-angle noise (noise_model.h) from its attitude matrix, without
+// trigonometry: row 2 of C_g^n' is (−sin θ, cos θ sin φ, cos θ cos φ).
+Eigen::Matrix3d EulerRateMatrix(const Eigen::Quaterniond& q_npg) {
+  const Eigen::Matrix3d c = q_npg.toRotationMatrix();
+  const double sp = -c(2, 0), cp = std::max(std::sqrt(std::max(1 - sp * sp, 0.0)), 1e-9);
+  Eigen::Matrix3d e;
+  e << 1, 0, -sp,  //
+      0, c(2, 2) / cp, c(2, 1),  //
+      0, -c(2, 1) / cp, c(2, 2);
+  return e;
+}
+
+Eigen::Matrix3d InsWhiteCovariance(const Eigen::Matrix3d& e, const Eigen::Vector3d& white_rad) {
+  return e * white_rad.cwiseAbs2().asDiagonal() * e.transpose();
+}
+
+Eigen::Matrix3d StoredInsCovariance(const EstimationEpoch& ep) {
+  const auto& c = ep.ins_cov;
+  Eigen::Matrix3d m;
+  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];
+  return m;
+}
+
+// The variance of an epoch's residual less its block's median, as a share of the residual's own:
+// var(e − med) = σ² (1 + π/(2n) − 2/n) for n normal values.
+double MedianRemovedShare(int n) { return n > 1 ? 1 - (2 - kPi / 2) / n : 1; }
+
+double Median(std::vector<double>* v) {
+  const size_t mid = v->size() / 2;
+  std::nth_element(v->begin(), v->begin() + mid, v->end());
+  return (*v)[mid];
+}
+
+// What one pass over the epochs gives.
+struct PassResult {
+  int64_t flagged = 0;
+  bool changed = false;
+  double fast_chi2 = 0;  // under the declared white noise
+  int64_t fast_dof = 0;
+  Eigen::Vector3d white_euler_rad = Eigen::Vector3d::Zero();  // fitted from the fast residuals
+  bool white_fitted = false;
+};
+
+struct PassSettings {
+  Eigen::Quaterniond q_sg, q_nnp;
+  double dtau = 0;
+  Eigen::Vector3d white_euler_rad;  // the INS white level of the gate and the weights
+  double gate2 = std::numeric_limits<double>::infinity();
+  bool gate = false;  // flag outliers in this pass
+  bool with_tau = false;
+};
+
+// One pass in blocks: the fast residuals, the gate, the white level's regression and the blocks'
+// normal equations (of the epochs not flagged).
+PassResult Pass(const EpochLog& epochs, const std::vector<uint32_t>& order, const NoiseModel& declared,
+                const PassSettings& s, int64_t block_ns, std::vector<bool>* outliers, ResidualBlocks* blocks) {
+  PassResult r;
+  const Eigen::Matrix3d s_in_g = IhdstCovarianceInG(s.q_sg, declared);
+  Eigen::Matrix3d reg_xx = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d reg_xy = Eigen::Vector3d::Zero();
+  struct Item {
+    Eigen::Vector3d e, e_n;
+    Eigen::Matrix3d r_yb, euler_rate;
+  };
+  std::vector<Item> items;
+  std::vector<double> column;
+  const size_t count = order.size();
+  const int64_t first_ns = count == 0 ? 0 : epochs[order[0]].t_ns;
+  size_t begin = 0;
+  while (begin < count) {
+    const int64_t k = (epochs[order[begin]].t_ns - first_ns) / block_ns;
+    size_t end = begin + 1;
+    while (end < count && (epochs[order[end]].t_ns - first_ns) / block_ns == k) ++end;
+    items.clear();
+    for (size_t j = begin; j < end; ++j) {
+      const EstimationEpoch& ep = epochs[order[j]];
+      Item it;
+      it.e = EpochResidual(ep, s.q_sg, s.q_nnp, s.dtau, &it.r_yb);
+      it.e_n = it.r_yb * it.e;
+      it.euler_rate = EulerRateMatrix(ep.q_npg);
+      items.push_back(it);
+    }
+    const int n = static_cast<int>(items.size());
+    Eigen::Vector3d median_n = Eigen::Vector3d::Zero();
+    for (int a = 0; a < 3 && n > 1; ++a) {
+      column.clear();
+      for (const Item& it : items) column.push_back(it.e_n[a]);
+      median_n[a] = Median(&column);
+    }
+    const double share = MedianRemovedShare(n);
+    int used = 0;
+    for (int j = 0; j < n; ++j) {
+      const size_t i = order[begin + j];
+      const EstimationEpoch& ep = epochs[i];
+      const Item& it = items[j];
+      const Eigen::Matrix3d sigma = s_in_g + InsWhiteCovariance(it.euler_rate, s.white_euler_rad);
+      if (s.gate && n > 1) {
+        const Eigen::Vector3d fast_g = it.r_yb.transpose() * (it.e_n - median_n);
+        const double d2 = fast_g.dot((share * sigma).ldlt().solve(fast_g));
+        const bool flag = d2 > s.gate2;
+        r.changed = r.changed || flag != (*outliers)[i];
+        (*outliers)[i] = flag;
+      }
+      if ((*outliers)[i]) {
+        ++r.flagged;
+        continue;
+      }
+      ++used;
+      if (n > 1) {
+        const Eigen::Vector3d fast_g = it.r_yb.transpose() * (it.e_n - median_n);
+        const Eigen::Matrix3d declared_sigma = s_in_g + ep.ins_averaging * StoredInsCovariance(ep);
+        r.fast_chi2 += fast_g.dot((share * declared_sigma).ldlt().solve(fast_g));
+        // E[f_j²] = share · (Σ_s,jj + a Σ_l E_jl² σ_l²): linear in the σ_l².
+        for (int row = 0; row < 3; ++row) {
+          const Eigen::Vector3d x = share * ep.ins_averaging * it.euler_rate.row(row).transpose().cwiseAbs2();
+          const double y = fast_g[row] * fast_g[row] - share * s_in_g(row, row);
+          reg_xx += x * x.transpose();
+          reg_xy += x * y;
+        }
+      }
+      if (blocks != nullptr) blocks->Add(ep.t_ns, it.e, it.r_yb, sigma.inverse(), ep.rate_g.cast<double>());
+    }
+    if (used > 1) r.fast_dof += 3 * (used - 1);
+    begin = end;
+  }
+  if (reg_xx.trace() > 0) {
+    const Eigen::Vector3d var = reg_xx.ldlt().solve(reg_xy);
+    for (int l = 0; l < 3; ++l) {
+      // A level that the data do not resolve, or a negative one, keeps a tenth of the declared.
+      const double floor = 0.01 * declared.ins_euler_rad[l] * declared.ins_euler_rad[l];
+      r.white_euler_rad[l] = std::sqrt(std::isfinite(var[l]) ? std::max(var[l], floor) : floor);
+    }
+    r.white_fitted = true;
+  }
+  return r;
+}
+
+}  // namespace
+
+void ResidualBlocks::Add(int64_t t_ns, const Eigen::Vector3d& e, const Eigen::Matrix3d& r_yb,
+                         const Eigen::Matrix3d& w, const Eigen::Vector3d& rate_g) {
+  const int64_t k = (t_ns - first_ns_) / block_ns_;
+  if (k != current_ || blocks_.empty()) {
+    blocks_.emplace_back();
+    current_ = k;
+  }
+  ResidualBlock& b = blocks_.back();
+  const double t_s = static_cast<double>(t_ns - first_ns_) * 1e-9;
+  // J = [−I, C(YB)ᵀ, −ω]: the residual's derivative in (δx, δy, δτ).
+  Eigen::Matrix<double, 3, 7> j;
+  j << -Eigen::Matrix3d::Identity(), r_yb.transpose(), -rate_g;
+  const Eigen::Matrix<double, 3, 7> wj = w * j;
+  b.h.noalias() += j.transpose() * wj;
+  b.g.noalias() += wj.transpose() * e;
+  const Eigen::Vector3d e_n = r_yb * e;
+  b.sum_n += e_n;
+  b.sum_sq_n += e_n.cwiseAbs2();
+  b.sum_t_s += t_s;
+  ++b.count;
+  b.t_s = b.sum_t_s / b.count;
+}
+
+Eigen::Vector3d ResidualBlocks::WithinBlockVariance() const {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int64_t dof = 0;
+  for (const ResidualBlock& b : blocks_) {
+    if (b.count < 2) continue;
+    sum += b.sum_sq_n - b.sum_n.cwiseAbs2() / b.count;
+    dof += b.count - 1;
+  }
+  return dof > 0 ? Eigen::Vector3d(sum / static_cast<double>(dof)) : Eigen::Vector3d::Zero();
+}
+
+std::vector<BlockMean> ResidualBlocks::Series(int axis, double white_var_rad2, size_t max_points) const {
+  // Merged in runs of `run` blocks so that at most max_points remain.
+  const size_t run = std::max<size_t>(1, (blocks_.size() + max_points - 1) / std::max<size_t>(max_points, 1));
+  std::vector<BlockMean> out;
+  out.reserve(blocks_.size() / run + 1);
+  for (size_t k = 0; k < blocks_.size(); k += run) {
+    double sum = 0, sum_t = 0;
+    int count = 0;
+    for (size_t m = k; m < std::min(k + run, blocks_.size()); ++m) {
+      sum += blocks_[m].sum_n[axis];
+      sum_t += blocks_[m].sum_t_s;
+      count += blocks_[m].count;
+    }
+    if (count == 0) continue;
+    out.push_back({sum_t / count, sum / count, white_var_rad2 / count});
+  }
+  return out;
+}
+
+int64_t BlockLengthNs(double spacing_s) {
+  const double s = std::isfinite(spacing_s) && spacing_s > 0 ? std::max(1.0, 8 * spacing_s) : 1.0;
+  return static_cast<int64_t>(std::llround(s * 1e9));
+}
+
+ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc, const InsErrorModel& model) {
+  // The process states: a Gauss–Markov state per axis with σ > 0, a Schuler pair per tilt axis
+  // with a > 0. `feeds[s]` is the δy axis a state adds to (−1: none).
+  struct State {
+    int axis;
+    enum { kGaussMarkov, kSchulerSin, kSchulerCos } kind;
+  };
+  std::vector<State> states;
+  for (int a = 0; a < 3; ++a) {
+    if (model.gm_sigma_rad[a] > 0) states.push_back({a, State::kGaussMarkov});
+  }
+  for (int a = 0; a < 2; ++a) {
+    if (model.schuler_amplitude_rad[a] > 0) {
+      states.push_back({a, State::kSchulerSin});
+      states.push_back({a, State::kSchulerCos});
+    }
+  }
+  const int ns = static_cast<int>(states.size()), n = nc + ns;
+  Eigen::VectorXd unit(n);
+  for (int i = 0; i < n; ++i) unit[i] = i == 6 ? kTauUnit : kAngleUnit;
+  // M: the state to (δx, δy[, δτ]) of a block.
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(nc, n);
+  m.leftCols(nc).setIdentity();
+  for (int s = 0; s < ns; ++s) {
+    if (states[s].kind != State::kSchulerCos) m(3 + states[s].axis, nc + s) = 1;
+  }
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
+  Eigen::MatrixXd p = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < nc; ++i) p(i, i) = kConstantPriorUnits * kConstantPriorUnits;
+  for (int s = 0; s < ns; ++s) {
+    const int a = states[s].axis;
+    const double v = states[s].kind == State::kGaussMarkov
+                         ? std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2)
+                         : std::pow(model.schuler_amplitude_rad[a] / kAngleUnit, 2) / 2;
+    p(nc + s, nc + s) = v;
+  }
+  const double omega = 2 * kPi / kSchulerPeriodS;
+  double last_t = blocks.empty() ? 0 : blocks.front().t_s;
+  Eigen::MatrixXd f = Eigen::MatrixXd::Identity(n, n);
+  for (const ResidualBlock& b : blocks) {
+    const double dt = std::max(b.t_s - last_t, 0.0);
+    last_t = b.t_s;
+    if (dt > 0 && ns > 0) {
+      f.setIdentity();
+      Eigen::VectorXd q = Eigen::VectorXd::Zero(n);
+      for (int s = 0; s < ns; ++s) {
+        const int a = states[s].axis, i = nc + s;
+        if (states[s].kind == State::kGaussMarkov) {
+          const double phi = std::exp(-dt / model.gm_tau_s[a]);
+          f(i, i) = phi;
+          q[i] = std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2) * (1 - phi * phi);
+        } else if (states[s].kind == State::kSchulerSin) {
+          const double c = std::cos(omega * dt), sn = std::sin(omega * dt);
+          f(i, i) = c, f(i, i + 1) = sn, f(i + 1, i) = -sn, f(i + 1, i + 1) = c;
+        }
+      }
+      x = f * x;
+      p = f * p * f.transpose();
+      p.diagonal() += q;
+    }
+    const Eigen::MatrixXd hu =
+        unit.head(nc).asDiagonal() * b.h.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
+    const Eigen::VectorXd gu = unit.head(nc).asDiagonal() * b.g.head(nc);
+    // Information form: Λ = P⁻¹ + Mᵀ H M, η = P⁻¹ x − Mᵀ g.
+    const Eigen::LDLT<Eigen::MatrixXd> prior(p);
+    Eigen::MatrixXd lambda = prior.solve(Eigen::MatrixXd::Identity(n, n));
+    const Eigen::VectorXd eta = lambda * x - m.transpose() * gu;
+    lambda.noalias() += m.transpose() * hu * m;
+    lambda = (0.5 * (lambda + lambda.transpose())).eval();
+    const Eigen::LDLT<Eigen::MatrixXd> post(lambda);
+    p = post.solve(Eigen::MatrixXd::Identity(n, n));
+    p = (0.5 * (p + p.transpose())).eval();
+    x = p * eta;
+  }
+  ConstantsSolution out;
+  out.delta = x.head(nc).cwiseProduct(unit.head(nc));
+  out.covariance = unit.head(nc).asDiagonal() * p.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
+  return out;
+}
+
+InsErrorModel FitInsErrorModel(const ResidualBlocks& blocks, const Eigen::Vector3d& white_var_n,
+                               std::array<AxisFit, 3>* fits) {
+  InsErrorModel model = InsErrorModel::Auto();
+  for (int a = 0; a < 3; ++a) {
+    const std::vector<BlockMean> series = blocks.Series(a, white_var_n[a]);
+    AxisFit fit = FitSlowError(series, /*schuler=*/a < 2);
+    model.gm_sigma_rad[a] = fit.parameters.gm_sigma_rad;
+    model.gm_tau_s[a] = fit.parameters.gm_tau_s;
+    if (a < 2) model.schuler_amplitude_rad[a] = fit.parameters.schuler_amplitude_rad;
+    if (fits != nullptr) (*fits)[a] = fit;
+  }
+  return model;
+}
+
+absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const EstimatorOptions& options,
+                                                const Estimate& start, double dtau_start,
+                                                std::vector<bool>* outliers) {
+  if (epochs.empty()) return absl::FailedPreconditionError("no paired epochs to estimate from");
+  const NoiseModel& declared = options.noise;
+  const bool with_tau = options.estimate_time_offset;
+  const int nc = with_tau ? 7 : 6;
+  outliers->assign(epochs.size(), false);
+  // In time order (the blocks and the filter need it), ties in the order given.
+  std::vector<uint32_t> order(epochs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return epochs[a].t_ns < epochs[b].t_ns; });
+  const double spacing_s =
+      order.size() > 1 ? static_cast<double>(epochs[order.back()].t_ns - epochs[order.front()].t_ns) * 1e-9 /
+                             static_cast<double>(order.size() - 1)
+                       : 1;
+  const int64_t block_ns = BlockLengthNs(spacing_s);
+
+  PassSettings s{.q_sg = start.q_sg, .q_nnp = start.q_nnp, .dtau = dtau_start};
+  s.white_euler_rad = declared.ins_euler_rad;
+  s.with_tau = with_tau;
+  s.gate = options.outlier_sigma.has_value();
+  if (s.gate) s.gate2 = *options.outlier_sigma * *options.outlier_sigma;
+  // The gate and the white level, until the flagged set and the level settle.
+  PassResult pass;
+  bool rejected_all = false;
+  for (int round = 0; round < 6; ++round) {
+    pass = Pass(epochs, order, declared, s, block_ns, outliers, nullptr);
+    if (2 * pass.flagged > static_cast<int64_t>(epochs.size())) {
+      // Most epochs fail: not the tracker's outliers but data that do not fit the model or its
+      // settings at all. The gate is dropped, as for white noise when every epoch fails it.
+      outliers->assign(epochs.size(), false);
+      rejected_all = true;
+      s.gate = false;
+      pass = Pass(epochs, order, declared, s, block_ns, outliers, nullptr);
+    }
+    const Eigen::Vector3d previous = s.white_euler_rad;
+    if (pass.white_fitted) s.white_euler_rad = pass.white_euler_rad;
+    const double moved = (s.white_euler_rad - previous).cwiseAbs().cwiseQuotient(previous).maxCoeff();
+    if (!s.gate || (!pass.changed && moved < 0.02)) break;
+  }
+  const double fast_chi2 = pass.fast_chi2;
+  const int64_t fast_dof = pass.fast_dof;
+  s.gate = false;
+
+  Estimate est = start;
+  InsErrorFit fit;
+  fit.requested = options.ins_error_model;
+  fit.white_euler_rad = s.white_euler_rad;
+  fit.declared_white_euler_rad = declared.ins_euler_rad;
+  fit.block_s = static_cast<double>(block_ns) * 1e-9;
+  InsErrorModel model = options.ins_error_model;
+  ConstantsSolution solution;
+  double dtau = dtau_start;
+  for (int it = 0; it < 5; ++it) {
+    ResidualBlocks blocks(epochs[order[0]].t_ns, block_ns);
+    s.q_sg = est.q_sg, s.q_nnp = est.q_nnp, s.dtau = dtau;
+    Pass(epochs, order, declared, s, block_ns, outliers, &blocks);
+    const Eigen::Vector3d white_var_n = blocks.WithinBlockVariance();
+    if (options.ins_error_model.kind == InsErrorModelKind::kAuto) {
+      model = FitInsErrorModel(blocks, white_var_n, &fit.axes);
+      if (!model.HasProcess()) model.kind = InsErrorModelKind::kNone;
+    }
+    solution = FilterConstants(blocks.blocks(), nc, model);
+    est.q_sg = (est.q_sg * ExpSo3(solution.delta.segment<3>(0))).normalized();
+    est.q_nnp = (ExpSo3(solution.delta.segment<3>(3)) * est.q_nnp).normalized();
+    if (with_tau) dtau += solution.delta[6];
+    est.iterations++;
+    // The slow part of the fit: the block means whitened by the process, at this point.
+    fit.slow_chi2 = 0;
+    fit.slow_dof = 0;
+    for (int a = 0; a < 3; ++a) {
+      const SlowErrorParameters p{model.gm_sigma_rad[a], model.gm_tau_s[a],
+                                  a < 2 ? model.schuler_amplitude_rad[a] : 0.0};
+      double chi2 = 0;
+      long dof = 0;
+      SlowErrorLogLikelihood(blocks.Series(a, white_var_n[a], blocks.blocks().size()), p, &chi2, &dof);
+      fit.slow_chi2 += chi2;
+      fit.slow_dof += dof;
+    }
+    fit.blocks = static_cast<int64_t>(blocks.blocks().size());
+    if (solution.delta.head(6).norm() < 1e-10 && (!with_tau || std::abs(solution.delta[6]) < 1e-9)) break;
+  }
+  fit.used = model;
+  fit.fast_chi2 = fast_chi2;
+  fit.fast_dof = fast_dof;
+  if (options.ins_error_model.kind == InsErrorModelKind::kAuto) {
+    for (const AxisFit& a : fit.axes) fit.slow_dof -= a.significant ? (&a == &fit.axes[2] ? 2 : 3) : 0;
+  }
+  est.outliers = std::count(outliers->begin(), outliers->end(), true);
+  est.epochs_used = static_cast<int64_t>(epochs.size()) - est.outliers;
+  est.past_gate = est.outliers;
+  est.gate_rejected_all = rejected_all;
+  est.time_offset_s = options.pairing_time_offset_s + dtau;
+  est.time_offset_estimated = with_tau;
+  est.chi2 = fit.fast_chi2 + fit.slow_chi2;
+  est.dof = fit.fast_dof + fit.slow_dof - nc;
+  FillUncertainty(solution.covariance, &est);
+  est.ins_error = fit;
+  return est;
+}
+
+}  // namespace starref

@@ -1,0 +1,91 @@
+// correlated_estimation.h — the decoupling estimate under an INS error with time correlation
+// (design §6, docs/method.md "The INS's slow error").
+//
+// The model: A_i X = Exp(ψ(t_i)) Y₀ B_i. X and Y₀ are constant; ψ(t), the INS's slow error as a
+// navigation-frame misalignment, is the process of an InsErrorModel (a Gauss–Markov process per
+// axis, a Schuler oscillation on the tilt axes); white noise on the INS's Euler angles and the
+// tracker's own noise come on top. The estimate is generalised least squares with that process's
+// covariance, computed by a Kalman filter whose state is (δx, δy₀[, δτ], the process states),
+// run over the flight's epochs in blocks of about a second: within a block ψ barely moves (its
+// change over a second is a few per cent of its σ for τ ≥ 30 s), so each block enters the filter
+// as its normal equations, and the filter costs O(blocks). X and Y₀ are constants, so the filter's
+// last estimate of them is already the smoothed one, and its covariance their σ.
+//
+// The outlier gate tests the tracker's consistency only: each epoch's residual less the median of
+// its block (in the navigation frame, where ψ is the same for the whole block), against the white
+// noise of both sensors. The INS's slow error never fails it. The white level of the INS is fitted
+// from the same fast residuals; with `auto`, the process is fitted from the block means
+// (ins_error_fit.h) and iterated with the estimate.
+#ifndef STARREF_CORE_CORRELATED_ESTIMATION_H_
+#define STARREF_CORE_CORRELATED_ESTIMATION_H_
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "Eigen/Core"
+#include "absl/status/statusor.h"
+#include "core/estimation.h"
+#include "core/ins_error_fit.h"
+#include "core/ins_error_model.h"
+
+namespace starref {
+
+// One block's normal equations in the constants (δx, δy₀[, δτ]) at the linearisation point, and
+// the sums of its epochs' navigation-frame residuals e_n = C(Y B)·e (for the fit of the process).
+struct ResidualBlock {
+  double t_s = 0;  // the mean time of its epochs, s after the first block's start
+  int count = 0;
+  Eigen::Matrix<double, 7, 7> h = Eigen::Matrix<double, 7, 7>::Zero();
+  Eigen::Matrix<double, 7, 1> g = Eigen::Matrix<double, 7, 1>::Zero();
+  Eigen::Vector3d sum_n = Eigen::Vector3d::Zero(), sum_sq_n = Eigen::Vector3d::Zero();  // rad, rad²
+  double sum_t_s = 0;
+};
+
+// Blocks of `block_ns` each, filled in time order.
+class ResidualBlocks {
+ public:
+  ResidualBlocks(int64_t first_ns, int64_t block_ns) : first_ns_(first_ns), block_ns_(block_ns) {}
+  // One epoch's residual e (g frame), C(Y B), weight W = Σ⁻¹ and body rate (for δτ).
+  void Add(int64_t t_ns, const Eigen::Vector3d& e, const Eigen::Matrix3d& r_yb, const Eigen::Matrix3d& w,
+           const Eigen::Vector3d& rate_g);
+  std::span<const ResidualBlock> blocks() const { return blocks_; }
+  // The within-block variance of e_n per navigation axis, pooled over the blocks (rad²).
+  Eigen::Vector3d WithinBlockVariance() const;
+  // Axis `axis`'s block means with the white variance `white_var_rad2` / count, merged in
+  // consecutive pairs until at most `max_points` remain.
+  std::vector<BlockMean> Series(int axis, double white_var_rad2, size_t max_points = 2000) const;
+  int64_t block_ns() const { return block_ns_; }
+
+ private:
+  int64_t first_ns_, block_ns_;
+  int64_t current_ = -1;
+  std::vector<ResidualBlock> blocks_;
+};
+
+// The filter's answer for the constants: their step from the linearisation point (δx, δy₀[, δτ],
+// rad and s) and covariance.
+struct ConstantsSolution {
+  Eigen::VectorXd delta;
+  Eigen::MatrixXd covariance;
+};
+// Runs the filter over the blocks with `n_constants` = 6 or 7 and the process of `model`.
+ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int n_constants, const InsErrorModel& model);
+
+// Fits the process per axis to the blocks (auto), with the white variance of e_n per axis.
+InsErrorModel FitInsErrorModel(const ResidualBlocks& blocks, const Eigen::Vector3d& white_var_n,
+                               std::array<AxisFit, 3>* fits);
+
+// The block length for epochs `spacing_s` apart: 1 s, or 8 epochs when they are sparser.
+int64_t BlockLengthNs(double spacing_s);
+
+// From a white-noise MLE `start` (at time offset `dtau` from the pairing) over the epochs not
+// flagged: flags outliers by the fast gate, fits the white level and (auto) the process, and
+// iterates the filtered estimate. `outliers` is resized to the epochs and overwritten.
+absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const EstimatorOptions& options,
+                                                const Estimate& start, double dtau, std::vector<bool>* outliers);
+
+}  // namespace starref
+
+#endif  // STARREF_CORE_CORRELATED_ESTIMATION_H_
