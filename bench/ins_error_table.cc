@@ -136,6 +136,9 @@ int main(int argc, char** argv) {
       {"0.003°; 0.01°/1,200 s; 0.008°", 0.003, 0.01, 1200, 0.008},
       {"0.002°; white only", 0.002, 0, 600, 0},
   };
-  for (const Case& c : cases) Row(c, seeds, *model, duration_s);
+  const char* only = std::getenv("INS_TABLE_CASE");  // run one row: its index
+  for (size_t i = 0; i < std::size(cases); ++i) {
+    if (only == nullptr || std::atoi(only) == static_cast<int>(i)) Row(cases[i], seeds, *model, duration_s);
+  }
   return 0;
 }

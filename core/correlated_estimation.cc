@@ -14,8 +14,6 @@ namespace {
 // The filter runs in arcseconds (and milliseconds for δτ), where its numbers are of order one.
 constexpr double kAngleUnit = kArcsecToRad;
 constexpr double kTauUnit = 1e-3;
-// The constants' prior, wide enough to be no constraint: 1,000″ against the data's fraction of one.
-constexpr double kConstantPriorUnits = 1000;
 
 // E(roll, pitch) of the INS's Euler-angle noise (noise_model.h) from its attitude matrix, without
 // trigonometry: row 2 of C_g^n' is (−sin θ, cos θ sin φ, cos θ cos φ).
@@ -240,54 +238,90 @@ ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc,
   for (int s = 0; s < ns; ++s) {
     if (states[s].kind != State::kSchulerCos) m(3 + states[s].axis, nc + s) = 1;
   }
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
-  Eigen::MatrixXd p = Eigen::MatrixXd::Zero(n, n);
-  for (int i = 0; i < nc; ++i) p(i, i) = kConstantPriorUnits * kConstantPriorUnits;
+  // Information form (Λ = P⁻¹, η = Λ x) throughout, so that the constants start with no
+  // information at all rather than a wide prior that would bias a weakly determined Y₀.
+  Eigen::MatrixXd lambda = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd eta = Eigen::VectorXd::Zero(n);
+  std::vector<int> noisy;  // the Gauss–Markov states: the only ones driven by noise
   for (int s = 0; s < ns; ++s) {
     const int a = states[s].axis;
-    const double v = states[s].kind == State::kGaussMarkov
-                         ? std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2)
-                         : std::pow(model.schuler_amplitude_rad[a] / kAngleUnit, 2) / 2;
-    p(nc + s, nc + s) = v;
+    if (states[s].kind == State::kGaussMarkov) {
+      lambda(nc + s, nc + s) = 1 / std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2);
+      noisy.push_back(nc + s);
+    } else {
+      lambda(nc + s, nc + s) = 2 / std::pow(model.schuler_amplitude_rad[a] / kAngleUnit, 2);
+    }
   }
   const double omega = 2 * kPi / kSchulerPeriodS;
   double last_t = blocks.empty() ? 0 : blocks.front().t_s;
-  Eigen::MatrixXd f = Eigen::MatrixXd::Identity(n, n);
+  Eigen::MatrixXd f_inv_t = Eigen::MatrixXd::Identity(n, n);  // F⁻ᵀ
+  const int nq = static_cast<int>(noisy.size());
   for (const ResidualBlock& b : blocks) {
     const double dt = std::max(b.t_s - last_t, 0.0);
     last_t = b.t_s;
     if (dt > 0 && ns > 0) {
-      f.setIdentity();
-      Eigen::VectorXd q = Eigen::VectorXd::Zero(n);
-      for (int s = 0; s < ns; ++s) {
+      // Prediction: Λ' = L M, η' = L F⁻ᵀ η with M = F⁻ᵀ Λ F⁻¹ and L = I − M G (Gᵀ M G + Q⁻¹)⁻¹ Gᵀ.
+      f_inv_t.setIdentity();
+      Eigen::VectorXd q_inv = Eigen::VectorXd::Zero(nq);
+      std::vector<int> reset;  // states whose memory is gone (a gap of many τ)
+      for (int s = 0, k = 0; s < ns; ++s) {
         const int a = states[s].axis, i = nc + s;
         if (states[s].kind == State::kGaussMarkov) {
           const double phi = std::exp(-dt / model.gm_tau_s[a]);
-          f(i, i) = phi;
-          q[i] = std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2) * (1 - phi * phi);
+          const double var = std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2);
+          if (phi < 1e-3) {
+            reset.push_back(i);
+            q_inv[k++] = 1 / var;
+            continue;
+          }
+          f_inv_t(i, i) = 1 / phi;
+          q_inv[k++] = 1 / (var * (1 - phi * phi));
         } else if (states[s].kind == State::kSchulerSin) {
           const double c = std::cos(omega * dt), sn = std::sin(omega * dt);
-          f(i, i) = c, f(i, i + 1) = sn, f(i + 1, i) = -sn, f(i + 1, i + 1) = c;
+          // A rotation: F⁻ᵀ = F.
+          f_inv_t(i, i) = c, f_inv_t(i, i + 1) = sn, f_inv_t(i + 1, i) = -sn, f_inv_t(i + 1, i + 1) = c;
         }
       }
-      x = f * x;
-      p = f * p * f.transpose();
-      p.diagonal() += q;
+      for (int i : reset) {
+        // Marginalise the state out (its Schur complement), then give it its prior afresh.
+        const double lii = lambda(i, i);
+        if (lii > 0) {
+          const Eigen::VectorXd col = lambda.col(i);
+          lambda -= col * col.transpose() / lii;
+          eta -= col * (eta[i] / lii);
+        }
+        lambda.row(i).setZero();
+        lambda.col(i).setZero();
+        eta[i] = 0;
+      }
+      Eigen::MatrixXd m_pred = f_inv_t * lambda * f_inv_t.transpose();
+      Eigen::VectorXd eta_pred = f_inv_t * eta;
+      if (nq > 0) {
+        Eigen::MatrixXd mg(n, nq), gmg(nq, nq);
+        for (int k = 0; k < nq; ++k) mg.col(k) = m_pred.col(noisy[k]);
+        for (int k = 0; k < nq; ++k)
+          for (int l = 0; l < nq; ++l) gmg(k, l) = m_pred(noisy[k], noisy[l]);
+        gmg.diagonal() += q_inv;
+        const Eigen::LDLT<Eigen::MatrixXd> inner(gmg);
+        const Eigen::MatrixXd omega_gain = inner.solve(mg.transpose()).transpose();  // M G (GᵀMG + Q⁻¹)⁻¹
+        Eigen::VectorXd g_eta(nq);
+        for (int k = 0; k < nq; ++k) g_eta[k] = eta_pred[noisy[k]];
+        m_pred -= omega_gain * mg.transpose();
+        eta_pred -= omega_gain * g_eta;
+      }
+      lambda = (0.5 * (m_pred + m_pred.transpose())).eval();
+      eta = eta_pred;
     }
     const Eigen::MatrixXd hu =
         unit.head(nc).asDiagonal() * b.h.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
     const Eigen::VectorXd gu = unit.head(nc).asDiagonal() * b.g.head(nc);
-    // Information form: Λ = P⁻¹ + Mᵀ H M, η = P⁻¹ x − Mᵀ g.
-    const Eigen::LDLT<Eigen::MatrixXd> prior(p);
-    Eigen::MatrixXd lambda = prior.solve(Eigen::MatrixXd::Identity(n, n));
-    const Eigen::VectorXd eta = lambda * x - m.transpose() * gu;
+    // Update: Λ += Mᵀ H M, η −= Mᵀ g (the minimum of ½ δᵀ H δ + gᵀ δ, δ = M x).
     lambda.noalias() += m.transpose() * hu * m;
-    lambda = (0.5 * (lambda + lambda.transpose())).eval();
-    const Eigen::LDLT<Eigen::MatrixXd> post(lambda);
-    p = post.solve(Eigen::MatrixXd::Identity(n, n));
-    p = (0.5 * (p + p.transpose())).eval();
-    x = p * eta;
+    eta.noalias() -= m.transpose() * gu;
   }
+  // The constants are determined by now (or the motion leaves some unobservable: floored).
+  const Eigen::MatrixXd p = FlooredInverse(0.5 * (lambda + lambda.transpose()));
+  const Eigen::VectorXd x = p * eta;
   ConstantsSolution out;
   out.delta = x.head(nc).cwiseProduct(unit.head(nc));
   out.covariance = unit.head(nc).asDiagonal() * p.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
@@ -361,6 +395,7 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   fit.block_s = static_cast<double>(block_ns) * 1e-9;
   InsErrorModel model = options.ins_error_model;
   ConstantsSolution solution;
+  Eigen::Matrix<double, 6, 6> white_information = Eigen::Matrix<double, 6, 6>::Zero();
   double dtau = dtau_start;
   for (int it = 0; it < 5; ++it) {
     ResidualBlocks blocks(epochs[order[0]].t_ns, block_ns);
@@ -389,6 +424,8 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
       fit.slow_dof += dof;
     }
     fit.blocks = static_cast<int64_t>(blocks.blocks().size());
+    white_information.setZero();
+    for (const ResidualBlock& b : blocks.blocks()) white_information += b.h.topLeftCorner<6, 6>();
     if (solution.delta.head(6).norm() < 1e-10 && (!with_tau || std::abs(solution.delta[6]) < 1e-9)) break;
   }
   fit.used = model;
@@ -406,6 +443,8 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   est.chi2 = fit.fast_chi2 + fit.slow_chi2;
   est.dof = fit.fast_dof + fit.slow_dof - nc;
   FillUncertainty(solution.covariance, &est);
+  est.geometry_covariance = FlooredInverse(white_information);
+  est.observability = ClassifyObservability(est.geometry_covariance, &est.sigma_ratio, &est.sigma_worst_rad);
   est.ins_error = fit;
   return est;
 }

@@ -142,6 +142,13 @@ struct Estimate {
   bool time_offset_estimated = false;
   // Covariance of (δx, δy[, δτ]) in rad² (s² for τ); 6×6 or 7×7.
   Eigen::MatrixXd covariance;
+  // Under a correlated INS error: the covariance the motion alone would give were the INS's noise
+  // white (6×6), which observability and the weakest direction describe; the slow error's share of
+  // σ is no matter of motion. Empty: `covariance` is it.
+  Eigen::MatrixXd geometry_covariance;
+  const Eigen::MatrixXd& GeometryCovariance() const {
+    return geometry_covariance.size() > 0 ? geometry_covariance : covariance;
+  }
   // σ of the Z-Y-X Euler angles of X and Y, rad (capped at π: unknown).
   Eigen::Vector3d x_euler_sigma_rad = Eigen::Vector3d::Zero();
   Eigen::Vector3d y_euler_sigma_rad = Eigen::Vector3d::Zero();

@@ -204,11 +204,10 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
   result.paired = static_cast<int64_t>(estimator.epochs().size());
   result.unpaired = pass->unpaired();
   result.outliers = estimate.outliers;
-  AttitudeErrorAccumulator before, after, ins_total;
+  AttitudeErrorAccumulator before, after;
   before.Reserve(estimator.epochs().size());
   after.Reserve(estimator.epochs().size());
   const bool judge_spec = !options.ins_spec.empty();
-  if (judge_spec) ins_total.Reserve(estimator.epochs().size());
   // The navigation-frame spread (Welford), of C(A X̂)·Log((A X̂)ᵀ Ŷ B): the INS's slow error ψ.
   Eigen::Vector3d nav_mean = Eigen::Vector3d::Zero(), nav_m2 = Eigen::Vector3d::Zero();
   int64_t nav_n = 0;
@@ -229,11 +228,6 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
       nav_m2 += d.cwiseProduct(nav - nav_mean);
       if (!first_used_ns) first_used_ns = ep.t_ns;
       last_used_ns = ep.t_ns;
-      if (judge_spec) {
-        // The INS's whole error as it reports its attitude: Y's constant part stays in.
-        const EulerZyx b = EulerFromQuaternion(q_npg), r = EulerFromQuaternion(e.q_ng_reference);
-        ins_total.Add({WrapPi(b.roll - r.roll), WrapPi(b.pitch - r.pitch), WrapPi(b.yaw - r.yaw)});
-      }
     }
     if (on_epoch) on_epoch(e);
   }
@@ -255,7 +249,7 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     for (int a = 0; a < 3; ++a) {
       const double limit = a < 2 ? spec.tilt_rad : spec.heading_rad;
       if (limit > 0) {
-        result.ins_error.spec.push_back(JudgeInsSpecAxis(names[a], ins_total.values(a), step_s, limit, spec.percent95));
+        result.ins_error.spec.push_back(JudgeInsSpecAxis(names[a], after.values(a), step_s, limit, spec.percent95));
       }
     }
   }

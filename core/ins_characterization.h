@@ -52,7 +52,8 @@ struct InsSpecResult {
   double confidence = 0;
   double effective_samples = 0;
 };
-// One axis: `values` the INS's error with X removed (A X̂ against B), `step_s` their spacing.
+// One axis: `values` the INS's error after compensation (Ŷ₀ B against A X̂: its slow error and
+// its noise, the constant misalignment Ŷ₀ reported apart), `step_s` their spacing.
 InsSpecResult JudgeInsSpecAxis(absl::string_view axis, std::span<const float> values, double step_s,
                                double limit_rad, bool percent95);
 

@@ -89,6 +89,17 @@ std::string DescribeClockOffset(double tau_s) {
       std::abs(tau_s), tau_s > 0 ? "behind" : "ahead of", tau_s > 0 ? "+" : "-", std::abs(tau_s));
 }
 
+// The slow error's level on its worst axis, √(σ² + a²/2), and that axis.
+double SlowErrorLevel(const InsErrorModel& m, int* worst) {
+  double slow = 0;
+  for (int a = 0; a < 3; ++a) {
+    const double schuler = a < 2 ? m.schuler_amplitude_rad[a] : 0.0;
+    const double level = std::sqrt(m.gm_sigma_rad[a] * m.gm_sigma_rad[a] + schuler * schuler / 2);
+    if (level > slow) slow = level, *worst = a;
+  }
+  return slow;
+}
+
 // A fitted INS error that no INS shows: the data were misread, not the INS assessed.
 template <typename Fail>
 void JudgeInsErrorFit(const InsErrorFit& fit, const Fail& fail) {
@@ -111,14 +122,8 @@ void JudgeInsErrorFit(const InsErrorFit& fit, const Fail& fail) {
       }
     }
   }
-  const InsErrorModel& m = fit.used;
-  double slow = 0;
   int worst = 0;
-  for (int a = 0; a < 3; ++a) {
-    const double schuler = a < 2 ? m.schuler_amplitude_rad[a] : 0.0;
-    const double level = std::sqrt(m.gm_sigma_rad[a] * m.gm_sigma_rad[a] + schuler * schuler / 2);
-    if (level > slow) slow = level, worst = a;
-  }
+  const double slow = SlowErrorLevel(fit.used, &worst);
   const double white = fit.declared_white_euler_rad.maxCoeff();
   if (white > 0 && slow > kMaxSlowToWhiteRatio * white) {
     fail(absl::StrFormat("INS error model: the slow error on %s (%.3g deg) is %.0f times the declared white noise "
@@ -157,10 +162,21 @@ absl::Status ValidateVerdictThresholds(const VerdictThresholds& t) {
   return absl::OkStatus();
 }
 
+bool InsErrorImplausible(const InsErrorFit& fit) {
+  if (fit.requested.kind == InsErrorModelKind::kAuto) {
+    for (const AxisFit& a : fit.axes) {
+      if (a.significant && (a.sigma_at_bound || a.schuler_at_bound || a.tau_at_bound)) return true;
+    }
+  }
+  int worst = 0;
+  const double white = fit.declared_white_euler_rad.maxCoeff();
+  return white > 0 && SlowErrorLevel(fit.used, &worst) > kMaxSlowToWhiteRatio * white;
+}
+
 bool FitsBadly(const Estimate& e, int64_t paired, const VerdictThresholds& th) {
   const double outlier_fraction = paired > 0 ? static_cast<double>(e.past_gate) / static_cast<double>(paired) : 0;
   return e.gate_rejected_all || outlier_fraction > th.max_outlier_fraction ||
-         (e.dof > 0 && e.ChiSquarePerDof() > th.max_chi2_per_dof);
+         (e.dof > 0 && e.ChiSquarePerDof() > th.max_chi2_per_dof) || (e.ins_error && InsErrorImplausible(*e.ins_error));
 }
 
 std::optional<ClockOffsetFound> UsableClockSearch(const std::optional<ClockOffsetFound>& found) {
@@ -182,17 +198,18 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
   const double outlier_fraction = in.paired > 0 ? static_cast<double>(e.past_gate) / in.paired : 0;
   const bool misfit = e.dof > 0 && chi2_dof > th.max_chi2_per_dof;
   const bool many_outliers = e.gate_rejected_all || outlier_fraction > th.max_outlier_fraction;
+  const bool implausible_ins_error = e.ins_error && InsErrorImplausible(*e.ins_error);
 
   // The likely causes of a misfit, most likely first.
   std::vector<std::string> causes;
   if (clock) causes.push_back(absl::StrFormat("the INS clock offset (%.3f s, see above)", *clock));
   if (!scale_hint.empty()) causes.push_back("the time scale (see above)");
-  causes.push_back(e.ins_error ? "the noise model (--ihdst-noise-arcsec, --ins-noise-deg, --ins-error-model)"
-                               : "the noise model (--ihdst-noise-arcsec, --ins-noise-deg)");
+  causes.push_back("the noise model (--ihdst-noise-arcsec, --ins-noise-deg)");
+  if (e.ins_error) causes.push_back("the INS error model (--ins-error-model)");
   if (!clock && !in.estimate_time_offset) causes.push_back("an INS clock offset (--estimate-time-offset)");
   if (scale_hint.empty()) causes.push_back("the time scale (--time-scale)");
 
-  if (clock && (misfit || many_outliers)) {
+  if (clock && (misfit || many_outliers || implausible_ins_error)) {
     const ClockOffsetFound& found = *in.clock_search;
     fail(absl::StrFormat(
         "time offset: %s: the angular-rate magnitudes of both correlate best there (r = %.2f)%s; rerun with "

@@ -73,7 +73,11 @@ struct VerdictReport {
 
 VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& thresholds);
 
-// The fit or the outlier check fails: the data do not fit the model as read.
+// A fitted INS error that no INS shows (at a bound of ins_error_model.h, or far above the declared
+// white level): a misread input soaked up as "INS error".
+bool InsErrorImplausible(const InsErrorFit& fit);
+
+// The fit, the outlier or the INS error check fails: the data do not fit the model as read.
 bool FitsBadly(const Estimate& e, int64_t paired, const VerdictThresholds& thresholds);
 
 // A usable result of the clock search (correlation high enough), if any.

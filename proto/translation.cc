@@ -20,8 +20,8 @@ namespace {
 // RunningEstimate and AssessmentSummary carry the same three fields.
 template <class Message>
 void SetWeakestDirection(const Estimate& e, Message* out) {
-  if (e.covariance.rows() < 6) return;  // no covariance yet (a running estimate before its first)
-  const WeakestDirection weakest = DescribeWeakestDirection(e.covariance.block<6, 6>(0, 0), e.observability);
+  if (e.GeometryCovariance().rows() < 6) return;  // no covariance yet (a running estimate before its first)
+  const WeakestDirection weakest = DescribeWeakestDirection(e.GeometryCovariance().block<6, 6>(0, 0), e.observability);
   out->set_weakest_direction(weakest.name);
   out->set_weakest_direction_sigma_deg(weakest.sigma_rad * kRadToDeg);
   out->set_observability_advice(weakest.advice);

@@ -146,6 +146,14 @@ class SimulatedFlights(unittest.TestCase):
         self.assertIn("the INS clock appears 0.010 s behind", s["verdict_reasons"][0])
         worst = max(abs(s["installation_error_deg"][a] - truth["installation_error_deg"][a]) /
                     s["installation_error_sigma_deg"][a] for a in AXES)
+        # The fitted INS error model takes part of the offset's error as a fast "slow error" (its
+        # correlation time at the bound, a reason of its own) and widens sigma: still beyond 3 sigma.
+        self.assertGreater(worst, 3)
+        white = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP,
+                         "--ins-error-model", "none", exit_code=3)
+        self.assertIn("the INS clock appears 0.010 s behind", white["verdict_reasons"][0])
+        worst = max(abs(white["installation_error_deg"][a] - truth["installation_error_deg"][a]) /
+                    white["installation_error_sigma_deg"][a] for a in AXES)
         self.assertGreater(worst, 10)
 
     def test_paper_frame_model_and_utc_time(self):

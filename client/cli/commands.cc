@@ -28,10 +28,11 @@ const Flags kFileTimeScales = {"time_scale", "ihdst_time_scale", "ins_time_scale
 const Flags kInputChecks = {"quaternion_norm_tolerance"};
 const Flags kEarthOrientation = {"eop", "eop_outside", "dut1", "xp", "yp"};
 const Flags kNoise = {"ihdst_noise_arcsec", "ins_noise_deg"};
-const Flags kEstimation = {"method",    "estimate_time_offset", "time_offset_s",
-                           "max_gap_s", "outlier_sigma",        "time_offset_search_s"};
+const Flags kEstimation = {"method",        "estimate_time_offset", "time_offset_s",  "max_gap_s",
+                           "outlier_sigma", "time_offset_search_s", "ins_error_model"};
 const Flags kVerdict = {"max_chi2_per_dof",     "max_outlier_fraction",    "max_misalignment_deg",
-                        "max_eop_days_outside", "max_time_offset_sigma_s", "min_epochs"};
+                        "max_eop_days_outside", "max_time_offset_sigma_s", "min_epochs",
+                        "ins_spec"};
 const Flags kConnection = {"server", "token_file", "ca", "cert", "key", "call_deadline_s", "connect_timeout_s"};
 const Flags kRemoteFlight = {"ihdst",     "ins",           "flight_id",   "session",    "readers",
                              "retry_for", "batch_samples", "frame_model", "aberration", "format"};
@@ -60,7 +61,7 @@ const std::vector<CommandSpec>& Commands() {
        "starref simulate --out /tmp/flight --duration-s 600 --seed 11",
        Join({{"out", "profile", "duration_s", "ihdst_rate_hz", "ins_rate_hz", "seed", "installation_deg",
               "misalignment_deg", "ins_time_offset_s", "outlier_fraction", "outlier_deg", "paper_noise", "random_signs",
-              "ins_quaternion", "start_utc", "start_position", "time_scale", "frame_model"},
+              "ins_quaternion", "start_utc", "start_position", "time_scale", "frame_model", "ins_error_model"},
              kEarthOrientation,
              kNoise})},
       {"submit", "submit --server ADDR --ihdst F --ins F", "the assessment through a server",

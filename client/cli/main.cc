@@ -258,6 +258,8 @@ absl::Status Simulate() {
     c.noise = PaperExperiment(n, 0).noise;
   }
   c.frame_model = assess.frame_model;
+  // What the estimate fits (auto, the flag's default) the simulator draws as none.
+  if (assess.estimator.ins_error_model.kind == InsErrorModelKind::kFixed) c.ins_error = assess.estimator.ins_error_model;
   c.duration_s = absl::GetFlag(FLAGS_duration_s);
   c.ihdst_rate_hz = absl::GetFlag(FLAGS_ihdst_rate_hz);
   c.ins_rate_hz = absl::GetFlag(FLAGS_ins_rate_hz);

@@ -26,6 +26,27 @@ std::string AnglesJson(const Eigen::Vector3d& rad) {
                       ", \"yaw\": ", JsonNumber(rad[2] * kRadToDeg), "}");
 }
 
+// The drawn ψ(t)'s mean and spread per navigation axis over the flight (what Y₀ takes, and what
+// the INS's error after compensation should show).
+std::string SlowErrorJson(const SimulationConfig& c) {
+  const InsErrorRealisation psi(c.ins_error, c.duration_s + 1, c.seed);
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero(), m2 = Eigen::Vector3d::Zero();
+  int64_t n = 0;
+  for (double t = 0; t <= c.duration_s; t += 0.1) {
+    const Eigen::Vector3d v = psi.At(t);
+    ++n;
+    const Eigen::Vector3d d = v - mean;
+    mean += d / static_cast<double>(n);
+    m2 += d.cwiseProduct(v - mean);
+  }
+  const Eigen::Vector3d std = n > 1 ? Eigen::Vector3d((m2 / static_cast<double>(n - 1)).cwiseSqrt()) : Eigen::Vector3d::Zero();
+  const auto axes = [](const Eigen::Vector3d& v) {
+    return absl::StrCat("{\"tilt_north\": ", JsonNumber(v[0] * kRadToDeg), ", \"tilt_east\": ",
+                        JsonNumber(v[1] * kRadToDeg), ", \"heading\": ", JsonNumber(v[2] * kRadToDeg), "}");
+  };
+  return absl::StrCat("{\"mean\": ", axes(mean), ", \"std\": ", axes(std), "}");
+}
+
 }  // namespace
 
 absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output, const EarthOrientationProvider& eop) {
@@ -93,7 +114,8 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     << JsonNumber(c.noise.ihdst_cross_rad * kRadToArcsec) << ", " << JsonNumber(c.noise.ihdst_about_rad * kRadToArcsec)
     << "],\n \"ins_noise_deg\": [" << JsonNumber(c.noise.ins_euler_rad[0] * kRadToDeg) << ", "
     << JsonNumber(c.noise.ins_euler_rad[1] * kRadToDeg) << ", " << JsonNumber(c.noise.ins_euler_rad[2] * kRadToDeg)
-    << "],\n \"ins_time_offset_s\": " << JsonNumber(c.ins_time_offset_s) << ",\n \"st_outliers\": " << outliers
+    << "],\n \"ins_error_model\": " << JsonString(FormatInsErrorModel(c.ins_error)) << ",\n \"ins_slow_error_deg\": "
+    << SlowErrorJson(c) << ",\n \"ins_time_offset_s\": " << JsonNumber(c.ins_time_offset_s) << ",\n \"st_outliers\": " << outliers
     << ",\n \"st_epochs\": " << flight.ihdst.size() << ",\n \"ins_samples\": " << flight.ins.size() << "\n}\n";
   if (!f) return absl::DataLossError(absl::StrFormat("%s/truth.json: write failed", output.dir));
   return absl::OkStatus();
