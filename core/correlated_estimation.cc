@@ -212,120 +212,124 @@ int64_t BlockLengthNs(double spacing_s) {
   return static_cast<int64_t>(std::llround(s * 1e9));
 }
 
-ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc, const InsErrorModel& model) {
-  // The process states: a Gauss–Markov state per axis with σ > 0, a Schuler pair per tilt axis
-  // with a > 0. `feeds[s]` is the δy axis a state adds to (−1: none).
-  struct State {
-    int axis;
-    enum { kGaussMarkov, kSchulerSin, kSchulerCos } kind;
-  };
-  std::vector<State> states;
+ConstantsFilter::ConstantsFilter(int nc, const InsErrorModel& model) : nc_(nc), model_(model) {
   for (int a = 0; a < 3; ++a) {
-    if (model.gm_sigma_rad[a] > 0) states.push_back({a, State::kGaussMarkov});
+    if (model.gm_sigma_rad[a] > 0) states_.push_back({a, State::kGaussMarkov});
   }
   for (int a = 0; a < 2; ++a) {
     if (model.schuler_amplitude_rad[a] > 0) {
-      states.push_back({a, State::kSchulerSin});
-      states.push_back({a, State::kSchulerCos});
+      states_.push_back({a, State::kSchulerSin});
+      states_.push_back({a, State::kSchulerCos});
     }
   }
-  const int ns = static_cast<int>(states.size()), n = nc + ns;
-  Eigen::VectorXd unit(n);
-  for (int i = 0; i < n; ++i) unit[i] = i == 6 ? kTauUnit : kAngleUnit;
-  // M: the state to (δx, δy[, δτ]) of a block.
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(nc, n);
-  m.leftCols(nc).setIdentity();
+  const int ns = static_cast<int>(states_.size()), n = nc + ns;
+  unit_.resize(n);
+  for (int i = 0; i < n; ++i) unit_[i] = i == 6 ? kTauUnit : kAngleUnit;
+  m_ = Eigen::MatrixXd::Zero(nc, n);
+  m_.leftCols(nc).setIdentity();
   for (int s = 0; s < ns; ++s) {
-    if (states[s].kind != State::kSchulerCos) m(3 + states[s].axis, nc + s) = 1;
+    if (states_[s].kind != State::kSchulerCos) m_(3 + states_[s].axis, nc + s) = 1;
   }
   // Information form (Λ = P⁻¹, η = Λ x) throughout, so that the constants start with no
   // information at all rather than a wide prior that would bias a weakly determined Y₀.
-  Eigen::MatrixXd lambda = Eigen::MatrixXd::Zero(n, n);
-  Eigen::VectorXd eta = Eigen::VectorXd::Zero(n);
-  std::vector<int> noisy;  // the Gauss–Markov states: the only ones driven by noise
+  lambda_ = Eigen::MatrixXd::Zero(n, n);
+  eta_ = Eigen::VectorXd::Zero(n);
   for (int s = 0; s < ns; ++s) {
-    const int a = states[s].axis;
-    if (states[s].kind == State::kGaussMarkov) {
-      lambda(nc + s, nc + s) = 1 / std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2);
-      noisy.push_back(nc + s);
+    const int a = states_[s].axis;
+    if (states_[s].kind == State::kGaussMarkov) {
+      lambda_(nc + s, nc + s) = 1 / std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2);
+      noisy_.push_back(nc + s);
     } else {
-      lambda(nc + s, nc + s) = 2 / std::pow(model.schuler_amplitude_rad[a] / kAngleUnit, 2);
+      lambda_(nc + s, nc + s) = 2 / std::pow(model.schuler_amplitude_rad[a] / kAngleUnit, 2);
     }
   }
+}
+
+void ConstantsFilter::Predict(double dt) {
+  const int ns = static_cast<int>(states_.size()), n = nc_ + ns, nq = static_cast<int>(noisy_.size());
   const double omega = 2 * kPi / kSchulerPeriodS;
-  double last_t = blocks.empty() ? 0 : blocks.front().t_s;
-  Eigen::MatrixXd f_inv_t = Eigen::MatrixXd::Identity(n, n);  // F⁻ᵀ
-  const int nq = static_cast<int>(noisy.size());
-  for (const ResidualBlock& b : blocks) {
-    const double dt = std::max(b.t_s - last_t, 0.0);
-    last_t = b.t_s;
-    if (dt > 0 && ns > 0) {
-      // Prediction: Λ' = L M, η' = L F⁻ᵀ η with M = F⁻ᵀ Λ F⁻¹ and L = I − M G (Gᵀ M G + Q⁻¹)⁻¹ Gᵀ.
-      f_inv_t.setIdentity();
-      Eigen::VectorXd q_inv = Eigen::VectorXd::Zero(nq);
-      std::vector<int> reset;  // states whose memory is gone (a gap of many τ)
-      for (int s = 0, k = 0; s < ns; ++s) {
-        const int a = states[s].axis, i = nc + s;
-        if (states[s].kind == State::kGaussMarkov) {
-          const double phi = std::exp(-dt / model.gm_tau_s[a]);
-          const double var = std::pow(model.gm_sigma_rad[a] / kAngleUnit, 2);
-          if (phi < 1e-3) {
-            reset.push_back(i);
-            q_inv[k++] = 1 / var;
-            continue;
-          }
-          f_inv_t(i, i) = 1 / phi;
-          q_inv[k++] = 1 / (var * (1 - phi * phi));
-        } else if (states[s].kind == State::kSchulerSin) {
-          const double c = std::cos(omega * dt), sn = std::sin(omega * dt);
-          // A rotation: F⁻ᵀ = F.
-          f_inv_t(i, i) = c, f_inv_t(i, i + 1) = sn, f_inv_t(i + 1, i) = -sn, f_inv_t(i + 1, i + 1) = c;
-        }
+  // Λ' = L M, η' = L F⁻ᵀ η with M = F⁻ᵀ Λ F⁻¹ and L = I − M G (Gᵀ M G + Q⁻¹)⁻¹ Gᵀ.
+  Eigen::MatrixXd f_inv_t = Eigen::MatrixXd::Identity(n, n);
+  Eigen::VectorXd q_inv = Eigen::VectorXd::Zero(nq);
+  std::vector<int> reset;  // states whose memory is gone (a gap of many τ)
+  for (int s = 0, k = 0; s < ns; ++s) {
+    const int a = states_[s].axis, i = nc_ + s;
+    if (states_[s].kind == State::kGaussMarkov) {
+      const double phi = std::exp(-dt / model_.gm_tau_s[a]);
+      const double var = std::pow(model_.gm_sigma_rad[a] / kAngleUnit, 2);
+      if (phi < 1e-3) {
+        reset.push_back(i);
+        q_inv[k++] = 1 / var;
+        continue;
       }
-      for (int i : reset) {
-        // Marginalise the state out (its Schur complement), then give it its prior afresh.
-        const double lii = lambda(i, i);
-        if (lii > 0) {
-          const Eigen::VectorXd col = lambda.col(i);
-          lambda -= col * col.transpose() / lii;
-          eta -= col * (eta[i] / lii);
-        }
-        lambda.row(i).setZero();
-        lambda.col(i).setZero();
-        eta[i] = 0;
-      }
-      Eigen::MatrixXd m_pred = f_inv_t * lambda * f_inv_t.transpose();
-      Eigen::VectorXd eta_pred = f_inv_t * eta;
-      if (nq > 0) {
-        Eigen::MatrixXd mg(n, nq), gmg(nq, nq);
-        for (int k = 0; k < nq; ++k) mg.col(k) = m_pred.col(noisy[k]);
-        for (int k = 0; k < nq; ++k)
-          for (int l = 0; l < nq; ++l) gmg(k, l) = m_pred(noisy[k], noisy[l]);
-        gmg.diagonal() += q_inv;
-        const Eigen::LDLT<Eigen::MatrixXd> inner(gmg);
-        const Eigen::MatrixXd omega_gain = inner.solve(mg.transpose()).transpose();  // M G (GᵀMG + Q⁻¹)⁻¹
-        Eigen::VectorXd g_eta(nq);
-        for (int k = 0; k < nq; ++k) g_eta[k] = eta_pred[noisy[k]];
-        m_pred -= omega_gain * mg.transpose();
-        eta_pred -= omega_gain * g_eta;
-      }
-      lambda = (0.5 * (m_pred + m_pred.transpose())).eval();
-      eta = eta_pred;
+      f_inv_t(i, i) = 1 / phi;
+      q_inv[k++] = 1 / (var * (1 - phi * phi));
+    } else if (states_[s].kind == State::kSchulerSin) {
+      const double c = std::cos(omega * dt), sn = std::sin(omega * dt);
+      // A rotation: F⁻ᵀ = F.
+      f_inv_t(i, i) = c, f_inv_t(i, i + 1) = sn, f_inv_t(i + 1, i) = -sn, f_inv_t(i + 1, i + 1) = c;
     }
-    const Eigen::MatrixXd hu =
-        unit.head(nc).asDiagonal() * b.h.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
-    const Eigen::VectorXd gu = unit.head(nc).asDiagonal() * b.g.head(nc);
-    // Update: Λ += Mᵀ H M, η −= Mᵀ g (the minimum of ½ δᵀ H δ + gᵀ δ, δ = M x).
-    lambda.noalias() += m.transpose() * hu * m;
-    eta.noalias() -= m.transpose() * gu;
   }
+  for (int i : reset) {
+    // Marginalise the state out (its Schur complement); the prediction gives it its prior afresh.
+    const double lii = lambda_(i, i);
+    if (lii > 0) {
+      const Eigen::VectorXd col = lambda_.col(i);
+      lambda_ -= col * col.transpose() / lii;
+      eta_ -= col * (eta_[i] / lii);
+    }
+    lambda_.row(i).setZero();
+    lambda_.col(i).setZero();
+    eta_[i] = 0;
+  }
+  Eigen::MatrixXd m_pred = f_inv_t * lambda_ * f_inv_t.transpose();
+  Eigen::VectorXd eta_pred = f_inv_t * eta_;
+  if (nq > 0) {
+    Eigen::MatrixXd mg(n, nq), gmg(nq, nq);
+    for (int k = 0; k < nq; ++k) mg.col(k) = m_pred.col(noisy_[k]);
+    for (int k = 0; k < nq; ++k)
+      for (int l = 0; l < nq; ++l) gmg(k, l) = m_pred(noisy_[k], noisy_[l]);
+    gmg.diagonal() += q_inv;
+    const Eigen::LDLT<Eigen::MatrixXd> inner(gmg);
+    const Eigen::MatrixXd gain = inner.solve(mg.transpose()).transpose();  // M G (GᵀMG + Q⁻¹)⁻¹
+    Eigen::VectorXd g_eta(nq);
+    for (int k = 0; k < nq; ++k) g_eta[k] = eta_pred[noisy_[k]];
+    m_pred -= gain * mg.transpose();
+    eta_pred -= gain * g_eta;
+  }
+  lambda_ = (0.5 * (m_pred + m_pred.transpose())).eval();
+  eta_ = eta_pred;
+}
+
+void ConstantsFilter::Add(const ResidualBlock& b) {
+  if (started_) {
+    const double dt = std::max(b.t_s - last_t_, 0.0);
+    if (dt > 0 && !states_.empty()) Predict(dt);
+  }
+  started_ = true;
+  last_t_ = b.t_s;
+  const auto u = unit_.head(nc_).asDiagonal();
+  const Eigen::MatrixXd hu = u * b.h.topLeftCorner(nc_, nc_) * u;
+  const Eigen::VectorXd gu = u * b.g.head(nc_);
+  // Λ += Mᵀ H M, η −= Mᵀ g: the minimum of ½ δᵀ H δ + gᵀ δ with δ = M x.
+  lambda_.noalias() += m_.transpose() * hu * m_;
+  eta_.noalias() -= m_.transpose() * gu;
+}
+
+ConstantsSolution ConstantsFilter::Solution() const {
   // The constants are determined by now (or the motion leaves some unobservable: floored).
-  const Eigen::MatrixXd p = FlooredInverse(0.5 * (lambda + lambda.transpose()));
-  const Eigen::VectorXd x = p * eta;
+  const Eigen::MatrixXd p = FlooredInverse(0.5 * (lambda_ + lambda_.transpose()));
+  const Eigen::VectorXd x = p * eta_;
   ConstantsSolution out;
-  out.delta = x.head(nc).cwiseProduct(unit.head(nc));
-  out.covariance = unit.head(nc).asDiagonal() * p.topLeftCorner(nc, nc) * unit.head(nc).asDiagonal();
+  out.delta = x.head(nc_).cwiseProduct(unit_.head(nc_));
+  out.covariance = unit_.head(nc_).asDiagonal() * p.topLeftCorner(nc_, nc_) * unit_.head(nc_).asDiagonal();
   return out;
+}
+
+ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc, const InsErrorModel& model) {
+  ConstantsFilter filter(nc, model);
+  for (const ResidualBlock& b : blocks) filter.Add(b);
+  return filter.Solution();
 }
 
 InsErrorModel FitInsErrorModel(const ResidualBlocks& blocks, const Eigen::Vector3d& white_var_n,
@@ -445,6 +449,142 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   FillUncertainty(solution.covariance, &est);
   est.geometry_covariance = FlooredInverse(white_information);
   est.observability = ClassifyObservability(est.geometry_covariance, &est.sigma_ratio, &est.sigma_worst_rad);
+  est.ins_error = fit;
+  return est;
+}
+
+void RunningCorrelatedEstimate::Rebuild(const EpochLog& epochs, const Eigen::Quaterniond& q_sg,
+                                        const Eigen::Quaterniond& q_nnp) {
+  if (epochs.empty()) return;
+  const NoiseModel& declared = options_.noise;
+  x_ = q_sg;
+  y_ = q_nnp;
+  s_in_g_ = IhdstCovarianceInG(q_sg, declared);
+  if (!built()) white_ = declared.ins_euler_rad;
+  std::vector<uint32_t> order(epochs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return epochs[a].t_ns < epochs[b].t_ns; });
+  first_ns_ = epochs[order.front()].t_ns;
+  block_ns_ = BlockLengthNs(order.size() > 1 ? static_cast<double>(epochs[order.back()].t_ns - first_ns_) * 1e-9 /
+                                                   static_cast<double>(order.size() - 1)
+                                             : 1);
+  std::vector<bool> none(epochs.size(), false);
+  ResidualBlocks blocks(first_ns_, block_ns_);
+  PassSettings settings{.q_sg = q_sg, .q_nnp = q_nnp, .white_euler_rad = white_};
+  const PassResult pass = Pass(epochs, order, declared, settings, block_ns_, &none, &blocks);
+  if (pass.white_fitted) white_ = pass.white_euler_rad;
+  white_var_n_ = blocks.WithinBlockVariance();
+  fit_ = InsErrorFit{.requested = options_.ins_error_model};
+  model_ = options_.ins_error_model;
+  if (model_.kind == InsErrorModelKind::kAuto) {
+    model_ = FitInsErrorModel(blocks, white_var_n_, &fit_.axes);
+    if (!model_.HasProcess()) model_.kind = InsErrorModelKind::kNone;
+  }
+  fit_.used = model_;
+  fit_.declared_white_euler_rad = declared.ins_euler_rad;
+  fit_.block_s = static_cast<double>(block_ns_) * 1e-9;
+  filter_.emplace(6, model_);
+  white_information_.setZero();
+  for (int a = 0; a < 3; ++a) {
+    slow_[a].emplace(SlowErrorParameters{model_.gm_sigma_rad[a], model_.gm_tau_s[a],
+                                         a < 2 ? model_.schuler_amplitude_rad[a] : 0.0});
+  }
+  for (const ResidualBlock& b : blocks.blocks()) {
+    filter_->Add(b);
+    white_information_ += b.h.topLeftCorner<6, 6>();
+    for (int a = 0; a < 3; ++a) slow_[a]->Add({b.t_s, b.sum_n[a] / b.count, white_var_n_[a] / b.count});
+  }
+  fast_chi2_ = pass.fast_chi2;
+  fast_dof_ = pass.fast_dof;
+  closed_ = closed_at_rebuild_ = blocks.blocks().size();
+  // Later epochs of the last block start a block of their own: the filter takes two blocks at one
+  // time as well as one.
+  open_ = ResidualBlock();
+  open_items_.clear();
+  current_block_ = -1;
+}
+
+void RunningCorrelatedEstimate::Add(std::span<const EstimationEpoch> batch) {
+  if (!built()) return;
+  for (const EstimationEpoch& ep : batch) {
+    const int64_t k = (ep.t_ns - first_ns_) / block_ns_;
+    if (k != current_block_) {
+      CloseBlock();
+      current_block_ = k;
+    }
+    Eigen::Matrix3d r_yb;
+    const Eigen::Vector3d e = EpochResidual(ep, x_, y_, 0, &r_yb);
+    const Eigen::Matrix3d sigma = s_in_g_ + InsWhiteCovariance(EulerRateMatrix(ep.q_npg), white_);
+    Eigen::Matrix<double, 3, 7> j;
+    j << -Eigen::Matrix3d::Identity(), r_yb.transpose(), -ep.rate_g.cast<double>();
+    const Eigen::Matrix<double, 3, 7> wj = sigma.inverse() * j;
+    open_.h.noalias() += j.transpose() * wj;
+    open_.g.noalias() += wj.transpose() * e;
+    const Eigen::Vector3d e_n = r_yb * e;
+    open_.sum_n += e_n;
+    open_.sum_sq_n += e_n.cwiseAbs2();
+    open_.sum_t_s += static_cast<double>(ep.t_ns - first_ns_) * 1e-9;
+    ++open_.count;
+    open_.t_s = open_.sum_t_s / open_.count;
+    open_items_.push_back({e_n, r_yb, s_in_g_ + ep.ins_averaging * StoredInsCovariance(ep)});
+  }
+}
+
+void RunningCorrelatedEstimate::CloseBlock() {
+  if (open_.count == 0) return;
+  const int n = open_.count;
+  if (n > 1) {
+    Eigen::Vector3d median = Eigen::Vector3d::Zero();
+    std::vector<double> column;
+    for (int a = 0; a < 3; ++a) {
+      column.clear();
+      for (const Item& it : open_items_) column.push_back(it.e_n[a]);
+      median[a] = Median(&column);
+    }
+    const double share = MedianRemovedShare(n);
+    for (const Item& it : open_items_) {
+      const Eigen::Vector3d fast_g = it.r_yb.transpose() * (it.e_n - median);
+      fast_chi2_ += fast_g.dot((share * it.declared).ldlt().solve(fast_g));
+    }
+    fast_dof_ += 3 * (n - 1);
+  }
+  filter_->Add(open_);
+  white_information_ += open_.h.topLeftCorner<6, 6>();
+  for (int a = 0; a < 3; ++a) slow_[a]->Add({open_.t_s, open_.sum_n[a] / n, white_var_n_[a] / n});
+  ++closed_;
+  open_ = ResidualBlock();
+  open_items_.clear();
+}
+
+bool RunningCorrelatedEstimate::RebuildDue() const {
+  if (!built()) return true;
+  if (closed_ >= 2 * std::max<size_t>(closed_at_rebuild_, 1)) return true;
+  return filter_->Solution().delta.head(6).norm() > 1e-5;
+}
+
+Estimate RunningCorrelatedEstimate::Current(int64_t epochs) const {
+  Estimate est;
+  const ConstantsSolution solution = filter_->Solution();
+  est.q_sg = (x_ * ExpSo3(solution.delta.segment<3>(0))).normalized();
+  est.q_nnp = (ExpSo3(solution.delta.segment<3>(3)) * y_).normalized();
+  est.time_offset_s = options_.pairing_time_offset_s;
+  est.epochs_used = epochs;
+  FillUncertainty(solution.covariance, &est);
+  est.geometry_covariance = FlooredInverse(white_information_);
+  est.observability = ClassifyObservability(est.geometry_covariance, &est.sigma_ratio, &est.sigma_worst_rad);
+  InsErrorFit fit = fit_;
+  fit.white_euler_rad = white_;
+  fit.fast_chi2 = fast_chi2_;
+  fit.fast_dof = fast_dof_;
+  fit.slow_chi2 = 0;
+  fit.slow_dof = 0;
+  for (const auto& f : slow_) {
+    fit.slow_chi2 += f->chi2();
+    fit.slow_dof += f->count();
+  }
+  fit.blocks = static_cast<int64_t>(closed_);
+  est.chi2 = fit.fast_chi2 + fit.slow_chi2;
+  est.dof = fit.fast_dof + fit.slow_dof - 6;
   est.ins_error = fit;
   return est;
 }

@@ -21,6 +21,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -70,6 +71,32 @@ struct ConstantsSolution {
   Eigen::VectorXd delta;
   Eigen::MatrixXd covariance;
 };
+// The filter, one block at a time: its state is (δx, δy₀[, δτ], the process states of `model`),
+// in information form so that the constants start with no information at all.
+class ConstantsFilter {
+ public:
+  ConstantsFilter(int n_constants, const InsErrorModel& model);
+  void Add(const ResidualBlock& block);
+  ConstantsSolution Solution() const;  // O(states³)
+
+ private:
+  void Predict(double dt_s);
+  struct State {
+    int axis;
+    enum { kGaussMarkov, kSchulerSin, kSchulerCos } kind;
+  };
+  int nc_;
+  InsErrorModel model_;
+  std::vector<State> states_;
+  std::vector<int> noisy_;  // the Gauss–Markov states: the only ones driven by noise
+  Eigen::VectorXd unit_;    // rad (or s) per filter unit, per state
+  Eigen::MatrixXd m_;       // the state to (δx, δy[, δτ]) of a block
+  Eigen::MatrixXd lambda_;
+  Eigen::VectorXd eta_;
+  double last_t_ = 0;
+  bool started_ = false;
+};
+
 // Runs the filter over the blocks with `n_constants` = 6 or 7 and the process of `model`.
 ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int n_constants, const InsErrorModel& model);
 
@@ -85,6 +112,48 @@ int64_t BlockLengthNs(double spacing_s);
 // iterates the filtered estimate. `outliers` is resized to the epochs and overwritten.
 absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const EstimatorOptions& options,
                                                 const Estimate& start, double dtau, std::vector<bool>* outliers);
+
+// The running estimate under a correlated model, for live sessions. Each epoch's terms go into its
+// block at arrival, at the linearisation point of the last rebuild, and each completed block into
+// the filter: O(1) an epoch. A rebuild — the blocks again from every stored epoch at the latest
+// estimate, the white level and (auto) the process fitted again — happens when the blocks have
+// doubled in number since the last, or the estimate has moved more than 2″ from its point:
+// amortised O(1) an epoch. Like every running estimate it rejects no outliers; its fit is the
+// fast residuals under the declared white noise and the block means whitened by the model.
+class RunningCorrelatedEstimate {
+ public:
+  explicit RunningCorrelatedEstimate(const EstimatorOptions& options) : options_(options) {}
+  void Rebuild(const EpochLog& epochs, const Eigen::Quaterniond& q_sg, const Eigen::Quaterniond& q_nnp);
+  // Epochs after those the last Rebuild or Add saw.
+  void Add(std::span<const EstimationEpoch> batch);
+  bool built() const { return filter_.has_value(); }
+  bool RebuildDue() const;
+  // The estimate over the completed blocks.
+  Estimate Current(int64_t epochs) const;
+
+ private:
+  struct Item {
+    Eigen::Vector3d e_n;
+    Eigen::Matrix3d r_yb;
+    Eigen::Matrix3d declared;  // the declared white covariance of the residual, g
+  };
+  void CloseBlock();
+  EstimatorOptions options_;
+  Eigen::Quaterniond x_ = Eigen::Quaterniond::Identity(), y_ = Eigen::Quaterniond::Identity();
+  Eigen::Matrix3d s_in_g_ = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d white_ = Eigen::Vector3d::Zero(), white_var_n_ = Eigen::Vector3d::Zero();
+  InsErrorModel model_;
+  InsErrorFit fit_;
+  std::optional<ConstantsFilter> filter_;
+  std::array<std::optional<SlowErrorFilter>, 3> slow_;
+  int64_t first_ns_ = 0, block_ns_ = 1'000'000'000, current_block_ = -1;
+  ResidualBlock open_;
+  std::vector<Item> open_items_;
+  size_t closed_ = 0, closed_at_rebuild_ = 0;
+  Eigen::Matrix<double, 6, 6> white_information_ = Eigen::Matrix<double, 6, 6>::Zero();
+  double fast_chi2_ = 0;
+  int64_t fast_dof_ = 0;
+};
 
 }  // namespace starref
 

@@ -373,7 +373,15 @@ Observability ClassifyObservability(const Matrix6d& covariance, double* sigma_ra
   return Observability::kNotObservable;
 }
 
-DecouplingEstimator::DecouplingEstimator(EstimatorOptions options) : options_(options) {}
+DecouplingEstimator::DecouplingEstimator(EstimatorOptions options) : options_(options) {
+  if (options_.refine_running && options_.method == EstimationMethod::kMle && options_.ins_error_model.correlated()) {
+    running_correlated_ = std::make_unique<RunningCorrelatedEstimate>(options_);
+  }
+}
+
+DecouplingEstimator::~DecouplingEstimator() = default;
+DecouplingEstimator::DecouplingEstimator(DecouplingEstimator&&) noexcept = default;
+DecouplingEstimator& DecouplingEstimator::operator=(DecouplingEstimator&&) noexcept = default;
 
 void RunningClsSums::Add(const EstimationEpoch& e) {
   constexpr double kStretchBreak = 0.70710678118654752;  // |q·q_prev| below cos 45°: > 90° apart
@@ -423,6 +431,7 @@ void DecouplingEstimator::AddEpochs(std::span<const EstimationEpoch> batch) {
     running_fit_ += sums.fit_cost;
     running_gated_ += sums.gated;
   }
+  if (running_correlated_) running_correlated_->Add(batch);
   if (options_.refine_running && epochs_.size() >= next_refinement_at_) Refine();
 }
 
@@ -494,16 +503,34 @@ void DecouplingEstimator::Refine() {
   FillUncertainty(FlooredInverse(information), &est);
   refined_ = est;
   next_refinement_at_ = epochs_.size() + std::max<size_t>(epochs_.size() / 4, 1);
+  // The correlated estimate needs some blocks before its model can be fitted; it starts from the
+  // white refinement and then rebuilds from its own.
+  constexpr size_t kCorrelatedStartEpochs = 500;
+  if (running_correlated_ && epochs_.size() >= kCorrelatedStartEpochs && running_correlated_->RebuildDue()) {
+    if (running_correlated_->built()) {
+      const Estimate current = running_correlated_->Current(static_cast<int64_t>(epochs_.size()));
+      running_correlated_->Rebuild(epochs_, current.q_sg, current.q_nnp);
+    } else {
+      running_correlated_->Rebuild(epochs_, est.q_sg, est.q_nnp);
+    }
+  }
 }
 
 absl::StatusOr<std::pair<Eigen::Quaterniond, Eigen::Quaterniond>> DecouplingEstimator::RunningAttitudes() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
+  if (running_correlated_ && running_correlated_->built()) {
+    const Estimate e = running_correlated_->Current(static_cast<int64_t>(epochs_.size()));
+    return std::make_pair(e.q_sg, e.q_nnp);
+  }
   if (refined_ && options_.method == EstimationMethod::kMle) return std::make_pair(refined_->q_sg, refined_->q_nnp);
   return sums_.Solution();
 }
 
 absl::StatusOr<Estimate> DecouplingEstimator::RunningEstimate() const {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs yet");
+  if (running_correlated_ && running_correlated_->built()) {
+    return running_correlated_->Current(static_cast<int64_t>(epochs_.size()));
+  }
   Estimate est;
   if (refined_ && options_.method == EstimationMethod::kMle) est = *refined_;
   std::tie(est.q_sg, est.q_nnp) = *RunningAttitudes();

@@ -45,6 +45,7 @@
 #define STARREF_CORE_ESTIMATION_H_
 
 #include <array>
+#include <memory>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -193,9 +194,14 @@ class RunningClsSums {
   int64_t count_ = 0;
 };
 
+class RunningCorrelatedEstimate;
+
 class DecouplingEstimator {
  public:
   explicit DecouplingEstimator(EstimatorOptions options);
+  ~DecouplingEstimator();
+  DecouplingEstimator(DecouplingEstimator&&) noexcept;
+  DecouplingEstimator& operator=(DecouplingEstimator&&) noexcept;
 
   const EstimatorOptions& options() const { return options_; }
 
@@ -243,6 +249,8 @@ class DecouplingEstimator {
   // many were past the outlier gate there.
   double running_fit_ = 0;
   int64_t running_gated_ = 0;
+  // Under a correlated INS error model (MLE, live): the running estimate its way.
+  std::unique_ptr<RunningCorrelatedEstimate> running_correlated_;
 };
 
 // --- The building blocks, exposed for tests and benchmarks. ---

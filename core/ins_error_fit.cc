@@ -79,45 +79,51 @@ Params Minimize(const std::function<double(const Params&)>& f, Params start, int
 
 }  // namespace
 
-double SlowErrorLogLikelihood(std::span<const BlockMean> series, const SlowErrorParameters& p, double* chi2,
-                              long* dof) {
+SlowErrorFilter::SlowErrorFilter(const SlowErrorParameters& p)
+    : sigma_(p.gm_sigma_rad / kUnit), a_(p.schuler_amplitude_rad / kUnit), tau_(p.gm_tau_s) {
+  x_.setZero();
+  cov_ = Eigen::Vector4d(kDiffuseVariance, sigma_ * sigma_, a_ * a_ / 2, a_ * a_ / 2).asDiagonal();
+}
+
+void SlowErrorFilter::Add(const BlockMean& mean) {
   using Vector4 = Eigen::Vector4d;
   using Matrix4 = Eigen::Matrix4d;
-  const double sigma = p.gm_sigma_rad / kUnit, a = p.schuler_amplitude_rad / kUnit, tau = p.gm_tau_s;
-  const double omega = 2 * kPi / kSchulerPeriodS;
-  Vector4 x = Vector4::Zero();
-  Matrix4 cov = Vector4(kDiffuseVariance, sigma * sigma, a * a / 2, a * a / 2).asDiagonal();
-  const Vector4 h(1, 1, 1, 0);
-  double ll = 0, sum = 0;
-  long count = 0;
-  for (size_t k = 0; k < series.size(); ++k) {
-    if (k > 0) {
-      const double dt = std::max(series[k].t_s - series[k - 1].t_s, 0.0);
-      const double phi = std::exp(-dt / tau), c = std::cos(omega * dt), s = std::sin(omega * dt);
-      Matrix4 f = Matrix4::Identity();
-      f(1, 1) = phi;
-      f(2, 2) = c, f(2, 3) = s, f(3, 2) = -s, f(3, 3) = c;
-      x = f * x;
-      cov = f * cov * f.transpose();
-      cov(1, 1) += sigma * sigma * (1 - phi * phi);
-    }
-    const double v = series[k].var_rad2 / (kUnit * kUnit);
-    const Vector4 ph = cov * h;
-    const double s = h.dot(ph) + v;
-    const double nu = series[k].z_rad / kUnit - h.dot(x);
-    const Vector4 gain = ph / s;
-    x += gain * nu;
-    cov -= gain * ph.transpose();
-    cov = (0.5 * (cov + cov.transpose())).eval();
-    if (k > 0) {
-      ll -= 0.5 * (std::log(2 * kPi * s) + nu * nu / s);
-      sum += nu * nu / s;
-      ++count;
-    }
+  if (started_) {
+    const double omega = 2 * kPi / kSchulerPeriodS;
+    const double dt = std::max(mean.t_s - last_t_, 0.0);
+    const double phi = std::exp(-dt / tau_), c = std::cos(omega * dt), s = std::sin(omega * dt);
+    Matrix4 f = Matrix4::Identity();
+    f(1, 1) = phi;
+    f(2, 2) = c, f(2, 3) = s, f(3, 2) = -s, f(3, 3) = c;
+    x_ = f * x_;
+    cov_ = f * cov_ * f.transpose();
+    cov_(1, 1) += sigma_ * sigma_ * (1 - phi * phi);
   }
-  if (chi2 != nullptr) *chi2 = sum;
-  if (dof != nullptr) *dof = count;
-  return ll;
+  const Vector4 h(1, 1, 1, 0);
+  const double v = mean.var_rad2 / (kUnit * kUnit);
+  const Vector4 ph = cov_ * h;
+  const double s = h.dot(ph) + v;
+  const double nu = mean.z_rad / kUnit - h.dot(x_);
+  const Vector4 gain = ph / s;
+  x_ += gain * nu;
+  cov_ -= gain * ph.transpose();
+  cov_ = (0.5 * (cov_ + cov_.transpose())).eval();
+  if (started_) {
+    ll_ -= 0.5 * (std::log(2 * kPi * s) + nu * nu / s);
+    chi2_ += nu * nu / s;
+    ++count_;
+  }
+  started_ = true;
+  last_t_ = mean.t_s;
+}
+
+double SlowErrorLogLikelihood(std::span<const BlockMean> series, const SlowErrorParameters& p, double* chi2,
+                              long* dof) {
+  SlowErrorFilter filter(p);
+  for (const BlockMean& b : series) filter.Add(b);
+  if (chi2 != nullptr) *chi2 = filter.chi2();
+  if (dof != nullptr) *dof = filter.count();
+  return filter.log_likelihood();
 }
 
 AxisFit FitSlowError(std::span<const BlockMean> series, bool schuler) {

@@ -16,6 +16,8 @@
 #include <functional>
 #include <span>
 
+#include "Eigen/Core"
+
 namespace starref {
 
 struct BlockMean {
@@ -43,6 +45,27 @@ struct AxisFit {
 
 // 2 Δln L that keeps the slow process: the 0.1% point of χ² with 3 degrees of freedom.
 inline constexpr double kSlowErrorLikelihoodRatio = 16.27;
+
+// The model's Kalman filter over a series, one mean at a time: its log-likelihood so far and the
+// means whitened by it (Σ ν²/S over `count` innovations; the first, which the diffuse constant
+// absorbs, left out).
+class SlowErrorFilter {
+ public:
+  explicit SlowErrorFilter(const SlowErrorParameters& p);
+  void Add(const BlockMean& mean);
+  double log_likelihood() const { return ll_; }
+  double chi2() const { return chi2_; }
+  long count() const { return count_; }
+
+ private:
+  double sigma_, a_, tau_;  // arcsec, arcsec, s
+  Eigen::Vector4d x_;
+  Eigen::Matrix4d cov_;
+  double last_t_ = 0;
+  bool started_ = false;
+  double ll_ = 0, chi2_ = 0;
+  long count_ = 0;
+};
 
 // The log-likelihood of the series under these parameters; `chi2` (optional) receives the sum of
 // the squared innovations over their variances (the series whitened by the model), `dof` their

@@ -370,5 +370,27 @@ TEST(CorrelatedEstimate, DoesNotDependOnEpochOrderOrSigns) {
   EXPECT_THAT(b->q_nnp, ::starref::testing::RotationNear(a->q_nnp, 1e-9));
 }
 
+TEST(CorrelatedEstimate, RunningEstimatesUseTheModelAndEndNearTheFinalOne) {
+  const SimulationConfig c = HealthyNavigationGradeFlight(64);
+  const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
+  DecouplingEstimator live({.noise = c.noise, .refine_running = true});
+  for (size_t i = 0; i < epochs.size(); i += 250) {
+    live.AddEpochs(std::span(epochs).subspan(i, std::min<size_t>(250, epochs.size() - i)));
+  }
+  const absl::StatusOr<Estimate> running = live.RunningEstimate();
+  const absl::StatusOr<Estimate> final = Solve(epochs, c.noise, InsErrorModel::Auto());
+  ASSERT_THAT(running, IsOk());
+  ASSERT_THAT(final, IsOk());
+  ASSERT_TRUE(running->ins_error.has_value());
+  EXPECT_TRUE(running->ins_error->used.HasProcess());
+  EXPECT_LT(running->ChiSquarePerDof(), 1.5);
+  EXPECT_EQ(running->observability, Observability::kOk);
+  for (int a = 0; a < 3; ++a) {
+    // The last second is not yet in the running one, and its model was fitted a doubling ago.
+    EXPECT_NEAR(running->x_euler_sigma_rad[a] / final->x_euler_sigma_rad[a], 1, 0.2) << a;
+  }
+  EXPECT_LT(AngleBetween(running->q_sg, final->q_sg), 0.5 * final->x_euler_sigma_rad.maxCoeff());
+}
+
 }  // namespace
 }  // namespace starref
