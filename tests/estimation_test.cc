@@ -211,7 +211,9 @@ TEST(DecouplingEstimator, RefinementsOnKeptNormalEquationsMatchFullPasses) {
   const std::vector<EstimationEpoch> epochs = SimulateEpochs(c);
   for (EstimationMethod method : {EstimationMethod::kMle, EstimationMethod::kCls}) {
     SCOPED_TRACE(method == EstimationMethod::kMle ? "mle" : "cls");
-    DecouplingEstimator estimator({.method = method, .noise = c.noise, .refine_running = true});
+    // The white running estimate's kept normal equations (a correlated model's has tests of its own).
+    DecouplingEstimator estimator(
+        {.method = method, .noise = c.noise, .refine_running = true, .ins_error_model = InsErrorModel::None()});
     RunningClsSums sums;
     Eigen::Quaterniond x, y;
     double worst_arcsec = 0, worst_sigma_ratio = 0;

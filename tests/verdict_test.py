@@ -209,7 +209,8 @@ class ThroughTheServer(OneServer):
         estimates, summary = self.live(ihdst, ins)
         late = estimates[len(estimates) // 2:]
         self.assertTrue(all(e.verdict != pb.VERDICT_OK for e in late))
-        self.assertTrue(all(any(r.startswith(("outliers:", "fit:")) for r in e.verdict_reasons) for e in late),
+        self.assertTrue(all(any(r.startswith(("outliers:", "fit:", "INS error model:")) for r in e.verdict_reasons)
+                            for e in late),
                         late[-1].verdict_reasons)
         self.assertNotEqual(summary.verdict, pb.VERDICT_OK)
         # A clean flight: its estimates settle on OK, with the fit of the declared noise.

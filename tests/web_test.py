@@ -360,6 +360,39 @@ class TheOfflineReport(unittest.TestCase):
         finally:
             d.quit()
 
+    def test_the_report_shows_the_ins_own_error_and_its_specification(self):
+        # 20 minutes of a navigation-grade INS: white 0.002 deg, Gauss-Markov 0.01 deg at 600 s.
+        ihdst, ins = simulated("web-ins-error", "--duration-s", "1200", "--seed", "31",
+                               "--ins-noise-deg", "0.002,0.002,0.002", "--ins-error-model", "gm:0.01/600")
+        flags = ["--ihdst", ihdst, "--ins", ins, "--eop", EOP, "--ins-noise-deg", "0.002,0.002,0.002",
+                 "--ins-spec", "heading=0.05,tilt=0.005"]
+        estimate = json.loads(cli("estimate", *flags, check=False).stdout)
+        path = os.path.join(SCRATCH, "ins-error.html")
+        cli("report", *flags, "--out", path, check=False)
+        ins_error = estimate["ins_error"]
+        self.assertNotEqual(ins_error["model_used"], "none")
+        d = browser()
+        try:
+            d.get("file://" + path)
+            wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+            rows = d.find_elements("css selector", "#ins-error-body tr")
+            self.assertEqual([r.get_attribute("data-axis") for r in rows], ["tilt_north", "tilt_east", "heading"])
+            for row, axis in zip(rows, ins_error["navigation_axes"]):
+                cells = row.find_elements("tag name", "td")
+                self.assertEqual(cells[1].text, "%.2f" % (axis["std_deg"] * 3600))
+            spec = d.find_elements("css selector", "#ins-spec-body tr")
+            self.assertEqual([r.find_elements("tag name", "td")[3].text for r in spec],
+                             ["pass" if r["pass"] else "fail" for r in ins_error["spec_results"]])
+            self.assertEqual(d.execute_script("return window.starrefCharts['allan'].numRows()"),
+                             len(ins_error["allan_deviation"]["tau_s"]))
+            self.assertIn(ins_error["model_used"], d.find_element("id", "ins-error-model").text)
+            self.assertIn("INS error model", d.find_element("id", "provenance").text)
+            d.execute_script("document.getElementById('ins-error').scrollIntoView()")
+            save_screenshot(d, "report-ins-error")
+            self.assertEqual(console_errors(d), [])
+        finally:
+            d.quit()
+
     def test_a_long_flight_is_drawn_evenly_spaced_with_exact_statistics(self):
         ihdst, ins = simulated("web-long", "--duration-s", "500", "--seed", "29")  # 12,500 epochs
         path = os.path.join(SCRATCH, "long.html")

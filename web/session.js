@@ -239,6 +239,60 @@
         : "The figures show every one of the " + total.toLocaleString("en-US") + " epochs.";
   }
 
+  // The INS's own error: its model, its spread per navigation axis, the specification's result and
+  // its Allan deviation (log–log).
+  function showInsError(summary) {
+    const ins = summary.ins_error || {};
+    const w = ins.white_noise_deg || {};
+    const fmt = (v, digits) => (v === undefined || v === null) ? "—" : Number(v).toFixed(digits);
+    const pm = (v, s, scale, digits) => v === undefined ? "—" :
+        fmt(v * scale, digits) + (s === undefined ? "" : " ± " + fmt(s * scale, digits));
+    $("ins-error-model").textContent = "Error model: " + (ins.model_used || "none") + " (asked: " +
+        (ins.model_requested || "none") + "); white noise " + ["roll", "pitch", "yaw"].map(
+            (a) => fmt((w[a] || 0) * 3600, 1) + "″ " + a).join(", ") +
+        (ins.block_s ? "; blocks of " + fmt(ins.block_s, 2) + " s" : "");
+    const body = $("ins-error-body");
+    body.textContent = "";
+    for (const axis of ins.navigation_axes || []) {
+      const tr = document.createElement("tr");
+      tr.setAttribute("data-axis", axis.axis);
+      for (const text of [axis.axis.replace("_", " "), fmt((axis.std_deg || 0) * 3600, 2),
+                          pm(axis.gm_sigma_deg, axis.gm_sigma_sigma_deg, 3600, 1),
+                          pm(axis.gm_tau_s, axis.gm_tau_sigma_s, 1, 0),
+                          pm(axis.schuler_amplitude_deg, axis.schuler_amplitude_sigma_deg, 3600, 1)]) {
+        const td = document.createElement("td");
+        td.textContent = text;
+        if (tr.children.length > 0) td.className = "num";
+        tr.appendChild(td);
+      }
+      body.appendChild(tr);
+    }
+    const spec = ins.spec_results || [];
+    $("ins-spec-table").hidden = spec.length === 0;
+    const specBody = $("ins-spec-body");
+    specBody.textContent = "";
+    for (const r of spec) {
+      const tr = document.createElement("tr");
+      tr.setAttribute("data-axis", r.axis);
+      for (const [text, cls] of [[r.axis, ""], [fmt(r.limit_deg, 4), "num"], [fmt(r.measured_deg, 4), "num"],
+                                 [r.pass ? "pass" : "fail", r.pass ? "ok" : "bad"],
+                                 [fmt(100 * (r.confidence || 0), 1) + "%", "num"]]) {
+        const td = document.createElement("td");
+        td.textContent = text;
+        td.className = cls;
+        tr.appendChild(td);
+      }
+      specBody.appendChild(tr);
+    }
+    const allan = ins.allan_deviation || {};
+    const taus = allan.tau_s || [];
+    if (!taus.length) return;
+    const rows = taus.map((tau, i) => [tau, (allan.roll_arcsec || [])[i], (allan.pitch_arcsec || [])[i],
+                                        (allan.yaw_arcsec || [])[i]]);
+    chart("allan", rows, {xlabel: "averaging time (s)", ylabel: "Allan deviation (″)", logscale: true,
+                          drawPoints: true, axes: {x: {logscale: true, valueFormatter: (v) => Number(v).toPrecision(3) + " s"}}});
+  }
+
   // Each running estimate's distance from the latest, in arcseconds, with its σ: the estimate
   // converges as the distances and the bands shrink to zero.
   function relativeToLatest(points) {
@@ -369,6 +423,10 @@
       ["INS noise, roll", "session.config.noise.ins_roll_deg", orDefault(n.ins_roll_deg, "0.01", "°")],
       ["INS noise, pitch", "session.config.noise.ins_pitch_deg", orDefault(n.ins_pitch_deg, "0.01", "°")],
       ["INS noise, yaw", "session.config.noise.ins_yaw_deg", orDefault(n.ins_yaw_deg, "0.01", "°")],
+      ["INS error model", "session.config.estimator.ins_error_model", e.ins_error_model || "auto (default)"],
+      ["INS specification", "session.config.ins_spec", c.ins_spec
+         ? ["heading " + (c.ins_spec.heading_deg || "—") + "°", "tilt " + (c.ins_spec.tilt_deg || "—") + "°",
+            c.ins_spec.level === "INS_SPEC_LEVEL_P95" ? "95%" : "1σ"].join(", ") : "none"],
       ["verdict: largest χ²/dof", "session.config.verdict_thresholds.max_chi2_per_dof",
        orDefault(v.max_chi2_per_dof, "4", "")],
       ["verdict: largest outlier share", "session.config.verdict_thresholds.max_outlier_fraction",
@@ -418,6 +476,7 @@
     showAssessment(summary, true);
     showProvenance(data);
     drawReportCharts(summary, data.errors || {}, Number(data.errors_total || 0));
+    showInsError(summary);
     const base = (data.session && data.session.config && data.session.config.flight_id) || data.session.session_id || "flight";
     // A failed download says why in the page, rather than in the console only.
     const guarded = (f) => () => f().catch((e) => showError("download failed: " + e.message));

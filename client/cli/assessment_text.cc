@@ -82,6 +82,36 @@ std::string Warnings(const google::protobuf::RepeatedPtrField<std::string>& warn
   return text;
 }
 
+// The INS's own error: its model, spread per navigation axis and the specification's result.
+std::string InsErrorText(const v1::InsErrorReport& r) {
+  std::string text = absl::StrFormat("\nThe INS's own error: model %s (asked: %s); white noise %.1f″ %.1f″ %.1f″ (R P Y)\n",
+                                     r.model_used(), r.model_requested(), r.white_noise_deg().roll() * kDegToArcsec,
+                                     r.white_noise_deg().pitch() * kDegToArcsec,
+                                     r.white_noise_deg().yaw() * kDegToArcsec);
+  const auto pm = [](bool has, double v, bool has_sigma, double s, double scale, const char* format) {
+    if (!has) return std::string("-");
+    std::string out = absl::StrFormat(format, v * scale);
+    if (has_sigma) absl::StrAppend(&out, " ±", absl::StrFormat(format, s * scale));
+    return out;
+  };
+  absl::StrAppendFormat(&text, "  %-10s %9s %18s %16s %18s\n", "axis", "std (″)", "Gauss-Markov σ (″)", "τ (s)",
+                        "Schuler (″)");
+  for (const v1::InsErrorAxis& a : r.navigation_axes()) {
+    absl::StrAppendFormat(
+        &text, "  %-10s %9.2f %18s %16s %18s\n", a.axis(), a.std_deg() * kDegToArcsec,
+        pm(a.has_gm_sigma_deg(), a.gm_sigma_deg(), a.has_gm_sigma_sigma_deg(), a.gm_sigma_sigma_deg(), kDegToArcsec,
+           "%.1f"),
+        pm(a.has_gm_tau_s(), a.gm_tau_s(), a.has_gm_tau_sigma_s(), a.gm_tau_sigma_s(), 1, "%.0f"),
+        pm(a.has_schuler_amplitude_deg(), a.schuler_amplitude_deg(), a.has_schuler_amplitude_sigma_deg(),
+           a.schuler_amplitude_sigma_deg(), kDegToArcsec, "%.1f"));
+  }
+  for (const v1::InsSpecResult& sr : r.spec_results()) {
+    absl::StrAppendFormat(&text, "  spec %-5s %s: %.4f° against %.4f° (confidence %.1f%%)\n", sr.axis(),
+                          sr.pass() ? "PASS" : "FAIL", sr.measured_deg(), sr.limit_deg(), 100 * sr.confidence());
+  }
+  return text;
+}
+
 std::string TimeOffset(double offset_s, double sigma_s) {
   if (sigma_s > 0) return absl::StrFormat("%+.3f ms ±%.3f ms (estimated)", offset_s * 1e3, sigma_s * 1e3);
   return absl::StrFormat("%+.3f ms (given)", offset_s * 1e3);
@@ -136,6 +166,7 @@ std::string SummaryText(const v1::AssessmentSummary& s) {
                         TimeOffset(s.time_offset_s(), s.time_offset_sigma_s()));
   text += "INS attitude error before and after compensation:\n";
   text += StatisticsTable(s.ame_before_deg(), &s.ame_after_deg());
+  text += InsErrorText(s.ins_error());
   const std::string warnings = Warnings(s.warnings());
   if (!warnings.empty()) absl::StrAppend(&text, "\n", warnings);
   return text;
