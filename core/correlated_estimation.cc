@@ -372,15 +372,20 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   // The gate and the white level, until the flagged set and the level settle.
   PassResult pass;
   bool rejected_all = false;
+  // Each gating pass also builds the blocks of the epochs it keeps: the last one's serve the first
+  // iteration below (the point has not moved; the white level by less than 2%).
+  std::optional<ResidualBlocks> gated_blocks;
   for (int round = 0; round < 6; ++round) {
-    pass = Pass(epochs, order, declared, s, block_ns, outliers, nullptr);
+    gated_blocks.emplace(epochs[order[0]].t_ns, block_ns);
+    pass = Pass(epochs, order, declared, s, block_ns, outliers, &*gated_blocks);
     if (2 * pass.flagged > static_cast<int64_t>(epochs.size())) {
       // Most epochs fail: not the tracker's outliers but data that do not fit the model or its
       // settings at all. The gate is dropped, as for white noise when every epoch fails it.
       outliers->assign(epochs.size(), false);
       rejected_all = true;
       s.gate = false;
-      pass = Pass(epochs, order, declared, s, block_ns, outliers, nullptr);
+      gated_blocks.emplace(epochs[order[0]].t_ns, block_ns);
+      pass = Pass(epochs, order, declared, s, block_ns, outliers, &*gated_blocks);
     }
     const Eigen::Vector3d previous = s.white_euler_rad;
     if (pass.white_fitted) s.white_euler_rad = pass.white_euler_rad;
@@ -403,12 +408,22 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   double dtau = dtau_start;
   for (int it = 0; it < 5; ++it) {
     ResidualBlocks blocks(epochs[order[0]].t_ns, block_ns);
-    s.q_sg = est.q_sg, s.q_nnp = est.q_nnp, s.dtau = dtau;
-    Pass(epochs, order, declared, s, block_ns, outliers, &blocks);
+    if (it == 0) {
+      blocks = std::move(*gated_blocks);
+    } else {
+      s.q_sg = est.q_sg, s.q_nnp = est.q_nnp, s.dtau = dtau;
+      Pass(epochs, order, declared, s, block_ns, outliers, &blocks);
+    }
     const Eigen::Vector3d white_var_n = blocks.WithinBlockVariance();
     if (options.ins_error_model.kind == InsErrorModelKind::kAuto) {
       model = FitInsErrorModel(blocks, white_var_n, &fit.axes);
-      if (!model.HasProcess()) model.kind = InsErrorModelKind::kNone;
+      if (!model.HasProcess()) {
+        // White noise only: the caller takes the white MLE, so iterating here is wasted.
+        model.kind = InsErrorModelKind::kNone;
+        fit.used = model;
+        est.ins_error = fit;
+        return est;
+      }
     }
     solution = FilterConstants(blocks.blocks(), nc, model);
     est.q_sg = (est.q_sg * ExpSo3(solution.delta.segment<3>(0))).normalized();

@@ -562,13 +562,14 @@ absl::StatusOr<Estimate> DecouplingEstimator::Solve() {
   if (!est.ok() || options_.ins_error_model.kind != InsErrorModelKind::kAuto || est->ins_error->used.HasProcess()) {
     return est;
   }
-  // The data show white noise only: the paper's model as declared, its gate and its fit.
-  absl::StatusOr<Estimate> white = SolveWhite(false);
+  // The data show white noise only: the paper's model as declared, its gate and its fit, from
+  // where the start had converged to.
+  absl::StatusOr<Estimate> white = SolveWhite(false, &start);
   if (white.ok()) white->ins_error = est->ins_error;
   return white;
 }
 
-absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only) {
+absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only, const Estimate* from) {
   if (epochs_.empty()) return absl::FailedPreconditionError("no paired epochs to estimate from");
   if (options_.estimate_time_offset && options_.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimating the time offset needs method mle");
@@ -599,10 +600,17 @@ absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only) {
   Estimate est;
   double dtau = 0;
   int total_iterations = 0;
-  cls(&est.q_sg, &est.q_nnp);
+  if (from != nullptr && options_.method == EstimationMethod::kMle) {
+    est.q_sg = from->q_sg;
+    est.q_nnp = from->q_nnp;
+    dtau = from->time_offset_s - options_.pairing_time_offset_s;
+  } else {
+    cls(&est.q_sg, &est.q_nnp);
+  }
   for (int round = 0; round < 10; ++round) {
     if (options_.method == EstimationMethod::kMle) {
-      const int iterations = correlated ? std::min(options_.max_iterations, 6) : options_.max_iterations;
+      // A start needs to be near, not converged: the correlated estimate iterates on from it.
+      const int iterations = correlated ? std::min(options_.max_iterations, 4) : options_.max_iterations;
       for (int it = 0; it < iterations; ++it, ++total_iterations) {
         const NormalEquations ne =
             Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise, {.with_tau = with_tau, .residuals = true});

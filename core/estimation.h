@@ -229,8 +229,8 @@ class DecouplingEstimator {
   std::vector<bool> outlier_;
   RunningClsSums sums_;
   // The white-noise MLE (or CLS) with its gate; `start_only`: the MLE over every epoch without the
-  // gate, as the start of a correlated estimate.
-  absl::StatusOr<Estimate> SolveWhite(bool start_only);
+  // gate, as the start of a correlated estimate; `from`: an MLE's starting point instead of CLS.
+  absl::StatusOr<Estimate> SolveWhite(bool start_only, const Estimate* from = nullptr);
   // The last refinement and when the next is due.
   void Refine();
   // Normal equations (H, and g for the MLE) of every stored epoch, linearised at linear_x_ and

@@ -351,8 +351,10 @@ TEST(CorrelatedEstimate, OnWhiteNoiseFindsNoProcessAndGivesTheWhiteEstimate) {
   EXPECT_FALSE(fitted->ins_error->used.HasProcess());
   EXPECT_EQ(fitted->outliers, white->outliers);
   EXPECT_GT(white->outliers, 0);
+  // The same optimum, reached from the correlated estimate's start rather than from CLS.
   EXPECT_THAT(fitted->q_sg, ::starref::testing::RotationNear(white->q_sg, 1e-12));
-  EXPECT_EQ(fitted->x_euler_sigma_rad, white->x_euler_sigma_rad);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(fitted->x_euler_sigma_rad[a] / white->x_euler_sigma_rad[a], 1, 1e-9);
+  EXPECT_EQ(fitted->dof, white->dof);
 }
 
 TEST(CorrelatedEstimate, DoesNotDependOnEpochOrderOrSigns) {
