@@ -212,7 +212,12 @@ int64_t BlockLengthNs(double spacing_s) {
   return static_cast<int64_t>(std::llround(s * 1e9));
 }
 
-ConstantsFilter::ConstantsFilter(int nc, const InsErrorModel& model) : nc_(nc), model_(model) {
+ConstantsFilter::ConstantsFilter(int nc, const InsErrorModel& model, double block_s) : nc_(nc), model_(model) {
+  for (int a = 0; a < 3; ++a) {
+    if (model.gm_sigma_rad[a] > 0 && block_s > 0) {
+      wander_sd_[a] = model.gm_sigma_rad[a] / kAngleUnit * std::sqrt(2 * block_s / (12 * model.gm_tau_s[a]));
+    }
+  }
   for (int a = 0; a < 3; ++a) {
     if (model.gm_sigma_rad[a] > 0) states_.push_back({a, State::kGaussMarkov});
   }
@@ -309,8 +314,19 @@ void ConstantsFilter::Add(const ResidualBlock& b) {
   started_ = true;
   last_t_ = b.t_s;
   const auto u = unit_.head(nc_).asDiagonal();
-  const Eigen::MatrixXd hu = u * b.h.topLeftCorner(nc_, nc_) * u;
-  const Eigen::VectorXd gu = u * b.g.head(nc_);
+  Eigen::MatrixXd hu = u * b.h.topLeftCorner(nc_, nc_) * u;
+  Eigen::VectorXd gu = u * b.g.head(nc_);
+  if (wander_sd_.maxCoeff() > 0) {
+    // Marginalise the block's own wander w (it enters as δy does, w ~ N(0, D²)):
+    // H −= H_·y D (I + D H_yy D)⁻¹ D H_y·, g −= H_·y D (I + D H_yy D)⁻¹ D g_y.
+    const Eigen::Matrix3d d = wander_sd_.asDiagonal();
+    const Eigen::MatrixXd h_y = hu.middleCols(3, 3) * d;  // H_·y D
+    const Eigen::Matrix3d inner = Eigen::Matrix3d::Identity() + d * hu.block<3, 3>(3, 3) * d;
+    const Eigen::LDLT<Eigen::Matrix3d> solve(inner);
+    const Eigen::Vector3d dg = d * gu.segment<3>(3);
+    gu -= h_y * solve.solve(dg);
+    hu -= h_y * solve.solve(h_y.transpose());
+  }
   // Λ += Mᵀ H M, η −= Mᵀ g: the minimum of ½ δᵀ H δ + gᵀ δ with δ = M x.
   lambda_.noalias() += m_.transpose() * hu * m_;
   eta_.noalias() -= m_.transpose() * gu;
@@ -326,8 +342,9 @@ ConstantsSolution ConstantsFilter::Solution() const {
   return out;
 }
 
-ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc, const InsErrorModel& model) {
-  ConstantsFilter filter(nc, model);
+ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int nc, const InsErrorModel& model,
+                                  double block_s) {
+  ConstantsFilter filter(nc, model, block_s);
   for (const ResidualBlock& b : blocks) filter.Add(b);
   return filter.Solution();
 }
@@ -405,6 +422,7 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   InsErrorModel model = options.ins_error_model;
   ConstantsSolution solution;
   Eigen::Matrix<double, 6, 6> white_information = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Vector3d mean_n = Eigen::Vector3d::Zero();
   double dtau = dtau_start;
   for (int it = 0; it < 5; ++it) {
     ResidualBlocks blocks(epochs[order[0]].t_ns, block_ns);
@@ -425,7 +443,7 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
         return est;
       }
     }
-    solution = FilterConstants(blocks.blocks(), nc, model);
+    solution = FilterConstants(blocks.blocks(), nc, model, fit.block_s);
     est.q_sg = (est.q_sg * ExpSo3(solution.delta.segment<3>(0))).normalized();
     est.q_nnp = (ExpSo3(solution.delta.segment<3>(3)) * est.q_nnp).normalized();
     if (with_tau) dtau += solution.delta[6];
@@ -444,7 +462,15 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
     }
     fit.blocks = static_cast<int64_t>(blocks.blocks().size());
     white_information.setZero();
-    for (const ResidualBlock& b : blocks.blocks()) white_information += b.h.topLeftCorner<6, 6>();
+    Eigen::Vector3d sum_n = Eigen::Vector3d::Zero();
+    int64_t count = 0;
+    for (const ResidualBlock& b : blocks.blocks()) {
+      white_information += b.h.topLeftCorner<6, 6>();
+      sum_n += b.sum_n;
+      count += b.count;
+    }
+    // The navigation-frame residual's mean at the new point: e_n moves by δy.
+    mean_n = sum_n / static_cast<double>(std::max<int64_t>(count, 1)) + solution.delta.segment<3>(3);
     if (solution.delta.head(6).norm() < 1e-10 && (!with_tau || std::abs(solution.delta[6]) < 1e-9)) break;
   }
   fit.used = model;
@@ -461,6 +487,10 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   est.time_offset_estimated = with_tau;
   est.chi2 = fit.fast_chi2 + fit.slow_chi2;
   est.dof = fit.fast_dof + fit.slow_dof - nc;
+  // Y₀ is the misalignment's mean over the flight: the filter's constant shares ψ's level with the
+  // process (a Gauss–Markov process of long τ holds much of it), so the level left in the
+  // residuals is moved into Y₀, and the error after compensation is ψ − ψ̄.
+  if (model.HasProcess()) est.q_nnp = (ExpSo3(-mean_n) * est.q_nnp).normalized();
   FillUncertainty(solution.covariance, &est);
   est.geometry_covariance = FlooredInverse(white_information);
   est.observability = ClassifyObservability(est.geometry_covariance, &est.sigma_ratio, &est.sigma_worst_rad);
@@ -498,15 +528,19 @@ void RunningCorrelatedEstimate::Rebuild(const EpochLog& epochs, const Eigen::Qua
   fit_.used = model_;
   fit_.declared_white_euler_rad = declared.ins_euler_rad;
   fit_.block_s = static_cast<double>(block_ns_) * 1e-9;
-  filter_.emplace(6, model_);
+  filter_.emplace(6, model_, fit_.block_s);
   white_information_.setZero();
   for (int a = 0; a < 3; ++a) {
     slow_[a].emplace(SlowErrorParameters{model_.gm_sigma_rad[a], model_.gm_tau_s[a],
                                          a < 2 ? model_.schuler_amplitude_rad[a] : 0.0});
   }
+  sum_n_.setZero();
+  count_ = 0;
   for (const ResidualBlock& b : blocks.blocks()) {
     filter_->Add(b);
     white_information_ += b.h.topLeftCorner<6, 6>();
+    sum_n_ += b.sum_n;
+    count_ += b.count;
     for (int a = 0; a < 3; ++a) slow_[a]->Add({b.t_s, b.sum_n[a] / b.count, white_var_n_[a] / b.count});
   }
   fast_chi2_ = pass.fast_chi2;
@@ -565,6 +599,8 @@ void RunningCorrelatedEstimate::CloseBlock() {
   }
   filter_->Add(open_);
   white_information_ += open_.h.topLeftCorner<6, 6>();
+  sum_n_ += open_.sum_n;
+  count_ += open_.count;
   for (int a = 0; a < 3; ++a) slow_[a]->Add({open_.t_s, open_.sum_n[a] / n, white_var_n_[a] / n});
   ++closed_;
   open_ = ResidualBlock();
@@ -582,6 +618,11 @@ Estimate RunningCorrelatedEstimate::Current(int64_t epochs) const {
   const ConstantsSolution solution = filter_->Solution();
   est.q_sg = (x_ * ExpSo3(solution.delta.segment<3>(0))).normalized();
   est.q_nnp = (ExpSo3(solution.delta.segment<3>(3)) * y_).normalized();
+  if (model_.HasProcess() && count_ > 0) {
+    // Y₀ as the flight's mean misalignment so far (see SolveWithInsErrorModel).
+    const Eigen::Vector3d mean_n = sum_n_ / static_cast<double>(count_) + solution.delta.segment<3>(3);
+    est.q_nnp = (ExpSo3(-mean_n) * est.q_nnp).normalized();
+  }
   est.time_offset_s = options_.pairing_time_offset_s;
   est.epochs_used = epochs;
   FillUncertainty(solution.covariance, &est);

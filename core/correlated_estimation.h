@@ -75,7 +75,10 @@ struct ConstantsSolution {
 // in information form so that the constants start with no information at all.
 class ConstantsFilter {
  public:
-  ConstantsFilter(int n_constants, const InsErrorModel& model);
+  // `block_s`: the blocks' length, over which the process moves; the filter's state is ψ at a
+  // block's mean time, and each block's mean sees ψ's wander about it as a noise of its own
+  // (Brownian at that scale: variance 2σ²/τ · block_s / 12 per axis).
+  ConstantsFilter(int n_constants, const InsErrorModel& model, double block_s = 0);
   void Add(const ResidualBlock& block);
   ConstantsSolution Solution() const;  // O(states³)
 
@@ -93,12 +96,14 @@ class ConstantsFilter {
   Eigen::MatrixXd m_;       // the state to (δx, δy[, δτ]) of a block
   Eigen::MatrixXd lambda_;
   Eigen::VectorXd eta_;
+  Eigen::Vector3d wander_sd_ = Eigen::Vector3d::Zero();  // √ of that noise per axis, filter units
   double last_t_ = 0;
   bool started_ = false;
 };
 
 // Runs the filter over the blocks with `n_constants` = 6 or 7 and the process of `model`.
-ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int n_constants, const InsErrorModel& model);
+ConstantsSolution FilterConstants(std::span<const ResidualBlock> blocks, int n_constants, const InsErrorModel& model,
+                                  double block_s = 0);
 
 // Fits the process per axis to the blocks (auto), with the white variance of e_n per axis.
 InsErrorModel FitInsErrorModel(const ResidualBlocks& blocks, const Eigen::Vector3d& white_var_n,
@@ -151,6 +156,8 @@ class RunningCorrelatedEstimate {
   std::vector<Item> open_items_;
   size_t closed_ = 0, closed_at_rebuild_ = 0;
   Eigen::Matrix<double, 6, 6> white_information_ = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Vector3d sum_n_ = Eigen::Vector3d::Zero();  // of the filtered blocks' e_n, rad
+  int64_t count_ = 0;
   double fast_chi2_ = 0;
   int64_t fast_dof_ = 0;
 };
