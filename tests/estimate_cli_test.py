@@ -139,6 +139,44 @@ class SimulatedFlights(unittest.TestCase):
             for a in AXES:
                 self.assertLess(abs(s[key][a] - truth[key][a]), 2e-3)  # the paper's claim, one run
 
+    def test_a_navigation_grade_ins_is_assessed_not_rejected(self):
+        # Half an hour of an INS that errs like a real one: white 0.002 deg on its angles, and a
+        # navigation-frame misalignment of Gauss-Markov 0.01 deg at 600 s with a Schuler oscillation
+        # of 0.008 deg in the tilt; declared, as a datasheet would, by its white level only.
+        d, truth = self.simulate("nav-grade", "--seed", "12", "--duration-s", "1800",
+                                 "--ins-noise-deg", "0.002,0.002,0.002",
+                                 "--ins-error-model", "gm:0.01/600,schuler:0.008")
+        self.assertEqual(truth["ins_error_model"], "gm:0.01/600,schuler:0.008")
+        flags = ("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP,
+                 "--ins-noise-deg", "0.002,0.002,0.002")
+        s = estimate(*flags)
+        self.assertEqual(s["verdict"], "VERDICT_OK", s["verdict_reasons"])
+        self.assertLessEqual(s["epochs"]["outliers"], 0.01 * s["epochs"]["paired"])
+        for a in AXES:
+            with self.subTest(angle=a):
+                sigma = s["installation_error_sigma_deg"][a]
+                self.assertLess(abs(s["installation_error_deg"][a] - truth["installation_error_deg"][a]), 4 * sigma)
+                self.assertLess(sigma * 3600, 5)
+        ins_error = s["ins_error"]
+        self.assertEqual(ins_error["model_requested"], "auto")
+        self.assertTrue(ins_error["model_used"].startswith("gm:"), ins_error["model_used"])
+        # The white level from the fast residuals; the process's own motion within a second adds a
+        # few per cent to them (measured 6%).
+        for a in AXES:
+            self.assertAlmostEqual(ins_error["white_noise_deg"][a] / 0.002, 1, delta=0.1)
+        # The INS's own error is reported: its spread per navigation axis is the drawn slow error's
+        # about its mean (truth.json), with the white noise and the tracker's on top.
+        for axis in ins_error["navigation_axes"]:
+            drawn = truth["ins_slow_error_deg"]["std"][axis["axis"]]
+            with self.subTest(axis=axis["axis"]):
+                self.assertGreater(axis["std_deg"], 0.95 * drawn)
+                self.assertLess(axis["std_deg"], math.hypot(drawn, 0.004))
+        self.assertGreater(len(ins_error["allan_deviation"]["tau_s"]), 10)
+        # Taken as white noise, the same data lose their INS's error as outliers.
+        white = estimate(*flags, "--ins-error-model", "none", exit_code=3)
+        self.assertEqual(white["verdict"], "VERDICT_SUSPECT")
+        self.assertGreater(white["epochs"]["outliers"], 0.2 * white["epochs"]["paired"])
+
     def test_without_estimating_the_offset_the_estimates_are_biased(self):
         d, truth = self.simulate("bias", "--seed", "8", "--ins-time-offset-s", "0.010")
         s = estimate("--ihdst", f"{d}/ihdst.csv", "--ins", f"{d}/ins.csv", "--eop", EOP, exit_code=3)
