@@ -469,6 +469,7 @@ void EstimateToProto(const Estimate& e, v1::RunningEstimate* out) {
   out->set_time_offset_s(e.time_offset_s);
   out->set_observability(ObservabilityToProto(e.observability));
   SetWeakestDirection(e, out);
+  out->set_ins_error_model(e.ins_error ? FormatInsErrorModel(e.ins_error->used) : "none");
 }
 
 void AppendAttitudeError(const EpochError& e, TimeScale scale, v1::AttitudeErrorColumns* out) {

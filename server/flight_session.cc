@@ -654,6 +654,7 @@ v1::RunningEstimate FlightSession::FinalEstimateLocked(const v1::AssessmentSumma
   if (summary.has_weakest_direction_sigma_deg())
     e.set_weakest_direction_sigma_deg(summary.weakest_direction_sigma_deg());
   e.set_observability_advice(summary.observability_advice());
+  e.set_ins_error_model(summary.ins_error().model_used());
   e.set_first_epoch_utc(summary.first_epoch_utc());
   e.set_last_epoch_utc(summary.last_epoch_utc());
   if (latest_) {

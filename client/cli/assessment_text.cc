@@ -185,6 +185,7 @@ std::string RunningEstimateText(const v1::RunningEstimate& e) {
   text += AnglesRow("X installation (C_g^s)", e.installation_error_deg(), e.installation_error_sigma_deg());
   text += AnglesRow("Y misalignment (C_n'^n)", e.misalignment_error_deg(), e.misalignment_error_sigma_deg());
   absl::StrAppendFormat(&text, "  %-24s %+.3f ms\n", "INS time offset", e.time_offset_s() * 1e3);
+  absl::StrAppendFormat(&text, "  %-24s %s\n", "INS error model", e.ins_error_model());
   text += StatisticsTable(e.ame_after_deg(), nullptr);
   text += Warnings(e.warnings());
   return text;
