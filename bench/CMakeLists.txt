@@ -39,7 +39,7 @@ target_link_libraries(http_ingest PRIVATE PkgConfig::HTTPLIB)
 
 # Ours: the project's warnings, and the source tree on the include path.
 foreach(target conversion_bench interpolation_error starref_load_flight estimator_bench clock_search_bench
-               accuracy_table starref_load_common ingest_load session_soak durable_ingest recovery_time
+               accuracy_table ins_error_table starref_load_common ingest_load session_soak durable_ingest recovery_time
                secure_ingest replica_ingest http_ingest)
   target_link_libraries(${target} PRIVATE starref_warnings)
 endforeach()
