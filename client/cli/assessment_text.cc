@@ -88,10 +88,10 @@ std::string InsErrorText(const v1::InsErrorReport& r) {
                                      r.model_used(), r.model_requested(), r.white_noise_deg().roll() * kDegToArcsec,
                                      r.white_noise_deg().pitch() * kDegToArcsec,
                                      r.white_noise_deg().yaw() * kDegToArcsec);
-  const auto pm = [](bool has, double v, bool has_sigma, double s, double scale, const char* format) {
+  const auto pm = [](bool has, double v, bool has_sigma, double s, double scale, int decimals) {
     if (!has) return std::string("-");
-    std::string out = absl::StrFormat(format, v * scale);
-    if (has_sigma) absl::StrAppend(&out, " ±", absl::StrFormat(format, s * scale));
+    std::string out = absl::StrFormat("%.*f", decimals, v * scale);
+    if (has_sigma) absl::StrAppend(&out, " ±", absl::StrFormat("%.*f", decimals, s * scale));
     return out;
   };
   absl::StrAppendFormat(&text, "  %-10s %9s %18s %16s %18s\n", "axis", "std (″)", "Gauss-Markov σ (″)", "τ (s)",
@@ -99,11 +99,10 @@ std::string InsErrorText(const v1::InsErrorReport& r) {
   for (const v1::InsErrorAxis& a : r.navigation_axes()) {
     absl::StrAppendFormat(
         &text, "  %-10s %9.2f %18s %16s %18s\n", a.axis(), a.std_deg() * kDegToArcsec,
-        pm(a.has_gm_sigma_deg(), a.gm_sigma_deg(), a.has_gm_sigma_sigma_deg(), a.gm_sigma_sigma_deg(), kDegToArcsec,
-           "%.1f"),
-        pm(a.has_gm_tau_s(), a.gm_tau_s(), a.has_gm_tau_sigma_s(), a.gm_tau_sigma_s(), 1, "%.0f"),
+        pm(a.has_gm_sigma_deg(), a.gm_sigma_deg(), a.has_gm_sigma_sigma_deg(), a.gm_sigma_sigma_deg(), kDegToArcsec, 1),
+        pm(a.has_gm_tau_s(), a.gm_tau_s(), a.has_gm_tau_sigma_s(), a.gm_tau_sigma_s(), 1, 0),
         pm(a.has_schuler_amplitude_deg(), a.schuler_amplitude_deg(), a.has_schuler_amplitude_sigma_deg(),
-           a.schuler_amplitude_sigma_deg(), kDegToArcsec, "%.1f"));
+           a.schuler_amplitude_sigma_deg(), kDegToArcsec, 1));
   }
   for (const v1::InsSpecResult& sr : r.spec_results()) {
     absl::StrAppendFormat(&text, "  spec %-5s %s: %.4f° against %.4f° (confidence %.1f%%)\n", sr.axis(),
