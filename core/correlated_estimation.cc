@@ -31,13 +31,6 @@ Eigen::Matrix3d InsWhiteCovariance(const Eigen::Matrix3d& e, const Eigen::Vector
   return e * white_rad.cwiseAbs2().asDiagonal() * e.transpose();
 }
 
-Eigen::Matrix3d StoredInsCovariance(const EstimationEpoch& ep) {
-  const auto& c = ep.ins_cov;
-  Eigen::Matrix3d m;
-  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];
-  return m;
-}
-
 // The variance of an epoch's residual less its block's median, as a share of the residual's own:
 // var(e − med) = σ² (1 + π/(2n) − 2/n) for n normal values.
 double MedianRemovedShare(int n) { return n > 1 ? 1 - (2 - kPi / 2) / n : 1; }
@@ -64,7 +57,6 @@ struct PassSettings {
   Eigen::Vector3d white_euler_rad;  // the INS white level of the gate and the weights
   double gate2 = std::numeric_limits<double>::infinity();
   bool gate = false;  // flag outliers in this pass
-  bool with_tau = false;
 };
 
 // One pass in blocks: the fast residuals, the gate, the white level's regression and the blocks'
@@ -125,7 +117,7 @@ PassResult Pass(const EpochLog& epochs, const std::vector<uint32_t>& order, cons
       ++used;
       if (n > 1) {
         const Eigen::Vector3d fast_g = it.r_yb.transpose() * (it.e_n - median_n);
-        const Eigen::Matrix3d declared_sigma = s_in_g + ep.ins_averaging * StoredInsCovariance(ep);
+        const Eigen::Matrix3d declared_sigma = s_in_g + ep.ins_averaging * EpochInsCovariance(ep);
         r.fast_chi2 += fast_g.dot((share * declared_sigma).ldlt().solve(fast_g));
         // E[f_j²] = share · (Σ_s,jj + a Σ_l E_jl² σ_l²): linear in the σ_l².
         for (int row = 0; row < 3; ++row) {
@@ -154,6 +146,22 @@ PassResult Pass(const EpochLog& epochs, const std::vector<uint32_t>& order, cons
 
 }  // namespace
 
+void ResidualBlock::Add(double epoch_t_s, const Eigen::Vector3d& e, const Eigen::Matrix3d& r_yb, const Eigen::Matrix3d& w,
+                        const Eigen::Vector3d& rate_g) {
+  // J = [−I, C(YB)ᵀ, −ω]: the residual's derivative in (δx, δy, δτ).
+  Eigen::Matrix<double, 3, 7> j;
+  j << -Eigen::Matrix3d::Identity(), r_yb.transpose(), -rate_g;
+  const Eigen::Matrix<double, 3, 7> wj = w * j;
+  h.noalias() += j.transpose() * wj;
+  g.noalias() += wj.transpose() * e;
+  const Eigen::Vector3d e_n = r_yb * e;
+  sum_n += e_n;
+  sum_sq_n += e_n.cwiseAbs2();
+  sum_t_s += epoch_t_s;
+  ++count;
+  t_s = sum_t_s / count;
+}
+
 void ResidualBlocks::Add(int64_t t_ns, const Eigen::Vector3d& e, const Eigen::Matrix3d& r_yb,
                          const Eigen::Matrix3d& w, const Eigen::Vector3d& rate_g) {
   const int64_t k = (t_ns - first_ns_) / block_ns_;
@@ -161,20 +169,7 @@ void ResidualBlocks::Add(int64_t t_ns, const Eigen::Vector3d& e, const Eigen::Ma
     blocks_.emplace_back();
     current_ = k;
   }
-  ResidualBlock& b = blocks_.back();
-  const double t_s = static_cast<double>(t_ns - first_ns_) * 1e-9;
-  // J = [−I, C(YB)ᵀ, −ω]: the residual's derivative in (δx, δy, δτ).
-  Eigen::Matrix<double, 3, 7> j;
-  j << -Eigen::Matrix3d::Identity(), r_yb.transpose(), -rate_g;
-  const Eigen::Matrix<double, 3, 7> wj = w * j;
-  b.h.noalias() += j.transpose() * wj;
-  b.g.noalias() += wj.transpose() * e;
-  const Eigen::Vector3d e_n = r_yb * e;
-  b.sum_n += e_n;
-  b.sum_sq_n += e_n.cwiseAbs2();
-  b.sum_t_s += t_s;
-  ++b.count;
-  b.t_s = b.sum_t_s / b.count;
+  blocks_.back().Add(static_cast<double>(t_ns - first_ns_) * 1e-9, e, r_yb, w, rate_g);
 }
 
 Eigen::Vector3d ResidualBlocks::WithinBlockVariance() const {
@@ -383,7 +378,6 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
 
   PassSettings s{.q_sg = start.q_sg, .q_nnp = start.q_nnp, .dtau = dtau_start};
   s.white_euler_rad = declared.ins_euler_rad;
-  s.with_tau = with_tau;
   s.gate = options.outlier_sigma.has_value();
   if (s.gate) s.gate2 = *options.outlier_sigma * *options.outlier_sigma;
   // The gate and the white level, until the flagged set and the level settle.
@@ -564,18 +558,8 @@ void RunningCorrelatedEstimate::Add(std::span<const EstimationEpoch> batch) {
     Eigen::Matrix3d r_yb;
     const Eigen::Vector3d e = EpochResidual(ep, x_, y_, 0, &r_yb);
     const Eigen::Matrix3d sigma = s_in_g_ + InsWhiteCovariance(EulerRateMatrix(ep.q_npg), white_);
-    Eigen::Matrix<double, 3, 7> j;
-    j << -Eigen::Matrix3d::Identity(), r_yb.transpose(), -ep.rate_g.cast<double>();
-    const Eigen::Matrix<double, 3, 7> wj = sigma.inverse() * j;
-    open_.h.noalias() += j.transpose() * wj;
-    open_.g.noalias() += wj.transpose() * e;
-    const Eigen::Vector3d e_n = r_yb * e;
-    open_.sum_n += e_n;
-    open_.sum_sq_n += e_n.cwiseAbs2();
-    open_.sum_t_s += static_cast<double>(ep.t_ns - first_ns_) * 1e-9;
-    ++open_.count;
-    open_.t_s = open_.sum_t_s / open_.count;
-    open_items_.push_back({e_n, r_yb, s_in_g_ + ep.ins_averaging * StoredInsCovariance(ep)});
+    open_.Add(static_cast<double>(ep.t_ns - first_ns_) * 1e-9, e, r_yb, sigma.inverse(), ep.rate_g.cast<double>());
+    open_items_.push_back({r_yb * e, r_yb, s_in_g_ + ep.ins_averaging * EpochInsCovariance(ep)});
   }
 }
 

@@ -42,6 +42,10 @@ struct ResidualBlock {
   Eigen::Matrix<double, 7, 1> g = Eigen::Matrix<double, 7, 1>::Zero();
   Eigen::Vector3d sum_n = Eigen::Vector3d::Zero(), sum_sq_n = Eigen::Vector3d::Zero();  // rad, rad²
   double sum_t_s = 0;
+  // One epoch's terms: its residual e (g frame), C(Y B), weight W = Σ⁻¹, body rate (for δτ), and
+  // time epoch_t_s after the first block's start.
+  void Add(double epoch_t_s, const Eigen::Vector3d& e, const Eigen::Matrix3d& r_yb, const Eigen::Matrix3d& w,
+           const Eigen::Vector3d& rate_g);
 };
 
 // Blocks of `block_ns` each, filled in time order.

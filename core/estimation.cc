@@ -23,12 +23,6 @@ Eigen::Quaterniond FromCoeffs(const Eigen::Vector4d& v) {
   return Eigen::Quaterniond(v[0], v[1], v[2], v[3]).normalized();
 }
 
-Eigen::Matrix3d InsCovariance(const EstimationEpoch& e) {
-  const auto& c = e.ins_cov;
-  Eigen::Matrix3d m;
-  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];  // float → double
-  return m;
-}
 
 // The nearest rotation to a 3×3 matrix (SVD with the determinant forced to +1).
 Eigen::Matrix3d ProjectToRotation(const Eigen::Matrix3d& m) {
@@ -85,7 +79,7 @@ void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_sg, co
                    NormalSums* sums) {
   NormalSums& n = *sums;
   const EpochTerms t = Terms(ep, q_sg, q_nnp, dtau);
-  const Eigen::Matrix3d w = unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + InsCovariance(ep)).inverse().eval();
+  const Eigen::Matrix3d w = unit_weights ? Eigen::Matrix3d::Identity() : (s_in_g + EpochInsCovariance(ep)).inverse().eval();
   // J = [−I, R_ybᵀ, −ω]
   const Eigen::Matrix3d w_ryb = w * t.r_yb.transpose();  // W R_ybᵀ
   n.hxx += w;
@@ -101,7 +95,7 @@ void AddEpochTerms(const EstimationEpoch& ep, const Eigen::Quaterniond& q_sg, co
     if (n.fit) {
       n.fit_cost += ep.ins_averaging == 1 || unit_weights
                         ? d2
-                        : t.e.dot((s_in_g + ep.ins_averaging * InsCovariance(ep)).inverse() * t.e);
+                        : t.e.dot((s_in_g + ep.ins_averaging * EpochInsCovariance(ep)).inverse() * t.e);
     }
     if (with_tau) n.gt -= ep.rate_g.cast<double>().dot(we);
   }
@@ -216,6 +210,13 @@ void FillUncertainty(const Eigen::MatrixXd& covariance, Estimate* est) {
   est->time_offset_sigma_s = covariance.rows() > 6 ? std::sqrt(std::max(covariance(6, 6), 0.0)) : 0.0;
   const Matrix6d p6 = covariance.block<6, 6>(0, 0);
   est->observability = ClassifyObservability(p6, &est->sigma_ratio, &est->sigma_worst_rad);
+}
+
+Eigen::Matrix3d EpochInsCovariance(const EstimationEpoch& e) {
+  const auto& c = e.ins_cov;
+  Eigen::Matrix3d m;
+  m << c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2];  // float → double
+  return m;
 }
 
 Eigen::Vector3d EpochResidual(const EstimationEpoch& epoch, const Eigen::Quaterniond& q_sg,
@@ -637,7 +638,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only, const 
     int64_t flagged = 0;
     for (size_t i = 0; i < epochs_.size(); ++i) {
       const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, dtau);
-      const double d2 = t.e.dot((s_in_g + InsCovariance(epochs_[i])).inverse() * t.e);
+      const double d2 = t.e.dot((s_in_g + EpochInsCovariance(epochs_[i])).inverse() * t.e);
       const bool flag = d2 > gate2;
       changed = changed || flag != outlier_[i];
       outlier_[i] = flag;
@@ -676,7 +677,7 @@ absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only, const 
       const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, 0);
       Eigen::Matrix<double, 3, 6> j;
       j << -Eigen::Matrix3d::Identity(), t.r_yb.transpose();
-      meat += j.transpose() * (s_in_g + InsCovariance(epochs_[i])) * j;
+      meat += j.transpose() * (s_in_g + EpochInsCovariance(epochs_[i])) * j;
     }
     const Eigen::MatrixXd bread = FlooredInverse(hu);
     covariance = bread * meat * bread;

@@ -303,6 +303,9 @@ std::pair<Eigen::Quaterniond, Eigen::Quaterniond> MleIterationWithInformation(st
 Eigen::Vector3d EpochResidual(const EstimationEpoch& epoch, const Eigen::Quaterniond& q_sg,
                               const Eigen::Quaterniond& q_nnp, double dtau, Eigen::Matrix3d* r_yb);
 
+// An epoch's stored INS noise covariance in g (EstimationEpoch::ins_cov as a matrix).
+Eigen::Matrix3d EpochInsCovariance(const EstimationEpoch& epoch);
+
 // The IHDST noise covariance in g at installation q_sg.
 Eigen::Matrix3d IhdstCovarianceInG(const Eigen::Quaterniond& q_sg, const NoiseModel& noise);
 
