@@ -42,13 +42,17 @@ bench: build
 
 # The starref-server image (deploy/Dockerfile), built FROM the local debian:bookworm-slim that
 # scripts/container-base makes (there is no registry); needs root. Log in $(BUILD_DIR)/container.log.
+# --force-rm: a failed build leaves no working container pinning its layers. After a build, the
+# untagged images labelled org.starref.image (earlier builds' layers, the image the tag moved
+# from) are pruned, so repeated builds do not fill the disk; the apt-get layers stay cached.
 container: deps
 	@scripts/container-base
 	@mkdir -p $(BUILD_DIR)
-	@buildah bud --layers --format docker --network=host \
+	@buildah bud --layers --force-rm --format docker --network=host \
 	  --build-arg VERSION=$(VERSION) --build-arg JOBS=$(JOBS) \
 	  -f deploy/Dockerfile -t $(IMAGE) . > $(BUILD_DIR)/container.log 2>&1 \
-	  || (tail -n 60 $(BUILD_DIR)/container.log; exit 1)
+	  || (tail -n 60 $(BUILD_DIR)/container.log; podman image prune -f --filter label=org.starref.image > /dev/null; exit 1)
+	@podman image prune -f --filter label=org.starref.image > /dev/null
 	@echo "container: $(IMAGE), $$(podman image inspect --format '{{.Size}}' $(IMAGE)) bytes"
 
 clean:

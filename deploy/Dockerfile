@@ -27,6 +27,9 @@ RUN apt-get update -qq \
       libsqlite3-dev libssl-dev libpq-dev \
       libboost1.81-dev prometheus-cpp-dev \
  && rm -rf /var/lib/apt/lists/*
+# After the apt-get layer, so that it stays cached: `make container` prunes the untagged layers
+# that carry this label (old builds' sources and objects) and nothing else on the host.
+LABEL org.starref.image=build
 
 WORKDIR /src
 # Only what the build of starref-server and starref reads (the top-level CMakeLists adds tests/
@@ -52,7 +55,8 @@ RUN --mount=type=cache,target=/root/.cache/ccache \
 FROM debian:bookworm-slim
 
 ARG VERSION=0.1.0
-LABEL org.opencontainers.image.title="starref-server" \
+LABEL org.starref.image=server \
+      org.opencontainers.image.title="starref-server" \
       org.opencontainers.image.description="INS attitude accuracy assessment against a star tracker (gRPC service)" \
       org.opencontainers.image.version="${VERSION}"
 

@@ -24,8 +24,24 @@ DATA = os.path.join(SOURCE, "tests", "data")
 EOP = os.path.join(DATA, "eop", "eopc04_IAU2000.2015-2022")
 
 os.makedirs(os.path.join(SCRATCH, "py"), exist_ok=True)
-# This run's server logs only (Server writes them there).
+# This run's server logs and data only: an earlier run's are removed here (a failed run keeps its
+# own until the next), and a passing run removes its data directories when it ends.
 shutil.rmtree(os.path.join(SCRATCH, "server-logs"), ignore_errors=True)
+for _old in os.listdir(SCRATCH):
+    if _old.startswith(("data-", "pg-")):
+        shutil.rmtree(os.path.join(SCRATCH, _old), ignore_errors=True)
+_made_dirs = []  # the data-/pg- directories of this run
+_passed = False
+
+
+@atexit.register
+def _remove_data_of_a_passing_run():
+    """Registered first, so it runs last: after the servers are killed and PostgreSQL stopped."""
+    if _passed:
+        for d in _made_dirs:
+            shutil.rmtree(d, ignore_errors=True)
+
+
 os.makedirs(os.path.join(SCRATCH, "server-logs"))
 subprocess.run(["/usr/bin/protoc", "-I", os.path.join(SOURCE, "proto"), "--python_out", os.path.join(SCRATCH, "py"),
                 "--grpc_python_out", os.path.join(SCRATCH, "py"),
@@ -70,7 +86,10 @@ class Server:
 
     def __init__(self, *extra, data=None, port=0, wait=True):
         # A fresh directory each time (id(self) would be reused once an old Server is collected).
-        self.data = data or tempfile.mkdtemp(prefix="data-", dir=SCRATCH)
+        if data is None:
+            data = tempfile.mkdtemp(prefix="data-", dir=SCRATCH)
+            _made_dirs.append(data)
+        self.data = data
         self.log = []
         self.proc = subprocess.Popen([SERVER, "--listen", "127.0.0.1:%d" % port, "--data-dir", self.data, "--eop", EOP,
                                       *extra], stderr=subprocess.PIPE, text=True)
@@ -161,8 +180,11 @@ class _ShowsServerLogs(unittest.TextTestResult):
 
 def main():
     """unittest.main for a script called as SCRIPT BUILD_DIR SOURCE_DIR SCRATCH_DIR [unittest args]."""
-    unittest.main(argv=[sys.argv[0], *sys.argv[4:]],
-                  testRunner=unittest.TextTestRunner(resultclass=_ShowsServerLogs, verbosity=2))
+    global _passed
+    program = unittest.main(argv=[sys.argv[0], *sys.argv[4:]], exit=False,
+                            testRunner=unittest.TextTestRunner(resultclass=_ShowsServerLogs, verbosity=2))
+    _passed = program.result.wasSuccessful()
+    sys.exit(0 if _passed else 1)
 
 
 class OneServer(unittest.TestCase):
@@ -192,7 +214,9 @@ class Postgres:
     FIXTURE = os.path.join(SOURCE, "tests", "postgres_fixture")
 
     def __init__(self):
-        self.dir = os.path.join(tempfile.mkdtemp(prefix="pg-", dir=SCRATCH), "pg")
+        parent = tempfile.mkdtemp(prefix="pg-", dir=SCRATCH)
+        _made_dirs.append(parent)
+        self.dir = os.path.join(parent, "pg")
         subprocess.run([self.FIXTURE, "start", self.dir], check=True, capture_output=True)
         atexit.register(self.stop)
         with open(os.path.join(self.dir, "uri")) as f:

@@ -86,6 +86,11 @@ class StoreContract : public ::testing::TestWithParam<Engine> {
     store_ = GetParam().open(dir_);
     ASSERT_NE(store_, nullptr);
   }
+  // Each case is its own process (its own pid, its own folder): a passing one leaves nothing.
+  void TearDown() override {
+    store_.reset();
+    if (!HasFailure()) std::filesystem::remove_all(dir_);
+  }
   std::string dir_;
   std::unique_ptr<SessionStore> store_;
 };
