@@ -10,13 +10,15 @@ namespace starref {
 absl::StatusOr<std::unique_ptr<BatchReader>> BatchReader::Open(const std::string& ihdst_path,
                                                                const std::string& ins_path, TimeScale scale,
                                                                TimeScale ins_scale, size_t max_samples,
-                                                               double max_span_s, QuaternionNormRule rule) {
+                                                               double max_span_s, QuaternionNormRule rule,
+                                                               const InputConventions& conventions) {
   auto r = std::unique_ptr<BatchReader>(new BatchReader());
   r->scale_ = scale;
   r->rule_ = rule;
+  r->conventions_ = conventions;
   r->max_samples_ = std::max<size_t>(1, max_samples);
   r->max_span_ns_ = std::llround(max_span_s * 1e9);
-  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(ihdst_path, scale, rule));
+  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(ihdst_path, scale, rule, conventions));
   r->ihdst_.emplace(std::move(ihdst));
   ASSIGN_OR_RETURN(r->ins_, TimedCsv::Open(ins_path, ins_scale));
   ASSIGN_OR_RETURN(r->ins_cols_, FindInsColumns(r->ins_->csv()));
@@ -65,7 +67,7 @@ absl::Status BatchReader::AppendIhdst(v1::IhdstColumns* out) {
 absl::Status BatchReader::AppendIns(v1::InsColumns* out) {
   const CsvReader& csv = ins_->csv();
   InsValues printed;
-  ASSIGN_OR_RETURN(const InsSample s, InsSampleFromRow(csv, *next_ins_, ins_cols_, rule_, &printed));
+  ASSIGN_OR_RETURN(const InsSample s, InsSampleFromRow(csv, *next_ins_, ins_cols_, rule_, &printed, conventions_));
   ASSIGN_OR_RETURN(const int64_t ns, FromTai(scale_, *next_ins_, nullptr));
   out->add_time_ns(ns);
   // As printed, so that the server computes from the file's values.

@@ -19,7 +19,8 @@ class BatchReader {
   // A batch closes at `max_samples` samples or when it spans more than `max_span_s` seconds.
   static absl::StatusOr<std::unique_ptr<BatchReader>> Open(const std::string& ihdst_path, const std::string& ins_path,
                                                            TimeScale scale, TimeScale ins_scale, size_t max_samples,
-                                                           double max_span_s, QuaternionNormRule rule = {});
+                                                           double max_span_s, QuaternionNormRule rule = {},
+                                                           const InputConventions& conventions = {});
   // The next batch, nullopt at the end; errors name file:line:column.
   absl::StatusOr<std::optional<v1::SampleBatch>> Next(Warnings* warnings);
   // The time of the first sample of the batch last returned.
@@ -41,6 +42,7 @@ class BatchReader {
   TimeScale scale_ = TimeScale::kGps;
   size_t max_samples_ = 0;
   QuaternionNormRule rule_;
+  InputConventions conventions_;
   int64_t max_span_ns_ = 0;
   uint64_t sequence_ = 0;
   std::optional<TaiTime> next_ihdst_, next_ins_;

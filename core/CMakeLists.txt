@@ -10,6 +10,7 @@ starref_library(starref_core core
   correlated_estimation.cc
   estimation.cc
   flight_assessment.cc
+  input_conventions.cc
   ins_characterization.cc
   ins_error_fit.cc
   ins_error_model.cc

@@ -5,6 +5,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "erfa.h"
 #include "erfam.h"
@@ -40,6 +41,14 @@ absl::StatusOr<AberrationTerms> ParseAberrationTerms(absl::string_view text) {
     }
   }
   return terms;
+}
+
+std::string FormatAberrationTerms(const AberrationTerms& t) {
+  std::vector<std::string> parts;
+  if (t.annual) parts.push_back("annual");
+  if (t.diurnal) parts.push_back("diurnal");
+  if (t.vehicle) parts.push_back("vehicle");
+  return parts.empty() ? "none" : absl::StrJoin(parts, ",");
 }
 
 ObserverMotion EarthMotion(TaiTime t, bool annual, Warnings* warnings) {

@@ -18,6 +18,8 @@
 #define STARREF_CORE_ABERRATION_H_
 
 #include "Eigen/Geometry"
+#include <string>
+
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "core/time.h"
@@ -35,6 +37,8 @@ struct AberrationTerms {
 
 // "annual,diurnal,vehicle" (any subset, comma separated), "all" or "none".
 absl::StatusOr<AberrationTerms> ParseAberrationTerms(absl::string_view text);
+// The text ParseAberrationTerms reads back: "none", or the terms ("annual,diurnal").
+std::string FormatAberrationTerms(const AberrationTerms& terms);
 
 // The observer's motion relative to the solar-system barycentre.
 struct ObserverMotion {

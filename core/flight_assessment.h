@@ -18,6 +18,7 @@
 #include "core/eop.h"
 #include "core/estimation.h"
 #include "core/frames.h"
+#include "core/input_conventions.h"
 #include "core/ins_characterization.h"
 #include "core/verdict.h"
 #include "core/warnings.h"
@@ -38,6 +39,11 @@ struct AssessmentOptions {
   TimeScale time_scale = TimeScale::kGps;  // the input times' scale: for the verdict's hints
   // The INS's specification, if the flight is to be judged against one (empty: none).
   InsSpec ins_spec;
+  // How the files' attitude columns were read (applied by the readers, recorded here), and whether
+  // the INS gave Euler angles (nullopt: not known, as for a session's batches): the diagnosis tries
+  // the other readings of the form given and names its fixes against these.
+  InputConventions conventions;
+  std::optional<bool> ins_euler;
 };
 
 // Checks every option; errors name the option and its value.
@@ -80,6 +86,7 @@ class FlightAssessment {
   VerdictReport Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search) const;
   int64_t unpaired() const { return aligner_.unpaired() + aligner_.invalid(); }
   double pairing_time_offset_s() const { return pairing_time_offset_s_; }
+  const AssessmentOptions& options() const { return options_; }
 
  private:
   absl::Status Drain();

@@ -125,10 +125,11 @@ absl::Status QuaternionNormRule::Explain(const absl::Status& refused) const {
 
 absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
                                                const std::optional<int>& valid_column, const QuaternionNormRule& rule,
-                                               std::array<double, 4>* q_is_as_printed) {
+                                               std::array<double, 4>* q_is_as_printed,
+                                               const InputConventions& conventions) {
   absl::StatusOr<std::array<double, 4>> numbers = ReadNumbers(csv, q_columns, 4);
   RETURN_IF_ERROR(numbers.status());
-  const std::array<double, 4>& q = *numbers;
+  const std::array<double, 4> q = TrackerQuaternionFromColumns(conventions, *numbers);
   if (q_is_as_printed != nullptr) *q_is_as_printed = q;
   bool valid = true;
   if (valid_column && !csv.Field(*valid_column).empty()) {
@@ -142,7 +143,8 @@ absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, 
 }
 
 absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& cols,
-                                           const QuaternionNormRule& rule, InsValues* as_printed) {
+                                           const QuaternionNormRule& rule, InsValues* as_printed,
+                                           const InputConventions& conventions) {
   InsValues v;
   v.t = t;
   ASSIGN_OR_RETURN(v.lat_deg, csv.Number(cols.lat));
@@ -152,6 +154,12 @@ absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, cons
   const std::array<int, 4> attitude_columns =
       v.euler ? std::array<int, 4>{(*cols.euler)[0], (*cols.euler)[1], (*cols.euler)[2], -1} : *cols.q;
   ASSIGN_OR_RETURN(v.attitude, ReadNumbers(csv, attitude_columns, v.euler ? 3 : 4));
+  if (v.euler) {
+    const std::array<double, 3> e = InsEulerFromColumns(conventions, {v.attitude[0], v.attitude[1], v.attitude[2]});
+    v.attitude = {e[0], e[1], e[2], 0};
+  } else {
+    v.attitude = InsQuaternionFromColumns(conventions, v.attitude);
+  }
   if (!v.euler) v.quaternion_norm_tolerance = rule.ToleranceFor(csv, *cols.q);
   if (as_printed != nullptr) *as_printed = v;
   SampleValue bad = SampleValue::kNone;
@@ -180,9 +188,11 @@ std::optional<Eigen::Quaterniond> InertialFrameInGcrs(const std::string& name) {
 
 }  // namespace
 
-absl::StatusOr<IhdstReader> IhdstReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
+absl::StatusOr<IhdstReader> IhdstReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule,
+                                              const InputConventions& conventions) {
   IhdstReader r;
   r.rule_ = rule;
+  r.conventions_ = conventions;
   if (IsAemFile(path)) {
     ASSIGN_OR_RETURN(r.aem_, AemReader::Open(path));
     return r;
@@ -205,7 +215,7 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::Next(Warnings* warnings,
   TaiTime t;
   if (!file_->Next(&status, &t, warnings)) return std::optional<IhdstSample>();
   RETURN_IF_ERROR(status);
-  ASSIGN_OR_RETURN(IhdstSample s, IhdstSampleFromRow(file_->csv(), t, q_, valid_, rule_, q_is_as_printed));
+  ASSIGN_OR_RETURN(IhdstSample s, IhdstSampleFromRow(file_->csv(), t, q_, valid_, rule_, q_is_as_printed, conventions_));
   return std::optional<IhdstSample>(s);
 }
 
@@ -252,8 +262,10 @@ absl::StatusOr<std::optional<IhdstSample>> IhdstReader::NextFromAem(Warnings* wa
   return std::optional<IhdstSample>(IhdstSample{.t = a->t, .q_is = q_is, .valid = true});
 }
 
-absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule) {
+absl::StatusOr<InsReader> InsReader::Open(const std::string& path, TimeScale scale, QuaternionNormRule rule,
+                                          const InputConventions& conventions) {
   InsReader r;
+  r.conventions_ = conventions;
   ASSIGN_OR_RETURN(r.file_, TimedCsv::Open(path, scale));
   ASSIGN_OR_RETURN(r.cols_, FindInsColumns(r.file_->csv()));
   r.rule_ = rule;
@@ -265,7 +277,7 @@ absl::StatusOr<std::optional<InsSample>> InsReader::Next(Warnings* warnings) {
   TaiTime t;
   if (!file_->Next(&status, &t, warnings)) return std::optional<InsSample>();
   RETURN_IF_ERROR(status);
-  ASSIGN_OR_RETURN(InsSample s, InsSampleFromRow(file_->csv(), t, cols_, rule_));
+  ASSIGN_OR_RETURN(InsSample s, InsSampleFromRow(file_->csv(), t, cols_, rule_, nullptr, conventions_));
   return std::optional<InsSample>(s);
 }
 

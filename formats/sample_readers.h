@@ -17,6 +17,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/align.h"
+#include "core/input_conventions.h"
 #include "core/samples.h"
 #include "core/time.h"
 #include "core/warnings.h"
@@ -49,12 +50,15 @@ struct QuaternionNormRule {
 };
 
 // The current row of a file as a sample, every field checked; errors name file:line:column.
-// `as_printed`, when given, receives the numbers as the file has them (what a client sends on).
+// The attitude columns are read in `conventions` (input_conventions.h). `as_printed`, when given,
+// receives the numbers as the file has them in the API's meaning (what a client sends on).
 absl::StatusOr<IhdstSample> IhdstSampleFromRow(const CsvReader& csv, TaiTime t, const std::array<int, 4>& q_columns,
                                                const std::optional<int>& valid_column, const QuaternionNormRule& rule,
-                                               std::array<double, 4>* q_is_as_printed = nullptr);
+                                               std::array<double, 4>* q_is_as_printed = nullptr,
+                                               const InputConventions& conventions = {});
 absl::StatusOr<InsSample> InsSampleFromRow(const CsvReader& csv, TaiTime t, const InsColumnSet& columns,
-                                           const QuaternionNormRule& rule, InsValues* as_printed = nullptr);
+                                           const QuaternionNormRule& rule, InsValues* as_printed = nullptr,
+                                           const InputConventions& conventions = {});
 
 // Shared by both readers: the time column, its order, and the UTC leap-second rule.
 class TimedCsv {
@@ -75,8 +79,10 @@ class TimedCsv {
 
 class IhdstReader {
  public:
-  // A CSV file read in `scale`, or an AEM (IsAemFile), whose epochs carry their own scale.
-  static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {});
+  // A CSV file read in `scale` and `conventions`, or an AEM (IsAemFile), whose epochs carry their
+  // own scale and whose quaternions their own convention (the tracker conventions do not apply).
+  static absl::StatusOr<IhdstReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {},
+                                          const InputConventions& conventions = {});
   // The next sample, nullopt at the end, or an error naming the row. `q_is_as_printed`, when
   // given, receives q_is [w, x, y, z] as the file prints it (for an AEM whose frames need a
   // rotation, the normalised q_is).
@@ -98,17 +104,22 @@ class IhdstReader {
   std::array<int, 4> q_{};
   std::optional<int> valid_;
   QuaternionNormRule rule_;
+  InputConventions conventions_;
 };
 
 class InsReader {
  public:
-  static absl::StatusOr<InsReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {});
+  static absl::StatusOr<InsReader> Open(const std::string& path, TimeScale scale, QuaternionNormRule rule = {},
+                                        const InputConventions& conventions = {});
   absl::StatusOr<std::optional<InsSample>> Next(Warnings* warnings);
+  // Whether the attitude is read from Euler-angle columns (else from a quaternion).
+  bool euler() const { return cols_.euler.has_value(); }
 
  private:
   std::unique_ptr<TimedCsv> file_;
   InsColumnSet cols_;
   QuaternionNormRule rule_;
+  InputConventions conventions_;
 };
 
 }  // namespace starref

@@ -122,6 +122,18 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
     if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("config.estimator.ins_error_model: ", model.status().message()));
     o.estimator.ins_error_model = *model;
   }
+  ASSIGN_OR_RETURN(o.conventions, InputConventionsFromProto(c.input_conventions()));
+  if (!c.aberration().empty()) {
+    absl::StatusOr<AberrationTerms> terms = ParseAberrationTerms(c.aberration());
+    if (!terms.ok()) return absl::InvalidArgumentError(absl::StrCat("config.aberration: ", terms.status().message()));
+    if (terms->vehicle) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "config.aberration = \"%s\"; the vehicle term needs a velocity, which INS samples do not carry: "
+          "give none, annual, diurnal or annual,diurnal",
+          c.aberration()));
+    }
+    o.aberration = *terms;
+  }
   if (c.has_ins_spec()) {
     const v1::InsSpecification& spec = c.ins_spec();
     if (!std::isfinite(spec.heading_deg()) || !std::isfinite(spec.tilt_deg()) || spec.heading_deg() < 0 ||
@@ -510,6 +522,60 @@ absl::Status ParseMessageJson(absl::string_view json, google::protobuf::Message*
   if (status.ok()) return absl::OkStatus();
   return absl::InvalidArgumentError(
       absl::StrFormat("the body is not a %s in proto3 JSON: %s", message->GetDescriptor()->name(), status.ToString()));
+}
+
+namespace {
+
+// The proto's fields beside the command-line names SetInputConvention takes.
+struct ConventionField {
+  const char* option;
+  const std::string& (v1::InputConventions::*get)() const;
+  void (v1::InputConventions::*set)(const std::string&);
+  bool InputConventions::*flag;
+  const char* other_value;
+};
+const ConventionField kConventionFields[] = {
+    {"ihdst-quaternion-frame", &v1::InputConventions::ihdst_quaternion_frame,
+     &v1::InputConventions::set_ihdst_quaternion_frame, &InputConventions::ihdst_inverse, "q_si"},
+    {"ihdst-quaternion-order", &v1::InputConventions::ihdst_quaternion_order,
+     &v1::InputConventions::set_ihdst_quaternion_order, &InputConventions::ihdst_scalar_last, "xyzw"},
+    {"ins-quaternion-frame", &v1::InputConventions::ins_quaternion_frame,
+     &v1::InputConventions::set_ins_quaternion_frame, &InputConventions::ins_inverse, "q_gn"},
+    {"ins-quaternion-order", &v1::InputConventions::ins_quaternion_order,
+     &v1::InputConventions::set_ins_quaternion_order, &InputConventions::ins_scalar_last, "xyzw"},
+    {"ins-heading", &v1::InputConventions::ins_heading, &v1::InputConventions::set_ins_heading,
+     &InputConventions::ins_heading_enu, "enu"},
+    {"ins-angle-unit", &v1::InputConventions::ins_angle_unit, &v1::InputConventions::set_ins_angle_unit,
+     &InputConventions::ins_radians, "rad"},
+    {"ins-frame", &v1::InputConventions::ins_frame, &v1::InputConventions::set_ins_frame,
+     &InputConventions::ins_frame_enu, "enu"},
+};
+
+}  // namespace
+
+v1::InputConventions InputConventionsToProto(const InputConventions& c) {
+  v1::InputConventions p;
+  for (const ConventionField& f : kConventionFields) {
+    if (c.*f.flag) (p.*f.set)(f.other_value);
+  }
+  return p;
+}
+
+absl::StatusOr<InputConventions> InputConventionsFromProto(const v1::InputConventions& p) {
+  InputConventions c;
+  for (const ConventionField& f : kConventionFields) {
+    const std::string& value = (p.*f.get)();
+    if (value.empty()) continue;
+    if (absl::Status s = SetInputConvention(f.option, value, &c); !s.ok()) {
+      std::string field(f.option);
+      for (char& ch : field) ch = ch == '-' ? '_' : ch;
+      return absl::InvalidArgumentError(absl::StrCat("config.input_conventions.", field, ": ", s.message()));
+    }
+  }
+  if (absl::Status s = ValidateInputConventions(c); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("config.input_conventions: ", s.message()));
+  }
+  return c;
 }
 
 }  // namespace starref

@@ -66,6 +66,10 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& result);
 // The summary's ins_error: the model, the INS's spread, its Allan deviation and the spec's result.
 v1::InsErrorReport InsErrorReportToProto(const AssessmentResult& result);
 v1::InsSpecification InsSpecToProto(const InsSpec& spec);
+// Each convention as its command-line value ("q_si"); the defaults left empty.
+v1::InputConventions InputConventionsToProto(const InputConventions& c);
+// Errors name config.input_conventions.FIELD, the value and the choices.
+absl::StatusOr<InputConventions> InputConventionsFromProto(const v1::InputConventions& c);
 v1::EulerAnglesDeg AnglesToProto(double roll_rad, double pitch_rad, double yaw_rad);
 v1::AttitudeErrorStatistics StatisticsToProto(const AttitudeErrorStatistics& s);
 // The first kMaxWarningsListed of `warnings`, then one line counting the rest.

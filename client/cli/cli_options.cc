@@ -53,6 +53,19 @@ ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y
 ABSL_FLAG(double, max_eop_days_outside, 30, "verdict: how far the flight may reach outside the EOP table, days");
 ABSL_FLAG(double, max_time_offset_sigma_s, 0.001, "verdict: largest sigma of an estimated time offset, s");
 ABSL_FLAG(int64_t, min_epochs, 100, "verdict: fewest paired epochs");
+// How the files' attitude columns were written (core/input_conventions.h; design §9.3).
+ABSL_FLAG(std::string, ihdst_quaternion_frame, "q_is",
+          "the tracker's quaternion columns hold q_is (the attitude, design section 2) or q_si (its inverse)");
+ABSL_FLAG(std::string, ihdst_quaternion_order, "wxyz",
+          "the tracker's columns qw,qx,qy,qz hold the scalar first (wxyz) or last (xyzw; JPL: xyzw with q_si)");
+ABSL_FLAG(std::string, ins_quaternion_frame, "q_ng", "the INS's quaternion columns hold q_ng or q_gn (its inverse)");
+ABSL_FLAG(std::string, ins_quaternion_order, "wxyz", "the INS's quaternion columns hold the scalar first or last");
+ABSL_FLAG(std::string, ins_heading, "ned",
+          "the INS's yaw column: ned (clockwise from north) or enu (counter-clockwise from east: heading = 90 - yaw)");
+ABSL_FLAG(std::string, ins_angle_unit, "deg", "the INS's roll, pitch and yaw columns in deg or rad");
+ABSL_FLAG(std::string, ins_frame, "ned",
+          "the INS's attitude: ned (body forward-right-down in north-east-down) or enu (right-forward-up in "
+          "east-north-up)");
 ABSL_FLAG(double, quaternion_norm_tolerance, 0,
           "how far from 1 a file's quaternion norm may be before the row is refused (0: by the decimals printed, "
           "max(1e-6, min(4*10^-d, 4e-4)))");
@@ -137,8 +150,25 @@ absl::StatusOr<EopChoice> EopFromFlags() {
   return c;
 }
 
+absl::StatusOr<InputConventions> InputConventionsFromFlags() {
+  InputConventions c;
+  const std::pair<const char*, std::string> given[] = {
+      {"ihdst-quaternion-frame", absl::GetFlag(FLAGS_ihdst_quaternion_frame)},
+      {"ihdst-quaternion-order", absl::GetFlag(FLAGS_ihdst_quaternion_order)},
+      {"ins-quaternion-frame", absl::GetFlag(FLAGS_ins_quaternion_frame)},
+      {"ins-quaternion-order", absl::GetFlag(FLAGS_ins_quaternion_order)},
+      {"ins-heading", absl::GetFlag(FLAGS_ins_heading)},
+      {"ins-angle-unit", absl::GetFlag(FLAGS_ins_angle_unit)},
+      {"ins-frame", absl::GetFlag(FLAGS_ins_frame)},
+  };
+  for (const auto& [name, value] : given) RETURN_IF_ERROR(SetInputConvention(name, value, &c));
+  RETURN_IF_ERROR(ValidateInputConventions(c));
+  return c;
+}
+
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   AssessmentOptions o;
+  ASSIGN_OR_RETURN(o.conventions, InputConventionsFromFlags());
   ASSIGN_OR_RETURN(o.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(o.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(o.estimator.method, ParseEstimationMethod(absl::GetFlag(FLAGS_method)));
@@ -204,6 +234,8 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   e->set_time_offset_search_s(checked.time_offset_search_s == 0 ? -1 : checked.time_offset_search_s);
   e->set_ins_error_model(FormatInsErrorModel(checked.estimator.ins_error_model));
   if (!checked.ins_spec.empty()) *c.mutable_ins_spec() = InsSpecToProto(checked.ins_spec);
+  if (!checked.conventions.IsDefault()) *c.mutable_input_conventions() = InputConventionsToProto(checked.conventions);
+  if (checked.aberration.any()) c.set_aberration(FormatAberrationTerms(checked.aberration));
   v1::VerdictThresholds* t = c.mutable_verdict_thresholds();
   t->set_max_chi2_per_dof(checked.thresholds.max_chi2_per_dof);
   t->set_max_outlier_fraction(checked.thresholds.max_outlier_fraction);

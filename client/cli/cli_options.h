@@ -39,6 +39,9 @@ absl::StatusOr<FrameModel> FrameModelFromFlags();
 absl::StatusOr<AberrationTerms> AberrationFromFlags();
 absl::StatusOr<EopChoice> EopFromFlags();
 absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags();
+// --ihdst-quaternion-frame, --ihdst-quaternion-order, --ins-quaternion-frame, --ins-quaternion-order,
+// --ins-heading, --ins-angle-unit, --ins-frame.
+absl::StatusOr<InputConventions> InputConventionsFromFlags();
 
 // The session configuration the remote commands send: the same flags, as given (so the server
 // computes exactly what the offline command computes), with `flight_id`. The Earth orientation

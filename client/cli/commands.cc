@@ -25,7 +25,9 @@ Flags Join(std::initializer_list<Flags> groups) {
 
 // Groups of options that several commands take alike.
 const Flags kFileTimeScales = {"time_scale", "ihdst_time_scale", "ins_time_scale"};
-const Flags kInputChecks = {"quaternion_norm_tolerance"};
+const Flags kInputChecks = {"quaternion_norm_tolerance", "ihdst_quaternion_frame", "ihdst_quaternion_order",
+                            "ins_quaternion_frame",      "ins_quaternion_order",   "ins_heading",
+                            "ins_angle_unit",            "ins_frame"};
 const Flags kEarthOrientation = {"eop", "eop_outside", "dut1", "xp", "yp"};
 const Flags kNoise = {"ihdst_noise_arcsec", "ins_noise_deg"};
 const Flags kEstimation = {"method",        "estimate_time_offset", "time_offset_s",  "max_gap_s",

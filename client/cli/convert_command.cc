@@ -106,7 +106,7 @@ class RowParser {
       for (int k = 0; k < 4; ++k) {
         ASSIGN_OR_RETURN(c[k], csv_.Number((*cols_.q_is)[k]));
       }
-      r.q_is_as_given = c;
+      r.q_is_as_given = TrackerQuaternionFromColumns(options_.conventions, c);
     }
     SampleValue bad = SampleValue::kNone;
     absl::StatusOr<ReferenceSample> sample =
@@ -262,7 +262,7 @@ absl::Status RunConvertAem(const ConvertOptions& options, const std::string& pat
   if (options.remote && options.aberration.any()) {
     return absl::InvalidArgumentError("convert --server takes no --aberration: convert offline");
   }
-  ASSIGN_OR_RETURN(IhdstReader reader, IhdstReader::Open(path, options.time_scale, options.quaternion_norm));
+  ASSIGN_OR_RETURN(IhdstReader reader, IhdstReader::Open(path, options.time_scale, options.quaternion_norm, options.conventions));
   const FixedPosition& site = *options.position;
   std::string site_text;
   for (const double v : {site.lat_deg, site.lon_deg, site.alt_m}) AppendCsvNumber(v, &site_text);

@@ -56,6 +56,7 @@ struct ConvertOptions {
   EopOutsidePolicy eop_outside = EopOutsidePolicy::kNearestWithWarning;
   AberrationTerms aberration;
   QuaternionNormRule quaternion_norm;
+  InputConventions conventions;           // the tracker's (--ihdst-quaternion-frame, -order)
   RemoteConverterFn remote;               // set: convert on a server (convert --server)
   std::optional<FixedPosition> position;  // --position: the site of every row of an AEM
 };

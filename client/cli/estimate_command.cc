@@ -17,8 +17,10 @@ namespace {
 // Pushes both files into a pass, merged in time order on the IHDST clock.
 absl::Status FeedFiles(const EstimateFiles& files, double pairing_time_offset_s, FlightAssessment& pass,
                        Warnings* warnings, InputCounts* counts) {
-  ASSIGN_OR_RETURN(IhdstReader ihdst, IhdstReader::Open(files.ihdst, files.ihdst_scale, files.quaternion_norm));
-  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale, files.quaternion_norm));
+  const InputConventions& conventions = pass.options().conventions;
+  ASSIGN_OR_RETURN(IhdstReader ihdst,
+                   IhdstReader::Open(files.ihdst, files.ihdst_scale, files.quaternion_norm, conventions));
+  ASSIGN_OR_RETURN(InsReader ins, InsReader::Open(files.ins, files.ins_scale, files.quaternion_norm, conventions));
   const int64_t offset_ns = std::llround(pairing_time_offset_s * 1e9);
   ASSIGN_OR_RETURN(std::optional<IhdstSample> next_ihdst, ihdst.Next(warnings));
   ASSIGN_OR_RETURN(std::optional<InsSample> next_ins, ins.Next(warnings));
@@ -38,10 +40,16 @@ absl::Status FeedFiles(const EstimateFiles& files, double pairing_time_offset_s,
 
 }  // namespace
 
-absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& options,
+absl::StatusOr<AssessmentResult> RunEstimate(const EstimateFiles& files, const AssessmentOptions& given,
                                              const EopChoice& eop,
                                              const std::function<void(const EpochError&)>& on_error,
                                              InputCounts* counts) {
+  AssessmentOptions options = given;
+  {
+    ASSIGN_OR_RETURN(const InsReader ins,
+                     InsReader::Open(files.ins, files.ins_scale, files.quaternion_norm, options.conventions));
+    options.ins_euler = ins.euler();
+  }
   InputCounts read;
   const TimeScale scale = files.ihdst_scale;
   const bool errors_json = absl::EndsWithIgnoreCase(files.errors_out, ".json");

@@ -174,6 +174,7 @@ absl::Status Convert(Warnings* warnings) {
   ASSIGN_OR_RETURN(options.frame_model, FrameModelFromFlags());
   ASSIGN_OR_RETURN(options.aberration, AberrationFromFlags());
   ASSIGN_OR_RETURN(options.quaternion_norm, QuaternionNormRuleFromFlags());
+  ASSIGN_OR_RETURN(options.conventions, InputConventionsFromFlags());
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   options.eop_table = eop.table ? &*eop.table : nullptr;
   options.eop_constants = eop.constants;
@@ -353,8 +354,6 @@ absl::StatusOr<RemoteFlight> RemoteFlightFromFlags(bool stream, int argc, char**
   f.scale = scales.ihdst;  // the session's: the INS times are sent in it too
   f.ins_scale = scales.ins;
   ASSIGN_OR_RETURN(f.quaternion_norm, QuaternionNormRuleFromFlags());
-  ASSIGN_OR_RETURN(const AberrationTerms aberration, AberrationFromFlags());
-  if (aberration.any()) return absl::InvalidArgumentError("--aberration is not available through the service yet");
   ASSIGN_OR_RETURN(f.config, SessionConfigFromFlags(f.flight_id));
   f.config.set_time_scale(TimeScaleToProto(f.scale));
   for (absl::string_view reader : absl::StrSplit(absl::GetFlag(FLAGS_readers), ',', absl::SkipWhitespace())) {

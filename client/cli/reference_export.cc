@@ -42,8 +42,9 @@ absl::string_view FrameName(ReferenceFrame frame) {
 absl::StatusOr<std::vector<TimedAttitude>> InertialReference(const std::vector<TimedAttitude>& q_ng_reference,
                                                              const std::string& ihdst_path, TimeScale scale,
                                                              const QuaternionNormRule& rule,
+                                                             const InputConventions& conventions,
                                                              const Eigen::Quaterniond& q_sg) {
-  ASSIGN_OR_RETURN(IhdstReader tracker, IhdstReader::Open(ihdst_path, scale, rule));
+  ASSIGN_OR_RETURN(IhdstReader tracker, IhdstReader::Open(ihdst_path, scale, rule, conventions));
   std::vector<TimedAttitude> out;
   out.reserve(q_ng_reference.size());
   std::optional<IhdstSample> s;
@@ -132,7 +133,7 @@ absl::Status WriteReference(const ReferenceRequest& request, const std::vector<T
   }
   const ReferenceFrame frame = request.frame.value_or(ReferenceFrame::kItrf);
   ASSIGN_OR_RETURN(std::vector<TimedAttitude> q_frame_g,
-                   InertialReference(q_ng_reference, ihdst_path, scale, rule, result.estimate.q_sg));
+                   InertialReference(q_ng_reference, ihdst_path, scale, rule, options.conventions, result.estimate.q_sg));
   if (frame == ReferenceFrame::kEme2000) {
     const Eigen::Quaterniond q_j2000_gcrs = QGcrsJ2000().conjugate();
     for (TimedAttitude& a : q_frame_g) a.q_ab = q_j2000_gcrs * a.q_ab;

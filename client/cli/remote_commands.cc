@@ -176,8 +176,10 @@ RemoteOutcome SubmitOrStream(const RemoteFlight& f) {
   }
   config.mutable_earth_orientation()->set_error_outside_table(f.eop.outside == EopOutsidePolicy::kError);
   const size_t batch_samples = f.batch_samples != 0 ? f.batch_samples : (f.stream ? 250 : 2000);
-  absl::StatusOr<std::unique_ptr<BatchReader>> reader =
-      BatchReader::Open(f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.stream ? 1.0 : 1e9, f.quaternion_norm);
+  absl::StatusOr<InputConventions> conventions = InputConventionsFromProto(config.input_conventions());
+  if (!conventions.ok()) return {.summary = conventions.status()};
+  absl::StatusOr<std::unique_ptr<BatchReader>> reader = BatchReader::Open(
+      f.ihdst, f.ins, f.scale, f.ins_scale, batch_samples, f.stream ? 1.0 : 1e9, f.quaternion_norm, *conventions);
   if (!reader.ok()) return {.summary = reader.status()};
   ClientOptions options = f.connection;
   std::optional<Progress> progress;
