@@ -8,6 +8,7 @@ starref_library(starref_core core
   assessment.cc
   clock_offset_search.cc
   correlated_estimation.cc
+  diagnosis.cc
   estimation.cc
   flight_assessment.cc
   input_conventions.cc

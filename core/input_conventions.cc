@@ -83,6 +83,35 @@ std::array<double, 3> InsEulerFromColumns(const InputConventions& c, const std::
   return e;
 }
 
+std::array<double, 4> TrackerColumnsFromQuaternion(const InputConventions& c, const std::array<double, 4>& q) {
+  const std::array<double, 4> p = Inverted(c.ihdst_inverse, q);
+  return c.ihdst_scalar_last ? std::array<double, 4>{p[1], p[2], p[3], p[0]} : p;
+}
+
+std::array<double, 4> InsColumnsFromQuaternion(const InputConventions& c, const std::array<double, 4>& q) {
+  std::array<double, 4> p = q;
+  if (c.ins_frame_enu) {  // its own inverse: q_T ⊗ q_T = −1
+    const Eigen::Quaterniond r = FromEnuFrame(Eigen::Quaterniond(q[0], q[1], q[2], q[3]));
+    p = {r.w(), r.x(), r.y(), r.z()};
+  }
+  p = Inverted(c.ins_inverse, p);
+  return c.ins_scalar_last ? std::array<double, 4>{p[1], p[2], p[3], p[0]} : p;
+}
+
+std::array<double, 3> InsColumnsFromEuler(const InputConventions& c, const std::array<double, 3>& euler_deg) {
+  std::array<double, 3> e = euler_deg;
+  if (c.ins_frame_enu) {
+    const EulerZyx n = EulerFromQuaternion(
+        FromEnuFrame(QuaternionFromEuler({e[0] * kDegToRad, e[1] * kDegToRad, e[2] * kDegToRad})));
+    e = {n.roll * kRadToDeg, n.pitch * kRadToDeg, n.yaw * kRadToDeg};
+  }
+  if (c.ins_heading_enu) e[2] = 90 - e[2];
+  if (c.ins_radians) {
+    for (double& a : e) a *= kDegToRad;
+  }
+  return e;
+}
+
 std::string InputConventionFlags(const InputConventions& c) {
   std::vector<std::string> flags;
   for (const Choice& k : kChoices) {

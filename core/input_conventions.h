@@ -50,6 +50,12 @@ std::array<double, 4> InsQuaternionFromColumns(const InputConventions& c, const 
 // The INS's roll, pitch, yaw in degrees (design §2) from its Euler columns as written.
 std::array<double, 3> InsEulerFromColumns(const InputConventions& c, const std::array<double, 3>& columns);
 
+// The inverses: the columns as written, from what the readers made of them in `c`. With these a
+// sample read in one set of conventions is read again in another (the diagnosis's trials).
+std::array<double, 4> TrackerColumnsFromQuaternion(const InputConventions& c, const std::array<double, 4>& q_is);
+std::array<double, 4> InsColumnsFromQuaternion(const InputConventions& c, const std::array<double, 4>& q_ng);
+std::array<double, 3> InsColumnsFromEuler(const InputConventions& c, const std::array<double, 3>& euler_deg);
+
 // The command-line options that state `c` ("--ihdst-quaternion-frame q_si --ins-heading enu"),
 // empty for the defaults; and each option by name, for a summary's table.
 std::string InputConventionFlags(const InputConventions& c);
