@@ -272,15 +272,30 @@ std::vector<Candidate> Candidates(const DiagnosisSampleKeeper& kept, const Trial
                         : "the INS attitude read as ENU (body right-forward-up in east-north-up)");
   }
   const std::vector<DiagnosisSampleKeeper::Shift>& shifts = kept.shifts();
+  // The same shift from either file: pairing cannot tell which file is wrong (and Y absorbs the
+  // Earth's rotation over the shift), so one trial names both.
   for (size_t k = 1; k < shifts.size(); ++k) {
     const DiagnosisSampleKeeper::Shift& s = shifts[k];
+    const DiagnosisSampleKeeper::Shift* twin = nullptr;
+    bool seen = false;
+    for (size_t j = 1; j < shifts.size(); ++j) {
+      if (j == k || std::abs(shifts[j].s - s.s) > 1e-6) continue;
+      if (j < k) seen = true;
+      twin = &shifts[j];
+    }
+    if (seen) continue;
     Candidate c{.h = {.conventions = r, .ins_shift_s = s.s}, .cause = DiagnosisCause::kTimeScale, .shift = k};
-    const char* file = s.ins_file ? "INS" : "tracker";
-    c.description = absl::StrFormat(
-        "the %s file's times read as %s, not %s: they are %.3f s apart at the flight's date, and pairing the "
-        "files %.3f s apart",
-        file, ScaleName(s.written_in), ScaleName(s.read_as), std::abs(s.s), s.s);
-    c.fix = absl::StrFormat("--%s-time-scale %s", s.ins_file ? "ins" : "ihdst", TimeScaleName(s.written_in));
+    const auto one = [](const DiagnosisSampleKeeper::Shift& x) {
+      return absl::StrFormat("the %s file's %s times read as %s (--%s-time-scale %s, or its \"# time_scale:\" line)",
+                             x.ins_file ? "INS" : "tracker", ScaleName(x.written_in), ScaleName(x.read_as),
+                             x.ins_file ? "ins" : "ihdst", TimeScaleName(x.written_in));
+    };
+    c.description = absl::StrFormat("the two files' times are %.3f s apart, %s − %s at the flight's date: %s%s",
+                                    std::abs(s.s), ScaleName(s.written_in), ScaleName(s.read_as), one(s),
+                                    twin ? absl::StrCat(", or ", one(*twin)) : std::string());
+    // Pairing across the shift is exact whichever file is wrong: the INS stamped t + s is the
+    // tracker's t, so τ = −s (align.h).
+    c.fix = absl::StrFormat("--time-offset-s %.9g", -s.s);
     out.push_back(std::move(c));
   }
   {

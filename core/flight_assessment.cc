@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "core/rotation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
 
@@ -12,9 +14,10 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   const AlignmentOptions& a = o.alignment;
   const EstimatorOptions& e = o.estimator;
   RETURN_IF_ERROR(e.noise.Validate());
-  if (!std::isfinite(a.time_offset_s) || std::abs(a.time_offset_s) > 10) {
+  // Up to 100 s: the whole leap-second offsets between time scales (69.184 s, TT − UTC) fit in.
+  if (!std::isfinite(a.time_offset_s) || std::abs(a.time_offset_s) > 100) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("time_offset_s = %g; must be finite and within ±10 s", a.time_offset_s));
+        absl::StrFormat("time_offset_s = %g; must be finite and within ±100 s", a.time_offset_s));
   }
   if (!std::isfinite(a.max_gap_s) || a.max_gap_s <= 0 || a.max_gap_s > 10) {
     return absl::InvalidArgumentError(absl::StrFormat("max_gap_s = %g; must be within (0, 10] s", a.max_gap_s));
@@ -57,26 +60,91 @@ EstimatorOptions PairedAt(EstimatorOptions options, double pairing_time_offset_s
   return options;
 }
 
+AberrationTerms AberrationOf(const AssessmentOptions& options, const PassChanges& changes) {
+  AberrationTerms terms = options.aberration;
+  if (changes.hypothesis && changes.hypothesis->toggle_aberration) {
+    const bool on = terms.annual || terms.diurnal;
+    terms.annual = terms.diurnal = !on;
+  }
+  return terms;
+}
+
+bool Inside(const RejectedSegment& s, TaiTime t) { return t.ns > s.start.ns && t.ns <= s.end.ns; }
+
+bool IsInsCause(DiagnosisCause c) { return c == DiagnosisCause::kFrozenIns; }
+
 }  // namespace
 
 FlightAssessment::FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop,
-                                   double pairing_time_offset_s, Warnings* warnings, bool track_rates)
+                                   double pairing_time_offset_s, Warnings* warnings, bool track_rates,
+                                   PassChanges changes)
     : options_(options),
       aligner_(PairingAt(options.alignment, pairing_time_offset_s)),
-      converter_(options.frame_model, options.aberration),
+      converter_(options.frame_model, AberrationOf(options, changes)),
       eop_(eop),
       estimator_(PairedAt(options.estimator, pairing_time_offset_s)),
       pairing_time_offset_s_(pairing_time_offset_s),
       noise_(options.estimator.noise),
-      warnings_(warnings) {
-  if (track_rates) rate_track_.emplace();
+      warnings_(warnings),
+      changes_(std::move(changes)) {
+  if (!changes_.hypothesis) changes_.hypothesis = InputHypothesis{.conventions = options.conventions};
+  const InputHypothesis& h = *changes_.hypothesis;
+  reread_ = !changes_.excluded.empty() || h.swap_lat_lon || !(h.conventions == options.conventions);
+  if (track_rates) {
+    if (options.time_offset_search_s > 0) rate_track_.emplace();
+    keeper_.emplace(options.time_scale, options.ins_time_scale.value_or(options.time_scale), pairing_time_offset_s,
+                    options.alignment.max_gap_s);
+    frozen_ihdst_.emplace();
+    frozen_ins_.emplace();
+  }
+}
+
+DiagnosisSamples FlightAssessment::TakeDiagnosisSamples() {
+  DiagnosisSamples out;
+  if (keeper_) {
+    keeper_->Finish();
+    out.kept = std::move(keeper_);
+    keeper_.reset();
+  }
+  for (auto* finder : {&frozen_ins_, &frozen_ihdst_}) {
+    if (!*finder) continue;
+    (*finder)->Finish();
+    for (RejectedSegment s : (*finder)->runs()) {
+      s.cause = finder == &frozen_ins_ ? DiagnosisCause::kFrozenIns : DiagnosisCause::kFrozenTracker;
+      out.frozen.push_back(s);
+    }
+  }
+  return out;
 }
 
 absl::Status FlightAssessment::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
 
 absl::Status FlightAssessment::AddIns(const InsSample& sample) { return AddIns(std::span(&sample, 1)); }
 
-absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> samples) {
+absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> given) {
+  std::span<const IhdstSample> samples = given;
+  if (reread_) {
+    ihdst_changed_.clear();
+    for (const IhdstSample& s : given) {
+      IhdstSample r = ReadAgain(*changes_.hypothesis, options_.conventions, s);
+      for (RejectedSegment& seg : changes_.excluded) {
+        if (!Inside(seg, s.t)) continue;
+        if (s.valid) ++seg.epochs;
+        if (!IsInsCause(seg.cause)) r.valid = false;
+      }
+      ihdst_changed_.push_back(r);
+    }
+    samples = ihdst_changed_;
+  }
+  if (frozen_ihdst_) {
+    for (const IhdstSample& s : samples) {
+      const Eigen::Quaterniond& q = s.q_is;
+      frozen_ihdst_->Add(s.t, {q.w(), q.x(), q.y(), q.z(), 0, 0, 0});
+    }
+  }
+  if (keeper_) {
+    for (const IhdstSample& s : samples) keeper_->AddIhdst(s);
+  }
   RETURN_IF_ERROR(aligner_.AddIhdst(samples));
   if (samples.empty()) return absl::OkStatus();
   if (rate_track_) {
@@ -89,7 +157,28 @@ absl::Status FlightAssessment::AddIhdst(std::span<const IhdstSample> samples) {
   return Drain();
 }
 
-absl::Status FlightAssessment::AddIns(std::span<const InsSample> samples) {
+absl::Status FlightAssessment::AddIns(std::span<const InsSample> given) {
+  std::span<const InsSample> samples = given;
+  if (reread_) {
+    ins_changed_.clear();
+    const bool euler = options_.ins_euler.value_or(true);
+    for (const InsSample& s : given) {
+      bool left_out = false;
+      for (const RejectedSegment& seg : changes_.excluded) left_out |= IsInsCause(seg.cause) && Inside(seg, s.t);
+      if (left_out) continue;
+      ins_changed_.push_back(ReadAgain(*changes_.hypothesis, options_.conventions, euler, s));
+    }
+    samples = ins_changed_;
+  }
+  if (frozen_ins_) {
+    for (const InsSample& s : samples) {
+      const Eigen::Quaterniond& q = s.q_ng;
+      frozen_ins_->Add(s.t, {q.w(), q.x(), q.y(), q.z(), s.position.lat_rad, s.position.lon_rad, s.position.alt_m});
+    }
+  }
+  if (keeper_) {
+    for (const InsSample& s : samples) keeper_->AddIns(s);
+  }
   RETURN_IF_ERROR(aligner_.AddIns(samples));
   if (samples.empty()) return absl::OkStatus();
   if (rate_track_) {
@@ -129,8 +218,8 @@ absl::Status FlightAssessment::Finish() {
   return absl::OkStatus();
 }
 
-VerdictReport FlightAssessment::Judge(const Estimate& estimate,
-                                      const std::optional<ClockOffsetFound>& clock_search) const {
+VerdictReport FlightAssessment::Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search,
+                                      bool cause_diagnosed) const {
   const EpochLog& epochs = estimator_.epochs();
   VerdictInputs in{.estimate = &estimate,
                    .paired = static_cast<int64_t>(epochs.size()),
@@ -139,7 +228,8 @@ VerdictReport FlightAssessment::Judge(const Estimate& estimate,
                    .outlier_sigma = options_.estimator.outlier_sigma,
                    .clock_search = clock_search,
                    .time_scale = options_.time_scale,
-                   .eop = &eop_};
+                   .eop = &eop_,
+                   .cause_diagnosed = cause_diagnosed};
   if (!epochs.empty()) {
     in.first_epoch = TaiTime{epochs[0].t_ns};
     in.last_epoch = TaiTime{epochs[epochs.size() - 1].t_ns};
@@ -147,50 +237,169 @@ VerdictReport FlightAssessment::Judge(const Estimate& estimate,
   return JudgeAssessment(in, options_.thresholds);
 }
 
+namespace {
+
+// The passes of one reading of a flight (see AssessFlight): the last pass and its estimate.
+struct Passes {
+  std::unique_ptr<FlightAssessment> pass;
+  Estimate estimate;
+  std::optional<ClockOffsetFound> clock_search;  // the first reading's first pass only
+  DiagnosisSamples diagnosis;                     // likewise
+};
+
+absl::StatusOr<Passes> RunPasses(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                                 const FlightFeed& feed, const PassChanges& changes, bool first_reading,
+                                 Warnings* warnings) {
+  Passes out;
+  double pairing_offset = options.alignment.time_offset_s - (changes.hypothesis ? changes.hypothesis->ins_shift_s : 0);
+  AssessmentOptions one_shot = options;
+  one_shot.estimator.refine_running = false;  // one Solve() at the end
+  for (int solves = 0, passes = 0; solves < 3; ++passes) {
+    *warnings = Warnings();
+    const bool first = first_reading && passes == 0;
+    out.pass = std::make_unique<FlightAssessment>(one_shot, eop, pairing_offset, warnings, first, changes);
+    RETURN_IF_ERROR(feed(*out.pass));
+    RETURN_IF_ERROR(out.pass->Finish());
+    if (first) {
+      out.diagnosis = out.pass->TakeDiagnosisSamples();
+      if (out.pass->rate_track()) {
+        out.clock_search = out.pass->rate_track()->Search(options.time_offset_search_s);
+        // Far from where the epochs were paired: paired again there before the refinement, whose
+        // linearisation holds for milliseconds only.
+        if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(out.clock_search);
+            options.estimator.estimate_time_offset && usable &&
+            std::abs(usable->tau_s - pairing_offset) > kRepairAfterSearchS) {
+          pairing_offset = usable->tau_s;
+          continue;
+        }
+      }
+    }
+    ASSIGN_OR_RETURN(out.estimate, out.pass->estimator().Solve());
+    ++solves;
+    if (!options.estimator.estimate_time_offset || std::abs(out.estimate.time_offset_s - pairing_offset) <= 20e-6) {
+      break;
+    }
+    pairing_offset = out.estimate.time_offset_s;
+  }
+  return out;
+}
+
+double MisalignmentDeg(const Estimate& e) { return AngleBetween(e.q_nnp, Eigen::Quaterniond::Identity()) * kRadToDeg; }
+
+bool Misfits(const Estimate& e, int64_t paired, const VerdictThresholds& t) {
+  return FitsBadly(e, paired, t) || MisalignmentDeg(e) > t.max_misalignment_deg;
+}
+
+// The trials of the diagnosis, the promising ones proven over the whole flight (diagnosis.h).
+std::vector<Diagnosis> Diagnose(const AssessmentOptions& options, const EarthOrientationProvider& eop,
+                                const FlightFeed& feed, const PassChanges& kept_changes,
+                                const DiagnosisSampleKeeper& kept, const Estimate& as_read) {
+  std::vector<Diagnosis> out;
+  const VerdictThresholds& thr = options.thresholds;
+  const std::vector<Trial> trials = RunTrials(kept, {.frame_model = options.frame_model,
+                                                     .aberration = options.aberration,
+                                                     .conventions = options.conventions,
+                                                     .ins_euler = options.ins_euler,
+                                                     .noise = options.estimator.noise,
+                                                     .eop = &eop});
+  if (trials.empty()) return out;
+  const Trial& base = trials[0];
+  const bool y_fails = MisalignmentDeg(as_read) > thr.max_misalignment_deg;
+  int proven = 0;
+  for (size_t i = 1; i < trials.size(); ++i) {
+    const Trial& t = trials[i];
+    const bool promising =
+        std::isfinite(t.chi2_per_dof) && t.outlier_fraction < 0.5 &&
+        (t.chi2_per_dof < base.chi2_per_dof / 10 ||
+         (y_fails && t.misalignment_deg <= thr.max_misalignment_deg && t.chi2_per_dof <= 1.5 * base.chi2_per_dof));
+    if (!promising) continue;
+    Diagnosis d{.cause = t.cause, .chi2_per_dof = t.chi2_per_dof, .hypothesis = t.hypothesis};
+    if (proven < 2) {
+      ++proven;
+      PassChanges changes = kept_changes;
+      changes.hypothesis = t.hypothesis;
+      Warnings unused;
+      const absl::StatusOr<Passes> run = RunPasses(options, eop, feed, changes, false, &unused);
+      if (run.ok()) {
+        const Estimate& e = run->estimate;
+        const int64_t paired = static_cast<int64_t>(run->pass->estimator().epochs().size());
+        d.whole_flight = true;
+        d.chi2_per_dof = e.ChiSquarePerDof();
+        d.explains = !Misfits(e, paired, thr);
+        d.description = absl::StrFormat("%s: the whole flight then fits with chi2/dof %.3g and |Y| = %.3g°%s",
+                                        t.description, d.chi2_per_dof, MisalignmentDeg(e),
+                                        d.explains ? "" : ", still failing the checks");
+        if (d.explains) d.fix = t.fix;
+      }
+    }
+    if (!d.whole_flight) {
+      d.description = absl::StrFormat("%s: chi2/dof %.3g on a subsample of %d epochs (as read: %.3g)",
+                                      t.description, t.chi2_per_dof, t.epochs, base.chi2_per_dof);
+    }
+    out.push_back(std::move(d));
+    if (out.back().explains || out.size() >= 4) break;
+  }
+  if (out.empty() || !out.front().explains) {
+    std::vector<std::string> tried;
+    for (size_t i = 1; i < trials.size(); ++i) tried.push_back(std::string(DiagnosisCauseName(trials[i].cause)));
+    std::sort(tried.begin(), tried.end());
+    tried.erase(std::unique(tried.begin(), tried.end()), tried.end());
+    const Trial* best = trials.size() > 1 ? &trials[1] : nullptr;
+    Diagnosis none{.cause = DiagnosisCause::kUnexplained, .chi2_per_dof = base.chi2_per_dof};
+    none.description = absl::StrFormat(
+        "none of the usual mistakes explains the misfit: tried %s on a subsample of %d epochs%s", absl::StrJoin(tried, ", "),
+        base.epochs,
+        best ? absl::StrFormat("; the best, %s, gives chi2/dof %.3g against %.3g as read", best->description,
+                               best->chi2_per_dof, base.chi2_per_dof)
+             : std::string());
+    out.push_back(std::move(none));
+  }
+  std::stable_sort(out.begin(), out.end(), [](const Diagnosis& a, const Diagnosis& b) { return a.explains > b.explains; });
+  return out;
+}
+
+std::string SegmentNote(const RejectedSegment& s, TaiTime flight_start, TaiTime flight_end) {
+  const double span_s = static_cast<double>(s.end.ns - s.start.ns) * 1e-9;
+  const double flight_s = std::max(1e-9, static_cast<double>(flight_end.ns - flight_start.ns) * 1e-9);
+  return absl::StrFormat(
+      "the %s repeated its last sample from %s to %s (%.1f s, %.1f%% of the flight, %d samples): a frozen logger; "
+      "the %d tracker epochs in it are left out of the estimate and do not count as outliers",
+      s.cause == DiagnosisCause::kFrozenIns ? "INS" : "tracker", FormatIsoUtc(s.start), FormatIsoUtc(s.end), span_s,
+      100 * span_s / flight_s, s.samples, s.epochs);
+}
+
+}  // namespace
+
 absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, const EarthOrientationProvider& eop,
                                               const FlightFeed& feed,
                                               const std::function<void(const EpochError&)>& on_epoch) {
   RETURN_IF_ERROR(ValidateAssessmentOptions(options));
   Warnings warnings;  // the last pass's: every pass meets the same samples
-  double pairing_offset = options.alignment.time_offset_s;
-  std::optional<FlightAssessment> pass;
-  Estimate estimate;
   AssessmentOptions one_shot = options;
-  one_shot.estimator.refine_running = false;  // one Solve() at the end
-  std::optional<ClockOffsetFound> clock_search;
-  for (int solves = 0, passes = 0; solves < 3; ++passes) {
-    warnings = Warnings();
-    const bool first = passes == 0;
-    pass.emplace(one_shot, eop, pairing_offset, &warnings, first && options.time_offset_search_s > 0);
-    RETURN_IF_ERROR(feed(*pass));
-    RETURN_IF_ERROR(pass->Finish());
-    if (first && pass->rate_track()) {
-      clock_search = pass->rate_track()->Search(options.time_offset_search_s);
-      // Far from where the epochs were paired: paired again there before the refinement, whose
-      // linearisation holds for milliseconds only.
-      if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
-          options.estimator.estimate_time_offset && usable &&
-          std::abs(usable->tau_s - pairing_offset) > kRepairAfterSearchS) {
-        pairing_offset = usable->tau_s;
-        continue;
-      }
-    }
-    ASSIGN_OR_RETURN(estimate, pass->estimator().Solve());
-    ++solves;
-    if (!options.estimator.estimate_time_offset || std::abs(estimate.time_offset_s - pairing_offset) <= 20e-6) break;
-    pairing_offset = estimate.time_offset_s;
+  one_shot.estimator.refine_running = false;
+  ASSIGN_OR_RETURN(Passes run, RunPasses(options, eop, feed, {}, true, &warnings));
+  std::optional<ClockOffsetFound> clock_search = run.clock_search;
+  DiagnosisSamples samples = std::move(run.diagnosis);
+  // A frozen stream's spans are left out, and the flight read again without them.
+  PassChanges kept_changes;
+  if (!samples.frozen.empty()) {
+    kept_changes.excluded = samples.frozen;
+    ASSIGN_OR_RETURN(run, RunPasses(options, eop, feed, kept_changes, false, &warnings));
   }
+  Estimate estimate = run.estimate;
+  FlightAssessment* pass = run.pass.get();
   DecouplingEstimator& estimator = pass->estimator();
+  const int64_t paired = static_cast<int64_t>(estimator.epochs().size());
   // Not estimated, fitting badly, and the rates show an offset: what estimating it from there gives
   // names it precisely (a pass of its own; the result is this one's).
   if (const std::optional<ClockOffsetFound> usable = UsableClockSearch(clock_search);
       !options.estimator.estimate_time_offset && options.estimator.method == EstimationMethod::kMle && usable &&
       std::abs(usable->tau_s - options.alignment.time_offset_s) >= kClockOffsetWorthNamingS &&
-      FitsBadly(estimate, static_cast<int64_t>(estimator.epochs().size()), options.thresholds)) {
+      FitsBadly(estimate, paired, options.thresholds)) {
     AssessmentOptions probe = one_shot;
     probe.estimator.estimate_time_offset = true;
     Warnings unused;
-    FlightAssessment at_found(probe, eop, usable->tau_s, &unused);
+    FlightAssessment at_found(probe, eop, usable->tau_s, &unused, false, kept_changes);
     if (feed(at_found).ok() && at_found.Finish().ok()) {
       if (const absl::StatusOr<Estimate> e = at_found.estimator().Solve(); e.ok()) {
         clock_search->refined_tau_s = e->time_offset_s;
@@ -198,10 +407,31 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
       }
     }
   }
+  std::vector<Diagnosis> diagnoses;
+  if (samples.kept && options.estimator.method == EstimationMethod::kMle &&
+      Misfits(estimate, paired, options.thresholds)) {
+    diagnoses = Diagnose(options, eop, feed, kept_changes, *samples.kept, estimate);
+    // The clock offset the rates show, when estimating it from there fits.
+    if (clock_search && clock_search->refined_chi2_per_dof &&
+        *clock_search->refined_chi2_per_dof <= options.thresholds.max_chi2_per_dof) {
+      Diagnosis d{.cause = DiagnosisCause::kClockOffset,
+                  .chi2_per_dof = *clock_search->refined_chi2_per_dof,
+                  .whole_flight = true,
+                  .fix = "--estimate-time-offset",
+                  .explains = true};
+      d.description = absl::StrFormat("the INS clock is %.4f s %s the tracker's: estimated from there, the whole "
+                                      "flight fits with chi2/dof %.3g",
+                                      std::abs(*clock_search->refined_tau_s),
+                                      *clock_search->refined_tau_s > 0 ? "behind" : "ahead of",
+                                      d.chi2_per_dof);
+      diagnoses.insert(diagnoses.begin(), std::move(d));
+      std::erase_if(diagnoses, [](const Diagnosis& x) { return x.cause == DiagnosisCause::kUnexplained; });
+    }
+  }
   AssessmentResult result;
   result.estimate = estimate;
   result.frame_model = options.frame_model;
-  result.paired = static_cast<int64_t>(estimator.epochs().size());
+  result.paired = paired;
   result.unpaired = pass->unpaired();
   result.outliers = estimate.outliers;
   AttitudeErrorAccumulator before, after;
@@ -259,7 +489,26 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     result.first_epoch = TaiTime{estimator.epochs()[0].t_ns};
     result.last_epoch = TaiTime{estimator.epochs()[estimator.epochs().size() - 1].t_ns};
   }
-  result.verdict = pass->Judge(estimate, clock_search);
+  // A reading that explains the data comes first; the clock hint, if it is not that, would mislead.
+  const bool explained = !diagnoses.empty() && diagnoses.front().explains;
+  const bool clock_explains = explained && diagnoses.front().cause == DiagnosisCause::kClockOffset;
+  result.verdict = pass->Judge(estimate, explained && !clock_explains ? std::nullopt : clock_search, explained);
+  if (explained && !clock_explains) {
+    const Diagnosis& d = diagnoses.front();
+    result.verdict.reasons.insert(result.verdict.reasons.begin(),
+                                  absl::StrFormat("%s: rerun with %s", d.description, d.fix));
+  } else if (!diagnoses.empty() && !explained) {
+    result.verdict.reasons.push_back(diagnoses.back().description);
+  }
+  result.rejected_segments = pass->excluded();
+  if (result.first_epoch) {
+    for (const RejectedSegment& s : result.rejected_segments) {
+      result.verdict.notes.push_back(SegmentNote(s, *result.first_epoch, *result.last_epoch));
+    }
+  }
+  result.diagnoses = std::move(diagnoses);
+  result.conventions = options.conventions;
+  result.aberration = options.aberration;
   for (const std::string& note : result.verdict.notes) warnings.Add(note);
   if (pass->unpaired() > 0) {
     warnings.Add(

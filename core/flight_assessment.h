@@ -15,6 +15,7 @@
 #include "core/align.h"
 #include "core/assessment.h"
 #include "core/clock_offset_search.h"
+#include "core/diagnosis.h"
 #include "core/eop.h"
 #include "core/estimation.h"
 #include "core/frames.h"
@@ -37,6 +38,7 @@ struct AssessmentOptions {
   double time_offset_search_s = 1;
   VerdictThresholds thresholds;
   TimeScale time_scale = TimeScale::kGps;  // the input times' scale: for the verdict's hints
+  std::optional<TimeScale> ins_time_scale;  // the INS file's, where it differs (nullopt: time_scale)
   // The INS's specification, if the flight is to be judged against one (empty: none).
   InsSpec ins_spec;
   // How the files' attitude columns were read (applied by the readers, recorded here), and whether
@@ -61,15 +63,35 @@ struct AssessmentResult {
   VerdictReport verdict;
   TimeScale time_scale = TimeScale::kGps;          // of the input times
   std::optional<ClockOffsetFound> clock_search;    // the coarse search's result, if it ran and found one
+  // What went wrong, best first (diagnosis.h): empty when the data fit as read.
+  std::vector<Diagnosis> diagnoses;
+  // Spans of a stream left out of the estimate, with their cause (a frozen logger).
+  std::vector<RejectedSegment> rejected_segments;
+  InputConventions conventions;  // as read
+  AberrationTerms aberration;
   std::optional<TaiTime> first_epoch, last_epoch;  // paired
+};
+
+// What a pass changes about the data as read: a reading to prove (diagnosis.h; its INS time
+// shift is in the pass's pairing offset), and spans of a stream to leave out.
+struct PassChanges {
+  std::optional<InputHypothesis> hypothesis;  // nullopt: as read
+  std::vector<RejectedSegment> excluded;
+};
+
+// What the first pass keeps for the diagnosis.
+struct DiagnosisSamples {
+  std::optional<DiagnosisSampleKeeper> kept;
+  std::vector<RejectedSegment> frozen;  // runs of identical samples, INS and tracker
 };
 
 // One pass over a flight with a fixed pairing time offset.
 class FlightAssessment {
  public:
-  // `track_rates`: keep what the clock-offset search needs (RateMagnitudeTrack).
+  // `track_rates`: keep what the clock-offset search and the diagnosis need (RateMagnitudeTrack,
+  // DiagnosisSampleKeeper, the frozen-run finders).
   FlightAssessment(const AssessmentOptions& options, const EarthOrientationProvider& eop, double pairing_time_offset_s,
-                   Warnings* warnings, bool track_rates = false);
+                   Warnings* warnings, bool track_rates = false, PassChanges changes = {});
 
   absl::Status AddIhdst(const IhdstSample& sample);
   absl::Status AddIns(const InsSample& sample);
@@ -83,10 +105,15 @@ class FlightAssessment {
   const DecouplingEstimator& estimator() const { return estimator_; }
   const std::optional<RateMagnitudeTrack>& rate_track() const { return rate_track_; }
   // The verdict on an estimate of this pass's epochs (a running one, or Solve()'s).
-  VerdictReport Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search) const;
+  VerdictReport Judge(const Estimate& estimate, const std::optional<ClockOffsetFound>& clock_search,
+                      bool cause_diagnosed = false) const;
   int64_t unpaired() const { return aligner_.unpaired() + aligner_.invalid(); }
   double pairing_time_offset_s() const { return pairing_time_offset_s_; }
   const AssessmentOptions& options() const { return options_; }
+  // After Finish(): the first pass's subsample and frozen runs (moved out).
+  DiagnosisSamples TakeDiagnosisSamples();
+  // The spans left out, with the tracker epochs that fell in each.
+  const std::vector<RejectedSegment>& excluded() const { return changes_.excluded; }
 
  private:
   absl::Status Drain();
@@ -102,6 +129,12 @@ class FlightAssessment {
   std::optional<TaiTime> ihdst_first_, ihdst_last_, ins_first_, ins_last_;
   std::vector<EstimationEpoch> batch_;
   std::optional<RateMagnitudeTrack> rate_track_;
+  PassChanges changes_;
+  bool reread_ = false;  // changes_ alter the samples
+  std::vector<IhdstSample> ihdst_changed_;
+  std::vector<InsSample> ins_changed_;
+  std::optional<DiagnosisSampleKeeper> keeper_;
+  std::optional<FrozenRunFinder> frozen_ihdst_, frozen_ins_;
 };
 
 // A coarse clock offset this far from the one the first pass was paired with is paired again

@@ -208,6 +208,7 @@ VerdictReport JudgeAssessment(const VerdictInputs& in, const VerdictThresholds& 
   if (e.ins_error) causes.push_back("the INS error model (--ins-error-model)");
   if (!clock && !in.estimate_time_offset) causes.push_back("an INS clock offset (--estimate-time-offset)");
   if (scale_hint.empty()) causes.push_back("the time scale (--time-scale)");
+  if (in.cause_diagnosed) causes = {"the reading named in the first reason"};
 
   if (clock && (misfit || many_outliers || implausible_ins_error)) {
     const ClockOffsetFound& found = *in.clock_search;

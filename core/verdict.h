@@ -61,6 +61,9 @@ struct VerdictInputs {
   std::optional<TaiTime> first_epoch, last_epoch;
   TimeScale time_scale = TimeScale::kGps;  // the scale the input times were read in (for hints)
   const EarthOrientationProvider* eop = nullptr;
+  // The diagnosis found the reading that explains the data (diagnosis.h): the misfit's reasons
+  // point at it instead of listing the usual causes.
+  bool cause_diagnosed = false;
 };
 
 struct VerdictReport {

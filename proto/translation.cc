@@ -375,7 +375,31 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   if (r.first_epoch) s.set_first_epoch_utc(FormatIsoUtc(*r.first_epoch));
   if (r.last_epoch) s.set_last_epoch_utc(FormatIsoUtc(*r.last_epoch));
   *s.mutable_ins_error() = InsErrorReportToProto(r);
+  for (const Diagnosis& d : r.diagnoses) {
+    v1::Diagnosis* p = s.add_diagnoses();
+    p->set_cause(DiagnosisCauseToProto(d.cause));
+    p->set_description(d.description);
+    if (std::isfinite(d.chi2_per_dof)) p->set_chi2_per_dof(d.chi2_per_dof);
+    p->set_whole_flight(d.whole_flight);
+    p->set_fix(d.fix);
+    p->set_explains(d.explains);
+  }
+  for (const RejectedSegment& g : r.rejected_segments) {
+    v1::RejectedSegment* p = s.add_rejected_segments();
+    p->set_start_utc(FormatIsoUtc(g.start));
+    p->set_end_utc(FormatIsoUtc(g.end));
+    p->set_cause(DiagnosisCauseToProto(g.cause));
+    p->set_samples(static_cast<uint32_t>(g.samples));
+    p->set_epochs(static_cast<uint32_t>(g.epochs));
+  }
+  if (!r.conventions.IsDefault()) *s.mutable_input_conventions() = InputConventionsToProto(r.conventions);
+  s.set_aberration(FormatAberrationTerms(r.aberration));
   return s;
+}
+
+v1::DiagnosisCause DiagnosisCauseToProto(DiagnosisCause cause) {
+  // The proto's values are the core's in order, from 1.
+  return static_cast<v1::DiagnosisCause>(static_cast<int>(cause) + 1);
 }
 
 v1::InsSpecification InsSpecToProto(const InsSpec& spec) {

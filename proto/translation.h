@@ -66,6 +66,7 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& result);
 // The summary's ins_error: the model, the INS's spread, its Allan deviation and the spec's result.
 v1::InsErrorReport InsErrorReportToProto(const AssessmentResult& result);
 v1::InsSpecification InsSpecToProto(const InsSpec& spec);
+v1::DiagnosisCause DiagnosisCauseToProto(DiagnosisCause cause);
 // Each convention as its command-line value ("q_si"); the defaults left empty.
 v1::InputConventions InputConventionsToProto(const InputConventions& c);
 // Errors name config.input_conventions.FIELD, the value and the choices.

@@ -216,6 +216,7 @@ absl::StatusOr<v1::AssessmentSummary> Estimate(const std::function<void(const Ep
   ASSIGN_OR_RETURN(files.quaternion_norm, QuaternionNormRuleFromFlags());
   ASSIGN_OR_RETURN(AssessmentOptions options, AssessmentOptionsFromFlags());
   options.time_scale = scales.ihdst;
+  options.ins_time_scale = scales.ins;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
   ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop, on_error, counts));
   return SummaryToProto(result);
