@@ -188,7 +188,9 @@ void DiagnosisSampleKeeper::Resolve(const IhdstSample& s) {
   kept_.push_back(std::move(e));
   if (kept_.size() >= kMaxKept) {
     size_t w = 0;
-    for (size_t r = 0; r < kept_.size(); r += 2) kept_[w++] = std::move(kept_[r]);
+    for (size_t r = 0; r < kept_.size(); r += 2, ++w) {
+      if (w != r) kept_[w] = std::move(kept_[r]);  // not onto itself: a self-moved vector is left empty
+    }
     kept_.resize(w);
     spacing_ns_ *= 2;
   }

@@ -1,4 +1,4 @@
-// diagnosis.h — what went wrong with a flight's data, proven by refitting (design §7.3).
+// diagnosis.h — what went wrong with a flight's data, proven by refitting (design §7.2).
 //
 // When the fit, the outliers, the INS error model or |Y| fail, the usual mistakes are tried on a
 // subsample spread over the flight, each by reading the same samples again as if that mistake had

@@ -339,6 +339,74 @@ std::vector<Diagnosis> Diagnose(const AssessmentOptions& options, const EarthOri
     out.push_back(std::move(d));
     if (out.back().explains || out.size() >= 4) break;
   }
+  // The noise model: a correlated INS error declared white, or noise above the declared (the INS's
+  // at its fitted white level, or the tracker's scaled by the misfit; the better fit is named).
+  if (out.empty() || !out.front().explains) {
+    struct NoiseTrial {
+      AssessmentOptions options;
+      std::string fix, what;
+    };
+    std::vector<NoiseTrial> noise_trials;
+    const InsErrorModel& model = options.estimator.ins_error_model;
+    if (model.kind == InsErrorModelKind::kNone) {
+      NoiseTrial t{options, "--ins-error-model auto", "the INS's error is slow (correlated), not white"};
+      t.options.estimator.ins_error_model = InsErrorModel::Auto();
+      noise_trials.push_back(std::move(t));
+    }
+    // Rounded up to two significant digits.
+    const auto up = [](double v) {
+      const double step = std::pow(10.0, std::floor(std::log10(v)) - 1);
+      return std::ceil(v / step - 1e-9) * step;
+    };
+    if (as_read.ins_error) {
+      const Eigen::Vector3d fitted = as_read.ins_error->white_euler_rad;
+      const Eigen::Vector3d declared = options.estimator.noise.ins_euler_rad;
+      if ((fitted.array() > 1.5 * declared.array()).any()) {
+        NoiseTrial t{options, "", ""};
+        std::vector<std::string> deg;
+        for (int a = 0; a < 3; ++a) {
+          t.options.estimator.noise.ins_euler_rad[a] = up(std::max(fitted[a], declared[a]) * kRadToDeg) * kDegToRad;
+          deg.push_back(absl::StrFormat("%.2g", t.options.estimator.noise.ins_euler_rad[a] * kRadToDeg));
+        }
+        t.fix = absl::StrCat("--ins-noise-deg ", absl::StrJoin(deg, ","));
+        t.what = absl::StrFormat("the INS's white noise is %.2g times the declared",
+                                 (fitted.array() / declared.array()).maxCoeff());
+        noise_trials.push_back(std::move(t));
+      }
+    }
+    if (const double chi2 = as_read.ChiSquarePerDof(); chi2 > thr.max_chi2_per_dof && std::isfinite(chi2)) {
+      NoiseTrial t{options, "", ""};
+      NoiseModel& n = t.options.estimator.noise;
+      const double k = std::sqrt(chi2);
+      n.ihdst_cross_rad = up(n.ihdst_cross_rad * k * kRadToArcsec) * kArcsecToRad;
+      n.ihdst_about_rad = up(n.ihdst_about_rad * k * kRadToArcsec) * kArcsecToRad;
+      t.fix = absl::StrFormat("--ihdst-noise-arcsec %.2g,%.2g", n.ihdst_cross_rad * kRadToArcsec,
+                              n.ihdst_about_rad * kRadToArcsec);
+      t.what = absl::StrFormat("the tracker's noise is %.2g times the declared", k);
+      noise_trials.push_back(std::move(t));
+    }
+    std::optional<Diagnosis> best;
+    for (const NoiseTrial& t : noise_trials) {
+      Warnings unused;
+      const absl::StatusOr<Passes> run = RunPasses(t.options, eop, feed, kept_changes, false, &unused);
+      if (!run.ok()) continue;
+      const Estimate& e = run->estimate;
+      const int64_t paired = static_cast<int64_t>(run->pass->estimator().epochs().size());
+      Diagnosis d{.cause = DiagnosisCause::kInsNoise, .chi2_per_dof = e.ChiSquarePerDof(), .whole_flight = true};
+      d.explains = !Misfits(e, paired, thr);
+      d.description = absl::StrFormat(
+          "%s: with %s the whole flight fits with chi2/dof %.3g and %.1f%% outliers%s", t.what, t.fix, d.chi2_per_dof,
+          100.0 * static_cast<double>(e.outliers) / static_cast<double>(std::max<int64_t>(1, paired)),
+          d.explains ? "" : ", still failing the checks");
+      if (d.explains) d.fix = t.fix;
+      // The one that explains, and of those the fit nearest 1.
+      const auto score = [](const Diagnosis& x) { return std::abs(std::log(std::max(x.chi2_per_dof, 1e-9))); };
+      if (!best || (d.explains && !best->explains) || (d.explains == best->explains && score(d) < score(*best))) {
+        best = std::move(d);
+      }
+    }
+    if (best) out.insert(out.begin(), std::move(*best));
+  }
   if (out.empty() || !out.front().explains) {
     std::vector<std::string> tried;
     for (size_t i = 1; i < trials.size(); ++i) tried.push_back(std::string(DiagnosisCauseName(trials[i].cause)));

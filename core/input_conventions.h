@@ -3,7 +3,7 @@
 // The API's columns keep one meaning (q_is and q_n'g, Hamilton, scalar first; Z-Y-X Euler angles
 // in degrees of the body's forward-right-down axes in north-east-down); a file written another
 // way is turned into that meaning where it is read, by the exact maths below, and the session
-// records what was applied (design §9.3).
+// records what was applied (design §9, input conventions).
 //
 // Tracker, the four columns qw, qx, qy, qz as [c0, c1, c2, c3]:
 //   order xyzw   the scalar is last: q = (c3, c0, c1, c2);

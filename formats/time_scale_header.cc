@@ -17,9 +17,9 @@ std::string CsvPreamble(TimeScale scale) {
   return absl::StrFormat("%s\n# written_by: %s", TimeScaleComment(scale), kVersionLine);
 }
 
-absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& path) {
+std::optional<DeclaredLine> DeclaredValue(const std::string& path, absl::string_view key) {
   std::ifstream in(path);
-  if (!in) return std::optional<TimeScale>();  // the reader names what is wrong with the file
+  if (!in) return std::nullopt;  // the reader names what is wrong with the file
   std::string line;
   for (int number = 1; number <= 100 && std::getline(in, line); ++number) {
     absl::string_view text = absl::StripAsciiWhitespace(line);
@@ -27,19 +27,24 @@ absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& pa
     if (text.empty()) continue;
     if (!absl::ConsumePrefix(&text, "#")) break;  // the header: no declaration before it
     text = absl::StripLeadingAsciiWhitespace(text);
-    if (!absl::StartsWithIgnoreCase(text, "time_scale")) continue;
-    text.remove_prefix(10);
+    if (!absl::StartsWithIgnoreCase(text, key)) continue;
+    text.remove_prefix(key.size());
     text = absl::StripLeadingAsciiWhitespace(text);
     if (!absl::ConsumePrefix(&text, ":") && !absl::ConsumePrefix(&text, "=")) continue;
-    text = absl::StripAsciiWhitespace(text);
-    absl::StatusOr<TimeScale> scale = ParseTimeScale(text);
-    if (!scale.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("%s:%d: time_scale \"%s\" is not gps, tai, utc or tt", path, number, text));
-    }
-    return std::optional<TimeScale>(*scale);
+    return DeclaredLine{std::string(absl::StripAsciiWhitespace(text)), number};
   }
-  return std::optional<TimeScale>();
+  return std::nullopt;
+}
+
+absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& path) {
+  const std::optional<DeclaredLine> declared = DeclaredValue(path, "time_scale");
+  if (!declared) return std::optional<TimeScale>();
+  absl::StatusOr<TimeScale> scale = ParseTimeScale(declared->value);
+  if (!scale.ok()) {
+    return absl::InvalidArgumentError(absl::StrFormat("%s:%d: time_scale \"%s\" is not gps, tai, utc or tt", path,
+                                                      declared->line, declared->value));
+  }
+  return std::optional<TimeScale>(*scale);
 }
 
 absl::StatusOr<TimeScale> FileTimeScale(const std::string& path, std::optional<TimeScale> given,

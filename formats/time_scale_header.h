@@ -21,6 +21,14 @@ std::string TimeScaleComment(TimeScale scale);
 // "# time_scale: gps\n# written_by: starref 0.1.0".
 std::string CsvPreamble(TimeScale scale);
 
+// The value of a "# KEY: VALUE" (or "KEY = VALUE") comment line before `path`'s header, if any,
+// and its line number; `key` is matched case-insensitively.
+struct DeclaredLine {
+  std::string value;
+  int line = 0;
+};
+std::optional<DeclaredLine> DeclaredValue(const std::string& path, absl::string_view key);
+
 // What `path` declares among the comment lines before its header, if anything; an unknown scale
 // is an error naming the file and line.
 absl::StatusOr<std::optional<TimeScale>> DeclaredTimeScale(const std::string& path);

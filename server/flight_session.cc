@@ -756,7 +756,8 @@ void FlightSession::MarkDeleted(bool deleted) {
   }
 }
 
-absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const {
+absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins,
+                                      std::optional<bool>* ins_euler) const {
   return queue_->store()->ReadBatches(id_, [&](const StoredBatch& b) -> absl::Status {
     v1::SampleBatch batch;
     if (!batch.ParseFromString(b.payload)) {
@@ -766,6 +767,7 @@ absl::Status FlightSession::ReadStored(std::vector<IhdstSample>* ihdst, std::vec
     ASSIGN_OR_RETURN(std::vector<InsSample> n, InsFromProto(batch.ins(), time_scale_, "batch.ins", nullptr));
     ihdst->insert(ihdst->end(), i.begin(), i.end());
     ins->insert(ins->end(), n.begin(), n.end());
+    if (ins_euler != nullptr && !ins_euler->has_value() && !n.empty()) *ins_euler = batch.ins().roll_deg_size() > 0;
     return absl::OkStatus();
   });
 }
@@ -801,8 +803,8 @@ absl::StatusOr<v1::AssessmentSummary> FlightSession::Finalize() {
   };
   std::vector<IhdstSample> ihdst;
   std::vector<InsSample> ins;
-  if (absl::Status s = ReadStored(&ihdst, &ins); !s.ok()) return fail(s);
   AssessmentOptions one_shot = options_;
+  if (absl::Status s = ReadStored(&ihdst, &ins, &one_shot.ins_euler); !s.ok()) return fail(s);
   one_shot.estimator.refine_running = false;
   std::vector<EpochError> errors;
   absl::StatusOr<AssessmentResult> result = AssessFlight(
@@ -862,8 +864,8 @@ absl::StatusOr<std::vector<EpochError>> FlightSession::AttitudeErrors() {
   // A session finalised before a restart: assessed again from its stored samples, the same way.
   std::vector<IhdstSample> ihdst;
   std::vector<InsSample> ins;
-  RETURN_IF_ERROR(ReadStored(&ihdst, &ins));
   AssessmentOptions one_shot = options_;
+  RETURN_IF_ERROR(ReadStored(&ihdst, &ins, &one_shot.ins_euler));
   one_shot.estimator.refine_running = false;
   std::vector<EpochError> errors;
   RETURN_IF_ERROR(AssessFlight(

@@ -181,7 +181,9 @@ class FlightSession : public std::enable_shared_from_this<FlightSession> {
   store::SessionSnapshot SnapshotLocked() const;
   absl::Status FeedStored(FlightAssessment& pass, const std::vector<IhdstSample>& ihdst,
                           const std::vector<InsSample>& ins) const;
-  absl::Status ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins) const;
+  // The stored samples; `ins_euler` (optional) learns whether the INS gave Euler angles.
+  absl::Status ReadStored(std::vector<IhdstSample>* ihdst, std::vector<InsSample>* ins,
+                          std::optional<bool>* ins_euler = nullptr) const;
   // UNAVAILABLE for a stream opened before the last failed commit, with that failure's cause.
   absl::Status StaleStreamLocked(const std::string& stream_id) const;
 

@@ -53,6 +53,7 @@ starref_test(checks_test)
 starref_test(clock_offset_search_test)
 starref_test(verdict_unit_test)
 starref_test(ins_error_model_test)
+starref_test(diagnosis_test)
 starref_test(time_test)
 starref_test(eop_test)
 starref_test(frames_test)
@@ -106,6 +107,7 @@ starref_python_test(web web_test.py web 600)
 # The verdict: the common mistakes through the real binary and server are not OK and name their
 # cause; clean flights are OK.
 starref_python_test(verdict verdict_test.py verdict 600)
+starref_python_test(diagnosis_cli diagnosis_cli_test.py diagnosis_cli 600)
 
 # Durability: kill -9 during a live stream, restarts, a full disk, refused data directories.
 starref_python_test(durability durability_test.py durability 900)

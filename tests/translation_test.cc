@@ -262,3 +262,21 @@ TEST(Translation, BadInsColumnsAreRefusedNamingTheFieldAndIndex) {
 
 }  // namespace
 }  // namespace starref
+
+namespace starref {
+namespace {
+
+// The proto's DiagnosisCause values are the core's in order (DiagnosisCauseToProto): each name
+// must match, so a cause added to one and not the other fails here.
+TEST(DiagnosisCauseToProto, EveryCauseHasTheProtoValueOfItsName) {
+  for (int k = 0;; ++k) {
+    const auto cause = static_cast<DiagnosisCause>(k);
+    const absl::string_view name = DiagnosisCauseName(cause);
+    EXPECT_EQ(v1::DiagnosisCause_Name(DiagnosisCauseToProto(cause)), absl::StrCat("DIAGNOSIS_CAUSE_", name));
+    if (cause == DiagnosisCause::kUnexplained) break;
+  }
+  EXPECT_EQ(v1::DiagnosisCause_descriptor()->value_count(), static_cast<int>(DiagnosisCause::kUnexplained) + 2);
+}
+
+}  // namespace
+}  // namespace starref

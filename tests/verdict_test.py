@@ -97,8 +97,16 @@ class Traps(unittest.TestCase):
         for name, sim in (("tracker10x", ["--ihdst-noise-arcsec", "10,100"]), ("ins10x", ["--ins-noise-deg", "0.1,0.1,0.1"])):
             with self.subTest(name):
                 ihdst, ins, _ = simulate(name, "--seed", "33", *sim)
-                self.assertTrap(["--ihdst", ihdst, "--ins", ins, "--eop", EOP],
-                                "likely causes, in order: the noise model (--ihdst-noise-arcsec, --ins-noise-deg)")
+                # The diagnosis names a noise level under which the whole flight passes, first; which
+                # sensor is the noisier the fit tells apart only as far as their noise differs in
+                # shape, so for the tracker an INS level that passes is an answer too.
+                s = self.assertTrap(["--ihdst", ihdst, "--ins", ins, "--eop", EOP], "noise is ")
+                top = s["diagnoses"][0]
+                self.assertEqual(top["cause"], "DIAGNOSIS_CAUSE_INS_NOISE")
+                self.assertTrue(top["explains"], top)
+                self.assertIn("rerun with " + top["fix"], s["verdict_reasons"][0])
+                if name == "ins10x":
+                    self.assertTrue(top["fix"].startswith("--ins-noise-deg 0.1"), top["fix"])
 
     def test_an_ins_position_ten_degrees_off(self):
         ihdst, ins, _ = simulate("pos", "--seed", "34")

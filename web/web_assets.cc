@@ -52,6 +52,12 @@ std::string WebRoot(const std::string& override_dir) {
   return absl::StrCat(dir, "/../", STARREF_INSTALLED_WEB_SUBDIR);
 }
 
+std::string BundledEopTablePath() {
+  const std::string dir = ExecutableDir();
+  if (dir == STARREF_BUILD_PROGRAM_DIR) return STARREF_SOURCE_EOP_TABLE;
+  return absl::StrCat(dir, "/../", STARREF_INSTALLED_EOP_TABLE);
+}
+
 absl::StatusOr<WebAsset> ReadWebAsset(const std::string& web_root, absl::string_view name) {
   for (const Known& k : kKnown) {
     if (k.name != name) continue;

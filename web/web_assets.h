@@ -14,6 +14,10 @@ namespace starref {
 // <prefix>/share/starref/web beside the program's <prefix>/bin.
 std::string WebRoot(const std::string& override_dir);
 
+// The IERS Earth orientation table starref ships (EOP 14 C04, 2015-2022), found like the pages:
+// the source tree's tests/data/eop/ from the build tree, else <prefix>/share/starref/eop/.
+std::string BundledEopTablePath();
+
 struct WebAsset {
   std::string bytes;
   std::string content_type;

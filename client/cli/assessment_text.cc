@@ -138,6 +138,26 @@ std::string Advice(const std::string& direction, bool has_sigma, double sigma_de
 
 }  // namespace
 
+// The diagnosis's findings, the conventions the files were read in and the spans left out.
+std::string DiagnosisText(const v1::AssessmentSummary& s) {
+  std::string text;
+  if (!s.diagnoses().empty()) {
+    text += "\nWhat the diagnosis found (the usual mistakes, each tried by reading the data again):\n";
+    for (const v1::Diagnosis& d : s.diagnoses()) {
+      absl::StrAppendFormat(&text, "  %s %s%s\n", d.explains() ? "[explains]" : "[ ]", d.description(),
+                            d.fix().empty() ? "" : absl::StrCat(" — rerun with ", d.fix()));
+    }
+  }
+  if (!s.rejected_segments().empty()) {
+    text += "\nLeft out of the estimate:\n";
+    for (const v1::RejectedSegment& g : s.rejected_segments()) {
+      absl::StrAppendFormat(&text, "  %s to %s  %s, %d samples, %d tracker epochs\n", g.start_utc(), g.end_utc(),
+                            v1::DiagnosisCause_Name(g.cause()), g.samples(), g.epochs());
+    }
+  }
+  return text;
+}
+
 std::string SummaryText(const v1::AssessmentSummary& s) {
   std::string text = absl::StrFormat("Verdict: %s%s\n", VerdictName(s.verdict()),
                                      s.verdict() == v1::VERDICT_OK ? "" : " — not to be trusted as it stands:");
@@ -166,6 +186,7 @@ std::string SummaryText(const v1::AssessmentSummary& s) {
   text += "INS attitude error before and after compensation:\n";
   text += StatisticsTable(s.ame_before_deg(), &s.ame_after_deg());
   text += InsErrorText(s.ins_error());
+  text += DiagnosisText(s);
   const std::string warnings = Warnings(s.warnings());
   if (!warnings.empty()) absl::StrAppend(&text, "\n", warnings);
   return text;

@@ -1,6 +1,7 @@
 #include "client/cli/cli_options.h"
 
 #include <cmath>
+#include <filesystem>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/numbers.h"
@@ -53,7 +54,7 @@ ABSL_FLAG(double, max_misalignment_deg, 2, "verdict: largest INS misalignment |Y
 ABSL_FLAG(double, max_eop_days_outside, 30, "verdict: how far the flight may reach outside the EOP table, days");
 ABSL_FLAG(double, max_time_offset_sigma_s, 0.001, "verdict: largest sigma of an estimated time offset, s");
 ABSL_FLAG(int64_t, min_epochs, 100, "verdict: fewest paired epochs");
-// How the files' attitude columns were written (core/input_conventions.h; design §9.3).
+// How the files' attitude columns were written (core/input_conventions.h; design §9, input conventions).
 ABSL_FLAG(std::string, ihdst_quaternion_frame, "q_is",
           "the tracker's quaternion columns hold q_is (the attitude, design section 2) or q_si (its inverse)");
 ABSL_FLAG(std::string, ihdst_quaternion_order, "wxyz",
@@ -137,6 +138,11 @@ absl::StatusOr<FileTimeScales> FileTimeScalesFromFlags(const std::string& ihdst_
 absl::StatusOr<FrameModel> FrameModelFromFlags() { return ParseFrameModel(absl::GetFlag(FLAGS_frame_model)); }
 
 absl::StatusOr<AberrationTerms> AberrationFromFlags() { return ParseAberrationTerms(absl::GetFlag(FLAGS_aberration)); }
+
+std::string EopChoice::Identity() const {
+  const std::string name = table ? std::filesystem::path(table->source()).filename().string() : "";
+  return EarthOrientationSourceText(table ? &*table : nullptr, constants, absl::StrCat("the table ", name));
+}
 
 absl::StatusOr<EopChoice> EopFromFlags() {
   EopChoice c;

@@ -24,6 +24,9 @@ struct EopChoice {
     return EarthOrientationProvider(table ? &*table : nullptr, constants, outside);
   }
   std::string SourceText() const { return EarthOrientationSourceText(table ? &*table : nullptr, constants); }
+  // The same with the table named by its file name only: what a simulated file records in its
+  // "# earth_orientation:" line, and what an estimate compares with it.
+  std::string Identity() const;
 };
 
 absl::StatusOr<TimeScale> TimeScaleFromFlags();

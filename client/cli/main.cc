@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
@@ -24,6 +25,7 @@
 #include "absl/flags/usage_config.h"
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
@@ -218,7 +220,20 @@ absl::StatusOr<v1::AssessmentSummary> Estimate(const std::function<void(const Ep
   options.time_scale = scales.ihdst;
   options.ins_time_scale = scales.ins;
   ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
-  ASSIGN_OR_RETURN(const AssessmentResult result, RunEstimate(files, options, eop, on_error, counts));
+  ASSIGN_OR_RETURN(AssessmentResult result, RunEstimate(files, options, eop, on_error, counts));
+  // A simulated flight records the Earth orientation its world had: another one here moves Y
+  // (and X) away from truth.json by the difference, which no check can see.
+  for (const std::string& path : {files.ihdst, files.ins}) {
+    const std::optional<DeclaredLine> simulated = DeclaredValue(path, "earth_orientation");
+    if (!simulated || simulated->value == eop.Identity()) continue;
+    result.warnings.Add(absl::StrFormat(
+        "%s:%d was simulated with the Earth orientation \"%s\", but this estimate uses \"%s\": its X and Y will "
+        "differ from the simulation's truth by the difference (give the same %s)",
+        path, simulated->line, simulated->value, eop.Identity(),
+        absl::StartsWith(simulated->value, "none") ? "none: drop --eop, --dut1, --xp and --yp"
+                                                   : "table with --eop, or the same constants"));
+    break;
+  }
   return SummaryToProto(result);
 }
 
@@ -296,7 +311,15 @@ absl::Status Simulate() {
   if (output.dir.empty()) return absl::InvalidArgumentError("--out DIR is required");
   ASSIGN_OR_RETURN(output.time_scale, TimeScaleFromFlags());
   output.ins_quaternion = absl::GetFlag(FLAGS_ins_quaternion);
-  ASSIGN_OR_RETURN(const EopChoice eop, EopFromFlags());
+  ASSIGN_OR_RETURN(EopChoice eop, EopFromFlags());
+  // No Earth orientation given: the table starref ships, so that the simulated world is the one
+  // an estimate with that table sees (truth.json and the files record which).
+  if (!eop.table && !eop.constants.ut1_minus_utc_s && !eop.constants.xp_arcsec && !eop.constants.yp_arcsec) {
+    if (const std::string bundled = BundledEopTablePath(); std::filesystem::exists(bundled)) {
+      ASSIGN_OR_RETURN(eop.table, LoadEopTable(bundled));
+    }
+  }
+  output.earth_orientation = eop.Identity();
   return RunSimulate(c, output, eop.Provider());
 }
 

@@ -1,5 +1,6 @@
 #include "client/cli/simulate_command.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -59,12 +60,13 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     return FormatDecimalSeconds(ns);
   };
   const std::string scale_name(TimeScaleName(output.time_scale));
+  const std::string orientation_line = absl::StrCat("# earth_orientation: ", output.earth_orientation, "\n");
   {
     std::ofstream f(output.dir + "/ihdst.csv");
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ihdst.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: IHDST q_is (Hamilton, scalar first), time = " << scale_name
       << " seconds since the scale's epoch\n"
-      << CsvPreamble(output.time_scale) << "\ntime,qw,qx,qy,qz\n";
+      << CsvPreamble(output.time_scale) << "\n" << orientation_line << "time,qw,qx,qy,qz\n";
     for (const IhdstSample& s : flight.ihdst) {
       ASSIGN_OR_RETURN(const std::string t, time_text(s.t));
       f << t << ',' << Q(s.q_is) << '\n';
@@ -75,7 +77,7 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
     if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/ins.csv: cannot write", output.dir));
     f << "# simulated by starref simulate: INS attitude of g relative to n', time = " << scale_name
       << " seconds since the scale's epoch\n"
-      << CsvPreamble(output.time_scale) << "\n";
+      << CsvPreamble(output.time_scale) << "\n" << orientation_line;
     f << (output.ins_quaternion ? "time,qw,qx,qy,qz,lat_deg,lon_deg,alt_m\n"
                                 : "time,roll_deg,pitch_deg,yaw_deg,lat_deg,lon_deg,alt_m\n");
     for (const InsSample& s : flight.ins) {
@@ -102,10 +104,27 @@ absl::Status RunSimulate(const SimulationConfig& c, const SimulateOutput& output
   std::ofstream f(output.dir + "/truth.json");
   if (!f) return absl::PermissionDeniedError(absl::StrFormat("%s/truth.json: cannot write", output.dir));
   const EulerZyx x = EulerFromQuaternion(flight.q_sg), y = EulerFromQuaternion(flight.q_nnp);
+  // UT1 − UTC over the flight, a minute apart (it changes by about 2 ms a day).
+  double dut1_min = INFINITY, dut1_max = -INFINITY;
+  for (double s = 0; s <= c.duration_s + 60; s += 60) {
+    const TaiTime t{c.start.ns + static_cast<int64_t>(std::min(s, c.duration_s) * 1e9)};
+    const absl::StatusOr<EarthOrientation> eo = eop.At(t, nullptr);
+    const absl::StatusOr<UtcDayTime> day = UtcFromTai(t, nullptr);
+    if (!eo.ok() || !day.ok()) continue;
+    const absl::StatusOr<double> leap = TaiMinusUtcSeconds(day->mjd, nullptr);
+    if (!leap.ok()) continue;
+    const double dut1 = eo->ut1_minus_tai_s + *leap;
+    dut1_min = std::min(dut1_min, dut1);
+    dut1_max = std::max(dut1_max, dut1);
+  }
+  const std::string orientation_json =
+      absl::StrCat("{\"source\": ", JsonString(output.earth_orientation), ", \"ut1_minus_utc_s\": [",
+                   JsonNumber(dut1_min), ", ", JsonNumber(dut1_max), "]}");
   f << "{\n \"written_by\": " << JsonString(kVersionLine)
     << ",\n \"time_scale\": " << JsonString(absl::AsciiStrToUpper(scale_name))
     << ",\n \"model\": " << JsonString(FrameModelName(c.frame_model)) << ",\n \"seed\": " << c.seed
     << ",\n \"profile\": " << JsonString(SimProfileName(c.profile))
+    << ",\n \"earth_orientation\": " << orientation_json
     << ",\n \"start_utc\": " << JsonString(FormatIsoUtc(c.start)) << ",\n \"duration_s\": " << JsonNumber(c.duration_s)
     << ",\n \"installation_error_deg\": " << AnglesJson({x.roll, x.pitch, x.yaw})
     << ",\n \"misalignment_error_deg\": " << AnglesJson({y.roll, y.pitch, y.yaw})

@@ -16,6 +16,9 @@ struct SimulateOutput {
   std::string dir;
   TimeScale time_scale = TimeScale::kGps;
   bool ins_quaternion = false;  // INS attitude as qw..qz instead of Euler angles
+  // The Earth orientation the simulated world had (EopChoice::Identity): each file's
+  // "# earth_orientation:" line and truth.json's "earth_orientation".
+  std::string earth_orientation;
 };
 
 absl::Status RunSimulate(const SimulationConfig& config, const SimulateOutput& output,
