@@ -57,6 +57,7 @@ struct PassSettings {
   Eigen::Vector3d white_euler_rad;  // the INS white level of the gate and the weights
   double gate2 = std::numeric_limits<double>::infinity();
   bool gate = false;  // flag outliers in this pass
+  const std::vector<bool>* excluded = nullptr;  // epochs left out whatever the gate says
 };
 
 // One pass in blocks: the fast residuals, the gate, the white level's regression and the blocks'
@@ -110,6 +111,7 @@ PassResult Pass(const EpochLog& epochs, const std::vector<uint32_t>& order, cons
         r.changed = r.changed || flag != (*outliers)[i];
         (*outliers)[i] = flag;
       }
+      if (s.excluded != nullptr && (*s.excluded)[i]) (*outliers)[i] = true;
       if ((*outliers)[i]) {
         ++r.flagged;
         continue;
@@ -358,6 +360,66 @@ InsErrorModel FitInsErrorModel(const ResidualBlocks& blocks, const Eigen::Vector
   return model;
 }
 
+namespace {
+
+// Blocks whose median residual (navigation frame, at the start) lies further from the flight's
+// median than any INS's slow error goes: ten times the blocks' median distance from it (about 15
+// σ of a Gaussian slow error), and at least five times the declared white level (some 25 σ of a
+// block median of white noise alone, so that a flight with hardly any slow error flags nothing). A tracker that holds a wrong
+// attitude for a while, or an INS off for a while, moves whole blocks; the fast gate, which looks
+// inside each block, cannot see them, and the process would take them as INS error. The median
+// and its distance break down only at half the blocks.
+std::vector<bool> GrossBlocks(const EpochLog& epochs, const std::vector<uint32_t>& order, const PassSettings& s,
+                              int64_t block_ns, const NoiseModel& declared) {
+  std::vector<bool> out(epochs.size(), false);
+  if (order.empty()) return out;
+  struct Span {
+    size_t begin, end;
+    Eigen::Vector3d median_n;
+  };
+  std::vector<Span> spans;
+  std::vector<double> column;
+  std::vector<Eigen::Vector3d> e_n;
+  const int64_t first_ns = epochs[order[0]].t_ns;
+  for (size_t begin = 0; begin < order.size();) {
+    const int64_t k = (epochs[order[begin]].t_ns - first_ns) / block_ns;
+    size_t end = begin + 1;
+    while (end < order.size() && (epochs[order[end]].t_ns - first_ns) / block_ns == k) ++end;
+    e_n.clear();
+    for (size_t j = begin; j < end; ++j) {
+      Eigen::Matrix3d r_yb;
+      const Eigen::Vector3d e = EpochResidual(epochs[order[j]], s.q_sg, s.q_nnp, s.dtau, &r_yb);
+      e_n.push_back(r_yb * e);
+    }
+    Span span{begin, end, Eigen::Vector3d::Zero()};
+    for (int a = 0; a < 3; ++a) {
+      column.clear();
+      for (const Eigen::Vector3d& v : e_n) column.push_back(v[a]);
+      span.median_n[a] = Median(&column);
+    }
+    spans.push_back(span);
+    begin = end;
+  }
+  if (spans.size() < 10) return out;
+  Eigen::Vector3d center;
+  for (int a = 0; a < 3; ++a) {
+    column.clear();
+    for (const Span& b : spans) column.push_back(b.median_n[a]);
+    center[a] = Median(&column);
+  }
+  column.clear();
+  for (const Span& b : spans) column.push_back((b.median_n - center).norm());
+  const double typical = Median(&column);
+  const double limit = std::max(10 * typical, 5 * declared.ins_euler_rad.norm());
+  for (const Span& b : spans) {
+    if ((b.median_n - center).norm() <= limit) continue;
+    for (size_t j = b.begin; j < b.end; ++j) out[order[j]] = true;
+  }
+  return out;
+}
+
+}  // namespace
+
 absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const EstimatorOptions& options,
                                                 const Estimate& start, double dtau_start,
                                                 std::vector<bool>* outliers) {
@@ -380,6 +442,10 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
   s.white_euler_rad = declared.ins_euler_rad;
   s.gate = options.outlier_sigma.has_value();
   if (s.gate) s.gate2 = *options.outlier_sigma * *options.outlier_sigma;
+  const std::vector<bool> gross = s.gate ? GrossBlocks(epochs, order, s, block_ns, declared) : std::vector<bool>();
+  if (s.gate && std::count(gross.begin(), gross.end(), true) * 2 < static_cast<int64_t>(epochs.size())) {
+    s.excluded = &gross;
+  }
   // The gate and the white level, until the flagged set and the level settle.
   PassResult pass;
   bool rejected_all = false;
@@ -395,6 +461,7 @@ absl::StatusOr<Estimate> SolveWithInsErrorModel(const EpochLog& epochs, const Es
       outliers->assign(epochs.size(), false);
       rejected_all = true;
       s.gate = false;
+      s.excluded = nullptr;
       gated_blocks.emplace(epochs[order[0]].t_ns, block_ns);
       pass = Pass(epochs, order, declared, s, block_ns, outliers, &*gated_blocks);
     }

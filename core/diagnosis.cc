@@ -30,6 +30,7 @@ absl::string_view DiagnosisCauseName(DiagnosisCause cause) {
     case DiagnosisCause::kFrozenIns: return "FROZEN_INS";
     case DiagnosisCause::kFrozenTracker: return "FROZEN_TRACKER";
     case DiagnosisCause::kUnexplained: return "UNEXPLAINED";
+    case DiagnosisCause::kOutlierRun: return "OUTLIER_RUN";
   }
   return "UNEXPLAINED";
 }

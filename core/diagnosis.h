@@ -55,6 +55,7 @@ enum class DiagnosisCause {
   kFrozenIns,
   kFrozenTracker,
   kUnexplained,             // nothing tried explains the misfit
+  kOutlierRun,              // a run of tracker epochs past the gate (a segment, not a diagnosis)
 };
 absl::string_view DiagnosisCauseName(DiagnosisCause cause);  // "TRACKER_QUATERNION_FRAME", ...
 

@@ -608,18 +608,58 @@ absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only, const 
   } else {
     cls(&est.q_sg, &est.q_nnp);
   }
+  const auto iterate = [&](int iterations) {
+    for (int it = 0; it < iterations; ++it, ++total_iterations) {
+      const NormalEquations ne =
+          Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise, {.with_tau = with_tau, .residuals = true});
+      const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
+      est.q_sg = (est.q_sg * ExpSo3(step.segment<3>(0))).normalized();
+      est.q_nnp = (ExpSo3(step.segment<3>(3)) * est.q_nnp).normalized();
+      if (with_tau) dtau += step[6];
+      if (step.segment<6>(0).norm() < 1e-13 && (!with_tau || std::abs(step[6]) < 1e-10)) break;
+    }
+  };
+  // d² of every epoch at the current estimate, under the declared white noise.
+  std::vector<double> d2(epochs_.size());
+  const auto distances = [&]() {
+    const Eigen::Matrix3d r_x = est.q_sg.toRotationMatrix();
+    const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
+    for (size_t i = 0; i < epochs_.size(); ++i) {
+      const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, dtau);
+      d2[i] = t.e.dot((s_in_g + EpochInsCovariance(epochs_[i])).inverse() * t.e);
+    }
+  };
   for (int round = 0; round < 10; ++round) {
     if (options_.method == EstimationMethod::kMle) {
       // A start needs to be near, not converged: the correlated estimate iterates on from it.
-      const int iterations = correlated ? std::min(options_.max_iterations, 4) : options_.max_iterations;
-      for (int it = 0; it < iterations; ++it, ++total_iterations) {
-        const NormalEquations ne =
-            Accumulate(epochs_, &outlier_, est.q_sg, est.q_nnp, dtau, noise, {.with_tau = with_tau, .residuals = true});
-        const Eigen::VectorXd step = MinimumNormStep(ne.h, ne.g);
-        est.q_sg = (est.q_sg * ExpSo3(step.segment<3>(0))).normalized();
-        est.q_nnp = (ExpSo3(step.segment<3>(3)) * est.q_nnp).normalized();
-        if (with_tau) dtau += step[6];
-        if (step.segment<6>(0).norm() < 1e-13 && (!with_tau || std::abs(step[6]) < 1e-10)) break;
+      iterate(correlated ? std::min(options_.max_iterations, 4) : options_.max_iterations);
+      if (round == 0 && epochs_.size() >= 20) {
+        // A robust start where a quarter or more of the epochs are far off (contiguous bad blocks,
+        // many gross outliers), which pull a least-squares start with them: concentration steps
+        // of the least trimmed squares (Rousseeuw & Van Driessen's FAST-LTS), the MLE over the
+        // half of the epochs with the smallest d², repeated while that half changes. Its
+        // breakdown point is 50%; a clean flight never comes here.
+        distances();
+        const double gate2 = options_.outlier_sigma ? *options_.outlier_sigma * *options_.outlier_sigma : 25.0;
+        const auto far = std::count_if(d2.begin(), d2.end(), [&](double d) { return d > gate2; });
+        if (far * 4 >= static_cast<int64_t>(epochs_.size())) {
+          for (int step = 0; step < 8; ++step) {
+            std::vector<double> sorted = d2;
+            const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
+            std::nth_element(sorted.begin(), mid, sorted.end());
+            const double median = *mid;
+            bool changed = false;
+            for (size_t i = 0; i < epochs_.size(); ++i) {
+              const bool flag = d2[i] > median;
+              changed = changed || flag != outlier_[i];
+              outlier_[i] = flag;
+            }
+            if (!changed) break;
+            iterate(options_.max_iterations);
+            distances();
+          }
+          std::fill(outlier_.begin(), outlier_.end(), false);
+        }
       }
     } else if (round > 0) {
       cls(&est.q_sg, &est.q_nnp);
@@ -631,15 +671,12 @@ absl::StatusOr<Estimate> DecouplingEstimator::SolveWhite(bool start_only, const 
     }
     if (!options_.outlier_sigma || est.gate_rejected_all) break;
     // Gate every epoch (flagged ones too, so a wrongly flagged epoch can come back).
-    const Eigen::Matrix3d r_x = est.q_sg.toRotationMatrix();
-    const Eigen::Matrix3d s_in_g = r_x.transpose() * noise.IhdstCovariance() * r_x;
+    distances();
     const double gate2 = *options_.outlier_sigma * *options_.outlier_sigma;
     bool changed = false;
     int64_t flagged = 0;
     for (size_t i = 0; i < epochs_.size(); ++i) {
-      const EpochTerms t = Terms(epochs_[i], est.q_sg, est.q_nnp, dtau);
-      const double d2 = t.e.dot((s_in_g + EpochInsCovariance(epochs_[i])).inverse() * t.e);
-      const bool flag = d2 > gate2;
+      const bool flag = d2[i] > gate2;
       changed = changed || flag != outlier_[i];
       outlier_[i] = flag;
       flagged += flag;

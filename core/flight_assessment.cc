@@ -569,9 +569,30 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     result.verdict.reasons.push_back(diagnoses.back().description);
   }
   result.rejected_segments = pass->excluded();
+  // Runs of outliers as segments too: a misfit that lives in one part of the flight.
+  {
+    const EpochLog& log = estimator.epochs();
+    const std::vector<bool>& flags = estimator.outlier_flags();
+    for (size_t i = 0; i < log.size();) {
+      if (!flags[i]) {
+        ++i;
+        continue;
+      }
+      size_t j = i;
+      while (j + 1 < log.size() && flags[j + 1]) ++j;
+      const int64_t n = static_cast<int64_t>(j - i + 1);
+      if (n >= FrozenRunFinder::kMinRunSamples && log[j].t_ns - log[i].t_ns >= FrozenRunFinder::kMinRunNs) {
+        result.rejected_segments.push_back({.start = TaiTime{log[i].t_ns}, .end = TaiTime{log[j].t_ns}, .samples = n,
+                                            .epochs = n, .cause = DiagnosisCause::kOutlierRun});
+      }
+      i = j + 1;
+    }
+  }
   if (result.first_epoch) {
     for (const RejectedSegment& s : result.rejected_segments) {
-      result.verdict.notes.push_back(SegmentNote(s, *result.first_epoch, *result.last_epoch));
+      if (s.cause != DiagnosisCause::kOutlierRun) {
+        result.verdict.notes.push_back(SegmentNote(s, *result.first_epoch, *result.last_epoch));
+      }
     }
   }
   result.diagnoses = std::move(diagnoses);

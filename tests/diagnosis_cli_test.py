@@ -151,6 +151,43 @@ class Mistakes(harness.unittest.TestCase):
         self.assertTrue(any("repeated its last sample" in w for w in s["warnings"]), s["warnings"])
         self.assertMatchesTruth(s)
 
+    def test_a_tracker_holding_a_wrong_attitude_for_30_percent_of_the_flight(self):
+        # From 200 s to 380 s the tracker's attitude is 0.5 deg off about its x axis (a star field
+        # misidentified): 30% of the epochs in one block. X and Y come from the rest.
+        head, rows = read(self.ihdst)
+        t0 = float(rows[0][0])
+        h = math.radians(0.5) / 2
+        dw, dx = math.cos(h), math.sin(h)
+        out = []
+        for t, w, x, y, z in rows:
+            if 200 <= float(t) - t0 < 380:
+                w, x, y, z = (float(v) for v in (w, x, y, z))
+                # q ⊗ (cos h, sin h, 0, 0)
+                w, x, y, z = (w * dw - x * dx, w * dx + x * dw, y * dw + z * dx, z * dw - y * dx)
+                w, x, y, z = ("%.15f" % v for v in (w, x, y, z))
+            out.append([t, w, x, y, z])
+        bad = write("held.csv", head, out)
+        s = summary("--ihdst", bad, "--ins", self.ins, exit_code=3)
+        self.assertMatchesTruth(s)
+        self.assertAlmostEqual(s["epochs"]["outliers"] / s["epochs"]["paired"], 0.3, delta=0.01)
+        runs = [g for g in s["rejected_segments"] if g["cause"] == "DIAGNOSIS_CAUSE_OUTLIER_RUN"]
+        self.assertEqual(len(runs), 1, s["rejected_segments"])
+        self.assertGreaterEqual(runs[0]["epochs"], 4400)
+        self.assertTrue(runs[0]["start_utc"].startswith("2019-08-20T20:03:20"), runs[0])
+
+    def test_forty_percent_random_outliers(self):
+        ihdst, ins = harness.simulated("outliers40", "--duration-s", "600", "--seed", "30", "--outlier-fraction", "0.4",
+                                       "--outlier-deg", "0.3")
+        with open(os.path.join(os.path.dirname(ihdst), "truth.json")) as f:
+            truth = json.load(f)
+        s = summary("--ihdst", ihdst, "--ins", ins, exit_code=3)
+        self.assertAlmostEqual(s["epochs"]["outliers"] / s["epochs"]["paired"], 0.4, delta=0.02)
+        saved, self.truth = self.truth, truth
+        try:
+            self.assertMatchesTruth(s)
+        finally:
+            self.truth = saved
+
     def test_a_misfit_nothing_explains_says_so(self):
         # Every tracker attitude turned by a random rotation: no reading fits it.
         import random
