@@ -589,10 +589,33 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     }
   }
   if (result.first_epoch) {
+    int64_t in_runs = 0, runs = 0;
+    std::vector<std::string> spans;
+    const double flight_s =
+        std::max(1e-9, static_cast<double>(result.last_epoch->ns - result.first_epoch->ns) * 1e-9);
     for (const RejectedSegment& s : result.rejected_segments) {
       if (s.cause != DiagnosisCause::kOutlierRun) {
         result.verdict.notes.push_back(SegmentNote(s, *result.first_epoch, *result.last_epoch));
+        continue;
       }
+      in_runs += s.epochs;
+      ++runs;
+      const double span_s = static_cast<double>(s.end.ns - s.start.ns) * 1e-9;
+      if (spans.size() < 3) {
+        spans.push_back(absl::StrFormat("%s to %s (%.1f s, %.1f%% of the flight)", FormatIsoUtc(s.start),
+                                        FormatIsoUtc(s.end), span_s, 100 * span_s / flight_s));
+      }
+    }
+    // Where the misfit lives: most outliers in a few runs is one part of the flight gone wrong,
+    // not noise; the rest is judged by its own fit.
+    if (estimate.outliers > 0 && 2 * in_runs >= estimate.outliers) {
+      result.verdict.reasons.push_back(absl::StrFormat(
+          "where: %d of the %d outliers lie in %d run%s of consecutive epochs, %s%s: one part of the flight does "
+          "not fit (a tracker holding a wrong attitude, an INS off for a while), and is left out; the rest fits "
+          "with chi2/dof %.3g",
+          in_runs, estimate.outliers, runs, runs > 1 ? "s" : "", absl::StrJoin(spans, ", "),
+          runs > static_cast<int64_t>(spans.size()) ? " …" : "",
+          estimate.ChiSquarePerDof()));
     }
   }
   result.diagnoses = std::move(diagnoses);

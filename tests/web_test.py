@@ -393,6 +393,42 @@ class TheOfflineReport(unittest.TestCase):
         finally:
             d.quit()
 
+    def test_the_report_of_a_frozen_logger_names_and_shades_what_was_left_out(self):
+        # The INS logger repeats its last row for 20 s from t = 60 s of a 180 s flight.
+        ihdst, ins = simulated("web-frozen", "--duration-s", "180", "--seed", "24")
+        with open(ins) as f:
+            lines = f.readlines()
+        first = next(i for i, line in enumerate(lines) if line.startswith("time,")) + 1
+        t0, frozen = float(lines[first].split(",")[0]), None
+        for i in range(first, len(lines)):
+            fields = lines[i].split(",")
+            if 60 <= float(fields[0]) - t0 < 80:
+                frozen = frozen or fields[1:]
+                lines[i] = ",".join([fields[0], *frozen])
+        bad = os.path.join(SCRATCH, "frozen-ins.csv")
+        with open(bad, "w") as f:
+            f.writelines(lines)
+        estimate = json.loads(cli("estimate", "--ihdst", ihdst, "--ins", bad, "--eop", EOP).stdout)
+        [segment] = estimate["rejected_segments"]
+        path = os.path.join(SCRATCH, "frozen.html")
+        cli("report", "--ihdst", ihdst, "--ins", bad, "--eop", EOP, "--out", path)
+        d = browser()
+        try:
+            d.get("file://" + path)
+            wait_for("the report", lambda: d.execute_script("return document.body.getAttribute('data-ready')") == "report")
+            self.assertTrue(d.find_element("id", "rejected").is_displayed())
+            [item] = d.find_elements("css selector", "#rejected-segments li")
+            self.assertIn("FROZEN INS", item.text.upper().replace("_", " "))
+            self.assertIn(f"{segment['epochs']} tracker epochs", item.text)
+            self.assertFalse(d.find_element("id", "diagnosis").is_displayed())  # the data fit: nothing to diagnose
+            for name in ("errors-before", "errors-after"):
+                shaded = d.find_element("css selector", f'[data-chart="{name}"]').get_attribute("data-shaded")
+                self.assertEqual(shaded, "1", name)
+            save_screenshot(d, "report-frozen")
+            self.assertEqual(console_errors(d), [])
+        finally:
+            d.quit()
+
     def test_a_long_flight_is_drawn_evenly_spaced_with_exact_statistics(self):
         ihdst, ins = simulated("web-long", "--duration-s", "500", "--seed", "29")  # 12,500 epochs
         path = os.path.join(SCRATCH, "long.html")

@@ -63,6 +63,14 @@
     $("verdict-panel").className = "verdict-panel " + verdict;
     showList($("verdict-reasons"), "verdict_reasons", a.verdict_reasons,
              verdict === "VERDICT_OK" ? "every check passed" : "no reasons yet");
+    const diagnoses = a.diagnoses || [], segments = a.rejected_segments || [];
+    $("diagnosis").hidden = !diagnoses.length;
+    showList($("diagnoses"), "diagnoses", diagnoses.map((d) => (d.explains ? "Explains the data: " : "") +
+             d.description + (d.fix ? " — rerun with " + d.fix : "")), "");
+    $("rejected").hidden = !segments.length;
+    showList($("rejected-segments"), "rejected_segments", segments.map((g) =>
+             starref.utcText(g.start_utc) + " to " + starref.utcText(g.end_utc) + " UTC: " +
+             starref.words(String(g.cause).replace(/^DIAGNOSIS_CAUSE_/, "")) + ", " + g.epochs + " tracker epochs"), "");
     const obs = present(a, "observability", "OBSERVABILITY_UNSPECIFIED") ? a.observability : "";
     starref.show($("observability"), present(a, "observability", "OBSERVABILITY_UNSPECIFIED"), "observability",
                  starref.words(obs));
@@ -215,6 +223,22 @@
     };
   }
 
+  // The rejected segments (a frozen logger, runs of outliers), shaded on the charts against time.
+  function segmentShading(summary) {
+    const segments = summary.rejected_segments || [];
+    const ms = (utc) => Date.parse(String(utc).replace(/(\.\d{3})\d*Z$/, "$1Z"));
+    return (canvas, area, g) => {
+      const first = ms(page.firstUtc);
+      canvas.save();
+      canvas.fillStyle = "rgba(200, 60, 60, 0.14)";
+      for (const s of segments) {
+        const a = g.toDomXCoord((ms(s.start_utc) - first) / 1000), b = g.toDomXCoord((ms(s.end_utc) - first) / 1000);
+        canvas.fillRect(a, area.y, Math.max(1, b - a), area.h);
+      }
+      canvas.restore();
+    };
+  }
+
   function drawReportCharts(summary, errors, total) {
     const times = errors.time_ns || [];
     if (!times.length) return;
@@ -223,8 +247,13 @@
     const series = (prefix, scale) => starref.AXES.map((a) => (errors[prefix + a + "_deg"] || []).map((v) => v * scale));
     const before = series("before_", 1), after = series("after_", 3600);
     const rows = (cols) => t.map((x, i) => [x, cols[0][i], cols[1][i], cols[2][i]]);
-    chart("errors-before", rows(before), {ylabel: "error before compensation (°)"});
-    chart("errors-after", rows(after), {ylabel: "error after compensation (″)"});
+    const shade = segmentShading(summary);
+    for (const [name, cols, label] of [["errors-before", before, "error before compensation (°)"],
+                                        ["errors-after", after, "error after compensation (″)"]]) {
+      chart(name, rows(cols), {ylabel: label, underlayCallback: shade});
+      document.querySelector('[data-chart="' + name + '"]')
+          .setAttribute("data-shaded", String((summary.rejected_segments || []).length));
+    }
     const bins = Math.max(20, Math.min(80, Math.round(Math.sqrt(t.length))));
     const histOptions = (unit) => ({labels: ["error", "roll", "pitch", "yaw"], stepPlot: true, fillGraph: true,
                                     fillAlpha: 0.15, xlabel: "error (" + unit + ")", ylabel: "epochs per bin",
