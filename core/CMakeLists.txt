@@ -7,6 +7,7 @@ starref_library(starref_core core
   align.cc
   assessment.cc
   clock_offset_search.cc
+  clock_drift.cc
   correlated_estimation.cc
   diagnosis.cc
   estimation.cc

@@ -53,6 +53,11 @@ EpochAligner::EpochAligner(AlignmentOptions options)
       gap_ns_(std::llround(options.max_gap_s * 1e9)),
       rate_window_ns_(std::llround(options.rate_window_s * 1e9)) {}
 
+int64_t EpochAligner::OffsetAt(int64_t t_ns) const {
+  if (options_.clock_drift == 0) return offset_ns_;
+  return offset_ns_ + std::llround(options_.clock_drift * static_cast<double>(t_ns - options_.drift_reference_ns));
+}
+
 absl::Status EpochAligner::AddIns(const InsSample& sample) { return AddIns(std::span(&sample, 1)); }
 
 absl::Status EpochAligner::AddIhdst(const IhdstSample& sample) { return AddIhdst(std::span(&sample, 1)); }
@@ -109,7 +114,7 @@ void EpochAligner::Process() {
   const auto first = ins_.begin() + static_cast<std::ptrdiff_t>(ins_head_), last = ins_.end();
   while (!pending_.empty()) {
     const IhdstSample& e = pending_.front();
-    const int64_t u = e.t.ns - offset_ns_;  // the INS clock's reading for this epoch
+    const int64_t u = e.t.ns - OffsetAt(e.t.ns);  // the INS clock's reading for this epoch
     const auto after = std::lower_bound(first, last, u, [](const InsSample& s, int64_t v) { return s.t.ns < v; });
     if (after == last) {
       if (!finished_) break;  // a later INS sample may still bracket it
@@ -160,7 +165,8 @@ void EpochAligner::Prune() {
   // Later epochs read the INS at u > (oldest pending, or last IHDST epoch) − τ: keep the last
   // sample at or before that and everything after.
   if (have_ihdst_) {
-    const int64_t horizon = (pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns) - offset_ns_ - rate_window_ns_;
+    const int64_t oldest = pending_.empty() ? last_ihdst_.ns : pending_.front().t.ns;
+    const int64_t horizon = oldest - OffsetAt(oldest) - rate_window_ns_;
     while (ins_.size() - ins_head_ >= 2 && ins_[ins_head_ + 1].t.ns <= horizon) ++ins_head_;
   }
   // The samples let go of are erased in bulk, once they are as many as those kept (and at least

@@ -44,6 +44,9 @@ struct PairedEpoch {
 
 struct AlignmentOptions {
   double time_offset_s = 0;  // τ of design §5
+  // A clock drift κ (s/s): τ(t) = time_offset_s + κ·(t − drift_reference), for the epoch at t.
+  double clock_drift = 0;
+  int64_t drift_reference_ns = 0;  // TaiTime
   double max_gap_s = 0.05;
   // The INS body rate at an epoch (the regressor of the time offset) is the mean rate over
   // ±rate_window_s, not the difference of two neighbouring samples: with 0.01° of INS noise at
@@ -82,6 +85,7 @@ class EpochAligner {
 
   AlignmentOptions options_;
   int64_t offset_ns_;
+  int64_t OffsetAt(int64_t t_ns) const;  // τ(t) in ns
   int64_t gap_ns_;
   int64_t rate_window_ns_;
   std::vector<InsSample> ins_;  // buffered from ins_head_ on; those before are let go of

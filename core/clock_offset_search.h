@@ -35,6 +35,7 @@ struct ClockOffsetFound {
   // Set by an assessment that did not estimate τ but fit badly: what estimating it from here finds
   // (the MLE's τ and its fit), to name the offset precisely.
   std::optional<double> refined_tau_s, refined_chi2_per_dof;
+  bool refined_passes = false;  // and that estimate passes every check of the fit (flight_assessment.cc)
 };
 
 class RateMagnitudeTrack {

@@ -31,6 +31,7 @@ absl::string_view DiagnosisCauseName(DiagnosisCause cause) {
     case DiagnosisCause::kFrozenTracker: return "FROZEN_TRACKER";
     case DiagnosisCause::kUnexplained: return "UNEXPLAINED";
     case DiagnosisCause::kOutlierRun: return "OUTLIER_RUN";
+    case DiagnosisCause::kClockDrift: return "CLOCK_DRIFT";
   }
   return "UNEXPLAINED";
 }

@@ -56,6 +56,7 @@ enum class DiagnosisCause {
   kFrozenTracker,
   kUnexplained,             // nothing tried explains the misfit
   kOutlierRun,              // a run of tracker epochs past the gate (a segment, not a diagnosis)
+  kClockDrift,              // the INS clock runs fast or slow
 };
 absl::string_view DiagnosisCauseName(DiagnosisCause cause);  // "TRACKER_QUATERNION_FRAME", ...
 

@@ -107,6 +107,8 @@ struct EstimatorOptions {
   EstimationMethod method = EstimationMethod::kMle;
   NoiseModel noise = NoiseModel::Default();
   bool estimate_time_offset = false;  // MLE only
+  // With the offset, its drift: τ(t) = τ0 + κ·(t − t_mid) (core/clock_drift.h); MLE only.
+  bool estimate_clock_drift = false;
   // Refine the running estimate on the geometric schedule below: live sessions turn it on; an
   // offline assessment only needs Solve().
   bool refine_running = false;

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "core/clock_drift.h"
 #include "core/rotation.h"
 #include "core/status_macros.h"
 #include "core/units.h"
@@ -29,6 +30,10 @@ absl::Status ValidateAssessmentOptions(const AssessmentOptions& o) {
   }
   if (e.estimate_time_offset && e.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError("estimate_time_offset needs method mle, not cls");
+  }
+  if (e.estimate_clock_drift && !e.estimate_time_offset) {
+    return absl::InvalidArgumentError(
+        "estimate_clock_drift needs estimate_time_offset (the drift is of the offset): give --estimate-time-offset too");
   }
   if (e.ins_error_model.kind == InsErrorModelKind::kFixed && e.method != EstimationMethod::kMle) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -243,6 +248,7 @@ namespace {
 struct Passes {
   std::unique_ptr<FlightAssessment> pass;
   Estimate estimate;
+  std::optional<ClockDriftFit> drift;  // κ in drift (the pairing's plus the last fit's correction)
   std::optional<ClockOffsetFound> clock_search;  // the first reading's first pass only
   DiagnosisSamples diagnosis;                     // likewise
 };
@@ -254,7 +260,8 @@ absl::StatusOr<Passes> RunPasses(const AssessmentOptions& options, const EarthOr
   double pairing_offset = options.alignment.time_offset_s - (changes.hypothesis ? changes.hypothesis->ins_shift_s : 0);
   AssessmentOptions one_shot = options;
   one_shot.estimator.refine_running = false;  // one Solve() at the end
-  for (int solves = 0, passes = 0; solves < 3; ++passes) {
+  const bool drift = options.estimator.estimate_clock_drift;
+  for (int solves = 0, passes = 0; solves < (drift ? 8 : 3); ++passes) {
     *warnings = Warnings();
     const bool first = first_reading && passes == 0;
     out.pass = std::make_unique<FlightAssessment>(one_shot, eop, pairing_offset, warnings, first, changes);
@@ -276,6 +283,25 @@ absl::StatusOr<Passes> RunPasses(const AssessmentOptions& options, const EarthOr
     }
     ASSIGN_OR_RETURN(out.estimate, out.pass->estimator().Solve());
     ++solves;
+    if (drift) {
+      // The offset along the flight, from its middle: paired again along the line until it settles.
+      const EpochLog& log = out.pass->estimator().epochs();
+      if (one_shot.alignment.drift_reference_ns == 0 && !log.empty()) {
+        one_shot.alignment.drift_reference_ns = log[0].t_ns / 2 + log[log.size() - 1].t_ns / 2;
+      }
+      const double dtau = out.estimate.time_offset_s - pairing_offset;
+      std::optional<ClockDriftFit> fit = FitClockDrift(log, out.pass->estimator().outlier_flags(), out.estimate, dtau,
+                                                       options.estimator.noise, one_shot.alignment.drift_reference_ns);
+      if (!fit) break;
+      const double half_span_s = log.empty() ? 0 : static_cast<double>(log[log.size() - 1].t_ns - log[0].t_ns) * 0.5e-9;
+      const bool settled = std::abs(fit->drift) * half_span_s <= 20e-6 && std::abs(fit->offset_at_reference_s) <= 20e-6;
+      fit->drift += one_shot.alignment.clock_drift;
+      out.drift = fit;
+      if (settled) break;
+      one_shot.alignment.clock_drift = fit->drift;
+      pairing_offset += fit->offset_at_reference_s;
+      continue;
+    }
     if (!options.estimator.estimate_time_offset || std::abs(out.estimate.time_offset_s - pairing_offset) <= 20e-6) {
       break;
     }
@@ -338,6 +364,31 @@ std::vector<Diagnosis> Diagnose(const AssessmentOptions& options, const EarthOri
     }
     out.push_back(std::move(d));
     if (out.back().explains || out.size() >= 4) break;
+  }
+  // A drifting INS clock: the offset and its drift estimated (several passes, so only when no
+  // reading explains the data).
+  if ((out.empty() || !out.front().explains) && !options.estimator.estimate_clock_drift &&
+      options.estimator.method == EstimationMethod::kMle) {
+    AssessmentOptions changed = options;
+    changed.estimator.estimate_time_offset = changed.estimator.estimate_clock_drift = true;
+    Warnings unused;
+    if (const absl::StatusOr<Passes> run = RunPasses(changed, eop, feed, kept_changes, false, &unused);
+        run.ok() && run->drift) {
+      const Estimate& e = run->estimate;
+      const int64_t paired = static_cast<int64_t>(run->pass->estimator().epochs().size());
+      const double ppm = run->drift->drift * 1e6, sigma_ppm = run->drift->drift_sigma * 1e6;
+      if (std::abs(ppm) > 3 * sigma_ppm) {
+        Diagnosis d{.cause = DiagnosisCause::kClockDrift, .chi2_per_dof = e.ChiSquarePerDof(), .whole_flight = true};
+        d.explains = !Misfits(e, paired, thr);
+        d.description = absl::StrFormat(
+            "the INS clock runs %s by %.1f ppm (±%.1f), %.3f s at the middle of the flight: with the offset and its "
+            "drift estimated the whole flight fits with chi2/dof %.3g%s",
+            ppm < 0 ? "fast" : "slow", std::abs(ppm), sigma_ppm, e.time_offset_s, d.chi2_per_dof,
+            d.explains ? "" : ", still failing the checks");
+        if (d.explains) d.fix = "--estimate-time-offset --estimate-clock-drift";
+        out.insert(out.begin(), std::move(d));
+      }
+    }
   }
   // The noise model: a correlated INS error declared white, or noise above the declared (the INS's
   // at its fitted white level, or the tracker's scaled by the misfit; the better fit is named).
@@ -472,6 +523,8 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
       if (const absl::StatusOr<Estimate> e = at_found.estimator().Solve(); e.ok()) {
         clock_search->refined_tau_s = e->time_offset_s;
         clock_search->refined_chi2_per_dof = e->ChiSquarePerDof();
+        clock_search->refined_passes =
+            !Misfits(*e, static_cast<int64_t>(at_found.estimator().epochs().size()), options.thresholds);
       }
     }
   }
@@ -480,8 +533,7 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
       Misfits(estimate, paired, options.thresholds)) {
     diagnoses = Diagnose(options, eop, feed, kept_changes, *samples.kept, estimate);
     // The clock offset the rates show, when estimating it from there fits.
-    if (clock_search && clock_search->refined_chi2_per_dof &&
-        *clock_search->refined_chi2_per_dof <= options.thresholds.max_chi2_per_dof) {
+    if (clock_search && clock_search->refined_chi2_per_dof && clock_search->refined_passes) {
       Diagnosis d{.cause = DiagnosisCause::kClockOffset,
                   .chi2_per_dof = *clock_search->refined_chi2_per_dof,
                   .whole_flight = true,
@@ -494,6 +546,8 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
                                       d.chi2_per_dof);
       diagnoses.insert(diagnoses.begin(), std::move(d));
       std::erase_if(diagnoses, [](const Diagnosis& x) { return x.cause == DiagnosisCause::kUnexplained; });
+      std::stable_sort(diagnoses.begin(), diagnoses.end(),
+                       [](const Diagnosis& a, const Diagnosis& b) { return a.explains > b.explains; });
     }
   }
   AssessmentResult result;
@@ -619,6 +673,10 @@ absl::StatusOr<AssessmentResult> AssessFlight(const AssessmentOptions& options, 
     }
   }
   result.diagnoses = std::move(diagnoses);
+  if (run.drift) {
+    result.clock_drift = run.drift->drift;
+    result.clock_drift_sigma = run.drift->drift_sigma;
+  }
   result.conventions = options.conventions;
   result.aberration = options.aberration;
   for (const std::string& note : result.verdict.notes) warnings.Add(note);

@@ -69,6 +69,9 @@ struct AssessmentResult {
   std::vector<RejectedSegment> rejected_segments;
   InputConventions conventions;  // as read
   AberrationTerms aberration;
+  // With estimate_clock_drift: κ and its σ (s/s), τ (the estimate's time_offset_s) being at the
+  // middle of the flight.
+  std::optional<double> clock_drift, clock_drift_sigma;
   std::optional<TaiTime> first_epoch, last_epoch;  // paired
 };
 

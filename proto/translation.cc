@@ -107,6 +107,7 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromProto(const v1::SessionCo
           absl::StrFormat("config.estimator.method = %d; not an EstimationMethod value", e.method()));
   }
   o.estimator.estimate_time_offset = e.estimate_time_offset();
+  o.estimator.estimate_clock_drift = e.estimate_clock_drift();
   o.alignment.time_offset_s = e.time_offset_s();
   o.alignment.max_gap_s = e.max_gap_s() == 0 ? AlignmentOptions().max_gap_s : e.max_gap_s();
   // The proto's shipped meaning: 0 is the default, a negative value turns the rejection off.
@@ -394,6 +395,10 @@ v1::AssessmentSummary SummaryToProto(const AssessmentResult& r) {
   }
   if (!r.conventions.IsDefault()) *s.mutable_input_conventions() = InputConventionsToProto(r.conventions);
   s.set_aberration(FormatAberrationTerms(r.aberration));
+  if (r.clock_drift) {
+    s.set_clock_drift_ppm(*r.clock_drift * 1e6);
+    s.set_clock_drift_sigma_ppm(*r.clock_drift_sigma * 1e6);
+  }
   return s;
 }
 

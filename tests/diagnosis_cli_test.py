@@ -131,6 +131,25 @@ class Mistakes(harness.unittest.TestCase):
         fixed = summary("--ihdst", self.ihdst, "--ins", bad, "--time-offset-s", "-18", exit_code=0)
         self.assertMatchesTruth(fixed)
 
+    def test_an_ins_clock_running_300_ppm_fast(self):
+        # The INS logger's clock gains 300 us a second: 0.18 s over the flight.
+        head, rows = read(self.ins)
+        t0 = float(rows[0][0])
+        bad = write("drift.csv", head, [["%.9f" % (t0 + (float(r[0]) - t0) * (1 + 300e-6)), *r[1:]] for r in rows])
+        fixed = self.assertDiagnosed("CLOCK_DRIFT", "--estimate-time-offset --estimate-clock-drift",
+                                     "--ihdst", self.ihdst, "--ins", bad)
+        # tau falls by 300 us a second: the INS sample stamped t is the instant t + tau(t).
+        self.assertAlmostEqual(fixed["clock_drift_ppm"], -300, delta=5)
+        self.assertLess(fixed["clock_drift_sigma_ppm"], 5)
+        self.assertAlmostEqual(fixed["time_offset_s"], -300e-6 * 300, delta=1e-3)  # at the middle, 300 s in
+        self.assertMatchesTruth(fixed)
+
+    def test_no_drift_is_found_on_a_clean_flight(self):
+        s = summary("--ihdst", self.ihdst, "--ins", self.ins, "--estimate-time-offset", "--estimate-clock-drift",
+                    exit_code=0)
+        self.assertLess(abs(s["clock_drift_ppm"]), 3 * s["clock_drift_sigma_ppm"])
+        self.assertMatchesTruth(s)
+
     def test_frozen_ins_is_left_out_and_the_flight_is_ok(self):
         # The logger repeats its last row for 40 s from t = 300 s (6.7% of the flight).
         head, rows = read(self.ins)

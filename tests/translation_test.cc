@@ -273,9 +273,9 @@ TEST(DiagnosisCauseToProto, EveryCauseHasTheProtoValueOfItsName) {
     const auto cause = static_cast<DiagnosisCause>(k);
     const absl::string_view name = DiagnosisCauseName(cause);
     EXPECT_EQ(v1::DiagnosisCause_Name(DiagnosisCauseToProto(cause)), absl::StrCat("DIAGNOSIS_CAUSE_", name));
-    if (cause == DiagnosisCause::kOutlierRun) break;
+    if (cause == DiagnosisCause::kClockDrift) break;
   }
-  EXPECT_EQ(v1::DiagnosisCause_descriptor()->value_count(), static_cast<int>(DiagnosisCause::kOutlierRun) + 2);
+  EXPECT_EQ(v1::DiagnosisCause_descriptor()->value_count(), static_cast<int>(DiagnosisCause::kClockDrift) + 2);
 }
 
 }  // namespace

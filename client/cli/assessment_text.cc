@@ -181,8 +181,13 @@ std::string SummaryText(const v1::AssessmentSummary& s) {
     text += AnglesRow("σ scaled by the fit: X", s.installation_error_deg(), s.installation_error_sigma_scaled_deg());
     text += AnglesRow("                     Y", s.misalignment_error_deg(), s.misalignment_error_sigma_scaled_deg());
   }
-  absl::StrAppendFormat(&text, "  %-24s %s\n\n", "INS time offset",
+  absl::StrAppendFormat(&text, "  %-24s %s\n", "INS time offset",
                         TimeOffset(s.time_offset_s(), s.time_offset_sigma_s()));
+  if (s.has_clock_drift_ppm()) {
+    absl::StrAppendFormat(&text, "  %-24s %+.2f ppm ± %.2f ppm (the offset above is at the flight's middle)\n",
+                          "INS clock drift", s.clock_drift_ppm(), s.clock_drift_sigma_ppm());
+  }
+  text += "\n";
   text += "INS attitude error before and after compensation:\n";
   text += StatisticsTable(s.ame_before_deg(), &s.ame_after_deg());
   text += InsErrorText(s.ins_error());

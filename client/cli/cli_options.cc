@@ -41,6 +41,9 @@ ABSL_FLAG(std::string, ins_spec, "",
           "judge the INS against its specification: heading=DEG,tilt=DEG[,level=1sigma|95%] (tilt: roll and pitch "
           "each)");
 ABSL_FLAG(bool, estimate_time_offset, false, "estimate the INS-IHDST clock offset (mle only)");
+ABSL_FLAG(bool, estimate_clock_drift, false,
+          "with --estimate-time-offset: estimate its drift too, tau(t) = tau0 + kappa (t - t_mid), an INS clock "
+          "running fast or slow (mle only; the summary's clock_drift_ppm)");
 ABSL_FLAG(double, time_offset_s, 0, "INS clock offset tau: the INS sample stamped t is the instant t+tau");
 ABSL_FLAG(double, max_gap_s, 0.05, "largest gap to an INS sample on either side of an IHDST epoch, s");
 ABSL_FLAG(double, outlier_sigma, 5, "Mahalanobis gate for IHDST outliers (0 = no rejection)");
@@ -185,6 +188,7 @@ absl::StatusOr<AssessmentOptions> AssessmentOptionsFromFlags() {
   o.estimator.noise.ihdst_about_rad = ihdst[1] * kArcsecToRad;
   o.estimator.noise.ins_euler_rad = Eigen::Vector3d(ins[0], ins[1], ins[2]) * kDegToRad;
   o.estimator.estimate_time_offset = absl::GetFlag(FLAGS_estimate_time_offset);
+  o.estimator.estimate_clock_drift = absl::GetFlag(FLAGS_estimate_clock_drift);
   {
     absl::StatusOr<InsErrorModel> model = ParseInsErrorModel(absl::GetFlag(FLAGS_ins_error_model));
     if (!model.ok()) return absl::InvalidArgumentError(absl::StrCat("--ins-error-model: ", model.status().message()));
@@ -234,6 +238,7 @@ absl::StatusOr<v1::SessionConfig> SessionConfigFromFlags(const std::string& flig
   e->set_method(checked.estimator.method == EstimationMethod::kCls ? v1::ESTIMATION_METHOD_CLS
                                                                    : v1::ESTIMATION_METHOD_MLE);
   e->set_estimate_time_offset(checked.estimator.estimate_time_offset);
+  e->set_estimate_clock_drift(checked.estimator.estimate_clock_drift);
   e->set_time_offset_s(checked.alignment.time_offset_s);
   e->set_max_gap_s(checked.alignment.max_gap_s);
   e->set_outlier_sigma(checked.estimator.outlier_sigma.value_or(-1));  // the proto's "off" is negative

@@ -30,8 +30,8 @@ const Flags kInputChecks = {"quaternion_norm_tolerance", "ihdst_quaternion_frame
                             "ins_angle_unit",            "ins_frame"};
 const Flags kEarthOrientation = {"eop", "eop_outside", "dut1", "xp", "yp"};
 const Flags kNoise = {"ihdst_noise_arcsec", "ins_noise_deg"};
-const Flags kEstimation = {"method",        "estimate_time_offset", "time_offset_s",  "max_gap_s",
-                           "outlier_sigma", "time_offset_search_s", "ins_error_model"};
+const Flags kEstimation = {"method",        "estimate_time_offset", "time_offset_s",   "max_gap_s",
+                           "outlier_sigma", "time_offset_search_s", "ins_error_model", "estimate_clock_drift"};
 const Flags kVerdict = {"max_chi2_per_dof",     "max_outlier_fraction",    "max_misalignment_deg",
                         "max_eop_days_outside", "max_time_offset_sigma_s", "min_epochs",
                         "ins_spec"};
