@@ -9,8 +9,10 @@ install(TARGETS starref starref-server RUNTIME DESTINATION ${CMAKE_INSTALL_BINDI
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/starref/web
         FILES_MATCHING PATTERN "*.html" PATTERN "*.js" PATTERN "*.css")
 
-# The IERS table `simulate` uses when no Earth orientation is given (web/web_assets.h).
-install(FILES ${PROJECT_SOURCE_DIR}/tests/data/eop/eopc04_IAU2000.2015-2022 DESTINATION ${CMAKE_INSTALL_DATADIR}/starref/eop)
+# The IERS table `simulate` uses when no Earth orientation is given (web/web_assets.h). OPTIONAL:
+# the server image's build context leaves tests/ out, and its programs are given --eop.
+install(FILES ${PROJECT_SOURCE_DIR}/tests/data/eop/eopc04_IAU2000.2015-2022 DESTINATION ${CMAKE_INSTALL_DATADIR}/starref/eop
+        OPTIONAL)
 
 set(STARREF_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/starref)
 install(TARGETS starref_core starref_formats starref_proto starref_translation starref_client
