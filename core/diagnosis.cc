@@ -36,8 +36,10 @@ absl::string_view DiagnosisCauseName(DiagnosisCause cause) {
   return "UNEXPLAINED";
 }
 
-bool InputHypothesis::IsNone() const {
-  return conventions.IsDefault() && ins_shift_s == 0 && !toggle_aberration && !swap_lat_lon;
+AberrationTerms ToggledAberration(AberrationTerms terms) {
+  const bool on = terms.annual || terms.diurnal;
+  terms.annual = terms.diurnal = !on;
+  return terms;
 }
 
 namespace {
@@ -220,25 +222,8 @@ std::vector<Candidate> Candidates(const DiagnosisSampleKeeper& kept, const Trial
     change(c);
     return InputHypothesis{.conventions = c};
   };
-  const auto flag_of = [&](const InputConventions& c) {
-    // The options that differ from the reading, as the command line takes them.
-    InputConventions only = c;
-    std::string flags;
-    const auto add = [&](bool differs, const char* option, bool value, const char* off, const char* on) {
-      if (differs) absl::StrAppend(&flags, flags.empty() ? "" : " ", "--", option, " ", value ? on : off);
-    };
-    add(c.ihdst_inverse != r.ihdst_inverse, "ihdst-quaternion-frame", c.ihdst_inverse, "q_is", "q_si");
-    add(c.ihdst_scalar_last != r.ihdst_scalar_last, "ihdst-quaternion-order", c.ihdst_scalar_last, "wxyz", "xyzw");
-    add(c.ins_inverse != r.ins_inverse, "ins-quaternion-frame", c.ins_inverse, "q_ng", "q_gn");
-    add(c.ins_scalar_last != r.ins_scalar_last, "ins-quaternion-order", c.ins_scalar_last, "wxyz", "xyzw");
-    add(c.ins_heading_enu != r.ins_heading_enu, "ins-heading", c.ins_heading_enu, "ned", "enu");
-    add(c.ins_radians != r.ins_radians, "ins-angle-unit", c.ins_radians, "deg", "rad");
-    add(c.ins_frame_enu != r.ins_frame_enu, "ins-frame", c.ins_frame_enu, "ned", "enu");
-    (void)only;
-    return flags;
-  };
   const auto add = [&](DiagnosisCause cause, InputHypothesis h, std::string description) {
-    std::string fix = flag_of(h.conventions);
+    std::string fix = InputConventionFlags(h.conventions, r);
     out.push_back({.h = std::move(h), .cause = cause, .description = std::move(description), .fix = std::move(fix)});
   };
   add(DiagnosisCause::kTrackerQuaternionFrame, with([](InputConventions& c) { c.ihdst_inverse = !c.ihdst_inverse; }),
@@ -341,11 +326,7 @@ std::vector<Trial> RunTrials(const DiagnosisSampleKeeper& kept, const TrialSetti
   }
   const bool ins_euler = st.ins_euler.value_or(true);
   for (Candidate& c : Candidates(kept, st, lat_lon_could_swap)) {
-    AberrationTerms terms = st.aberration;
-    if (c.h.toggle_aberration) {
-      const bool on = terms.annual || terms.diurnal;
-      terms.annual = terms.diurnal = !on;
-    }
+    const AberrationTerms terms = c.h.toggle_aberration ? ToggledAberration(st.aberration) : st.aberration;
     ReferenceConverter corrected(st.frame_model, terms);
     std::vector<EstimationEpoch> batch;
     batch.reserve(epochs.size());

@@ -66,8 +66,11 @@ struct InputHypothesis {
   double ins_shift_s = 0;        // the INS sample for tracker time t is the one stamped t − τ0 + this
   bool toggle_aberration = false;
   bool swap_lat_lon = false;
-  bool IsNone() const;
 };
+
+// The aberration correction a trial toggles to: annual and diurnal when none was applied, none
+// when any was.
+AberrationTerms ToggledAberration(AberrationTerms terms);
 
 struct Diagnosis {
   DiagnosisCause cause = DiagnosisCause::kUnexplained;

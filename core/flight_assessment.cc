@@ -66,12 +66,8 @@ EstimatorOptions PairedAt(EstimatorOptions options, double pairing_time_offset_s
 }
 
 AberrationTerms AberrationOf(const AssessmentOptions& options, const PassChanges& changes) {
-  AberrationTerms terms = options.aberration;
-  if (changes.hypothesis && changes.hypothesis->toggle_aberration) {
-    const bool on = terms.annual || terms.diurnal;
-    terms.annual = terms.diurnal = !on;
-  }
-  return terms;
+  const bool toggle = changes.hypothesis && changes.hypothesis->toggle_aberration;
+  return toggle ? ToggledAberration(options.aberration) : options.aberration;
 }
 
 bool Inside(const RejectedSegment& s, TaiTime t) { return t.ns > s.start.ns && t.ns <= s.end.ns; }

@@ -112,10 +112,12 @@ std::array<double, 3> InsColumnsFromEuler(const InputConventions& c, const std::
   return e;
 }
 
-std::string InputConventionFlags(const InputConventions& c) {
+std::string InputConventionFlags(const InputConventions& c, const InputConventions& from) {
   std::vector<std::string> flags;
   for (const Choice& k : kChoices) {
-    if (c.*k.field) flags.push_back(absl::StrCat("--", k.option, " ", k.other_value));
+    if (c.*k.field != from.*k.field) {
+      flags.push_back(absl::StrCat("--", k.option, " ", c.*k.field ? k.other_value : k.default_value));
+    }
   }
   return absl::StrJoin(flags, " ");
 }

@@ -56,9 +56,9 @@ std::array<double, 4> TrackerColumnsFromQuaternion(const InputConventions& c, co
 std::array<double, 4> InsColumnsFromQuaternion(const InputConventions& c, const std::array<double, 4>& q_ng);
 std::array<double, 3> InsColumnsFromEuler(const InputConventions& c, const std::array<double, 3>& euler_deg);
 
-// The command-line options that state `c` ("--ihdst-quaternion-frame q_si --ins-heading enu"),
-// empty for the defaults; and each option by name, for a summary's table.
-std::string InputConventionFlags(const InputConventions& c);
+// The command-line options that state `c` where it differs from `from` ("--ihdst-quaternion-frame
+// q_si --ins-heading enu"): empty for the defaults, or for a reading the same as `from`.
+std::string InputConventionFlags(const InputConventions& c, const InputConventions& from = {});
 
 // One option's text value, as the command line takes it, into `c`: `name` is the option without
 // its dashes ("ins-heading"). InvalidArgument names the option, the value and the choices.

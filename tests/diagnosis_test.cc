@@ -101,6 +101,11 @@ TEST(InputConventions, OptionsAreParsedAndNamed) {
   ASSERT_TRUE(SetInputConvention("ihdst-quaternion-frame", "q_si", &c).ok());
   ASSERT_TRUE(SetInputConvention("ins-heading", "enu", &c).ok());
   EXPECT_EQ(InputConventionFlags(c), "--ihdst-quaternion-frame q_si --ins-heading enu");
+  // Against a reading: what changes, back to a default named too.
+  InputConventions other = c;
+  other.ins_heading_enu = false;
+  other.ins_radians = true;
+  EXPECT_EQ(InputConventionFlags(other, c), "--ins-heading ned --ins-angle-unit rad");
   const absl::Status bad = SetInputConvention("ins-angle-unit", "radians", &c);
   EXPECT_EQ(bad.message(), "--ins-angle-unit = \"radians\"; must be deg (the default) or rad");
   c = {};
